@@ -1,0 +1,207 @@
+//! World-side checks of a benchmark: is every goal reachable in time, how hard is it for a
+//! random policy, and can the agent tell states apart by what it sees?
+//!
+//! These read the goal space ([`GoalMdp`]) and are for people checking a benchmark, never for
+//! agents.
+
+use std::collections::HashMap;
+
+use crate::env::{GoalId, GoalPool};
+use crate::tabular::GoalMdp;
+
+/// Steps to the nearest goal state from every state, by breadth-first search backwards from
+/// the goal states; `None` where no goal state can be reached.
+pub fn distances_to_goal(mdp: &GoalMdp, predecessors: &Predecessors, goal: GoalId) -> Vec<Option<u32>> {
+    let mut distance = vec![None; mdp.num_states()];
+    let mut frontier: std::collections::VecDeque<u32> = mdp.goal_states(goal).iter().copied().collect();
+    for &state in &frontier {
+        distance[state as usize] = Some(0);
+    }
+    while let Some(state) = frontier.pop_front() {
+        let next = distance[state as usize].map(|d| d + 1);
+        for &previous in predecessors.of(state) {
+            if distance[previous as usize].is_none() {
+                distance[previous as usize] = next;
+                frontier.push_back(previous);
+            }
+        }
+    }
+    distance
+}
+
+/// The transition graph reversed: for each state, the states that lead to it by one action.
+pub struct Predecessors {
+    offsets: Vec<usize>,
+    states: Vec<u32>,
+}
+
+impl Predecessors {
+    pub fn new(mdp: &GoalMdp) -> Self {
+        let n = mdp.num_states() as u32;
+        let actions = mdp.spec().num_actions;
+        let edges = || (0..n).flat_map(move |s| (0..actions).map(move |a| (s, mdp.next_state(s, a))));
+        let mut offsets = vec![0; n as usize + 1];
+        for (_, next) in edges() {
+            offsets[next as usize + 1] += 1;
+        }
+        for i in 0..n as usize {
+            offsets[i + 1] += offsets[i];
+        }
+        let mut fill = offsets.clone();
+        let mut states = vec![0; offsets[n as usize]];
+        for (state, next) in edges() {
+            states[fill[next as usize]] = state;
+            fill[next as usize] += 1;
+        }
+        Self { offsets, states }
+    }
+
+    pub fn of(&self, state: u32) -> &[u32] {
+        &self.states[self.offsets[state as usize]..self.offsets[state as usize + 1]]
+    }
+}
+
+/// Shortest paths from every start to every goal (training and held-out).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Reachability {
+    /// `histogram[d]`: how many (goal, start) pairs are `d` steps apart.
+    pub histogram: Vec<usize>,
+    /// (goal, start) pairs with no path at all.
+    pub unreachable: usize,
+    /// (goal, start) pairs whose shortest path is longer than T.
+    pub beyond_limit: usize,
+    /// One such pair, for the error message.
+    pub example: Option<(GoalId, u32)>,
+}
+
+impl Reachability {
+    pub fn all_within_limit(&self) -> bool {
+        self.unreachable == 0 && self.beyond_limit == 0
+    }
+
+    pub fn mean(&self) -> f64 {
+        let pairs: usize = self.histogram.iter().sum();
+        let total: usize = self.histogram.iter().enumerate().map(|(d, n)| d * n).sum();
+        total as f64 / pairs as f64
+    }
+}
+
+pub fn reachability(mdp: &GoalMdp) -> Reachability {
+    let predecessors = Predecessors::new(mdp);
+    let limit = mdp.spec().max_steps;
+    let mut report = Reachability { histogram: Vec::new(), unreachable: 0, beyond_limit: 0, example: None };
+    for goal in mdp.all_goals() {
+        for (start, distance) in distances_to_goal(mdp, &predecessors, goal).into_iter().enumerate() {
+            let start = start as u32;
+            if mdp.goal_holds(goal, start) {
+                continue;
+            }
+            match distance {
+                None => report.unreachable += 1,
+                Some(d) => {
+                    let d = d as usize;
+                    if report.histogram.len() <= d {
+                        report.histogram.resize(d + 1, 0);
+                    }
+                    report.histogram[d] += 1;
+                    if d > limit {
+                        report.beyond_limit += 1;
+                    }
+                }
+            }
+            if distance.is_none_or(|d| d as usize > limit) {
+                report.example.get_or_insert((goal, start));
+            }
+        }
+    }
+    report
+}
+
+/// The exact success rate of the uniformly random policy on the goals of `pool`: goals
+/// uniform, starts uniform over each goal's non-goal states, T steps, computed by dynamic
+/// programming on the absorbing Markov chain (goal states absorbing).
+pub fn random_policy_success(mdp: &GoalMdp, pool: GoalPool) -> f64 {
+    let goals = mdp.goals(pool);
+    let n = mdp.num_states();
+    let actions = mdp.spec().num_actions;
+    let mut total = 0.0;
+    let (mut within, mut next) = (vec![0.0f64; n], vec![0.0f64; n]);
+    for &goal in goals {
+        // within[s]: probability of reaching a goal state within k steps from s.
+        for (s, p) in within.iter_mut().enumerate() {
+            *p = if mdp.goal_holds(goal, s as u32) { 1.0 } else { 0.0 };
+        }
+        for _ in 0..mdp.spec().max_steps {
+            for (s, p) in next.iter_mut().enumerate() {
+                let s = s as u32;
+                *p = if mdp.goal_holds(goal, s) {
+                    1.0
+                } else {
+                    (0..actions).map(|a| within[mdp.next_state(s, a) as usize]).sum::<f64>() / actions as f64
+                };
+            }
+            std::mem::swap(&mut within, &mut next);
+        }
+        let starts = n - mdp.goal_states(goal).len();
+        let success: f64 =
+            (0..n as u32).filter(|&s| !mdp.goal_holds(goal, s)).map(|s| within[s as usize]).sum();
+        total += success / starts as f64;
+    }
+    total / goals.len() as f64
+}
+
+/// How many goal states the goals have, and whether goals share them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GoalStates {
+    pub min: usize,
+    pub mean: f64,
+    pub max: usize,
+    /// Goals with at least one goal state that is also another goal's.
+    pub goals_sharing: usize,
+}
+
+pub fn goal_states(mdp: &GoalMdp) -> GoalStates {
+    let counts: Vec<usize> = mdp.all_goals().map(|g| mdp.goal_states(g).len()).collect();
+    let mut owners = vec![0u32; mdp.num_states()];
+    for goal in mdp.all_goals() {
+        for &s in mdp.goal_states(goal) {
+            owners[s as usize] += 1;
+        }
+    }
+    let goals_sharing =
+        mdp.all_goals().filter(|&g| mdp.goal_states(g).iter().any(|&s| owners[s as usize] > 1)).count();
+    GoalStates {
+        min: counts.iter().copied().min().unwrap_or(0),
+        mean: counts.iter().sum::<usize>() as f64 / counts.len() as f64,
+        max: counts.iter().copied().max().unwrap_or(0),
+        goals_sharing,
+    }
+}
+
+/// Perceptual aliasing: states the agent cannot tell apart by their observation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Aliasing {
+    /// Number of distinct observations; equal to the number of states when none alias.
+    pub distinct_observations: usize,
+    /// States whose observation is identical to another state's.
+    pub aliased_states: usize,
+    /// Goals with a goal state that looks exactly like one of that goal's non-goal states.
+    pub goals_with_lookalike: usize,
+}
+
+pub fn aliasing(mdp: &GoalMdp) -> Aliasing {
+    let mut groups: HashMap<&[u8], Vec<u32>> = HashMap::new();
+    for state in 0..mdp.num_states() as u32 {
+        groups.entry(mdp.observation(state)).or_default().push(state);
+    }
+    let aliased_states = groups.values().filter(|g| g.len() > 1).map(Vec::len).sum();
+    let goals_with_lookalike = mdp
+        .all_goals()
+        .filter(|&goal| {
+            mdp.goal_states(goal)
+                .iter()
+                .any(|&s| groups[mdp.observation(s)].iter().any(|&twin| !mdp.goal_holds(goal, twin)))
+        })
+        .count();
+    Aliasing { distinct_observations: groups.len(), aliased_states, goals_with_lookalike }
+}

@@ -1,0 +1,45 @@
+//! Goal-conditioned environments whose goal space is unknown to the agent, and the benchmarks
+//! of PI-Goal (paper, sections III-A and V-A).
+//!
+//! Each episode an environment commands one goal uniformly from its goal set; the agent gets
+//! the goal input (an image or a vector), grey observations, takes discrete actions, and learns
+//! only whether the *commanded* goal is reached: reward 1 and the end of the episode exactly
+//! then (Eq. 1), truncation after T steps otherwise.
+//!
+//! The split between what the agent may know and what only the world knows is in the types:
+//! - agent side: [`GoalEnv`] (spec, reset, step, observation, goal input), [`VecEnv`] stepping N
+//!   of them into an [`ObservationBatch`] — no goal ids, no goal set, no test of other goals;
+//! - world side: [`GoalMdp`], the whole finite MDP with its goal states, used to build
+//!   environments, to check benchmarks ([`analysis`]) and to draw them ([`contact_sheet`]);
+//!   [`EpisodeRecord`]s, reached through [`EpisodeLog`], name the commanded goal for evaluation.
+//!
+//! This crate has no neural-network dependency and compiles in seconds.
+//!
+//! ```
+//! use std::sync::Arc;
+//! use pigoal_envs::{EnvConfig, GoalPool, TabularEnv, VecEnv};
+//!
+//! let world = Arc::new(EnvConfig::preset("object-manipulation", "tiny")?.build()?);
+//! let envs = (0..4).map(|_| TabularEnv::new(world.clone(), GoalPool::Train)).collect::<Result<_, _>>()?;
+//! let mut vec_env = VecEnv::new(envs, 7)?;
+//! let batch = vec_env.step(&[0, 1, 2, 3]);
+//! assert_eq!(batch.observations().len(), 4 * 48 * 48);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+pub mod analysis;
+pub mod contact_sheet;
+mod env;
+mod error;
+pub mod object_manipulation;
+mod registry;
+mod spec;
+mod tabular;
+mod vec_env;
+
+pub use env::{EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalId, GoalInput, GoalPool};
+pub use error::ConfigError;
+pub use registry::{ENV_NAMES, EnvConfig};
+pub use spec::{EnvSpec, GoalForm, ImageShape, StepOutcome};
+pub use tabular::{EmptyPoolError, GoalInputs, GoalMdp, MdpError, MdpParts, TabularEnv};
+pub use vec_env::{FinishedEpisode, GoalBatch, ObservationBatch, VecEnv, VecEnvError};

@@ -1,0 +1,248 @@
+//! Object Manipulation (paper, section V-A): rotate a 3-D object to the pose shown in a goal
+//! image of another scene.
+//!
+//! A state is an orientation from a discrete set in which every state is a *different*
+//! rotation: yaw and roll wrap around in `yaw_steps` and `roll_steps` steps, pitch takes
+//! `pitch_steps` values strictly inside (−90°, 90°) and a pitch step past the end leaves the
+//! state unchanged. (A plain Euler grid with all three angles wrapping is not: (y, p, r) and
+//! (y+180°, 180°−p, r+180°) are one rotation, and pitch ±90° collapses many triples, so the
+//! agent could not tell some goal states from non-goal states.) Six actions turn the object
+//! by ±1 step about the pitch, yaw and roll axes.
+//!
+//! Each goal is a distinct pose; its input is the object at that pose in the goal's own
+//! scene ([`scene`]). The goal holds exactly at that orientation; starts are uniform over the
+//! other orientations.
+
+mod geometry;
+mod mesh;
+mod raster;
+mod scene;
+
+use rand::SeedableRng;
+use serde::{Deserialize, Serialize};
+
+use crate::env::{EpisodeRng, GoalId};
+use crate::error::{ConfigError, check_range};
+use crate::spec::{EnvSpec, GoalForm, ImageShape};
+use crate::tabular::{GoalInputs, GoalMdp, MdpParts};
+use geometry::Rotation;
+use raster::Renderer;
+use scene::Scene;
+
+pub const NAME: &str = "object-manipulation";
+
+/// The six actions, in action-index order.
+pub const ACTION_NAMES: [&str; 6] = ["pitch+", "pitch-", "yaw+", "yaw-", "roll+", "roll-"];
+
+/// Every size of the benchmark; the presets are values of it.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectManipulationConfig {
+    /// Yaw steps around the full circle (K); yaw wraps around.
+    pub yaw_steps: usize,
+    /// Pitch values, evenly spaced strictly inside (−90°, 90°) (K/2); pitch does not wrap.
+    pub pitch_steps: usize,
+    /// Roll steps around the full circle (K); 1 means no roll.
+    pub roll_steps: usize,
+    /// Number of goal poses, all distinct.
+    pub goals: usize,
+    /// How many of the goals are held out: never commanded in training, only in evaluation.
+    pub held_out_goals: usize,
+    /// Episode length limit T.
+    pub max_steps: usize,
+    pub image_height: usize,
+    pub image_width: usize,
+    /// Seed of the world: which poses are goals, and every goal's scene.
+    pub layout_seed: u64,
+}
+
+/// The presets, in the order `env list` shows them.
+pub const PRESETS: [&str; 3] = ["paper", "small", "tiny"];
+
+impl ObjectManipulationConfig {
+    /// A named preset: `paper` (as in the paper), `small` (the reproduction study on a 2-core
+    /// CPU) or `tiny` (learning tests in CI).
+    pub fn preset(name: &str) -> Result<Self, ConfigError> {
+        let base = Self {
+            yaw_steps: 12,
+            pitch_steps: 6,
+            roll_steps: 12,
+            goals: 500,
+            held_out_goals: 0,
+            max_steps: 100,
+            image_height: 48,
+            image_width: 48,
+            layout_seed: 0,
+        };
+        match name {
+            "paper" => Ok(base),
+            "small" => {
+                Ok(Self { yaw_steps: 8, pitch_steps: 4, roll_steps: 8, goals: 24, max_steps: 50, ..base })
+            }
+            "tiny" => {
+                Ok(Self { yaw_steps: 8, pitch_steps: 4, roll_steps: 1, goals: 8, max_steps: 15, ..base })
+            }
+            _ => Err(ConfigError::UnknownPreset {
+                env: NAME.into(),
+                name: name.into(),
+                accepted: PRESETS.join(", "),
+            }),
+        }
+    }
+
+    pub fn num_states(&self) -> usize {
+        self.yaw_steps * self.pitch_steps * self.roll_steps
+    }
+
+    pub fn spec(&self) -> EnvSpec {
+        let shape = ImageShape::new(self.image_height, self.image_width);
+        EnvSpec {
+            observation: shape,
+            goal: GoalForm::Image(shape),
+            num_actions: ACTION_NAMES.len(),
+            max_steps: self.max_steps,
+        }
+    }
+
+    /// Checks that the sizes can work.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_range("yaw_steps", self.yaw_steps, 2, 360)?;
+        check_range("pitch_steps", self.pitch_steps, 1, 180)?;
+        check_range("roll_steps", self.roll_steps, 1, 360)?;
+        check_range("image_height", self.image_height, 8, 512)?;
+        check_range("image_width", self.image_width, 8, 512)?;
+        check_range("max_steps", self.max_steps, 1, 1_000_000)?;
+        let states = self.num_states();
+        if self.goals == 0 || self.goals >= states {
+            return Err(ConfigError::invalid(
+                "goals",
+                self.goals,
+                format!(
+                    "accepted 1 to {} (fewer than the {states} states, so every goal has a start)",
+                    states - 1
+                ),
+            ));
+        }
+        if self.held_out_goals >= self.goals {
+            return Err(ConfigError::invalid(
+                "held_out_goals",
+                self.held_out_goals,
+                format!(
+                    "accepted 0 to {} (at least one of the {} goals must be left for training)",
+                    self.goals - 1,
+                    self.goals
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Renders every state and goal and assembles the world.
+    pub fn build(&self) -> Result<GoalMdp, ConfigError> {
+        self.validate()?;
+        let spec = self.spec();
+        let shape = spec.observation;
+        let poses = Poses::new(self);
+        let mut renderer = Renderer::new(mesh::iron(), shape);
+
+        let mut observations = vec![0; poses.count() * shape.len()];
+        let agent_scene = Scene::agent();
+        for (state, image) in observations.chunks_exact_mut(shape.len()).enumerate() {
+            renderer.render(&poses.rotation(state), &agent_scene, image);
+        }
+
+        let mut layout_rng = EpisodeRng::seed_from_u64(self.layout_seed);
+        let goal_poses: Vec<usize> =
+            rand::seq::index::sample(&mut layout_rng, poses.count(), self.goals).into_vec();
+        let mut goal_images = vec![0; self.goals * shape.len()];
+        for (goal, (&pose, image)) in
+            goal_poses.iter().zip(goal_images.chunks_exact_mut(shape.len())).enumerate()
+        {
+            let mut scene_rng = EpisodeRng::seed_from_u64(self.layout_seed);
+            scene_rng.set_stream(1 + goal as u64);
+            let scene = Scene::random_goal_scene(&mut scene_rng);
+            renderer.render(&poses.rotation(pose), &scene, image);
+            scene.add_pixel_noise(image, &mut scene_rng);
+        }
+
+        let parts = MdpParts {
+            name: NAME.into(),
+            spec,
+            layout_seed: self.layout_seed,
+            observations,
+            transitions: (0..poses.count()).flat_map(|s| poses.neighbours(s)).map(|s| s as u32).collect(),
+            goal_inputs: GoalInputs::Images(goal_images),
+            goal_states: goal_poses.iter().map(|&pose| vec![pose as u32]).collect(),
+            goal_labels: goal_poses
+                .iter()
+                .enumerate()
+                .map(|(goal, &pose)| format!("{} in scene {goal}", poses.label(pose)))
+                .collect(),
+            state_labels: (0..poses.count()).map(|s| poses.label(s)).collect(),
+            // The goal poses are in random order already, so the last ones are a random split.
+            held_out: (self.goals - self.held_out_goals..self.goals).map(|g| GoalId(g as u32)).collect(),
+        };
+        Ok(GoalMdp::new(parts).expect("object manipulation builds a well-formed world"))
+    }
+}
+
+/// The orientation grid: state index = (yaw · pitch_steps + pitch) · roll_steps + roll.
+struct Poses {
+    yaw_steps: usize,
+    pitch_steps: usize,
+    roll_steps: usize,
+}
+
+impl Poses {
+    fn new(config: &ObjectManipulationConfig) -> Self {
+        Self { yaw_steps: config.yaw_steps, pitch_steps: config.pitch_steps, roll_steps: config.roll_steps }
+    }
+
+    fn count(&self) -> usize {
+        self.yaw_steps * self.pitch_steps * self.roll_steps
+    }
+
+    fn index(&self, yaw: usize, pitch: usize, roll: usize) -> usize {
+        (yaw * self.pitch_steps + pitch) * self.roll_steps + roll
+    }
+
+    fn coordinates(&self, state: usize) -> (usize, usize, usize) {
+        let roll = state % self.roll_steps;
+        let pitch = state / self.roll_steps % self.pitch_steps;
+        (state / (self.roll_steps * self.pitch_steps), pitch, roll)
+    }
+
+    /// Angles in degrees; pitch values sit at the centres of equal slices of (−90°, 90°).
+    fn angles(&self, state: usize) -> (f32, f32, f32) {
+        let (yaw, pitch, roll) = self.coordinates(state);
+        (
+            yaw as f32 * 360.0 / self.yaw_steps as f32,
+            -90.0 + (pitch as f32 + 0.5) * 180.0 / self.pitch_steps as f32,
+            roll as f32 * 360.0 / self.roll_steps as f32,
+        )
+    }
+
+    fn rotation(&self, state: usize) -> Rotation {
+        let (yaw, pitch, roll) = self.angles(state);
+        Rotation::from_yaw_pitch_roll(yaw, pitch, roll)
+    }
+
+    fn label(&self, state: usize) -> String {
+        let (yaw, pitch, roll) = self.angles(state);
+        format!("yaw {yaw}° pitch {pitch}° roll {roll}°")
+    }
+
+    /// The next state for each action of [`ACTION_NAMES`].
+    fn neighbours(&self, state: usize) -> [usize; 6] {
+        let (yaw, pitch, roll) = self.coordinates(state);
+        let (y, p, r) = (self.yaw_steps, self.pitch_steps, self.roll_steps);
+        [
+            self.index(yaw, (pitch + 1).min(p - 1), roll),
+            self.index(yaw, pitch.saturating_sub(1), roll),
+            self.index((yaw + 1) % y, pitch, roll),
+            self.index((yaw + y - 1) % y, pitch, roll),
+            self.index(yaw, pitch, (roll + 1) % r),
+            self.index(yaw, pitch, (roll + r - 1) % r),
+        ]
+    }
+}

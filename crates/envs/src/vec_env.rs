@@ -1,0 +1,340 @@
+//! N environments stepped in lock step into one preallocated batch.
+//!
+//! The batch layout follows the vectorised environments of Gymnasium and Stable-Baselines3:
+//! after [`VecEnv::step`], slot `i` holds the observation to act on next. When that step ended
+//! the episode (reached or truncated), the environment was reset at once: slot `i` then holds
+//! the new episode's first observation and goal, and the last observation of the finished
+//! episode is in [`ObservationBatch::final_observation`]. Nothing is allocated per step.
+
+use rand::SeedableRng;
+
+use crate::env::{EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalInput};
+use crate::spec::{EnvSpec, GoalForm};
+
+/// The goal inputs of a batch, one row per environment.
+#[derive(Clone, Debug, PartialEq)]
+pub enum GoalBatch {
+    Images(Vec<u8>),
+    Vectors(Vec<f32>),
+}
+
+/// What the agent receives from N environments: observations, goal inputs and, per
+/// environment, whether the last step reached the commanded goal or was truncated.
+///
+/// It carries no goal ids; those are in [`VecEnv::finished_episodes`] for the evaluator.
+#[derive(Clone, Debug)]
+pub struct ObservationBatch {
+    num_envs: usize,
+    spec: EnvSpec,
+    observations: Vec<u8>,
+    final_observations: Vec<u8>,
+    goal_inputs: GoalBatch,
+    reached: Vec<bool>,
+    truncated: Vec<bool>,
+}
+
+impl ObservationBatch {
+    fn new(spec: EnvSpec, num_envs: usize) -> Self {
+        let obs_len = spec.observation.len();
+        let goal_inputs = match spec.goal {
+            GoalForm::Image(shape) => GoalBatch::Images(vec![0; num_envs * shape.len()]),
+            GoalForm::Vector { dim } => GoalBatch::Vectors(vec![0.0; num_envs * dim]),
+        };
+        Self {
+            num_envs,
+            spec,
+            observations: vec![0; num_envs * obs_len],
+            final_observations: vec![0; num_envs * obs_len],
+            goal_inputs,
+            reached: vec![false; num_envs],
+            truncated: vec![false; num_envs],
+        }
+    }
+
+    pub fn num_envs(&self) -> usize {
+        self.num_envs
+    }
+
+    pub fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    /// All observations, `num_envs × H × W` pixels: the input of one batched forward pass.
+    pub fn observations(&self) -> &[u8] {
+        &self.observations
+    }
+
+    /// The observation environment `env` acts on next.
+    pub fn observation(&self, env: usize) -> &[u8] {
+        let len = self.spec.observation.len();
+        &self.observations[env * len..][..len]
+    }
+
+    /// The last observation of the episode that environment `env` just finished; meaningful
+    /// only where [`Self::done`] is true (it then holds s_T, or the goal state s_g).
+    pub fn final_observation(&self, env: usize) -> &[u8] {
+        let len = self.spec.observation.len();
+        &self.final_observations[env * len..][..len]
+    }
+
+    /// All goal inputs, one row per environment.
+    pub fn goal_inputs(&self) -> &GoalBatch {
+        &self.goal_inputs
+    }
+
+    /// The goal input of environment `env`'s current episode.
+    pub fn goal_input(&self, env: usize) -> GoalInput<'_> {
+        let len = self.spec.goal.len();
+        match &self.goal_inputs {
+            GoalBatch::Images(pixels) => GoalInput::Image(&pixels[env * len..][..len]),
+            GoalBatch::Vectors(values) => GoalInput::Vector(&values[env * len..][..len]),
+        }
+    }
+
+    /// The last step of environment `env` reached its commanded goal (reward 1, terminal).
+    pub fn reached(&self, env: usize) -> bool {
+        self.reached[env]
+    }
+
+    /// The last step of environment `env` ran out of time without reaching the goal.
+    pub fn truncated(&self, env: usize) -> bool {
+        self.truncated[env]
+    }
+
+    /// The last step of environment `env` ended its episode, which was then reset.
+    pub fn done(&self, env: usize) -> bool {
+        self.reached[env] || self.truncated[env]
+    }
+
+    fn write_observation(&mut self, env: usize, observation: &[u8]) {
+        let len = observation.len();
+        self.observations[env * len..][..len].copy_from_slice(observation);
+    }
+
+    fn write_final_observation(&mut self, env: usize) {
+        let len = self.spec.observation.len();
+        let range = env * len..(env + 1) * len;
+        self.final_observations[range.clone()].copy_from_slice(&self.observations[range]);
+    }
+
+    fn write_goal_input(&mut self, env: usize, goal: GoalInput<'_>) {
+        match (&mut self.goal_inputs, goal) {
+            (GoalBatch::Images(pixels), GoalInput::Image(goal)) => {
+                pixels[env * goal.len()..][..goal.len()].copy_from_slice(goal)
+            }
+            (GoalBatch::Vectors(values), GoalInput::Vector(goal)) => {
+                values[env * goal.len()..][..goal.len()].copy_from_slice(goal)
+            }
+            _ => panic!("environment {env} gave a goal input that does not match its spec"),
+        }
+    }
+}
+
+/// How an episode that just finished ended, for evaluation and logging.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FinishedEpisode {
+    pub record: EpisodeRecord,
+    pub reached: bool,
+    /// Number of steps taken.
+    pub length: usize,
+}
+
+/// Errors in building a [`VecEnv`].
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum VecEnvError {
+    #[error("a vectorised environment needs at least one environment")]
+    Empty,
+    #[error("environment {index} has spec {actual:?}, unlike environment 0's {expected:?}")]
+    SpecMismatch { index: usize, expected: EnvSpec, actual: EnvSpec },
+}
+
+/// Steps N environments of one spec in lock step, resetting finished ones automatically.
+pub struct VecEnv<E> {
+    envs: Vec<E>,
+    rngs: Vec<EpisodeRng>,
+    batch: ObservationBatch,
+    lengths: Vec<usize>,
+    finished: Vec<Option<FinishedEpisode>>,
+}
+
+impl<E: GoalEnv + EpisodeLog> VecEnv<E> {
+    /// Builds the vectorised environment and resets every environment.
+    ///
+    /// Environment `i` draws its episodes from ChaCha8 stream `i` of `seed`, so runs replay bit
+    /// for bit and adding environments does not change the episodes of the first ones.
+    pub fn new(envs: Vec<E>, seed: u64) -> Result<Self, VecEnvError> {
+        let spec = *envs.first().ok_or(VecEnvError::Empty)?.spec();
+        if let Some((index, env)) = envs.iter().enumerate().find(|(_, env)| *env.spec() != spec) {
+            return Err(VecEnvError::SpecMismatch { index, expected: spec, actual: *env.spec() });
+        }
+        let rngs = (0..envs.len())
+            .map(|index| {
+                let mut rng = EpisodeRng::seed_from_u64(seed);
+                rng.set_stream(index as u64);
+                rng
+            })
+            .collect();
+        let num_envs = envs.len();
+        let mut vec_env = Self {
+            envs,
+            rngs,
+            batch: ObservationBatch::new(spec, num_envs),
+            lengths: vec![0; num_envs],
+            finished: vec![None; num_envs],
+        };
+        for index in 0..num_envs {
+            vec_env.start_episode(index);
+        }
+        Ok(vec_env)
+    }
+
+    pub fn num_envs(&self) -> usize {
+        self.envs.len()
+    }
+
+    pub fn spec(&self) -> &EnvSpec {
+        &self.batch.spec
+    }
+
+    /// The current batch.
+    pub fn batch(&self) -> &ObservationBatch {
+        &self.batch
+    }
+
+    /// Applies `actions[i]` to environment `i` and returns the batch of the results.
+    ///
+    /// # Panics
+    /// If `actions.len()` differs from the number of environments or an action is out of range.
+    pub fn step(&mut self, actions: &[usize]) -> &ObservationBatch {
+        assert_eq!(actions.len(), self.envs.len(), "one action per environment");
+        for (index, &action) in actions.iter().enumerate() {
+            let outcome = self.envs[index].step(action);
+            self.lengths[index] += 1;
+            self.batch.reached[index] = outcome.reached;
+            self.batch.truncated[index] = outcome.truncated;
+            self.batch.write_observation(index, self.envs[index].observation());
+            if outcome.done() {
+                self.finished[index] = Some(FinishedEpisode {
+                    record: self.envs[index].episode_record(),
+                    reached: outcome.reached,
+                    length: self.lengths[index],
+                });
+                self.batch.write_final_observation(index);
+                self.start_episode(index);
+            } else {
+                self.finished[index] = None;
+            }
+        }
+        &self.batch
+    }
+
+    /// For each environment, the episode its last step finished, if it finished one.
+    /// World-side information: for evaluation and logging, not for the agent.
+    pub fn finished_episodes(&self) -> &[Option<FinishedEpisode>] {
+        &self.finished
+    }
+
+    /// The records of the episodes now running. World-side, like [`Self::finished_episodes`].
+    pub fn episode_records(&self) -> impl Iterator<Item = EpisodeRecord> + '_ {
+        self.envs.iter().map(EpisodeLog::episode_record)
+    }
+
+    fn start_episode(&mut self, index: usize) {
+        let env = &mut self.envs[index];
+        env.reset(&mut self.rngs[index]);
+        self.lengths[index] = 0;
+        self.batch.write_observation(index, env.observation());
+        self.batch.write_goal_input(index, env.goal_input());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use super::*;
+    use crate::env::{GoalId, GoalPool};
+    use crate::tabular::{TabularEnv, corridor};
+
+    fn vec_env(world: &Arc<crate::GoalMdp>, num_envs: usize, seed: u64) -> VecEnv<TabularEnv> {
+        let envs = (0..num_envs).map(|_| TabularEnv::new(world.clone(), GoalPool::Train).unwrap()).collect();
+        VecEnv::new(envs, seed).unwrap()
+    }
+
+    #[test]
+    fn finished_environments_reset_and_keep_their_final_observation() {
+        let world = Arc::new(corridor(8, &[7, 0], 30, &[]));
+        let mut envs = vec_env(&world, 3, 11);
+        let mut finished = 0;
+        for _ in 0..200 {
+            let starts: Vec<Vec<u8>> = (0..3).map(|i| envs.batch().observation(i).to_vec()).collect();
+            let records: Vec<_> = envs.episode_records().collect();
+            envs.step(&[0, 0, 0]);
+            for i in 0..3 {
+                if !envs.batch().done(i) {
+                    assert_eq!(envs.batch().observation(i)[0], (starts[i][0] + 1).min(7));
+                    continue;
+                }
+                finished += 1;
+                let episode = envs.finished_episodes()[i].expect("a finished episode is recorded");
+                assert_eq!(episode.record, records[i]);
+                let goal_state = world.goal_states(episode.record.goal)[0] as u8;
+                if episode.reached {
+                    assert_eq!(envs.batch().final_observation(i), [goal_state]);
+                } else {
+                    assert!(envs.batch().truncated(i));
+                    assert_eq!(episode.length, 30);
+                }
+                // The slot now holds the new episode: its start and its goal input.
+                let new_goal = envs.episode_records().nth(i).unwrap().goal;
+                assert_eq!(envs.batch().goal_input(i), world.goal_input(new_goal));
+                assert!(!world.goal_holds(new_goal, envs.batch().observation(i)[0] as u32));
+            }
+        }
+        assert!(finished > 20, "only {finished} episodes finished");
+    }
+
+    #[test]
+    fn same_seeds_give_the_same_episodes_bit_for_bit() {
+        let world = Arc::new(corridor(9, &[0, 4, 8], 6, &[]));
+        let trace = |seed| {
+            let mut envs = vec_env(&world, 4, seed);
+            let mut trace: Vec<u8> = Vec::new();
+            for step in 0..300 {
+                let actions: Vec<usize> = (0..4).map(|i| (step * 7 + i * 3) % 2).collect();
+                let batch = envs.step(&actions);
+                trace.extend_from_slice(batch.observations());
+                if let GoalBatch::Vectors(goals) = batch.goal_inputs() {
+                    trace.extend(goals.iter().flat_map(|g| g.to_le_bytes()));
+                }
+                trace.extend((0..4).map(|i| batch.reached(i) as u8 | (batch.truncated(i) as u8) << 1));
+            }
+            trace
+        };
+        assert_eq!(trace(42), trace(42));
+        assert_ne!(trace(42), trace(43));
+    }
+
+    #[test]
+    fn adding_environments_leaves_the_episodes_of_the_first_unchanged() {
+        let world = Arc::new(corridor(9, &[0, 4, 8], 6, &[]));
+        let goals = |num_envs| {
+            let mut envs = vec_env(&world, num_envs, 5);
+            let mut goals: Vec<GoalId> = Vec::new();
+            for _ in 0..50 {
+                envs.step(&vec![1; num_envs]);
+                goals.push(envs.episode_records().next().unwrap().goal);
+            }
+            goals
+        };
+        assert_eq!(goals(1), goals(5));
+    }
+
+    #[test]
+    fn environments_of_different_specs_cannot_be_batched() {
+        let a = TabularEnv::new(Arc::new(corridor(4, &[1], 5, &[])), GoalPool::Train).unwrap();
+        let b = TabularEnv::new(Arc::new(corridor(4, &[1], 6, &[])), GoalPool::Train).unwrap();
+        assert!(matches!(VecEnv::new(vec![a, b], 0), Err(VecEnvError::SpecMismatch { index: 1, .. })));
+        assert!(matches!(VecEnv::<TabularEnv>::new(vec![], 0), Err(VecEnvError::Empty)));
+    }
+}

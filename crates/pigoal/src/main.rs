@@ -1,0 +1,82 @@
+//! `pigoal`: the command line of pigoal, sample-efficient goal-conditioned RL with PI-Goal.
+//!
+//! Every user error (an unknown name, a bad flag or value, an unwritable file) ends with one
+//! line on stderr naming the bad value and what is accepted, and exit status 2.
+
+mod env_commands;
+mod overrides;
+
+use std::process::ExitCode;
+
+use clap::error::{ContextKind, ContextValue, ErrorKind};
+use clap::{Parser, Subcommand};
+
+/// Sample-efficient goal-conditioned reinforcement learning with PI-Goal.
+#[derive(Parser)]
+#[command(name = "pigoal", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Inspect, check and benchmark the environments.
+    Env {
+        #[command(subcommand)]
+        command: env_commands::EnvCommand,
+    },
+}
+
+const USER_ERROR: u8 = 2;
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(error) if matches!(error.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) => {
+            let _ = error.print();
+            return ExitCode::SUCCESS;
+        }
+        Err(error) if error.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            let _ = error.print();
+            return ExitCode::from(USER_ERROR);
+        }
+        Err(error) => {
+            eprintln!("{}", one_line(&error));
+            return ExitCode::from(USER_ERROR);
+        }
+    };
+    let result = match cli.command {
+        Command::Env { command } => env_commands::run(command),
+    };
+    match result {
+        Ok(code) => code,
+        Err(error) => {
+            eprintln!("error: {error:#}");
+            ExitCode::from(USER_ERROR)
+        }
+    }
+}
+
+/// Clap's error as one line: its first line, then the accepted values or a suggestion.
+fn one_line(error: &clap::Error) -> String {
+    let rendered = error.render().to_string();
+    let mut line = rendered.lines().next().unwrap_or("error: invalid command line").to_string();
+    let values = |kind| match error.get(kind) {
+        Some(ContextValue::Strings(values)) => Some(values.join(", ")),
+        Some(ContextValue::String(value)) => Some(value.clone()),
+        _ => None,
+    };
+    if let Some(accepted) = values(ContextKind::ValidValue).or_else(|| values(ContextKind::ValidSubcommand)) {
+        line.push_str(&format!(" (accepted: {accepted})"));
+    } else if let Some(suggestion) =
+        values(ContextKind::SuggestedArg).or_else(|| values(ContextKind::SuggestedSubcommand))
+    {
+        line.push_str(&format!(" (did you mean {suggestion}?)"));
+    } else if let Some(usage) = error.get(ContextKind::Usage) {
+        let usage = usage.to_string();
+        let usage = usage.trim().trim_start_matches("Usage:").trim();
+        line.push_str(&format!(" (usage: {usage})"));
+    }
+    line
+}
