@@ -205,3 +205,99 @@ pub fn aliasing(mdp: &GoalMdp) -> Aliasing {
         .count();
     Aliasing { distinct_observations: groups.len(), aliased_states, goals_with_lookalike }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use rand::{RngExt, SeedableRng};
+
+    use super::*;
+    use crate::env::{EpisodeRng, GoalEnv};
+    use crate::tabular::{TabularEnv, corridor};
+
+    #[test]
+    fn shortest_paths_in_a_corridor() {
+        let world = corridor(5, &[0], 3, &[]);
+        let reach = reachability(&world);
+        assert_eq!(reach.histogram, vec![0, 1, 1, 1, 1]);
+        assert_eq!((reach.unreachable, reach.beyond_limit), (0, 1));
+        assert_eq!(reach.example, Some((GoalId(0), 4)));
+        assert!(!reach.all_within_limit());
+        assert_eq!(reach.mean(), 2.5);
+    }
+
+    #[test]
+    fn a_goal_behind_a_one_way_door_is_unreachable() {
+        // Action 0 moves right, action 1 moves left except out of state 2: 2 → 1 is closed.
+        let world = GoalMdp::new(crate::MdpParts {
+            name: "door".into(),
+            spec: *corridor(4, &[1], 10, &[]).spec(),
+            layout_seed: 0,
+            observations: vec![0, 1, 2, 3],
+            transitions: vec![1, 0, 2, 0, 3, 2, 3, 2],
+            goal_inputs: crate::GoalInputs::Vectors(vec![1.0]),
+            goal_states: vec![vec![1]],
+            goal_labels: vec!["at 1".into()],
+            state_labels: (0..4).map(|s| s.to_string()).collect(),
+            held_out: vec![],
+        })
+        .unwrap();
+        let reach = reachability(&world);
+        assert_eq!(reach.unreachable, 2);
+        assert_eq!(reach.example, Some((GoalId(0), 2)));
+    }
+
+    #[test]
+    fn random_policy_success_by_hand() {
+        // Corridor 0-1-2, goal at 2, T = 2. From 1: right reaches 2 (1/2); left leads to 0,
+        // two steps away with one left. From 0: right, right (1/4). Mean over {0, 1}: 3/8.
+        let world = corridor(3, &[2], 2, &[]);
+        assert!((random_policy_success(&world, GoalPool::Train) - 0.375).abs() < 1e-12);
+    }
+
+    #[test]
+    fn exact_random_policy_success_matches_simulation() {
+        let world =
+            Arc::new(crate::EnvConfig::preset("object-manipulation", "tiny").unwrap().build().unwrap());
+        let exact = random_policy_success(&world, GoalPool::Train);
+        let mut env = TabularEnv::new(world.clone(), GoalPool::Train).unwrap();
+        let mut rng = EpisodeRng::seed_from_u64(0);
+        let episodes = 40_000;
+        let successes = (0..episodes)
+            .filter(|_| {
+                env.reset(&mut rng);
+                loop {
+                    let outcome = env.step(rng.random_range(0..6));
+                    if outcome.done() {
+                        break outcome.reached;
+                    }
+                }
+            })
+            .count();
+        let simulated = successes as f64 / episodes as f64;
+        // Three standard errors of a binomial estimate at p ≈ 0.19 over 40k episodes ≈ 0.006.
+        assert!((exact - simulated).abs() < 0.006, "exact {exact}, simulated {simulated}");
+    }
+
+    #[test]
+    fn identical_observations_are_counted_as_aliasing() {
+        let world = GoalMdp::new(crate::MdpParts {
+            name: "twins".into(),
+            spec: *corridor(3, &[0], 5, &[]).spec(),
+            layout_seed: 0,
+            observations: vec![7, 7, 9],
+            transitions: vec![1, 0, 2, 0, 2, 1],
+            goal_inputs: crate::GoalInputs::Vectors(vec![0.0, 2.0]),
+            goal_states: vec![vec![0], vec![2]],
+            goal_labels: vec!["a".into(), "c".into()],
+            state_labels: vec!["a".into(), "b".into(), "c".into()],
+            held_out: vec![],
+        })
+        .unwrap();
+        assert_eq!(
+            aliasing(&world),
+            Aliasing { distinct_observations: 2, aliased_states: 2, goals_with_lookalike: 1 }
+        );
+    }
+}

@@ -26,6 +26,20 @@ pub enum GoalInput<'a> {
     Vector(&'a [f32]),
 }
 
+impl GoalInput<'_> {
+    /// Number of scalars: pixels or vector entries.
+    pub fn len(&self) -> usize {
+        match self {
+            GoalInput::Image(pixels) => pixels.len(),
+            GoalInput::Vector(values) => values.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
 /// A goal-conditioned environment as the agent sees it.
 ///
 /// `reset` commands a goal and a start state drawn from the given generator; `step` applies

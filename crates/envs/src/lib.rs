@@ -15,6 +15,40 @@
 //!
 //! This crate has no neural-network dependency and compiles in seconds.
 //!
+//! # What an agent can and cannot reach
+//!
+//! An agent given environments or batches can read observations, goal inputs and outcomes:
+//!
+//! ```
+//! use pigoal_envs::{GoalEnv, GoalInput, ObservationBatch, StepOutcome};
+//! fn agent_view(env: &mut dyn GoalEnv, batch: &ObservationBatch) -> (StepOutcome, usize) {
+//!     let seen = batch.observation(0).len() + batch.goal_input(0).len() + env.observation().len();
+//!     (env.step(0), seen + batch.reached(0) as usize)
+//! }
+//! ```
+//!
+//! but not the world behind an environment,
+//!
+//! ```compile_fail
+//! fn goal_count(env: &pigoal_envs::TabularEnv) -> usize {
+//!     env.mdp.num_goals() // error: field `mdp` is private
+//! }
+//! ```
+//!
+//! nor which goal is commanded, through the agent-side trait or the batch:
+//!
+//! ```compile_fail
+//! fn commanded(env: &dyn pigoal_envs::GoalEnv) -> pigoal_envs::EpisodeRecord {
+//!     env.episode_record() // error: no method `episode_record` on `dyn GoalEnv`
+//! }
+//! ```
+//!
+//! ```compile_fail
+//! fn commanded(batch: &pigoal_envs::ObservationBatch) -> pigoal_envs::GoalId {
+//!     batch.goal(0) // error: no method `goal` on `ObservationBatch`
+//! }
+//! ```
+//!
 //! ```
 //! use std::sync::Arc;
 //! use pigoal_envs::{EnvConfig, GoalPool, TabularEnv, VecEnv};

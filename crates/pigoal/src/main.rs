@@ -9,7 +9,7 @@ mod overrides;
 use std::process::ExitCode;
 
 use clap::error::{ContextKind, ContextValue, ErrorKind};
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 
 /// Sample-efficient goal-conditioned reinforcement learning with PI-Goal.
 #[derive(Parser)]
@@ -58,25 +58,40 @@ fn main() -> ExitCode {
     }
 }
 
-/// Clap's error as one line: its first line, then the accepted values or a suggestion.
+/// Clap's error as one line: its first line, then the accepted values or where to find them.
 fn one_line(error: &clap::Error) -> String {
     let rendered = error.render().to_string();
-    let mut line = rendered.lines().next().unwrap_or("error: invalid command line").to_string();
+    let first = rendered.lines().next().unwrap_or("error: invalid command line");
     let values = |kind| match error.get(kind) {
         Some(ContextValue::Strings(values)) => Some(values.join(", ")),
         Some(ContextValue::String(value)) => Some(value.clone()),
         _ => None,
     };
-    if let Some(accepted) = values(ContextKind::ValidValue).or_else(|| values(ContextKind::ValidSubcommand)) {
-        line.push_str(&format!(" (accepted: {accepted})"));
-    } else if let Some(suggestion) =
+    let mut notes = Vec::new();
+    if let Some(suggestion) =
         values(ContextKind::SuggestedArg).or_else(|| values(ContextKind::SuggestedSubcommand))
     {
-        line.push_str(&format!(" (did you mean {suggestion}?)"));
-    } else if let Some(usage) = error.get(ContextKind::Usage) {
-        let usage = usage.to_string();
-        let usage = usage.trim().trim_start_matches("Usage:").trim();
-        line.push_str(&format!(" (usage: {usage})"));
+        notes.push(format!("did you mean {suggestion}?"));
     }
-    line
+    let accepted = match error.kind() {
+        ErrorKind::InvalidSubcommand => Some(subcommands_at(std::env::args().skip(1)).join(", ")),
+        _ => values(ContextKind::ValidValue),
+    };
+    match accepted {
+        Some(accepted) => notes.push(format!("accepted: {accepted}")),
+        None => notes.push("--help lists the accepted ones".to_string()),
+    }
+    format!("{first} ({})", notes.join("; "))
+}
+
+/// The subcommands of the deepest command that `args` name.
+fn subcommands_at(args: impl Iterator<Item = String>) -> Vec<String> {
+    let mut command = Cli::command();
+    for arg in args {
+        match command.find_subcommand(&arg) {
+            Some(sub) => command = sub.clone(),
+            None => break,
+        }
+    }
+    command.get_subcommands().map(|c| c.get_name().to_string()).filter(|name| name != "help").collect()
 }

@@ -28,8 +28,12 @@ pub fn apply<T: Serialize + DeserializeOwned + Clone>(
             bail!("--set: unknown key '{key}' (accepted: {})", accepted());
         }
         table.insert(key.to_string(), parse_value(raw.trim()));
+        // Read back after each key, so a type error names the key that caused it.
+        if let Err(error) = table.clone().try_into::<T>() {
+            bail!("--set {key}={}: {}", raw.trim(), error.message().trim());
+        }
     }
-    table.try_into().map_err(|e: toml::de::Error| anyhow::anyhow!("--set: {}", e.message().trim()))
+    Ok(table.try_into()?)
 }
 
 fn parse_value(raw: &str) -> toml::Value {

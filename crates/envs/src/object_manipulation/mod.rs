@@ -246,3 +246,122 @@ impl Poses {
         ]
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analysis;
+    use crate::env::{GoalInput, GoalPool};
+
+    fn preset(name: &str) -> ObjectManipulationConfig {
+        ObjectManipulationConfig::preset(name).unwrap()
+    }
+
+    #[test]
+    fn every_state_looks_different_in_every_preset() {
+        for name in PRESETS {
+            let world = preset(name).build().unwrap();
+            let aliasing = analysis::aliasing(&world);
+            assert_eq!(aliasing.distinct_observations, world.num_states(), "{name}");
+            assert_eq!(world.num_states(), preset(name).num_states());
+        }
+    }
+
+    #[test]
+    fn presets_have_the_documented_sizes() {
+        let sizes = |c: ObjectManipulationConfig| {
+            (c.num_states(), c.goals, c.max_steps, c.image_height, c.image_width)
+        };
+        assert_eq!(sizes(preset("paper")), (864, 500, 100, 48, 48));
+        assert_eq!(sizes(preset("small")), (256, 24, 50, 48, 48));
+        assert_eq!(sizes(preset("tiny")), (32, 8, 15, 48, 48));
+    }
+
+    #[test]
+    fn actions_turn_by_one_step_yaw_and_roll_wrap_and_pitch_stops_at_its_ends() {
+        let poses = Poses::new(&preset("small"));
+        let top = poses.index(7, 3, 7);
+        let [pitch_up, pitch_down, yaw_up, yaw_down, roll_up, roll_down] = poses.neighbours(top);
+        assert_eq!(pitch_up, top, "pitch past its last value leaves the state unchanged");
+        assert_eq!(poses.coordinates(pitch_down), (7, 2, 7));
+        assert_eq!(poses.coordinates(yaw_up), (0, 3, 7));
+        assert_eq!(poses.coordinates(yaw_down), (6, 3, 7));
+        assert_eq!(poses.coordinates(roll_up), (7, 3, 0));
+        assert_eq!(poses.coordinates(roll_down), (7, 3, 6));
+        assert_eq!(poses.neighbours(poses.index(0, 0, 0))[1], poses.index(0, 0, 0));
+        assert_eq!(poses.angles(poses.index(2, 0, 1)), (90.0, -67.5, 45.0));
+    }
+
+    #[test]
+    fn goals_are_distinct_poses_shown_in_their_own_scenes() {
+        let world = preset("small").build().unwrap();
+        let stats = analysis::goal_states(&world);
+        assert_eq!((stats.min, stats.max, stats.goals_sharing), (1, 1, 0));
+        for goal in world.all_goals() {
+            let GoalInput::Image(goal_image) = world.goal_input(goal) else { panic!("image goals") };
+            let goal_state = world.observation(world.goal_states(goal)[0]);
+            let differing = goal_image.iter().zip(goal_state).filter(|(a, b)| a != b).count();
+            assert!(differing > goal_image.len() / 2, "goal {goal:?} is shown in the agent's own scene");
+        }
+    }
+
+    #[test]
+    fn the_layout_seed_decides_the_world_and_nothing_else_does() {
+        let base = preset("tiny");
+        let a = base.build().unwrap();
+        let b = base.build().unwrap();
+        let c = ObjectManipulationConfig { layout_seed: 1, ..base }.build().unwrap();
+        let goal_inputs =
+            |w: &GoalMdp| w.all_goals().map(|g| format!("{:?}", w.goal_input(g))).collect::<Vec<_>>();
+        let goal_states = |w: &GoalMdp| w.all_goals().map(|g| w.goal_states(g).to_vec()).collect::<Vec<_>>();
+        assert_eq!(goal_inputs(&a), goal_inputs(&b));
+        assert_eq!(goal_states(&a), goal_states(&b));
+        assert_ne!(goal_states(&a), goal_states(&c));
+        // The agent's own scene does not depend on the layout.
+        assert_eq!(a.observation(5), c.observation(5));
+    }
+
+    #[test]
+    fn every_goal_is_reachable_within_t_from_every_start() {
+        for name in ["small", "tiny"] {
+            let world = preset(name).build().unwrap();
+            let reach = analysis::reachability(&world);
+            assert!(reach.all_within_limit(), "{name}: {reach:?}");
+            assert_eq!(reach.histogram.iter().sum::<usize>(), world.num_goals() * (world.num_states() - 1));
+        }
+    }
+
+    #[test]
+    fn held_out_goals_are_split_off_the_goal_set() {
+        let world = ObjectManipulationConfig { held_out_goals: 3, ..preset("tiny") }.build().unwrap();
+        let (train, held_out) = (world.goals(GoalPool::Train), world.goals(GoalPool::HeldOut));
+        assert_eq!((train.len(), held_out.len()), (5, 3));
+        assert!(held_out.iter().all(|g| !train.contains(g)));
+    }
+
+    #[test]
+    fn sizes_that_cannot_work_are_refused_with_the_accepted_range() {
+        let error = |c: ObjectManipulationConfig| c.validate().unwrap_err().to_string();
+        let tiny = preset("tiny");
+        assert_eq!(
+            error(ObjectManipulationConfig { yaw_steps: 1, ..tiny.clone() }),
+            "yaw_steps = 1 cannot work: accepted 2 to 360"
+        );
+        assert_eq!(
+            error(ObjectManipulationConfig { image_height: 0, ..tiny.clone() }),
+            "image_height = 0 cannot work: accepted 8 to 512"
+        );
+        assert_eq!(
+            error(ObjectManipulationConfig { goals: 32, ..tiny.clone() }),
+            "goals = 32 cannot work: accepted 1 to 31 (fewer than the 32 states, so every goal has a start)"
+        );
+        assert_eq!(
+            error(ObjectManipulationConfig { held_out_goals: 8, ..tiny.clone() }),
+            "held_out_goals = 8 cannot work: accepted 0 to 7 (at least one of the 8 goals must be left for training)"
+        );
+        assert_eq!(
+            ObjectManipulationConfig::preset("huge").unwrap_err().to_string(),
+            "unknown preset 'huge' for object-manipulation (accepted: paper, small, tiny)"
+        );
+    }
+}
