@@ -5,6 +5,7 @@
 
 mod env_commands;
 mod overrides;
+mod train_command;
 
 use std::process::ExitCode;
 
@@ -26,6 +27,8 @@ enum Command {
         #[command(subcommand)]
         command: env_commands::EnvCommand,
     },
+    /// Train an agent on a benchmark; writes config.toml and metrics.csv into its run directory.
+    Train(train_command::TrainArgs),
 }
 
 const USER_ERROR: u8 = 2;
@@ -48,6 +51,7 @@ fn main() -> ExitCode {
     };
     let result = match cli.command {
         Command::Env { command } => env_commands::run(command),
+        Command::Train(args) => train_command::run(args),
     };
     match result {
         Ok(code) => code,

@@ -18,7 +18,7 @@ pub fn apply<T: Serialize + DeserializeOwned + Clone>(
         return Ok(config.clone());
     }
     let mut table = toml::Table::try_from(config).context("cannot represent the configuration as TOML")?;
-    let accepted = || table_keys(config, fixed);
+    let accepted = || keys(config, fixed).join(", ");
     for assignment in overrides {
         let Some((key, raw)) = assignment.split_once('=') else {
             bail!("--set '{assignment}' is not KEY=VALUE (accepted keys: {})", accepted());
@@ -36,15 +36,42 @@ pub fn apply<T: Serialize + DeserializeOwned + Clone>(
     Ok(table.try_into()?)
 }
 
+/// Splits `KEY=VALUE` overrides between two configs by the keys each has; a key that neither
+/// has is an error naming the keys of both.
+pub fn split<A: Serialize, B: Serialize>(
+    overrides: &[String],
+    (first, first_fixed): (&A, &[&str]),
+    (second, second_fixed): (&B, &[&str]),
+) -> Result<(Vec<String>, Vec<String>)> {
+    let (first_keys, second_keys) = (keys(first, first_fixed), keys(second, second_fixed));
+    let (mut to_first, mut to_second) = (Vec::new(), Vec::new());
+    for assignment in overrides {
+        let key = assignment.split_once('=').map_or(assignment.as_str(), |(key, _)| key.trim());
+        if first_keys.iter().any(|k| k == key) {
+            to_first.push(assignment.clone());
+        } else if second_keys.iter().any(|k| k == key) {
+            to_second.push(assignment.clone());
+        } else {
+            bail!(
+                "--set: unknown key '{key}' (accepted: {}, {})",
+                first_keys.join(", "),
+                second_keys.join(", ")
+            );
+        }
+    }
+    Ok((to_first, to_second))
+}
+
+/// The top-level keys of a config, less the `fixed` ones.
+fn keys<T: Serialize>(config: &T, fixed: &[&str]) -> Vec<String> {
+    toml::Table::try_from(config)
+        .map(|t| t.keys().filter(|k| !fixed.contains(&k.as_str())).cloned().collect())
+        .unwrap_or_default()
+}
+
 fn parse_value(raw: &str) -> toml::Value {
     toml::from_str::<toml::Table>(&format!("value = {raw}"))
         .ok()
         .and_then(|mut t| t.remove("value"))
         .unwrap_or_else(|| toml::Value::String(raw.to_string()))
-}
-
-fn table_keys<T: Serialize>(config: &T, fixed: &[&str]) -> String {
-    toml::Table::try_from(config)
-        .map(|t| t.keys().filter(|k| !fixed.contains(&k.as_str())).cloned().collect::<Vec<_>>().join(", "))
-        .unwrap_or_default()
 }

@@ -1,0 +1,585 @@
+//! The learning agent: the networks of one method, its target networks, its optimiser, its
+//! replay memory and its random generator, acting on and learning from batches of
+//! [`ObservationBatch`] — which carry observations, goal inputs and "reached", and nothing
+//! about the goal space.
+
+use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
+use burn::optim::grad_clipping::GradientClippingConfig;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::tensor::{Device, Int, Tensor, TensorData};
+use rand::{RngExt, SeedableRng};
+use rand_distr::StandardNormal;
+
+use pigoal_envs::{EnvSpec, EpisodeRng, GoalBatch, GoalForm, ObservationBatch};
+
+use crate::augment::augment;
+use crate::config::{AgentConfig, Method};
+use crate::methods::dqn::{self, Sampling, Transitions};
+use crate::methods::pi_goal::{self, Terms};
+use crate::methods::{NamedLoss, curl, ib, rad, vae};
+use crate::networks::{BilinearCritic, Decoder, GaussianEncoder, MIN_IMAGE_SIDE, QNetwork};
+use crate::replay::{GoalStateBatch, TrajectoryReplay, TransitionBatch};
+
+/// Every trained network of an agent; which optional ones exist depends on the method.
+#[derive(Module, Debug)]
+pub struct AgentNets {
+    /// κ, the policy's state encoder; absent when the policy shares ψ (`pi-goal-shared`).
+    pub state_encoder_kappa: Option<GaussianEncoder>,
+    /// φ, the goal encoder.
+    pub goal_encoder_phi: GaussianEncoder,
+    pub q_network: QNetwork,
+    /// ψ, PI-Goal's auxiliary state encoder, learned with Eq. (3).
+    pub state_encoder_psi: Option<GaussianEncoder>,
+    /// The InfoNCE critic of Eq. (3).
+    pub state_critic: Option<BilinearCritic>,
+    /// The InfoNCE critic of Eq. (4), or CURL's.
+    pub goal_critic: Option<BilinearCritic>,
+    /// The VAE's decoder.
+    pub decoder: Option<Decoder>,
+}
+
+impl AgentNets {
+    pub fn new(method: Method, spec: &EnvSpec, latent_dim: usize, device: &Device) -> Self {
+        let observation = GoalForm::Image(spec.observation);
+        let encoder = |form| GaussianEncoder::new(form, latent_dim, device);
+        let critic = || BilinearCritic::new(latent_dim, device);
+        let shared = method == Method::PiGoalShared;
+        Self {
+            state_encoder_kappa: (!shared).then(|| encoder(observation)),
+            goal_encoder_phi: encoder(spec.goal),
+            q_network: QNetwork::new(latent_dim, spec.num_actions, device),
+            state_encoder_psi: method.is_pi_goal().then(|| encoder(observation)),
+            state_critic: method.is_pi_goal().then(critic),
+            goal_critic: (method.is_pi_goal() || method == Method::Curl).then(critic),
+            decoder: (method == Method::Vae).then(|| Decoder::new(latent_dim, spec.goal, device)),
+        }
+    }
+
+    /// The encoder whose z_s the Q-network takes: κ, or ψ when shared.
+    pub fn policy_state_encoder(&self) -> &GaussianEncoder {
+        self.state_encoder_kappa.as_ref().or(self.state_encoder_psi.as_ref()).expect("κ or ψ exists")
+    }
+
+    /// Greedy actions: argmax_a Q(μ_κ(s), μ_φ(g)), one batched forward pass.
+    pub fn greedy_actions(&self, observations: Tensor<2>, goals: Tensor<2>) -> Vec<usize> {
+        let z_s = self.policy_state_encoder().forward(observations).mean;
+        let z = self.goal_encoder_phi.forward(goals).mean;
+        let actions = self.q_network.forward(z_s, z).argmax(1).into_data();
+        actions.iter::<i64>().map(|a| a as usize).collect()
+    }
+}
+
+/// Errors in setting up an agent for an environment.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum AgentError {
+    #[error(
+        "observations of {height}x{width} are too small for the convolutional encoder (accepted: at least {min}x{min})"
+    )]
+    ImageTooSmall { height: usize, width: usize, min: usize },
+    #[error("{0}")]
+    Config(String),
+    #[error("the agent was built for {expected} environments, the batch has {actual}")]
+    NumEnvs { expected: usize, actual: usize },
+}
+
+/// The losses of one gradient update, by name, and the mean Q(s, a).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct UpdateStats {
+    pub losses: Vec<(&'static str, f32)>,
+    pub q_mean: f32,
+}
+
+/// A DQN agent with the goal-representation method `method`.
+pub struct Agent {
+    method: Method,
+    config: AgentConfig,
+    spec: EnvSpec,
+    base_device: Device,
+    device: Device,
+    nets: AgentNets,
+    target: AgentNets,
+    curl_key_encoder: Option<GaussianEncoder>,
+    optimizer: ModuleOptimizer,
+    replay: TrajectoryReplay,
+    rng: EpisodeRng,
+    actions: Vec<usize>,
+    num_envs: usize,
+    env_steps: usize,
+    updates: usize,
+    total_steps: usize,
+    transitions: TransitionBatch,
+    goal_states: GoalStateBatch,
+}
+
+impl Agent {
+    /// Builds the agent for environments of `spec`, to train for `total_steps` env steps.
+    /// The networks are initialised from `seed` on `base_device`; every later random choice
+    /// (exploration, replay sampling, noise, augmentation) draws from the agent's own
+    /// generator, seeded from `seed` too.
+    pub fn new(
+        method: Method,
+        config: AgentConfig,
+        spec: EnvSpec,
+        base_device: Device,
+        seed: u64,
+        total_steps: usize,
+    ) -> Result<Self, AgentError> {
+        config.validate().map_err(AgentError::Config)?;
+        let too_small = |shape: pigoal_envs::ImageShape| shape.height.min(shape.width) < MIN_IMAGE_SIDE;
+        for shape in std::iter::once(spec.observation).chain(match spec.goal {
+            GoalForm::Image(shape) => Some(shape),
+            GoalForm::Vector { .. } => None,
+        }) {
+            if too_small(shape) {
+                return Err(AgentError::ImageTooSmall {
+                    height: shape.height,
+                    width: shape.width,
+                    min: MIN_IMAGE_SIDE,
+                });
+            }
+        }
+        base_device.seed(seed);
+        let device = base_device.clone().autodiff();
+        let nets = AgentNets::new(method, &spec, config.latent_dim, &device);
+        let target = nets.valid();
+        let curl_key_encoder = (method == Method::Curl).then(|| nets.goal_encoder_phi.valid());
+        let optimizer = AdamConfig::new()
+            .with_epsilon(config.adam_epsilon)
+            .with_grad_clipping(Some(GradientClippingConfig::Norm(config.max_grad_norm)))
+            .init();
+        let replay = TrajectoryReplay::new(
+            spec.observation.len(),
+            spec.goal,
+            config.num_envs,
+            config.replay_capacity,
+            config.goal_state_capacity,
+        );
+        let mut rng = EpisodeRng::seed_from_u64(seed);
+        rng.set_stream(0x5EED_A6E7);
+        Ok(Self {
+            method,
+            num_envs: config.num_envs,
+            actions: vec![0; config.num_envs],
+            config,
+            spec,
+            base_device,
+            device,
+            nets,
+            target,
+            curl_key_encoder,
+            optimizer,
+            replay,
+            rng,
+            env_steps: 0,
+            updates: 0,
+            total_steps,
+            transitions: TransitionBatch::default(),
+            goal_states: GoalStateBatch::default(),
+        })
+    }
+
+    pub fn method(&self) -> Method {
+        self.method
+    }
+
+    pub fn config(&self) -> &AgentConfig {
+        &self.config
+    }
+
+    pub fn nets(&self) -> &AgentNets {
+        &self.nets
+    }
+
+    pub fn env_steps(&self) -> usize {
+        self.env_steps
+    }
+
+    pub fn updates(&self) -> usize {
+        self.updates
+    }
+
+    pub fn replay(&self) -> &TrajectoryReplay {
+        &self.replay
+    }
+
+    /// The current exploration rate ε.
+    pub fn exploration_rate(&self) -> f64 {
+        self.config.exploration_rate(self.env_steps, self.total_steps)
+    }
+
+    /// Starts the trajectories of a freshly reset batch.
+    pub fn begin(&mut self, batch: &ObservationBatch) -> Result<(), AgentError> {
+        if batch.num_envs() != self.num_envs {
+            return Err(AgentError::NumEnvs { expected: self.num_envs, actual: batch.num_envs() });
+        }
+        for env in 0..self.num_envs {
+            self.replay.start_episode(env, batch.observation(env), batch.goal_input(env));
+        }
+        Ok(())
+    }
+
+    /// ε-greedy actions for the batch: one batched forward pass for the greedy ones.
+    pub fn act(&mut self, batch: &ObservationBatch) -> &[usize] {
+        let epsilon = self.exploration_rate();
+        let greedy = self.greedy(batch);
+        for (action, greedy) in self.actions.iter_mut().zip(greedy) {
+            *action = if self.rng.random_bool(epsilon) {
+                self.rng.random_range(0..self.spec.num_actions)
+            } else {
+                greedy
+            };
+        }
+        &self.actions
+    }
+
+    /// Greedy actions for a batch (evaluation).
+    pub fn greedy(&self, batch: &ObservationBatch) -> Vec<usize> {
+        let observations = pixels_to_tensor(batch.observations(), batch.num_envs(), &self.base_device);
+        let goals = match batch.goal_inputs() {
+            GoalBatch::Images(pixels) => pixels_to_tensor(pixels, batch.num_envs(), &self.base_device),
+            GoalBatch::Vectors(values) => Tensor::from_data(
+                TensorData::new(values.clone(), [batch.num_envs(), self.spec.goal.len()]),
+                &self.base_device,
+            ),
+        };
+        self.nets.valid().greedy_actions(observations, goals)
+    }
+
+    /// Records the step just taken with the last [`Self::act`] actions, whose results are in
+    /// `batch`, and runs the gradient updates that are due. Returns the last update's stats.
+    pub fn observe(&mut self, batch: &ObservationBatch) -> Option<UpdateStats> {
+        for env in 0..self.num_envs {
+            let done = batch.done(env);
+            let next = if done { batch.final_observation(env) } else { batch.observation(env) };
+            self.replay.record_step(env, self.actions[env], next, batch.reached(env), done);
+            if done {
+                self.replay.start_episode(env, batch.observation(env), batch.goal_input(env));
+            }
+        }
+        let before = self.env_steps;
+        self.env_steps += self.num_envs;
+        let mut stats = None;
+        let trained_steps = self.env_steps.saturating_sub(self.config.learning_starts);
+        while self.updates < trained_steps / self.config.train_frequency {
+            stats = Some(self.update());
+        }
+        if self.env_steps / self.config.target_update_interval > before / self.config.target_update_interval {
+            self.target = self.nets.valid();
+        }
+        stats
+    }
+
+    /// One gradient update of every network on fresh minibatches (Algorithm 1, lines 4–9).
+    pub fn update(&mut self) -> UpdateStats {
+        let (batch_size, d_z) = (self.config.batch_size, self.config.latent_dim);
+        let Self { replay, rng, transitions, goal_states, device, config, spec, method, .. } = self;
+        let method = *method;
+        replay.sample(batch_size, rng, transitions);
+        let td_goals = if method == Method::Rad {
+            rad::td_goal_view(&transitions.goals, spec.goal, config, rng)
+        } else {
+            transitions.goals.clone()
+        };
+        let goal_len = spec.goal.len();
+        let floats = |values: Vec<f32>, width: usize| {
+            Tensor::<2>::from_data(TensorData::new(values, [batch_size, width]), &*device)
+        };
+        let obs_len = spec.observation.len();
+        let batch = Transitions {
+            states: floats(transitions.states.clone(), obs_len),
+            next_states: floats(transitions.next_states.clone(), obs_len),
+            goals: floats(td_goals, goal_len),
+            actions: Tensor::<2, Int>::from_data(
+                TensorData::new(transitions.actions.clone(), [batch_size, 1]),
+                &*device,
+            ),
+            rewards: Tensor::from_data(TensorData::new(transitions.rewards.clone(), [batch_size]), &*device),
+            terminal: Tensor::from_data(
+                TensorData::new(transitions.terminal.clone(), [batch_size]),
+                &*device,
+            ),
+        };
+        let mut noise = |rows: usize| standard_normal(rng, rows, d_z, device);
+        let sampling = match method {
+            Method::Dqn | Method::Vae | Method::Rad | Method::Curl => Sampling { state: false, goal: false },
+            Method::PiGoalMean => Sampling { state: true, goal: false },
+            _ => Sampling { state: true, goal: true },
+        };
+        let (td, q_mean) =
+            dqn::td_loss(&self.nets, &self.target, &batch, sampling, config.gamma, config.double_dqn, || {
+                noise(batch_size)
+            });
+        let mut losses = vec![NamedLoss::new("td", td)];
+        let raw_goals = || floats(transitions.goals.clone(), goal_len);
+        match method {
+            Method::Dqn | Method::Rad => {}
+            Method::Ib => losses.push(ib::goal_infomin(&self.nets, raw_goals(), config.beta)),
+            Method::Vae => losses.extend(vae::reconstruction(
+                &self.nets,
+                raw_goals(),
+                config.vae_beta,
+                noise(batch_size),
+            )),
+            Method::Curl => {
+                let mut view = || {
+                    augment(
+                        &transitions.goals,
+                        spec.goal,
+                        config.augment_shift,
+                        config.augment_amplitude,
+                        rng,
+                    )
+                };
+                let (query, key) = (view(), view());
+                let key_encoder = self.curl_key_encoder.as_ref().expect("CURL has a key encoder");
+                losses.push(curl::contrastive(
+                    &self.nets,
+                    key_encoder,
+                    floats(query, goal_len),
+                    floats(key, goal_len),
+                ));
+            }
+            _ => {
+                let terms = Terms {
+                    beta: if method == Method::PiGoalNoInfomin { 0.0 } else { config.beta },
+                    infomax: method != Method::PiGoalNoInfomax,
+                };
+                losses.extend(pi_goal::state_bottleneck(
+                    &self.nets,
+                    batch.states.clone(),
+                    batch.next_states.clone(),
+                    terms,
+                    || noise(batch_size),
+                ));
+                if replay.goal_state_buffer().len() >= 2 {
+                    replay.goal_state_buffer().sample(batch_size, rng, goal_states);
+                    let pairs = goal_states.goal_states.len() / obs_len;
+                    let goals = Tensor::from_data(
+                        TensorData::new(goal_states.goals.clone(), [pairs, goal_len]),
+                        &*device,
+                    );
+                    let states = Tensor::from_data(
+                        TensorData::new(goal_states.goal_states.clone(), [pairs, obs_len]),
+                        &*device,
+                    );
+                    let mut noise = |rows: usize| standard_normal(rng, rows, d_z, device);
+                    losses
+                        .extend(pi_goal::goal_bottleneck(&self.nets, goals, states, terms, || noise(pairs)));
+                }
+            }
+        }
+        let total = losses.iter().map(|l| l.value.clone()).reduce(|a, b| a + b).expect("the TD loss");
+        let gradients = GradientsParams::from_grads(total.backward(), &self.nets);
+        let nets = std::mem::replace(&mut self.nets, AgentNets::new(method, &self.spec, 1, &self.device));
+        self.nets = self.optimizer.step(self.config.learning_rate, nets, gradients);
+        if let Some(key) = self.curl_key_encoder.take() {
+            self.curl_key_encoder =
+                Some(momentum_update(key, &self.nets.goal_encoder_phi.valid(), self.config.curl_momentum));
+        }
+        self.updates += 1;
+        UpdateStats {
+            losses: losses.into_iter().map(|l| (l.name, l.value.into_scalar::<f32>())).collect(),
+            q_mean: q_mean.into_scalar::<f32>(),
+        }
+    }
+}
+
+fn pixels_to_tensor(pixels: &[u8], rows: usize, device: &Device) -> Tensor<2> {
+    let values: Vec<f32> = pixels.iter().map(|&p| p as f32 / 255.0).collect();
+    let cols = values.len() / rows;
+    Tensor::from_data(TensorData::new(values, [rows, cols]), device)
+}
+
+/// ε ~ N(0, I), drawn from the agent's own generator so that checkpoints can carry it.
+fn standard_normal(rng: &mut EpisodeRng, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
+    let values: Vec<f32> = (0..rows * cols).map(|_| rng.sample(StandardNormal)).collect();
+    Tensor::from_data(TensorData::new(values, [rows, cols]), device)
+}
+
+/// k ← (1 − τ) k + τ q, parameter by parameter (both encoders have the same structure).
+fn momentum_update(key: GaussianEncoder, query: &GaussianEncoder, tau: f32) -> GaussianEncoder {
+    struct Collect(Vec<Tensor<1>>);
+    impl ModuleVisitor for Collect {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            let value = param.val();
+            let len = value.shape().num_elements();
+            self.0.push(value.reshape([len]));
+        }
+    }
+    struct Blend {
+        queries: std::vec::IntoIter<Tensor<1>>,
+        tau: f32,
+    }
+    impl ModuleMapper for Blend {
+        fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+            let query = self.queries.next().expect("same structure");
+            let tau = self.tau;
+            param.map(|key| {
+                let dims = key.dims();
+                key.mul_scalar(1.0 - tau) + query.reshape(dims).mul_scalar(tau)
+            })
+        }
+    }
+    let mut collect = Collect(Vec::new());
+    query.visit(&mut collect);
+    key.map(&mut Blend { queries: collect.0.into_iter(), tau })
+}
+
+#[cfg(test)]
+mod tests {
+    use burn::optim::GradientsParams;
+    use burn::tensor::{Distribution, Tensor};
+    use pigoal_envs::ImageShape;
+
+    use super::*;
+
+    const BATCH: usize = 4;
+
+    fn spec() -> EnvSpec {
+        let shape = ImageShape::new(36, 36);
+        EnvSpec { observation: shape, goal: GoalForm::Image(shape), num_actions: 6, max_steps: 10 }
+    }
+
+    fn device() -> Device {
+        let device = Device::flex();
+        device.seed(0);
+        device.autodiff()
+    }
+
+    fn uniform(rows: usize, cols: usize, device: &Device) -> Tensor<2> {
+        Tensor::random([rows, cols], Distribution::Uniform(0.0, 1.0), device)
+    }
+
+    fn transitions(device: &Device) -> Transitions {
+        let pixels = 36 * 36;
+        Transitions {
+            states: uniform(BATCH, pixels, device),
+            next_states: uniform(BATCH, pixels, device),
+            goals: uniform(BATCH, pixels, device),
+            actions: Tensor::<2, Int>::from_data(TensorData::new(vec![0i64, 1, 2, 3], [BATCH, 1]), device),
+            rewards: Tensor::from_data(TensorData::new(vec![1.0f32, 0.0, 0.0, 0.0], [BATCH]), device),
+            terminal: Tensor::from_data(TensorData::new(vec![1.0f32, 0.0, 0.0, 0.0], [BATCH]), device),
+        }
+    }
+
+    /// Which of the networks get a gradient from `loss`.
+    fn trained_by(nets: &AgentNets, loss: Tensor<1>) -> Vec<&'static str> {
+        let mut grads = loss.backward();
+        let mut trained = Vec::new();
+        let mut check = |name: &'static str, count: usize| {
+            if count > 0 {
+                trained.push(name);
+            }
+        };
+        if let Some(kappa) = &nets.state_encoder_kappa {
+            check("kappa", GradientsParams::from_module(&mut grads, kappa).len());
+        }
+        check("phi", GradientsParams::from_module(&mut grads, &nets.goal_encoder_phi).len());
+        check("q", GradientsParams::from_module(&mut grads, &nets.q_network).len());
+        if let Some(psi) = &nets.state_encoder_psi {
+            check("psi", GradientsParams::from_module(&mut grads, psi).len());
+        }
+        trained
+    }
+
+    fn noise(device: &Device) -> impl FnMut() -> Tensor<2> + '_ {
+        move || Tensor::random([BATCH, 8], Distribution::Normal(0.0, 1.0), device)
+    }
+
+    fn sum(losses: Vec<NamedLoss>) -> Tensor<1> {
+        losses.into_iter().map(|l| l.value).reduce(|a, b| a + b).unwrap()
+    }
+
+    #[test]
+    fn eq3_trains_only_psi() {
+        let device = device();
+        let nets = AgentNets::new(Method::PiGoal, &spec(), 8, &device);
+        let batch = transitions(&device);
+        let terms = Terms { beta: 0.01, infomax: true };
+        let loss =
+            sum(pi_goal::state_bottleneck(&nets, batch.states, batch.next_states, terms, noise(&device)));
+        assert_eq!(trained_by(&nets, loss), ["psi"]);
+    }
+
+    #[test]
+    fn eq4_trains_only_phi_with_psi_held_fixed() {
+        let device = device();
+        let nets = AgentNets::new(Method::PiGoal, &spec(), 8, &device);
+        let batch = transitions(&device);
+        let terms = Terms { beta: 0.01, infomax: true };
+        let loss = sum(pi_goal::goal_bottleneck(&nets, batch.goals, batch.states, terms, noise(&device)));
+        assert_eq!(trained_by(&nets, loss), ["phi"]);
+    }
+
+    #[test]
+    fn the_td_loss_trains_phi_kappa_and_q_but_not_psi() {
+        let device = device();
+        let nets = AgentNets::new(Method::PiGoal, &spec(), 8, &device);
+        let target = nets.valid();
+        let sampling = Sampling { state: true, goal: true };
+        let (loss, _) =
+            dqn::td_loss(&nets, &target, &transitions(&device), sampling, 0.99, false, noise(&device));
+        assert_eq!(trained_by(&nets, loss), ["kappa", "phi", "q"]);
+    }
+
+    #[test]
+    fn with_a_shared_state_encoder_the_td_loss_trains_psi_in_place_of_kappa() {
+        let device = device();
+        let nets = AgentNets::new(Method::PiGoalShared, &spec(), 8, &device);
+        assert!(nets.state_encoder_kappa.is_none());
+        let target = nets.valid();
+        let sampling = Sampling { state: true, goal: true };
+        let (loss, _) =
+            dqn::td_loss(&nets, &target, &transitions(&device), sampling, 0.99, true, noise(&device));
+        assert_eq!(trained_by(&nets, loss), ["phi", "q", "psi"]);
+    }
+
+    #[test]
+    fn each_method_builds_the_networks_it_needs_and_no_others() {
+        let device = device();
+        let has = |method| {
+            let nets = AgentNets::new(method, &spec(), 8, &device);
+            (
+                nets.state_encoder_psi.is_some(),
+                nets.state_critic.is_some(),
+                nets.goal_critic.is_some(),
+                nets.decoder.is_some(),
+            )
+        };
+        assert_eq!(has(Method::PiGoal), (true, true, true, false));
+        assert_eq!(has(Method::Dqn), (false, false, false, false));
+        assert_eq!(has(Method::Vae), (false, false, false, true));
+        assert_eq!(has(Method::Curl), (false, false, true, false));
+        assert_eq!(has(Method::Ib), (false, false, false, false));
+    }
+
+    #[test]
+    fn the_momentum_update_moves_the_key_encoder_part_way_to_the_query() {
+        let device = Device::flex();
+        device.seed(1);
+        let query = GaussianEncoder::new(GoalForm::Vector { dim: 3 }, 2, &device);
+        device.seed(2);
+        let key = GaussianEncoder::new(GoalForm::Vector { dim: 3 }, 2, &device);
+        let input = Tensor::<2>::from_data(TensorData::new(vec![0.5f32, -1.0, 2.0], [1, 3]), &device);
+        let (q, k) = (query.forward(input.clone()).mean, key.forward(input.clone()).mean);
+        let same = momentum_update(key.clone(), &query, 1.0).forward(input.clone()).mean;
+        let unchanged = momentum_update(key, &query, 0.0).forward(input).mean;
+        let close = |a: Tensor<2>, b: Tensor<2>| (a - b).abs().max().into_scalar::<f32>() < 1e-6;
+        assert!(close(same, q.clone()));
+        assert!(close(unchanged, k.clone()));
+        assert!(!close(q, k));
+    }
+
+    #[test]
+    fn tiny_images_are_refused_with_the_minimum() {
+        let shape = ImageShape::new(24, 24);
+        let spec =
+            EnvSpec { observation: shape, goal: GoalForm::Image(shape), num_actions: 6, max_steps: 10 };
+        let error =
+            Agent::new(Method::Dqn, AgentConfig::default(), spec, Device::flex(), 0, 100).err().unwrap();
+        assert_eq!(
+            error.to_string(),
+            "observations of 24x24 are too small for the convolutional encoder (accepted: at least 36x36)"
+        );
+    }
+}

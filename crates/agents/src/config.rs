@@ -1,0 +1,240 @@
+//! Every hyper-parameter of the agents, with its default and the reason for it, in one place.
+//!
+//! The paper fixes β (0.01, Fig. 5) and the use of DQN; it is silent on the rest. Where it is,
+//! we follow the closest published code: PI-SAC for d_z and the bottleneck, CURL for the
+//! bilinear critic and the momentum encoder, RAD for the augmentations, Stable-Baselines3's
+//! DQN for the optimiser and the schedule, scaled to the shorter runs of a 2-core CPU.
+
+use serde::{Deserialize, Serialize};
+
+/// The methods of section V: PI-Goal, the five baselines and the four ablations.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// PI-Goal: Eq. (3) for ψ, Eq. (4) for φ, DQN for φ, κ and Q (Algorithm 1).
+    PiGoal,
+    /// DQN alone: the goal encoder learns from the TD loss only.
+    Dqn,
+    /// VAE: the goal representation also reconstructs the goal input.
+    Vae,
+    /// RAD: the goal input is augmented in the TD loss.
+    Rad,
+    /// CURL: InfoNCE between two augmented views of the goal input, momentum key encoder.
+    Curl,
+    /// IB: KL of the goal representation to N(0, I) beside the TD loss.
+    Ib,
+    /// PI-Goal with a shared state encoder: the policy uses ψ in place of κ (Fig. 3b).
+    PiGoalShared,
+    /// PI-Goal (mean): the policy takes the mean of φ(g) (Fig. 6).
+    PiGoalMean,
+    /// PI-Goal without the infomin terms (β = 0) (Fig. 6).
+    PiGoalNoInfomin,
+    /// PI-Goal without the infomax terms (no InfoNCE) (Fig. 6).
+    PiGoalNoInfomax,
+}
+
+impl Method {
+    pub const ALL: [Method; 10] = [
+        Method::PiGoal,
+        Method::Dqn,
+        Method::Vae,
+        Method::Rad,
+        Method::Curl,
+        Method::Ib,
+        Method::PiGoalShared,
+        Method::PiGoalMean,
+        Method::PiGoalNoInfomin,
+        Method::PiGoalNoInfomax,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::PiGoal => "pi-goal",
+            Method::Dqn => "dqn",
+            Method::Vae => "vae",
+            Method::Rad => "rad",
+            Method::Curl => "curl",
+            Method::Ib => "ib",
+            Method::PiGoalShared => "pi-goal-shared",
+            Method::PiGoalMean => "pi-goal-mean",
+            Method::PiGoalNoInfomin => "pi-goal-no-infomin",
+            Method::PiGoalNoInfomax => "pi-goal-no-infomax",
+        }
+    }
+
+    /// Parses a method name; the error names the accepted ones.
+    pub fn parse(name: &str) -> Result<Self, String> {
+        Method::ALL.into_iter().find(|m| m.name() == name).ok_or_else(|| {
+            let accepted: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
+            format!("unknown method '{name}' (accepted: {})", accepted.join(", "))
+        })
+    }
+
+    /// The names of the losses the method logs, in order.
+    pub fn loss_names(self) -> &'static [&'static str] {
+        match self {
+            Method::Dqn | Method::Rad => &["td"],
+            Method::Ib => &["td", "goal_infomin"],
+            Method::Vae => &["td", "reconstruction", "vae_kl"],
+            Method::Curl => &["td", "curl_infonce"],
+            Method::PiGoalNoInfomax => &["td", "state_infomin", "goal_infomin"],
+            _ => &["td", "state_infomin", "state_infomax", "goal_infomin", "goal_infomax"],
+        }
+    }
+
+    /// Whether the method learns the PI-Goal auxiliary encoder ψ.
+    pub fn is_pi_goal(self) -> bool {
+        matches!(
+            self,
+            Method::PiGoal
+                | Method::PiGoalShared
+                | Method::PiGoalMean
+                | Method::PiGoalNoInfomin
+                | Method::PiGoalNoInfomax
+        )
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The agent's hyper-parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AgentConfig {
+    /// d_z, the dimension of every representation. 50, as PI-SAC.
+    pub latent_dim: usize,
+    /// β, the weight of the infomin terms of Eq. (3) and (4), and of IB's KL. 0.01, the
+    /// paper's best (Fig. 5) and PI-SAC's.
+    pub beta: f32,
+    /// Weight of the KL term of the VAE baseline, beside its mean squared reconstruction error.
+    pub vae_beta: f32,
+    /// Adam learning rate of every network. SB3 uses 1e-4 over millions of steps; 2.5e-4
+    /// learns faster in the short runs of the presets (Nature DQN's value).
+    pub learning_rate: f64,
+    /// Adam ε. PyTorch's 1e-8; burn's default would be 1e-5.
+    pub adam_epsilon: f32,
+    /// Gradient clipping by norm, as SB3's max_grad_norm = 10. burn clips each parameter
+    /// tensor's gradient to this norm, not the global norm of all of them.
+    pub max_grad_norm: f32,
+    /// Discount factor γ.
+    pub gamma: f32,
+    /// Minibatch size of every loss, and the number of InfoNCE candidates.
+    pub batch_size: usize,
+    /// Replay memory capacity, in frames (≈ transitions).
+    pub replay_capacity: usize,
+    /// Capacity of the goal-state buffer of (g, s_g) pairs.
+    pub goal_state_capacity: usize,
+    /// Environment steps before the first gradient update.
+    pub learning_starts: usize,
+    /// Environment steps per gradient update (SB3: 4).
+    pub train_frequency: usize,
+    /// Environment steps between copies of the online networks into the target networks.
+    pub target_update_interval: usize,
+    /// ε of the ε-greedy policy at the start, …
+    pub exploration_initial: f64,
+    /// … at the end, …
+    pub exploration_final: f64,
+    /// … reached linearly over this fraction of the training steps (SB3: 0.1).
+    pub exploration_fraction: f64,
+    /// Double DQN: the online network picks a', the target network values it.
+    pub double_dqn: bool,
+    /// Number of environments stepped in lock step.
+    pub num_envs: usize,
+    /// CURL: the key encoder follows the query encoder as k ← (1 − τ) k + τ q (CURL's τ).
+    pub curl_momentum: f32,
+    /// RAD and CURL: image goals are shifted by up to this many pixels (pad and random crop).
+    pub augment_shift: usize,
+    /// RAD and CURL: vector goals are scaled by a factor drawn uniformly from this range (RAD's).
+    pub augment_amplitude: (f32, f32),
+}
+
+impl Default for AgentConfig {
+    fn default() -> Self {
+        Self {
+            latent_dim: 50,
+            beta: 0.01,
+            vae_beta: 0.01,
+            learning_rate: 2.5e-4,
+            adam_epsilon: 1e-8,
+            max_grad_norm: 10.0,
+            gamma: 0.99,
+            batch_size: 64,
+            replay_capacity: 100_000,
+            goal_state_capacity: 10_000,
+            learning_starts: 1_000,
+            train_frequency: 4,
+            target_update_interval: 2_000,
+            exploration_initial: 1.0,
+            exploration_final: 0.05,
+            exploration_fraction: 0.1,
+            double_dqn: false,
+            num_envs: 8,
+            curl_momentum: 0.05,
+            augment_shift: 4,
+            augment_amplitude: (0.6, 1.4),
+        }
+    }
+}
+
+impl AgentConfig {
+    /// ε at `step` of a run of `total_steps`.
+    pub fn exploration_rate(&self, step: usize, total_steps: usize) -> f64 {
+        let span = (self.exploration_fraction * total_steps as f64).max(1.0);
+        let progress = (step as f64 / span).min(1.0);
+        self.exploration_initial + progress * (self.exploration_final - self.exploration_initial)
+    }
+
+    /// Checks the values that cannot work; the error names the key and the accepted range.
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = |key: &str, value: f64| {
+            if value > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{key} = {value} cannot work: accepted more than 0"))
+            }
+        };
+        let at_least = |key: &str, value: usize, min: usize| {
+            if value >= min {
+                Ok(())
+            } else {
+                Err(format!("{key} = {value} cannot work: accepted {min} or more"))
+            }
+        };
+        at_least("latent_dim", self.latent_dim, 1)?;
+        at_least("batch_size", self.batch_size, 2)?;
+        at_least("replay_capacity", self.replay_capacity, 2 * self.batch_size.max(self.num_envs))?;
+        at_least("goal_state_capacity", self.goal_state_capacity, 2)?;
+        at_least("train_frequency", self.train_frequency, 1)?;
+        at_least("target_update_interval", self.target_update_interval, 1)?;
+        at_least("num_envs", self.num_envs, 1)?;
+        positive("learning_rate", self.learning_rate)?;
+        positive("adam_epsilon", self.adam_epsilon as f64)?;
+        positive("max_grad_norm", self.max_grad_norm as f64)?;
+        if !(self.beta >= 0.0) || !(self.vae_beta >= 0.0) {
+            return Err(format!(
+                "beta = {} / vae_beta = {} cannot work: accepted 0 or more",
+                self.beta, self.vae_beta
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.gamma) || !(0.0..=1.0).contains(&self.curl_momentum) {
+            return Err(format!(
+                "gamma = {} / curl_momentum = {} cannot work: accepted 0 to 1",
+                self.gamma, self.curl_momentum
+            ));
+        }
+        for (key, value) in [
+            ("exploration_initial", self.exploration_initial),
+            ("exploration_final", self.exploration_final),
+            ("exploration_fraction", self.exploration_fraction),
+        ] {
+            if !(0.0..=1.0).contains(&value) {
+                return Err(format!("{key} = {value} cannot work: accepted 0 to 1"));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,24 @@
+//! The learning agents of pigoal: DQN [43] with PI-Goal goal representations (sections III-B,
+//! IV, Algorithm 1), the five baselines of section V-B and the ablations of V-C and V-E, on
+//! burn 0.22.
+//!
+//! - [`networks`]: stochastic encoders κ, φ, ψ, the Q-network, decoders, critics;
+//! - [`losses`]: KL, InfoNCE, Huber and the TD target;
+//! - [`methods`]: one file per method, with only its own losses;
+//! - [`replay`]: trajectories stored once, serving the TD loss, Eq. (3) and Eq. (4);
+//! - [`agent`]: acting and learning on batches of goal-conditioned environments;
+//! - [`config`]: every hyper-parameter with its default and its reason.
+//!
+//! The agent sees what [`pigoal_envs::ObservationBatch`] carries — observations, goal inputs,
+//! "reached" and "truncated" — and identifies goal states only of the goals it was commanded.
+
+pub mod agent;
+pub mod augment;
+pub mod config;
+pub mod losses;
+pub mod methods;
+pub mod networks;
+pub mod replay;
+
+pub use agent::{Agent, AgentError, AgentNets, UpdateStats};
+pub use config::{AgentConfig, Method};

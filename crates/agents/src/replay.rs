@@ -1,0 +1,390 @@
+//! The replay memory: whole trajectories, stored once, as the sources of every loss.
+//!
+//! One memory serves the TD loss (s, a, r, s'), the temporally adjacent pairs (s_t, s_{t+1})
+//! of Eq. (3) and — through the goal-state buffer — the (g, s_g) pairs of Eq. (4). Each frame
+//! is stored once as `u8` and linked to the next frame of its trajectory, so there is no
+//! separate copy of next observations; each episode's goal input is stored once, not per step.
+//! Frames live in a ring: when a frame is overwritten, the transitions that pointed at it are
+//! recognised as stale by a write stamp and never sampled.
+
+use rand::RngExt;
+use rand::seq::index;
+
+use pigoal_envs::{EpisodeRng, GoalForm, GoalInput};
+
+const NO_ACTION: u8 = u8::MAX;
+
+/// Goal inputs, one row per entry: pixels for image goals, floats for vector goals.
+#[derive(Clone, Debug)]
+enum GoalRows {
+    Pixels(Vec<u8>),
+    Floats(Vec<f32>),
+}
+
+impl GoalRows {
+    fn new(form: GoalForm, rows: usize) -> Self {
+        match form {
+            GoalForm::Image(_) => GoalRows::Pixels(Vec::with_capacity(rows.min(4096) * form.len())),
+            GoalForm::Vector { .. } => GoalRows::Floats(Vec::with_capacity(rows.min(4096) * form.len())),
+        }
+    }
+
+    /// Writes `goal` at `row`, growing the storage by one row when `row` is the next new one.
+    fn put(&mut self, row: usize, goal: GoalInput<'_>) {
+        match (self, goal) {
+            (GoalRows::Pixels(rows), GoalInput::Image(goal)) => put_row(rows, row, goal),
+            (GoalRows::Floats(rows), GoalInput::Vector(goal)) => put_row(rows, row, goal),
+            _ => panic!("a goal input of another form than the memory's"),
+        }
+    }
+
+    /// Appends row `row` as network input: pixels scaled to [0, 1], vectors as they are.
+    fn read_into(&self, row: usize, len: usize, out: &mut Vec<f32>) {
+        match self {
+            GoalRows::Pixels(rows) => out.extend(rows[row * len..][..len].iter().map(|&p| p as f32 / 255.0)),
+            GoalRows::Floats(rows) => out.extend_from_slice(&rows[row * len..][..len]),
+        }
+    }
+}
+
+fn put_row<T: Copy>(rows: &mut Vec<T>, row: usize, value: &[T]) {
+    let len = value.len();
+    if rows.len() == row * len {
+        rows.extend_from_slice(value);
+    } else {
+        rows[row * len..][..len].copy_from_slice(value);
+    }
+}
+
+/// One stored frame and, once the next frame of its trajectory is in, the step out of it.
+#[derive(Clone, Copy, Debug)]
+struct Slot {
+    /// When the frame was written (count of frames before it); tells stale links apart.
+    stamp: u64,
+    /// The episode's row in the goal store.
+    episode: u32,
+    /// The action taken from this frame, or `NO_ACTION` for the last frame of a trajectory.
+    action: u8,
+    /// The step reached the commanded goal: reward 1, terminal.
+    reached: bool,
+    next: u32,
+    next_stamp: u64,
+}
+
+/// Where an environment's running trajectory ends in the ring.
+#[derive(Clone, Copy, Debug)]
+struct Cursor {
+    slot: u32,
+    stamp: u64,
+    episode: u32,
+}
+
+/// Sampled transitions as network inputs, in reused buffers.
+#[derive(Clone, Debug, Default)]
+pub struct TransitionBatch {
+    /// s_t, [batch × H·W] in [0, 1].
+    pub states: Vec<f32>,
+    /// s_{t+1}, the next frame of the same trajectory.
+    pub next_states: Vec<f32>,
+    /// The episode's goal input g.
+    pub goals: Vec<f32>,
+    pub actions: Vec<i64>,
+    /// 1 where the step reached the commanded goal, else 0 (Eq. 1).
+    pub rewards: Vec<f32>,
+    /// 1 where the step ended the episode by success; truncation is not terminal.
+    pub terminal: Vec<f32>,
+}
+
+/// Sampled (g, s_g) pairs of episodes that reached their commanded goal.
+#[derive(Clone, Debug, Default)]
+pub struct GoalStateBatch {
+    pub goals: Vec<f32>,
+    pub goal_states: Vec<f32>,
+}
+
+/// The replay memory of trajectories, with its goal-state buffer.
+pub struct TrajectoryReplay {
+    obs_len: usize,
+    goal_len: usize,
+    capacity: usize,
+    frames: Vec<u8>,
+    slots: Vec<Slot>,
+    frames_written: u64,
+    episode_goals: GoalRows,
+    episode_capacity: usize,
+    episodes_written: u64,
+    cursors: Vec<Option<Cursor>>,
+    goal_state_buffer: GoalStateBuffer,
+}
+
+impl TrajectoryReplay {
+    /// A memory of `capacity` frames (≈ transitions) for `num_envs` environments, and a
+    /// goal-state buffer of `goal_state_capacity` pairs. Storage grows as it fills.
+    pub fn new(
+        obs_len: usize,
+        goal: GoalForm,
+        num_envs: usize,
+        capacity: usize,
+        goal_state_capacity: usize,
+    ) -> Self {
+        // Every episode has at least two frames (s_0 and s_1), so half as many goal rows as
+        // frames always covers the episodes still in the ring.
+        let episode_capacity = capacity.div_ceil(2) + num_envs;
+        Self {
+            obs_len,
+            goal_len: goal.len(),
+            capacity,
+            frames: Vec::new(),
+            slots: Vec::new(),
+            frames_written: 0,
+            episode_goals: GoalRows::new(goal, episode_capacity),
+            episode_capacity,
+            episodes_written: 0,
+            cursors: vec![None; num_envs],
+            goal_state_buffer: GoalStateBuffer::new(obs_len, goal, goal_state_capacity),
+        }
+    }
+
+    /// Begins environment `env`'s trajectory with its first observation and goal input.
+    pub fn start_episode(&mut self, env: usize, observation: &[u8], goal: GoalInput<'_>) {
+        let episode = (self.episodes_written % self.episode_capacity as u64) as u32;
+        self.episodes_written += 1;
+        self.episode_goals.put(episode as usize, goal);
+        let slot = self.write_frame(observation, episode);
+        self.cursors[env] = Some(Cursor { slot, stamp: self.slots[slot as usize].stamp, episode });
+    }
+
+    /// Records environment `env`'s step: `action` led to `next_observation`, which
+    /// `reached` the commanded goal or not. A step that ends the episode closes the trajectory.
+    pub fn record_step(
+        &mut self,
+        env: usize,
+        action: usize,
+        next_observation: &[u8],
+        reached: bool,
+        done: bool,
+    ) {
+        let cursor = self.cursors[env].expect("record_step before start_episode");
+        let next = self.write_frame(next_observation, cursor.episode);
+        let next_stamp = self.slots[next as usize].stamp;
+        let slot = &mut self.slots[cursor.slot as usize];
+        // The frame the step leaves from may have been overwritten meanwhile (a ring shorter
+        // than the trajectory): then there is nothing to link.
+        if slot.stamp == cursor.stamp {
+            *slot = Slot { action: action as u8, reached, next, next_stamp, ..*slot };
+        }
+        if reached {
+            self.goal_state_buffer.push_from(&self.episode_goals, cursor.episode as usize, next_observation);
+        }
+        self.cursors[env] =
+            if done { None } else { Some(Cursor { slot: next, stamp: next_stamp, episode: cursor.episode }) };
+    }
+
+    /// Transitions that can be sampled now (frames with a step out of them, roughly).
+    pub fn len(&self) -> usize {
+        self.slots.len().saturating_sub(self.cursors.len())
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub fn goal_state_buffer(&self) -> &GoalStateBuffer {
+        &self.goal_state_buffer
+    }
+
+    /// Samples `batch_size` transitions uniformly (with replacement) into `out`.
+    pub fn sample(&self, batch_size: usize, rng: &mut EpisodeRng, out: &mut TransitionBatch) {
+        assert!(!self.is_empty(), "sampling from an empty replay memory");
+        out.states.clear();
+        out.next_states.clear();
+        out.goals.clear();
+        out.actions.clear();
+        out.rewards.clear();
+        out.terminal.clear();
+        while out.actions.len() < batch_size {
+            let index = rng.random_range(0..self.slots.len());
+            let slot = self.slots[index];
+            let linked = slot.action != NO_ACTION && self.slots[slot.next as usize].stamp == slot.next_stamp;
+            if !linked {
+                continue;
+            }
+            push_pixels(&mut out.states, self.frame(index));
+            push_pixels(&mut out.next_states, self.frame(slot.next as usize));
+            self.episode_goals.read_into(slot.episode as usize, self.goal_len, &mut out.goals);
+            out.actions.push(slot.action as i64);
+            out.rewards.push(if slot.reached { 1.0 } else { 0.0 });
+            out.terminal.push(if slot.reached { 1.0 } else { 0.0 });
+        }
+    }
+
+    fn frame(&self, slot: usize) -> &[u8] {
+        &self.frames[slot * self.obs_len..][..self.obs_len]
+    }
+
+    fn write_frame(&mut self, observation: &[u8], episode: u32) -> u32 {
+        let index = (self.frames_written % self.capacity as u64) as usize;
+        let slot = Slot {
+            stamp: self.frames_written,
+            episode,
+            action: NO_ACTION,
+            reached: false,
+            next: 0,
+            next_stamp: 0,
+        };
+        self.frames_written += 1;
+        put_row(&mut self.frames, index, observation);
+        if index == self.slots.len() {
+            self.slots.push(slot);
+        } else {
+            self.slots[index] = slot;
+        }
+        index as u32
+    }
+}
+
+fn push_pixels(out: &mut Vec<f32>, pixels: &[u8]) {
+    out.extend(pixels.iter().map(|&p| p as f32 / 255.0));
+}
+
+/// (g, s_g) pairs: the goal input of an episode that reached its commanded goal, and the goal
+/// state where it did. The agent learns goal states only of commanded goals (section IV-D).
+pub struct GoalStateBuffer {
+    obs_len: usize,
+    goal_len: usize,
+    capacity: usize,
+    goals: GoalRows,
+    goal_states: Vec<u8>,
+    written: usize,
+}
+
+impl GoalStateBuffer {
+    fn new(obs_len: usize, goal: GoalForm, capacity: usize) -> Self {
+        Self {
+            obs_len,
+            goal_len: goal.len(),
+            capacity,
+            goals: GoalRows::new(goal, capacity),
+            goal_states: Vec::new(),
+            written: 0,
+        }
+    }
+
+    fn push_from(&mut self, episode_goals: &GoalRows, row: usize, goal_state: &[u8]) {
+        let index = self.written % self.capacity;
+        self.written += 1;
+        match (&mut self.goals, episode_goals) {
+            (GoalRows::Pixels(own), GoalRows::Pixels(rows)) => {
+                put_row(own, index, &rows[row * self.goal_len..][..self.goal_len])
+            }
+            (GoalRows::Floats(own), GoalRows::Floats(rows)) => {
+                put_row(own, index, &rows[row * self.goal_len..][..self.goal_len])
+            }
+            _ => unreachable!("both stores are built from the same goal form"),
+        }
+        put_row(&mut self.goal_states, index, goal_state);
+    }
+
+    /// Pairs stored now.
+    pub fn len(&self) -> usize {
+        self.written.min(self.capacity)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Samples min(`batch_size`, len) distinct pairs into `out`.
+    pub fn sample(&self, batch_size: usize, rng: &mut EpisodeRng, out: &mut GoalStateBatch) {
+        out.goals.clear();
+        out.goal_states.clear();
+        for i in index::sample(rng, self.len(), batch_size.min(self.len())) {
+            self.goals.read_into(i, self.goal_len, &mut out.goals);
+            push_pixels(&mut out.goal_states, &self.goal_states[i * self.obs_len..][..self.obs_len]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+
+    use super::*;
+
+    /// One-pixel frames that encode (episode, step) as 10·episode + step.
+    fn frame(episode: u8, step: u8) -> [u8; 1] {
+        [10 * episode + step]
+    }
+
+    fn decode(value: f32) -> u8 {
+        (value * 255.0).round() as u8
+    }
+
+    /// Two environments: episode e of env 0 reaches its goal after 3 steps; env 1's is
+    /// truncated after 4. Goal inputs are the episode number.
+    fn filled(capacity: usize) -> TrajectoryReplay {
+        let mut replay = TrajectoryReplay::new(1, GoalForm::Vector { dim: 1 }, 2, capacity, 16);
+        for round in 0..3u8 {
+            let (a, b) = (2 * round, 2 * round + 1);
+            replay.start_episode(0, &frame(a, 0), GoalInput::Vector(&[a as f32]));
+            replay.start_episode(1, &frame(b, 0), GoalInput::Vector(&[b as f32]));
+            for step in 1..=4u8 {
+                if step <= 3 {
+                    replay.record_step(0, step as usize, &frame(a, step), step == 3, step == 3);
+                }
+                replay.record_step(1, step as usize, &frame(b, step), false, step == 4);
+            }
+        }
+        replay
+    }
+
+    #[test]
+    fn sampled_transitions_are_consecutive_frames_of_one_trajectory() {
+        let replay = filled(1000);
+        let mut batch = TransitionBatch::default();
+        replay.sample(500, &mut EpisodeRng::seed_from_u64(0), &mut batch);
+        for i in 0..500 {
+            let (state, next) = (decode(batch.states[i]), decode(batch.next_states[i]));
+            let (episode, step) = (state / 10, state % 10);
+            assert_eq!(next, state + 1, "s' follows s in its own trajectory");
+            assert_eq!(batch.goals[i], episode as f32, "the goal is the episode's");
+            assert_eq!(batch.actions[i], step as i64 + 1);
+            let reached = episode % 2 == 0 && step + 1 == 3;
+            assert_eq!((batch.rewards[i], batch.terminal[i]), if reached { (1.0, 1.0) } else { (0.0, 0.0) });
+        }
+    }
+
+    #[test]
+    fn only_reached_goals_enter_the_goal_state_buffer() {
+        let replay = filled(1000);
+        assert_eq!(replay.goal_state_buffer().len(), 3);
+        let mut pairs = GoalStateBatch::default();
+        replay.goal_state_buffer().sample(8, &mut EpisodeRng::seed_from_u64(0), &mut pairs);
+        assert_eq!(pairs.goals.len(), 3, "no more pairs than stored, each once");
+        for (goal, state) in pairs.goals.iter().zip(&pairs.goal_states) {
+            assert_eq!(decode(*state), 10 * (*goal as u8) + 3, "s_g is the frame where the goal was reached");
+        }
+    }
+
+    #[test]
+    fn overwritten_frames_are_never_sampled_as_next_states() {
+        // 7 frames of ring for 27 written: most links are stale.
+        let replay = filled(7);
+        let mut batch = TransitionBatch::default();
+        replay.sample(300, &mut EpisodeRng::seed_from_u64(3), &mut batch);
+        for i in 0..300 {
+            assert_eq!(decode(batch.next_states[i]), decode(batch.states[i]) + 1);
+        }
+    }
+
+    #[test]
+    fn storage_holds_each_frame_once_and_each_goal_once_per_episode() {
+        let replay = filled(1000);
+        // 3 rounds × (4 + 5 frames); 6 episodes' goals.
+        assert_eq!(replay.frames.len(), 27);
+        match &replay.episode_goals {
+            GoalRows::Floats(rows) => assert_eq!(rows.len(), 6),
+            GoalRows::Pixels(_) => unreachable!(),
+        }
+    }
+}

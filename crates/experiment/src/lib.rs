@@ -1,0 +1,13 @@
+//! Training and evaluation: the loop of Algorithm 1 over vectorised environments, greedy
+//! evaluation on fixed, seeded episodes, and the metrics of a run.
+//!
+//! The agent gets only the agent-side [`pigoal_envs::ObservationBatch`]; episode records with
+//! goal ids stay on this side, for success rates.
+
+mod evaluate;
+mod metrics;
+mod train;
+
+pub use evaluate::{Evaluation, evaluate};
+pub use metrics::{MetricsRow, MetricsWriter};
+pub use train::{TrainError, TrainSpec, train};
