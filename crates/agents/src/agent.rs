@@ -69,6 +69,8 @@ impl AgentNets {
     }
 }
 
+static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// Errors in setting up an agent for an environment.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum AgentError {
@@ -138,9 +140,14 @@ impl Agent {
                 });
             }
         }
-        base_device.seed(seed);
         let device = base_device.clone().autodiff();
-        let nets = AgentNets::new(method, &spec, config.latent_dim, &device);
+        let nets = {
+            // burn's generator is one per process: seeding and initialising under one lock
+            // keeps the initial weights a function of `seed` when agents are built in parallel.
+            let _guard = INIT_LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+            base_device.seed(seed);
+            AgentNets::new(method, &spec, config.latent_dim, &device)
+        };
         let target = nets.valid();
         let curl_key_encoder = (method == Method::Curl).then(|| nets.goal_encoder_phi.valid());
         let optimizer = AdamConfig::new()
@@ -300,10 +307,14 @@ impl Agent {
             ),
         };
         let mut noise = |rows: usize| standard_normal(rng, rows, d_z, device);
+        // The policy's z_s is κ's mean: the methods differ in the goal representation, and
+        // noise in z_s would only slow the TD loss. z is sampled where the method's goal
+        // representation is stochastic by design (PI-Goal and its variants but "mean", IB).
         let sampling = match method {
-            Method::Dqn | Method::Vae | Method::Rad | Method::Curl => Sampling { state: false, goal: false },
-            Method::PiGoalMean => Sampling { state: true, goal: false },
-            _ => Sampling { state: true, goal: true },
+            Method::Dqn | Method::Vae | Method::Rad | Method::Curl | Method::PiGoalMean => {
+                Sampling { state: false, goal: false }
+            }
+            _ => Sampling { state: false, goal: true },
         };
         let (td, q_mean) =
             dqn::td_loss(&self.nets, &self.target, &batch, sampling, config.gamma, config.double_dqn, || {

@@ -112,8 +112,8 @@ pub struct AgentConfig {
     pub beta: f32,
     /// Weight of the KL term of the VAE baseline, beside its mean squared reconstruction error.
     pub vae_beta: f32,
-    /// Adam learning rate of every network. SB3 uses 1e-4 over millions of steps; 2.5e-4
-    /// learns faster in the short runs of the presets (Nature DQN's value).
+    /// Adam learning rate of every network. SB3 uses 1e-4 over millions of steps; the short
+    /// runs a 2-core CPU affords learn with 1e-3 (measured on Object Manipulation `tiny`).
     pub learning_rate: f64,
     /// Adam ε. PyTorch's 1e-8; burn's default would be 1e-5.
     pub adam_epsilon: f32,
@@ -122,7 +122,8 @@ pub struct AgentConfig {
     pub max_grad_norm: f32,
     /// Discount factor γ.
     pub gamma: f32,
-    /// Minibatch size of every loss, and the number of InfoNCE candidates.
+    /// Minibatch size of every loss, and the number of InfoNCE candidates. 32, as SB3's DQN:
+    /// an update's cost grows with it, and updates are what a CPU run spends its time on.
     pub batch_size: usize,
     /// Replay memory capacity, in frames (≈ transitions).
     pub replay_capacity: usize,
@@ -130,9 +131,10 @@ pub struct AgentConfig {
     pub goal_state_capacity: usize,
     /// Environment steps before the first gradient update.
     pub learning_starts: usize,
-    /// Environment steps per gradient update (SB3: 4).
+    /// Environment steps per gradient update (SB3: 4; 2 learns sooner in short runs).
     pub train_frequency: usize,
-    /// Environment steps between copies of the online networks into the target networks.
+    /// Environment steps between copies of the online networks into the target networks
+    /// (SB3: 10,000 over millions of steps; scaled to runs of tens of thousands).
     pub target_update_interval: usize,
     /// ε of the ε-greedy policy at the start, …
     pub exploration_initial: f64,
@@ -158,16 +160,16 @@ impl Default for AgentConfig {
             latent_dim: 50,
             beta: 0.01,
             vae_beta: 0.01,
-            learning_rate: 2.5e-4,
+            learning_rate: 1e-3,
             adam_epsilon: 1e-8,
             max_grad_norm: 10.0,
             gamma: 0.99,
-            batch_size: 64,
+            batch_size: 32,
             replay_capacity: 100_000,
             goal_state_capacity: 10_000,
-            learning_starts: 1_000,
-            train_frequency: 4,
-            target_update_interval: 2_000,
+            learning_starts: 500,
+            train_frequency: 2,
+            target_update_interval: 500,
             exploration_initial: 1.0,
             exploration_final: 0.05,
             exploration_fraction: 0.1,
@@ -214,7 +216,8 @@ impl AgentConfig {
         positive("learning_rate", self.learning_rate)?;
         positive("adam_epsilon", self.adam_epsilon as f64)?;
         positive("max_grad_norm", self.max_grad_norm as f64)?;
-        if !(self.beta >= 0.0) || !(self.vae_beta >= 0.0) {
+        let non_negative = |value: f32| value.is_finite() && value >= 0.0;
+        if !non_negative(self.beta) || !non_negative(self.vae_beta) {
             return Err(format!(
                 "beta = {} / vae_beta = {} cannot work: accepted 0 or more",
                 self.beta, self.vae_beta

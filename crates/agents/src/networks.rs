@@ -88,7 +88,9 @@ impl MlpTorso {
     }
 }
 
+/// The trunk for the input's form: convolutional for images, an MLP for vectors.
 #[derive(Module, Debug)]
+#[allow(clippy::large_enum_variant)] // one per encoder, built once: boxing would buy nothing
 pub enum Torso {
     Conv(ConvTorso),
     Mlp(MlpTorso),

@@ -10,4 +10,4 @@ mod train;
 
 pub use evaluate::{Evaluation, evaluate};
 pub use metrics::{MetricsRow, MetricsWriter};
-pub use train::{TrainError, TrainSpec, train};
+pub use train::{EVAL_SEED, TrainError, TrainSpec, train};

@@ -34,16 +34,16 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Environment steps to train for.
-    #[arg(long, default_value_t = 20_000)]
+    #[arg(long, default_value_t = 5_000)]
     steps: usize,
     /// Run directory: gets config.toml and metrics.csv [default: runs/ENV-PRESET-METHOD-sSEED].
     #[arg(long)]
     out: Option<PathBuf>,
     /// Environment steps between metrics rows.
-    #[arg(long, default_value_t = 2_000)]
+    #[arg(long, default_value_t = 1_000)]
     log_interval: usize,
     /// Environment steps between greedy evaluations.
-    #[arg(long, default_value_t = 10_000)]
+    #[arg(long, default_value_t = 1_000)]
     eval_interval: usize,
     /// Greedy evaluation episodes.
     #[arg(long, default_value_t = 200)]
