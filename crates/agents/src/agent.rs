@@ -98,7 +98,8 @@ pub struct Agent {
     spec: EnvSpec,
     base_device: Device,
     device: Device,
-    nets: AgentNets,
+    /// Taken out only while the optimiser steps, so it can update the weights in place.
+    nets: Option<AgentNets>,
     target: AgentNets,
     curl_key_encoder: Option<GaussianEncoder>,
     optimizer: ModuleOptimizer,
@@ -171,7 +172,7 @@ impl Agent {
             spec,
             base_device,
             device,
-            nets,
+            nets: Some(nets),
             target,
             curl_key_encoder,
             optimizer,
@@ -194,7 +195,7 @@ impl Agent {
     }
 
     pub fn nets(&self) -> &AgentNets {
-        &self.nets
+        self.nets.as_ref().expect("the networks are back after each update")
     }
 
     pub fn env_steps(&self) -> usize {
@@ -249,7 +250,7 @@ impl Agent {
                 &self.base_device,
             ),
         };
-        self.nets.valid().greedy_actions(observations, goals)
+        self.nets().valid().greedy_actions(observations, goals)
     }
 
     /// Records the step just taken with the last [`Self::act`] actions, whose results are in
@@ -271,7 +272,7 @@ impl Agent {
             stats = Some(self.update());
         }
         if self.env_steps / self.config.target_update_interval > before / self.config.target_update_interval {
-            self.target = self.nets.valid();
+            self.target = self.nets().valid();
         }
         stats
     }
@@ -279,6 +280,7 @@ impl Agent {
     /// One gradient update of every network on fresh minibatches (Algorithm 1, lines 4–9).
     pub fn update(&mut self) -> UpdateStats {
         let (batch_size, d_z) = (self.config.batch_size, self.config.latent_dim);
+        let nets = self.nets.as_ref().expect("the networks are back after each update");
         let Self { replay, rng, transitions, goal_states, device, config, spec, method, .. } = self;
         let method = *method;
         replay.sample(batch_size, rng, transitions);
@@ -317,20 +319,17 @@ impl Agent {
             _ => Sampling { state: false, goal: true },
         };
         let (td, q_mean) =
-            dqn::td_loss(&self.nets, &self.target, &batch, sampling, config.gamma, config.double_dqn, || {
+            dqn::td_loss(nets, &self.target, &batch, sampling, config.gamma, config.double_dqn, || {
                 noise(batch_size)
             });
         let mut losses = vec![NamedLoss::new("td", td)];
         let raw_goals = || floats(transitions.goals.clone(), goal_len);
         match method {
             Method::Dqn | Method::Rad => {}
-            Method::Ib => losses.push(ib::goal_infomin(&self.nets, raw_goals(), config.beta)),
-            Method::Vae => losses.extend(vae::reconstruction(
-                &self.nets,
-                raw_goals(),
-                config.vae_beta,
-                noise(batch_size),
-            )),
+            Method::Ib => losses.push(ib::goal_infomin(nets, raw_goals(), config.beta)),
+            Method::Vae => {
+                losses.extend(vae::reconstruction(nets, raw_goals(), config.vae_beta, noise(batch_size)))
+            }
             Method::Curl => {
                 let mut view = || {
                     augment(
@@ -344,7 +343,7 @@ impl Agent {
                 let (query, key) = (view(), view());
                 let key_encoder = self.curl_key_encoder.as_ref().expect("CURL has a key encoder");
                 losses.push(curl::contrastive(
-                    &self.nets,
+                    nets,
                     key_encoder,
                     floats(query, goal_len),
                     floats(key, goal_len),
@@ -356,7 +355,7 @@ impl Agent {
                     infomax: method != Method::PiGoalNoInfomax,
                 };
                 losses.extend(pi_goal::state_bottleneck(
-                    &self.nets,
+                    nets,
                     batch.states.clone(),
                     batch.next_states.clone(),
                     terms,
@@ -374,18 +373,17 @@ impl Agent {
                         &*device,
                     );
                     let mut noise = |rows: usize| standard_normal(rng, rows, d_z, device);
-                    losses
-                        .extend(pi_goal::goal_bottleneck(&self.nets, goals, states, terms, || noise(pairs)));
+                    losses.extend(pi_goal::goal_bottleneck(nets, goals, states, terms, || noise(pairs)));
                 }
             }
         }
         let total = losses.iter().map(|l| l.value.clone()).reduce(|a, b| a + b).expect("the TD loss");
-        let gradients = GradientsParams::from_grads(total.backward(), &self.nets);
-        let nets = std::mem::replace(&mut self.nets, AgentNets::new(method, &self.spec, 1, &self.device));
-        self.nets = self.optimizer.step(self.config.learning_rate, nets, gradients);
+        let gradients = GradientsParams::from_grads(total.backward(), nets);
+        let nets = self.nets.take().expect("the networks are back after each update");
+        self.nets = Some(self.optimizer.step(self.config.learning_rate, nets, gradients));
         if let Some(key) = self.curl_key_encoder.take() {
             self.curl_key_encoder =
-                Some(momentum_update(key, &self.nets.goal_encoder_phi.valid(), self.config.curl_momentum));
+                Some(momentum_update(key, &self.nets().goal_encoder_phi.valid(), self.config.curl_momentum));
         }
         self.updates += 1;
         UpdateStats {

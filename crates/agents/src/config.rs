@@ -241,3 +241,47 @@ impl AgentConfig {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn method_names_round_trip_and_unknown_ones_list_the_accepted() {
+        for method in Method::ALL {
+            assert_eq!(Method::parse(method.name()), Ok(method));
+        }
+        let error = Method::parse("sac").unwrap_err();
+        assert!(
+            error.starts_with(
+                "unknown method 'sac' (accepted: pi-goal, dqn, vae, rad, curl, ib, pi-goal-shared"
+            ),
+            "{error}"
+        );
+    }
+
+    #[test]
+    fn epsilon_falls_linearly_to_its_final_value_over_the_exploration_fraction() {
+        let config = AgentConfig::default();
+        assert_eq!(config.exploration_rate(0, 10_000), 1.0);
+        assert!((config.exploration_rate(500, 10_000) - 0.525).abs() < 1e-12);
+        assert_eq!(config.exploration_rate(1_000, 10_000), 0.05);
+        assert_eq!(config.exploration_rate(9_000, 10_000), 0.05);
+    }
+
+    #[test]
+    fn values_that_cannot_work_are_refused_by_name() {
+        let bad = |config: AgentConfig| config.validate().unwrap_err();
+        assert_eq!(
+            bad(AgentConfig { batch_size: 1, ..Default::default() }),
+            "batch_size = 1 cannot work: accepted 2 or more"
+        );
+        assert_eq!(
+            bad(AgentConfig { learning_rate: 0.0, ..Default::default() }),
+            "learning_rate = 0 cannot work: accepted more than 0"
+        );
+        assert!(bad(AgentConfig { gamma: 1.5, ..Default::default() }).starts_with("gamma = 1.5"));
+        assert!(bad(AgentConfig { beta: -1.0, ..Default::default() }).starts_with("beta = -1"));
+        assert!(AgentConfig::default().validate().is_ok());
+    }
+}
