@@ -2,8 +2,8 @@
 //! PI-Goal reach their goals clearly more often than the random policy does.
 //!
 //! Training is deterministic on CPU, so with a fixed seed each test sees the same run every
-//! time on the same build. DQN trains 5,000 steps, PI-Goal (slower per update) 8,000: 2 and 7
-//! minutes on a 2-core machine in release mode.
+//! time on the same build. Each trains 5,000 steps: about 2 (DQN) and 5 (PI-Goal) minutes on
+//! a 2-core machine in release mode.
 
 use std::sync::Arc;
 
@@ -19,10 +19,7 @@ fn greedy_success_after_training(method: Method) -> (f64, f64) {
         method,
         agent: AgentConfig::default(),
         seed: 0,
-        steps: match method {
-            Method::Dqn => 5_000,
-            _ => 8_000,
-        },
+        steps: 5_000,
         log_interval: 1_000,
         eval_interval: 1_000_000,
         eval_episodes: 1,
@@ -32,16 +29,14 @@ fn greedy_success_after_training(method: Method) -> (f64, f64) {
     (evaluation.success_rate(), random)
 }
 
+/// One test, the two runs one after the other: agents trained in parallel threads of one
+/// process share burn's thread pool, and their floating-point reductions may then split
+/// differently from run to run. Separate processes, or one at a time, are bit for bit.
 #[test]
-fn dqn_learns_to_reach_goals_on_tiny() {
-    let (success, random) = greedy_success_after_training(Method::Dqn);
-    println!("dqn greedy success {success:.3} vs random policy {random:.3}");
-    assert!(success > random + 0.1, "dqn greedy success {success:.3} vs random policy {random:.3}");
-}
-
-#[test]
-fn pi_goal_learns_to_reach_goals_on_tiny() {
-    let (success, random) = greedy_success_after_training(Method::PiGoal);
-    println!("pi-goal greedy success {success:.3} vs random policy {random:.3}");
-    assert!(success > random + 0.1, "pi-goal greedy success {success:.3} vs random policy {random:.3}");
+fn dqn_and_pi_goal_learn_to_reach_goals_on_tiny() {
+    for method in [Method::Dqn, Method::PiGoal] {
+        let (success, random) = greedy_success_after_training(method);
+        println!("{method} greedy success {success:.3} vs random policy {random:.3}");
+        assert!(success > random + 0.1, "{method} greedy success {success:.3} vs random policy {random:.3}");
+    }
 }
