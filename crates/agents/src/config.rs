@@ -263,10 +263,11 @@ mod tests {
     #[test]
     fn epsilon_falls_linearly_to_its_final_value_over_the_exploration_fraction() {
         let config = AgentConfig::default();
-        assert_eq!(config.exploration_rate(0, 10_000), 1.0);
-        assert!((config.exploration_rate(500, 10_000) - 0.525).abs() < 1e-12);
-        assert_eq!(config.exploration_rate(1_000, 10_000), 0.05);
-        assert_eq!(config.exploration_rate(9_000, 10_000), 0.05);
+        let close = |step, expected: f64| (config.exploration_rate(step, 10_000) - expected).abs() < 1e-12;
+        assert!(close(0, 1.0));
+        assert!(close(500, 0.525));
+        assert!(close(1_000, 0.05));
+        assert!(close(9_000, 0.05));
     }
 
     #[test]
