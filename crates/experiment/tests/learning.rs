@@ -17,7 +17,8 @@ fn greedy_success_after_training(method: Method) -> (f64, f64) {
     let random = analysis::random_policy_success(&world, GoalPool::Train);
     let spec = TrainSpec {
         method,
-        agent: AgentConfig::default(),
+        // ε falls to its final value over the first 1,000 of the 5,000 steps.
+        agent: AgentConfig { exploration_fraction: 0.2, ..AgentConfig::default() },
         seed: 0,
         steps: 5_000,
         log_interval: 1_000,
@@ -29,9 +30,7 @@ fn greedy_success_after_training(method: Method) -> (f64, f64) {
     (evaluation.success_rate(), random)
 }
 
-/// One test, the two runs one after the other: agents trained in parallel threads of one
-/// process share burn's thread pool, and their floating-point reductions may then split
-/// differently from run to run. Separate processes, or one at a time, are bit for bit.
+/// One test, the two runs one after the other, so each has a core to itself.
 #[test]
 fn dqn_and_pi_goal_learn_to_reach_goals_on_tiny() {
     for method in [Method::Dqn, Method::PiGoal] {
