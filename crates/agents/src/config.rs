@@ -140,7 +140,9 @@ pub struct AgentConfig {
     pub exploration_initial: f64,
     /// … at the end, …
     pub exploration_final: f64,
-    /// … reached linearly over this fraction of the training steps (SB3: 0.1).
+    /// … reached linearly over this fraction of the training steps. SB3 uses 0.1; on `tiny`
+    /// at 5,000 steps (seed 0), 0.2 gave greedy success 0.63 vs 0.51 (DQN) and 0.54 vs 0.29
+    /// (PI-Goal).
     pub exploration_fraction: f64,
     /// Double DQN: the online network picks a', the target network values it.
     pub double_dqn: bool,
@@ -172,7 +174,7 @@ impl Default for AgentConfig {
             target_update_interval: 500,
             exploration_initial: 1.0,
             exploration_final: 0.05,
-            exploration_fraction: 0.1,
+            exploration_fraction: 0.2,
             double_dqn: false,
             num_envs: 8,
             curl_momentum: 0.05,
@@ -265,8 +267,8 @@ mod tests {
         let config = AgentConfig::default();
         let close = |step, expected: f64| (config.exploration_rate(step, 10_000) - expected).abs() < 1e-12;
         assert!(close(0, 1.0));
-        assert!(close(500, 0.525));
-        assert!(close(1_000, 0.05));
+        assert!(close(1_000, 0.525));
+        assert!(close(2_000, 0.05));
         assert!(close(9_000, 0.05));
     }
 
