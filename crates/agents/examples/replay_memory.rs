@@ -39,10 +39,10 @@ fn main() {
             *action = rng.random_range(0..spec.num_actions);
         }
         let batch = vec_env.step(&actions);
-        for env in 0..num_envs {
+        for (env, &action) in actions.iter().enumerate() {
             let done = batch.done(env);
             let next = if done { batch.final_observation(env) } else { batch.observation(env) };
-            replay.record_step(env, actions[env], next, batch.reached(env), done);
+            replay.record_step(env, action, next, batch.reached(env), done);
             if done {
                 replay.start_episode(env, batch.observation(env), batch.goal_input(env));
             }
