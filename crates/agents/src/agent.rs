@@ -190,24 +190,12 @@ impl Agent {
         self.method
     }
 
-    pub fn config(&self) -> &AgentConfig {
-        &self.config
-    }
-
     pub fn nets(&self) -> &AgentNets {
         self.nets.as_ref().expect("the networks are back after each update")
     }
 
     pub fn env_steps(&self) -> usize {
         self.env_steps
-    }
-
-    pub fn updates(&self) -> usize {
-        self.updates
-    }
-
-    pub fn replay(&self) -> &TrajectoryReplay {
-        &self.replay
     }
 
     /// The current exploration rate ε.

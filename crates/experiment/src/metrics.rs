@@ -15,7 +15,7 @@ pub struct MetricsRow {
     /// Each loss by name, averaged over the interval's updates (NaN before learning starts).
     pub losses: Vec<(&'static str, f64)>,
     pub q_mean: f64,
-    /// Environment steps per second over the interval, updates included.
+    /// Environment steps per second over the interval, wall clock: updates and evaluation included.
     pub sps: f64,
 }
 
