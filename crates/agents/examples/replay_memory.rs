@@ -1,6 +1,7 @@
 //! Measures the resident memory of a full replay memory: fills a 1M-frame `TrajectoryReplay`
-//! with random-policy episodes of Object Manipulation `small` (48×48 image goals) and prints
-//! the process's peak resident set (VmHWM).
+//! with random-policy episodes of Object Manipulation `tiny` (48×48 observations and image
+//! goals, as `paper`; the world's size does not change a replay's) and prints the process's
+//! peak resident set (VmHWM).
 //!
 //! cargo run --release -p pigoal-agents --example replay_memory [-- CAPACITY]
 
@@ -21,7 +22,7 @@ fn peak_resident_mib() -> f64 {
 
 fn main() {
     let capacity: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(1_000_000);
-    let world = Arc::new(EnvConfig::preset("object-manipulation", "small").unwrap().build().unwrap());
+    let world = Arc::new(EnvConfig::preset("object-manipulation", "tiny").unwrap().build().unwrap());
     let num_envs = 8;
     let envs = (0..num_envs).map(|_| TabularEnv::new(world.clone(), GoalPool::Train).unwrap()).collect();
     let mut vec_env = VecEnv::new(envs, 0).unwrap();

@@ -61,12 +61,17 @@ pub struct TrainArgs {
 pub enum DeviceChoice {
     /// burn's pure-Rust CPU backend (deterministic, needs nothing but Rust).
     Flex,
+    /// burn's LibTorch backend on the CPU (a build with `--features libtorch`).
+    #[cfg(feature = "libtorch")]
+    Libtorch,
 }
 
 impl DeviceChoice {
     fn device(self) -> Device {
         match self {
             DeviceChoice::Flex => Device::flex(),
+            #[cfg(feature = "libtorch")]
+            DeviceChoice::Libtorch => Device::libtorch(),
         }
     }
 }

@@ -34,7 +34,7 @@ fn list_shows_every_preset_with_its_sizes() {
     let output = pigoal(&["env", "list"], dir.path());
     assert!(output.status.success());
     let text = stdout(&output);
-    for row in ["paper       864    500", "small       256     24", "tiny         32      8"] {
+    for row in ["paper       864    500", "small        64     24", "tiny         32      8"] {
         assert!(text.contains(row), "missing '{row}' in\n{text}");
     }
 }
@@ -111,8 +111,8 @@ fn bad_input_gets_one_line_naming_the_value_and_the_accepted_ones() {
         &["image_height = 0", "accepted 8 to 512"],
     );
     assert_user_error(
-        &["env", "check", "--preset", "small", "--set", "goals=300"],
-        &["goals = 300", "accepted 1 to 255"],
+        &["env", "check", "--preset", "small", "--set", "goals=64"],
+        &["goals = 64", "accepted 1 to 63", "fewer than the 64 states"],
     );
     assert_user_error(&["env", "check", "--set", "colour=red"], &["unknown key 'colour'", "yaw_steps"]);
     assert_user_error(&["env", "check", "--set", "goals"], &["'goals' is not KEY=VALUE"]);

@@ -76,9 +76,20 @@ impl ObjectManipulationConfig {
         };
         match name {
             "paper" => Ok(base),
-            "small" => {
-                Ok(Self { yaw_steps: 8, pitch_steps: 4, roll_steps: 8, goals: 24, max_steps: 50, ..base })
-            }
+            // Sized by measurement for 50,000-step runs on a 2-core CPU: plain DQN reaches a
+            // greedy success of about 0.45 against the random policy's 0.17. A world of 128
+            // poses did not rise above random within 35,000 steps; 36×36 (the convolutional
+            // torso's smallest input) trains about twice as fast as 48×48.
+            "small" => Ok(Self {
+                yaw_steps: 8,
+                pitch_steps: 4,
+                roll_steps: 2,
+                goals: 24,
+                max_steps: 20,
+                image_height: 36,
+                image_width: 36,
+                ..base
+            }),
             "tiny" => {
                 Ok(Self { yaw_steps: 8, pitch_steps: 4, roll_steps: 1, goals: 8, max_steps: 15, ..base })
             }
@@ -273,13 +284,13 @@ mod tests {
             (c.num_states(), c.goals, c.max_steps, c.image_height, c.image_width)
         };
         assert_eq!(sizes(preset("paper")), (864, 500, 100, 48, 48));
-        assert_eq!(sizes(preset("small")), (256, 24, 50, 48, 48));
+        assert_eq!(sizes(preset("small")), (64, 24, 20, 36, 36));
         assert_eq!(sizes(preset("tiny")), (32, 8, 15, 48, 48));
     }
 
     #[test]
     fn actions_turn_by_one_step_yaw_and_roll_wrap_and_pitch_stops_at_its_ends() {
-        let poses = Poses::new(&preset("small"));
+        let poses = Poses::new(&ObjectManipulationConfig { roll_steps: 8, ..preset("small") });
         let top = poses.index(7, 3, 7);
         let [pitch_up, pitch_down, yaw_up, yaw_down, roll_up, roll_down] = poses.neighbours(top);
         assert_eq!(pitch_up, top, "pitch past its last value leaves the state unchanged");
