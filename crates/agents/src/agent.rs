@@ -102,7 +102,8 @@ pub struct Agent {
     nets: Option<AgentNets>,
     target: AgentNets,
     curl_key_encoder: Option<GaussianEncoder>,
-    optimizer: ModuleOptimizer,
+    /// One Adam per update step, in the order of Algorithm 1.
+    optimizers: Vec<(UpdateStep, ModuleOptimizer)>,
     replay: TrajectoryReplay,
     rng: EpisodeRng,
     actions: Vec<usize>,
@@ -151,10 +152,13 @@ impl Agent {
         };
         let target = nets.valid();
         let curl_key_encoder = (method == Method::Curl).then(|| nets.goal_encoder_phi.valid());
-        let optimizer = AdamConfig::new()
-            .with_epsilon(config.adam_epsilon)
-            .with_grad_clipping(Some(GradientClippingConfig::Norm(config.max_grad_norm)))
-            .init();
+        let adam = || {
+            AdamConfig::new()
+                .with_epsilon(config.adam_epsilon)
+                .with_grad_clipping(Some(GradientClippingConfig::Norm(config.max_grad_norm)))
+                .init()
+        };
+        let optimizers = UpdateStep::for_method(method).iter().map(|&step| (step, adam())).collect();
         let replay = TrajectoryReplay::new(
             spec.observation.len(),
             spec.goal,
@@ -175,7 +179,7 @@ impl Agent {
             nets: Some(nets),
             target,
             curl_key_encoder,
-            optimizer,
+            optimizers,
             replay,
             rng,
             env_steps: 0,
@@ -265,120 +269,162 @@ impl Agent {
         stats
     }
 
-    /// One gradient update of every network on fresh minibatches (Algorithm 1, lines 4–9).
+    /// One round of Algorithm 1's updates (lines 4–9) on a fresh minibatch: each step of
+    /// [`UpdateStep::for_method`] in order, each its own loss, backward pass and Adam.
     pub fn update(&mut self) -> UpdateStats {
-        let (batch_size, d_z) = (self.config.batch_size, self.config.latent_dim);
-        let nets = self.nets.as_ref().expect("the networks are back after each update");
-        let Self { replay, rng, transitions, goal_states, device, config, spec, method, .. } = self;
-        let method = *method;
-        replay.sample(batch_size, rng, transitions);
-        let td_goals = if method == Method::Rad {
-            rad::td_goal_view(&transitions.goals, spec.goal, config, rng)
-        } else {
-            transitions.goals.clone()
-        };
-        let goal_len = spec.goal.len();
-        let floats = |values: Vec<f32>, width: usize| {
-            Tensor::<2>::from_data(TensorData::new(values, [batch_size, width]), &*device)
-        };
-        let obs_len = spec.observation.len();
-        let batch = Transitions {
-            states: floats(transitions.states.clone(), obs_len),
-            next_states: floats(transitions.next_states.clone(), obs_len),
-            goals: floats(td_goals, goal_len),
-            actions: Tensor::<2, Int>::from_data(
-                TensorData::new(transitions.actions.clone(), [batch_size, 1]),
-                &*device,
-            ),
-            rewards: Tensor::from_data(TensorData::new(transitions.rewards.clone(), [batch_size]), &*device),
-            terminal: Tensor::from_data(
-                TensorData::new(transitions.terminal.clone(), [batch_size]),
-                &*device,
-            ),
-        };
-        let mut noise = |rows: usize| standard_normal(rng, rows, d_z, device);
-        // The policy's z_s is κ's mean: the methods differ in the goal representation, and
-        // noise in z_s would only slow the TD loss. z is sampled where the method's goal
-        // representation is stochastic by design (PI-Goal and its variants but "mean", IB).
-        let sampling = match method {
-            Method::Dqn | Method::Vae | Method::Rad | Method::Curl | Method::PiGoalMean => {
-                Sampling { state: false, goal: false }
+        self.replay.sample(self.config.batch_size, &mut self.rng, &mut self.transitions);
+        let batch = self.transition_tensors();
+        let mut stats = UpdateStats::default();
+        for index in 0..self.optimizers.len() {
+            let (losses, q_mean) = self.step_losses(self.optimizers[index].0, &batch);
+            let Some(total) = losses.iter().map(|l| l.value.clone()).reduce(|a, b| a + b) else {
+                continue; // Eq. (4) before the first two commanded goals are reached
+            };
+            let gradients = GradientsParams::from_grads(total.backward(), self.nets());
+            stats.losses.extend(losses.into_iter().map(|l| (l.name, l.value.into_scalar::<f32>())));
+            if let Some(q_mean) = q_mean {
+                stats.q_mean = q_mean.into_scalar::<f32>();
             }
-            _ => Sampling { state: false, goal: true },
-        };
-        let (td, q_mean) =
-            dqn::td_loss(nets, &self.target, &batch, sampling, config.gamma, config.double_dqn, || {
-                noise(batch_size)
-            });
-        let mut losses = vec![NamedLoss::new("td", td)];
-        let raw_goals = || floats(transitions.goals.clone(), goal_len);
-        match method {
-            Method::Dqn | Method::Rad => {}
-            Method::Ib => losses.push(ib::goal_infomin(nets, raw_goals(), config.beta)),
-            Method::Vae => {
-                losses.extend(vae::reconstruction(nets, raw_goals(), config.vae_beta, noise(batch_size)))
-            }
-            Method::Curl => {
-                let mut view = || {
-                    augment(
-                        &transitions.goals,
-                        spec.goal,
-                        config.augment_shift,
-                        config.augment_amplitude,
-                        rng,
-                    )
-                };
-                let (query, key) = (view(), view());
-                let key_encoder = self.curl_key_encoder.as_ref().expect("CURL has a key encoder");
-                losses.push(curl::contrastive(
-                    nets,
-                    key_encoder,
-                    floats(query, goal_len),
-                    floats(key, goal_len),
-                ));
-            }
-            _ => {
-                let terms = Terms {
-                    beta: if method == Method::PiGoalNoInfomin { 0.0 } else { config.beta },
-                    infomax: method != Method::PiGoalNoInfomax,
-                };
-                losses.extend(pi_goal::state_bottleneck(
-                    nets,
-                    batch.states.clone(),
-                    batch.next_states.clone(),
-                    terms,
-                    || noise(batch_size),
-                ));
-                if replay.goal_state_buffer().len() >= 2 {
-                    replay.goal_state_buffer().sample(batch_size, rng, goal_states);
-                    let pairs = goal_states.goal_states.len() / obs_len;
-                    let goals = Tensor::from_data(
-                        TensorData::new(goal_states.goals.clone(), [pairs, goal_len]),
-                        &*device,
-                    );
-                    let states = Tensor::from_data(
-                        TensorData::new(goal_states.goal_states.clone(), [pairs, obs_len]),
-                        &*device,
-                    );
-                    let mut noise = |rows: usize| standard_normal(rng, rows, d_z, device);
-                    losses.extend(pi_goal::goal_bottleneck(nets, goals, states, terms, || noise(pairs)));
-                }
-            }
+            let nets = self.nets.take().expect("the networks are back after each update");
+            self.nets = Some(self.optimizers[index].1.step(self.config.learning_rate, nets, gradients));
         }
-        let total = losses.iter().map(|l| l.value.clone()).reduce(|a, b| a + b).expect("the TD loss");
-        let gradients = GradientsParams::from_grads(total.backward(), nets);
-        let nets = self.nets.take().expect("the networks are back after each update");
-        self.nets = Some(self.optimizer.step(self.config.learning_rate, nets, gradients));
         if let Some(key) = self.curl_key_encoder.take() {
             self.curl_key_encoder =
                 Some(momentum_update(key, &self.nets().goal_encoder_phi.valid(), self.config.curl_momentum));
         }
         self.updates += 1;
-        UpdateStats {
-            losses: losses.into_iter().map(|l| (l.name, l.value.into_scalar::<f32>())).collect(),
-            q_mean: q_mean.into_scalar::<f32>(),
+        stats
+    }
+
+    /// The sampled minibatch as tensors, with the goal inputs as stored.
+    fn transition_tensors(&self) -> Transitions {
+        let (rows, device, t) = (self.config.batch_size, &self.device, &self.transitions);
+        Transitions {
+            states: floats(t.states.clone(), rows, self.spec.observation.len(), device),
+            next_states: floats(t.next_states.clone(), rows, self.spec.observation.len(), device),
+            goals: floats(t.goals.clone(), rows, self.spec.goal.len(), device),
+            actions: Tensor::<2, Int>::from_data(TensorData::new(t.actions.clone(), [rows, 1]), device),
+            rewards: Tensor::from_data(TensorData::new(t.rewards.clone(), [rows]), device),
+            terminal: Tensor::from_data(TensorData::new(t.terminal.clone(), [rows]), device),
         }
     }
+
+    /// The losses of one update step on the current networks, and for the RL step the mean
+    /// Q(s, a).
+    fn step_losses(&mut self, step: UpdateStep, batch: &Transitions) -> (Vec<NamedLoss>, Option<Tensor<1>>) {
+        let (batch_size, d_z) = (self.config.batch_size, self.config.latent_dim);
+        let Self { nets, target, curl_key_encoder, replay, rng, transitions, goal_states, device, .. } = self;
+        let (config, spec, method) = (&self.config, &self.spec, self.method);
+        let nets = nets.as_ref().expect("the networks are back after each update");
+        let goal_len = spec.goal.len();
+        let noise = |rng: &mut EpisodeRng, rows: usize| standard_normal(rng, rows, d_z, device);
+        let terms = Terms {
+            beta: if method == Method::PiGoalNoInfomin { 0.0 } else { config.beta },
+            infomax: method != Method::PiGoalNoInfomax,
+        };
+        match step {
+            UpdateStep::StateBottleneck => {
+                let losses = pi_goal::state_bottleneck(
+                    nets,
+                    batch.states.clone(),
+                    batch.next_states.clone(),
+                    terms,
+                    || noise(rng, batch_size),
+                );
+                (losses, None)
+            }
+            UpdateStep::GoalBottleneck => {
+                if replay.goal_state_buffer().len() < 2 {
+                    return (Vec::new(), None);
+                }
+                replay.goal_state_buffer().sample(batch_size, rng, goal_states);
+                let pairs = goal_states.goal_states.len() / spec.observation.len();
+                let goals = floats(goal_states.goals.clone(), pairs, goal_len, device);
+                let states = floats(goal_states.goal_states.clone(), pairs, spec.observation.len(), device);
+                (pi_goal::goal_bottleneck(nets, goals, states, terms, || noise(rng, pairs)), None)
+            }
+            UpdateStep::Auxiliary if method == Method::Vae => {
+                let losses =
+                    vae::reconstruction(nets, batch.goals.clone(), config.vae_beta, noise(rng, batch_size));
+                (losses, None)
+            }
+            UpdateStep::Auxiliary => {
+                let view = |rng: &mut EpisodeRng| {
+                    let pixels = augment(
+                        &transitions.goals,
+                        spec.goal,
+                        config.augment_shift,
+                        config.augment_amplitude,
+                        rng,
+                    );
+                    floats(pixels, batch_size, goal_len, device)
+                };
+                let (query, key) = (view(rng), view(rng));
+                let key_encoder = curl_key_encoder.as_ref().expect("CURL has a key encoder");
+                (vec![curl::contrastive(nets, key_encoder, query, key)], None)
+            }
+            UpdateStep::Reinforcement => {
+                let rad_batch;
+                let batch = if method == Method::Rad {
+                    let view = rad::td_goal_view(&transitions.goals, spec.goal, config, rng);
+                    rad_batch =
+                        Transitions { goals: floats(view, batch_size, goal_len, device), ..batch.clone() };
+                    &rad_batch
+                } else {
+                    batch
+                };
+                // The policy's z_s is κ's mean: the methods differ in the goal representation,
+                // and noise in z_s would only slow the TD loss. z is sampled where the method's
+                // goal representation is stochastic by design (PI-Goal and its variants but
+                // "mean", IB).
+                let sampling = match method {
+                    Method::Dqn | Method::Vae | Method::Rad | Method::Curl | Method::PiGoalMean => {
+                        Sampling { state: false, goal: false }
+                    }
+                    _ => Sampling { state: false, goal: true },
+                };
+                let (td, q_mean) =
+                    dqn::td_loss(nets, target, batch, sampling, config.gamma, config.double_dqn, || {
+                        noise(rng, batch_size)
+                    });
+                let mut losses = vec![NamedLoss::new("td", td)];
+                if method == Method::Ib {
+                    losses.push(ib::goal_infomin(nets, batch.goals.clone(), config.beta));
+                }
+                (losses, Some(q_mean))
+            }
+        }
+    }
+}
+
+/// The separate updates of one round of Algorithm 1, each with its own Adam, as the paper's
+/// lines 5, 7 and 9 (and CURL's separate encoder update) are separate: one Adam over the sum
+/// would scale the small TD gradients of φ by the much larger ones of the auxiliary losses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum UpdateStep {
+    /// Line 5: ψ (and its critic) by Eq. (3).
+    StateBottleneck,
+    /// Line 7: φ (and its critic) by Eq. (4), once goal states of commanded goals are stored.
+    GoalBottleneck,
+    /// The baseline's own representation loss: VAE's reconstruction, CURL's InfoNCE.
+    Auxiliary,
+    /// Line 9: φ, κ and Q by the TD loss (with IB's KL, part of IB's objective).
+    Reinforcement,
+}
+
+impl UpdateStep {
+    pub fn for_method(method: Method) -> &'static [UpdateStep] {
+        use UpdateStep::*;
+        match method {
+            Method::Dqn | Method::Rad | Method::Ib => &[Reinforcement],
+            Method::Vae | Method::Curl => &[Auxiliary, Reinforcement],
+            _ => &[StateBottleneck, GoalBottleneck, Reinforcement],
+        }
+    }
+}
+
+fn floats(values: Vec<f32>, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
+    Tensor::from_data(TensorData::new(values, [rows, cols]), device)
 }
 
 fn pixels_to_tensor(pixels: &[u8], rows: usize, device: &Device) -> Tensor<2> {

@@ -70,7 +70,9 @@ impl DeviceChoice {
     fn device(self) -> Device {
         match self {
             DeviceChoice::Flex => Device::flex(),
+            // burn-tch is deprecated upstream (gone in burn 0.23); kept as an optional feature.
             #[cfg(feature = "libtorch")]
+            #[allow(deprecated)]
             DeviceChoice::Libtorch => Device::libtorch(),
         }
     }

@@ -73,3 +73,46 @@ fn bad_train_input_gets_one_line_and_status_2() {
         assert!(stderr.contains(expected), "{args:?}: '{stderr}' lacks '{expected}'");
     }
 }
+
+/// With `--features libtorch`: the same agent trains on burn's LibTorch backend, and a run is
+/// still a function of its seed.
+#[cfg(feature = "libtorch")]
+#[test]
+fn the_libtorch_backend_trains_the_same_agent_reproducibly() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |out: &str| {
+        let args = [
+            "train",
+            "--device",
+            "libtorch",
+            "--method",
+            "pi-goal",
+            "--steps",
+            "400",
+            "--log-interval",
+            "200",
+            "--eval-episodes",
+            "8",
+            "--out",
+            out,
+            "--set",
+            "learning_starts=200",
+        ];
+        let output = pigoal(&args, dir.path());
+        assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+        let metrics = std::fs::read_to_string(dir.path().join(out).join("metrics.csv")).unwrap();
+        // Every column but SPS (the 7th).
+        metrics
+            .lines()
+            .map(|line| {
+                let columns: Vec<&str> = line.split(',').collect();
+                [&columns[..6], &columns[7..]].concat().join(",")
+            })
+            .collect::<Vec<_>>()
+    };
+    let (a, b) = (run("a"), run("b"));
+    assert_eq!(a.len(), 3, "{a:?}");
+    let losses: Vec<f64> = a[2].split(',').skip(6).map(|v| v.parse().unwrap()).collect();
+    assert!(losses.iter().all(|l| l.is_finite()), "{a:?}");
+    assert_eq!(a, b, "two libtorch runs with the same seed differ");
+}

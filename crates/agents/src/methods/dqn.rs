@@ -19,6 +19,7 @@ pub struct Sampling {
 }
 
 /// One minibatch of transitions as tensors.
+#[derive(Clone)]
 pub struct Transitions {
     pub states: Tensor<2>,
     pub next_states: Tensor<2>,
