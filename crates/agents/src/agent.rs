@@ -597,6 +597,21 @@ mod tests {
     }
 
     #[test]
+    fn update_rounds_follow_algorithm_1_with_one_adam_per_step() {
+        use UpdateStep::*;
+        for method in Method::ALL {
+            let steps = UpdateStep::for_method(method);
+            assert_eq!(steps.last(), Some(&Reinforcement), "{method}: the TD step comes last");
+            let agent = Agent::new(method, AgentConfig::default(), spec(), Device::flex(), 0, 100).unwrap();
+            let order: Vec<UpdateStep> = agent.optimizers.iter().map(|(step, _)| *step).collect();
+            assert_eq!(order, steps, "{method}");
+        }
+        assert_eq!(UpdateStep::for_method(Method::PiGoal), [StateBottleneck, GoalBottleneck, Reinforcement]);
+        assert_eq!(UpdateStep::for_method(Method::Curl), [Auxiliary, Reinforcement]);
+        assert_eq!(UpdateStep::for_method(Method::Ib), [Reinforcement]);
+    }
+
+    #[test]
     fn the_momentum_update_moves_the_key_encoder_part_way_to_the_query() {
         let device = Device::flex();
         device.seed(1);
