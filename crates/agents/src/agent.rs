@@ -1,7 +1,7 @@
-//! The learning agent: the networks of one method, its target networks, its optimiser, its
-//! replay memory and its random generator, acting on and learning from batches of
-//! [`ObservationBatch`] — which carry observations, goal inputs and "reached", and nothing
-//! about the goal space.
+//! The learning agent: the networks of one method, its target networks, one optimiser per
+//! update step of Algorithm 1, its replay memory and its random generator, acting on and
+//! learning from batches of [`ObservationBatch`] — which carry observations, goal inputs and
+//! "reached", and nothing about the goal space.
 
 use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
 use burn::optim::grad_clipping::GradientClippingConfig;
@@ -237,10 +237,9 @@ impl Agent {
         let observations = pixels_to_tensor(batch.observations(), batch.num_envs(), &self.base_device);
         let goals = match batch.goal_inputs() {
             GoalBatch::Images(pixels) => pixels_to_tensor(pixels, batch.num_envs(), &self.base_device),
-            GoalBatch::Vectors(values) => Tensor::from_data(
-                TensorData::new(values.clone(), [batch.num_envs(), self.spec.goal.len()]),
-                &self.base_device,
-            ),
+            GoalBatch::Vectors(values) => {
+                floats(values.clone(), batch.num_envs(), self.spec.goal.len(), &self.base_device)
+            }
         };
         self.nets().valid().greedy_actions(observations, goals)
     }
