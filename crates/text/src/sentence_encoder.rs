@@ -1,0 +1,186 @@
+//! The SBERT sentence encoder: tokenise, run BERT, pool (section V-A's goal encoder).
+//!
+//! Texts are tokenised once, sorted by length and run in batches of similar length, each
+//! padded only to its own longest text, so a file of mixed lengths wastes little compute on
+//! padding; vectors come back in input order. Padding never changes a vector beyond float
+//! rounding, since the attention mask removes padded tokens from attention and pooling.
+
+use std::cmp::Reverse;
+use std::fmt;
+
+use candle_core::{DType, Device, Tensor};
+use candle_nn::VarBuilder;
+use candle_transformers::models::bert::{BertModel, Config};
+use serde::{Deserialize, Serialize};
+use tokenizers::{Encoding, Tokenizer, TruncationParams};
+
+use crate::error::TextError;
+use crate::model_files::ModelFiles;
+use crate::pooling::PoolingSettings;
+
+/// What determines a text's vector besides the text: the weights and the pooling.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct EncoderIdentity {
+    pub model_sha256: String,
+    pub pooling: PoolingSettings,
+}
+
+impl EncoderIdentity {
+    /// The identity of an encoder of `files` and `pooling`, known without loading the model.
+    pub fn of(files: &ModelFiles, pooling: PoolingSettings) -> Self {
+        Self { model_sha256: files.weights_sha256().to_string(), pooling }
+    }
+}
+
+impl fmt::Display for EncoderIdentity {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "weights SHA-256 {}…, {}", &self.model_sha256[..12.min(self.model_sha256.len())], self.pooling)
+    }
+}
+
+/// Sentence vectors, one row of `dim` floats per text, in the order of the texts.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Embeddings {
+    dim: usize,
+    values: Vec<f32>,
+}
+
+impl Embeddings {
+    /// Rows of `dim` floats laid end to end; `values.len()` must be a multiple of `dim`.
+    pub fn from_rows(dim: usize, values: Vec<f32>) -> Self {
+        assert!(dim > 0 && values.len() % dim == 0, "{} floats are not rows of {dim}", values.len());
+        Self { dim, values }
+    }
+
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    pub fn len(&self) -> usize {
+        self.values.len() / self.dim
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.values.is_empty()
+    }
+
+    pub fn row(&self, index: usize) -> &[f32] {
+        &self.values[index * self.dim..(index + 1) * self.dim]
+    }
+
+    pub fn rows(&self) -> impl ExactSizeIterator<Item = &[f32]> {
+        self.values.chunks_exact(self.dim)
+    }
+
+    /// All rows, row-major.
+    pub fn as_slice(&self) -> &[f32] {
+        &self.values
+    }
+}
+
+/// all-MiniLM-L6-v2 (or another BERT of the same layout) with sentence-transformers' pooling.
+pub struct SentenceEncoder {
+    bert: BertModel,
+    tokenizer: Tokenizer,
+    identity: EncoderIdentity,
+    dim: usize,
+    device: Device,
+}
+
+impl SentenceEncoder {
+    /// Loads the model of `files` onto the CPU.
+    pub fn load(files: &ModelFiles, pooling: PoolingSettings) -> Result<Self, TextError> {
+        let bad_model = |reason: String| TextError::BadModel { path: files.dir().to_path_buf(), reason };
+        let config: Config = serde_json::from_str(&read_text(&files.config_path())?)
+            .map_err(|error| bad_model(format!("config.json: {error}")))?;
+        if pooling.max_seq_length > config.max_position_embeddings {
+            return Err(bad_model(format!(
+                "max_seq_length {} exceeds its {} position embeddings",
+                pooling.max_seq_length, config.max_position_embeddings
+            )));
+        }
+        let mut tokenizer = Tokenizer::from_file(files.tokenizer_path())
+            .map_err(|error| bad_model(format!("tokenizer.json: {error}")))?;
+        // tokenizer.json pads every text to 128 and cuts at 128; sentence-transformers pads a
+        // batch to its longest text (done here per batch) and cuts at max_seq_length.
+        tokenizer.with_padding(None);
+        tokenizer
+            .with_truncation(Some(TruncationParams { max_length: pooling.max_seq_length, ..Default::default() }))
+            .map_err(|error| bad_model(format!("tokenizer.json: {error}")))?;
+        let device = Device::Cpu;
+        let weights = std::fs::read(files.weights_path())
+            .map_err(|error| TextError::Unreadable { path: files.weights_path(), reason: error.to_string() })?;
+        let variables = VarBuilder::from_buffered_safetensors(weights, DType::F32, &device)
+            .map_err(|error| bad_model(format!("model.safetensors: {error}")))?;
+        let bert = BertModel::load(variables, &config)
+            .map_err(|error| bad_model(format!("model.safetensors: {error}")))?;
+        Ok(Self { bert, tokenizer, identity: EncoderIdentity::of(files, pooling), dim: config.hidden_size, device })
+    }
+
+    /// Length of each vector (384 for all-MiniLM-L6-v2).
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    pub fn identity(&self) -> &EncoderIdentity {
+        &self.identity
+    }
+
+    /// Tokens of `text` as the encoder sees it: `[CLS]` and `[SEP]` included, after truncation.
+    pub fn token_count(&self, text: &str) -> Result<usize, TextError> {
+        let encoding = self.tokenizer.encode_fast(text, true).map_err(|e| TextError::Tokenizer(e.to_string()))?;
+        Ok(encoding.len())
+    }
+
+    /// The vectors of `texts`, in their order, computed `batch_size` texts at a time;
+    /// `progress` hears how many texts each finished batch held.
+    pub fn embed<S: AsRef<str>>(
+        &self,
+        texts: &[S],
+        batch_size: usize,
+        mut progress: impl FnMut(usize),
+    ) -> Result<Embeddings, TextError> {
+        assert!(batch_size > 0, "batch_size must be at least 1");
+        let inputs: Vec<&str> = texts.iter().map(AsRef::as_ref).collect();
+        let encodings =
+            self.tokenizer.encode_batch_fast(inputs, true).map_err(|e| TextError::Tokenizer(e.to_string()))?;
+        let mut by_length: Vec<usize> = (0..encodings.len()).collect();
+        by_length.sort_by_key(|&index| Reverse(encodings[index].len()));
+        let mut values = vec![0.0f32; encodings.len() * self.dim];
+        for batch in by_length.chunks(batch_size) {
+            let pooled = self.embed_batch(batch.iter().map(|&index| &encodings[index]))?;
+            for (row, &index) in pooled.chunks_exact(self.dim).zip(batch) {
+                values[index * self.dim..(index + 1) * self.dim].copy_from_slice(row);
+            }
+            progress(batch.len());
+        }
+        Ok(Embeddings::from_rows(self.dim, values))
+    }
+
+    /// One forward pass over `encodings`, padded to the longest: row-major [batch, dim].
+    fn embed_batch<'e>(&self, encodings: impl ExactSizeIterator<Item = &'e Encoding>) -> Result<Vec<f32>, TextError> {
+        let batch = encodings.len();
+        let encodings: Vec<&Encoding> = encodings.collect();
+        let longest = encodings.iter().map(|encoding| encoding.len()).max().unwrap_or(0);
+        let mut ids = vec![0u32; batch * longest];
+        let mut type_ids = vec![0u32; batch * longest];
+        let mut mask = vec![0u32; batch * longest];
+        for (row, encoding) in encodings.iter().enumerate() {
+            let start = row * longest;
+            ids[start..start + encoding.len()].copy_from_slice(encoding.get_ids());
+            type_ids[start..start + encoding.len()].copy_from_slice(encoding.get_type_ids());
+            mask[start..start + encoding.len()].copy_from_slice(encoding.get_attention_mask());
+        }
+        let shape = (batch, longest);
+        let ids = Tensor::from_vec(ids, shape, &self.device)?;
+        let type_ids = Tensor::from_vec(type_ids, shape, &self.device)?;
+        let mask = Tensor::from_vec(mask, shape, &self.device)?;
+        let hidden = self.bert.forward(&ids, &type_ids, Some(&mask))?;
+        Ok(self.identity.pooling.pool(&hidden, &mask)?.flatten_all()?.to_vec1::<f32>()?)
+    }
+}
+
+fn read_text(path: &std::path::Path) -> Result<String, TextError> {
+    std::fs::read_to_string(path)
+        .map_err(|error| TextError::Unreadable { path: path.to_path_buf(), reason: error.to_string() })
+}
