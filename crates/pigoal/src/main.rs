@@ -3,6 +3,7 @@
 //! Every user error (an unknown name, a bad flag or value, an unwritable file) ends with one
 //! line on stderr naming the bad value and what is accepted, and exit status 2.
 
+mod embed_command;
 mod env_commands;
 mod overrides;
 mod train_command;
@@ -27,6 +28,8 @@ enum Command {
         #[command(subcommand)]
         command: env_commands::EnvCommand,
     },
+    /// Embed texts (one per line) with SBERT all-MiniLM-L6-v2, as the text-goal benchmarks do.
+    Embed(embed_command::EmbedArgs),
     /// Train an agent on a benchmark; writes config.toml and metrics.csv into its run directory.
     Train(train_command::TrainArgs),
 }
@@ -34,6 +37,7 @@ enum Command {
 const USER_ERROR: u8 = 2;
 
 fn main() -> ExitCode {
+    configure_candle_threads();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(error) if matches!(error.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) => {
@@ -50,6 +54,7 @@ fn main() -> ExitCode {
         }
     };
     let result = match cli.command {
+        Command::Embed(args) => embed_command::run(args),
         Command::Env { command } => env_commands::run(command),
         Command::Train(args) => train_command::run(args),
     };
@@ -59,6 +64,16 @@ fn main() -> ExitCode {
             eprintln!("error: {error:#}");
             ExitCode::from(USER_ERROR)
         }
+    }
+}
+
+/// pigoal-text runs its batches in parallel on rayon's threads; candle's own pool for
+/// element-wise ops would spin against them (measured on 2 cores: 960 against 560 texts/s).
+/// A user's own CANDLE_NUM_THREADS wins.
+fn configure_candle_threads() {
+    if std::env::var_os("CANDLE_NUM_THREADS").is_none() {
+        // SAFETY: the first thing main does, before any other thread exists.
+        unsafe { std::env::set_var("CANDLE_NUM_THREADS", "1") };
     }
 }
 

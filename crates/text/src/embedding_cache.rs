@@ -3,7 +3,7 @@
 //!
 //! Besides the `embeddings` tensor (f32, [texts, dim]) the file's metadata holds the texts
 //! (a JSON list, in row order), the weights' SHA-256 and the pooling settings, so that a cache
-//! made by other weights or other pooling is detected ([`EmbeddingCache::check_identity`])
+//! made by other weights or other pooling is detected ([`EmbeddingCache::load_made_by`])
 //! rather than silently giving other goal vectors.
 
 use std::collections::HashMap;
@@ -13,7 +13,7 @@ use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 
 use crate::error::TextError;
 use crate::pooling::PoolingSettings;
-use crate::sentence_encoder::{EncoderIdentity, Embeddings};
+use crate::sentence_encoder::{Embeddings, EncoderIdentity};
 
 /// The value of the `format` metadata key.
 pub const CACHE_FORMAT: &str = "pigoal-embeddings/1";
@@ -55,17 +55,19 @@ impl EmbeddingCache {
     /// replaced whole or not at all.
     pub fn save(&self, path: &Path) -> Result<(), TextError> {
         let unwritable = |reason: String| TextError::Unwritable { path: path.to_path_buf(), reason };
-        let bytes: Vec<u8> = self.embeddings.as_slice().iter().flat_map(|value| value.to_le_bytes()).collect();
+        let bytes: Vec<u8> =
+            self.embeddings.as_slice().iter().flat_map(|value| value.to_le_bytes()).collect();
         let shape = vec![self.embeddings.len(), self.embeddings.dim()];
-        let view = TensorView::new(Dtype::F32, shape, &bytes).map_err(|error| unwritable(error.to_string()))?;
+        let view =
+            TensorView::new(Dtype::F32, shape, &bytes).map_err(|error| unwritable(error.to_string()))?;
         let metadata = HashMap::from([
             ("format".to_string(), CACHE_FORMAT.to_string()),
             ("texts".to_string(), json(&self.texts)),
             ("model_sha256".to_string(), self.identity.model_sha256.clone()),
             ("pooling".to_string(), json(&self.identity.pooling)),
         ]);
-        let serialized =
-            safetensors::serialize([(TENSOR, view)], Some(metadata)).map_err(|error| unwritable(error.to_string()))?;
+        let serialized = safetensors::serialize([(TENSOR, view)], Some(metadata))
+            .map_err(|error| unwritable(error.to_string()))?;
         let partial = partial_path(path);
         std::fs::write(&partial, serialized).map_err(|error| unwritable(error.to_string()))?;
         std::fs::rename(&partial, path).map_err(|error| {
@@ -115,7 +117,7 @@ impl EmbeddingCache {
     }
 
     /// Fails with [`TextError::StaleCache`] unless the cache's vectors came from `current`.
-    pub fn check_identity(&self, path: &Path, current: &EncoderIdentity) -> Result<(), TextError> {
+    fn check_identity(&self, path: &Path, current: &EncoderIdentity) -> Result<(), TextError> {
         if &self.identity == current {
             return Ok(());
         }
@@ -126,13 +128,12 @@ impl EmbeddingCache {
         })
     }
 
-    /// The vectors of `texts`, in their order; every text must be in the cache at `path`.
-    pub fn vectors_of<S: AsRef<str>>(&self, path: &Path, texts: &[S]) -> Result<Embeddings, TextError> {
+    /// The vectors of `texts`, in their order; every text must be in the cache.
+    pub fn vectors_of<S: AsRef<str>>(&self, texts: &[S]) -> Result<Embeddings, TextError> {
         let mut values = Vec::with_capacity(texts.len() * self.embeddings.dim());
         for text in texts {
             let text = text.as_ref();
             let vector = self.vector(text).ok_or_else(|| TextError::TextNotCached {
-                path: path.to_path_buf(),
                 text: text.to_string(),
                 count: self.texts.len(),
             })?;

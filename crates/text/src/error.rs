@@ -33,8 +33,8 @@ pub enum TextError {
          re-create it with `pigoal embed`"
     )]
     StaleCache { path: PathBuf, cached: String, current: String },
-    #[error("{path} holds no vector for {text:?} (it holds {count} texts)")]
-    TextNotCached { path: PathBuf, text: String, count: usize },
+    #[error("the embedding cache holds no vector for {text:?} (it holds {count} texts)")]
+    TextNotCached { text: String, count: usize },
     #[error("cannot write {path}: {reason}")]
     Unwritable { path: PathBuf, reason: String },
 }

@@ -22,4 +22,4 @@ pub use embedding_cache::{CACHE_FORMAT, EmbeddingCache};
 pub use error::TextError;
 pub use model_files::{ALL_MINILM_L6_V2_SHA256, INSTALL_COMMAND, MODEL_ENV_VAR, ModelFiles, ModelSource};
 pub use pooling::PoolingSettings;
-pub use sentence_encoder::{EncoderIdentity, Embeddings, SentenceEncoder};
+pub use sentence_encoder::{Embeddings, EncoderIdentity, SentenceEncoder};

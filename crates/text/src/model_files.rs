@@ -121,7 +121,9 @@ fn find_folder(explicit: Option<&Path>) -> Result<(PathBuf, ModelSource), TextEr
     }
     match python_package_folder() {
         Ok(package) => Ok((package.join("model"), ModelSource::PythonPackage)),
-        Err(why) => Err(TextError::ModelNotFound { searched: format!("no --model, ${MODEL_ENV_VAR} unset, {why}") }),
+        Err(why) => {
+            Err(TextError::ModelNotFound { searched: format!("no --model, ${MODEL_ENV_VAR} unset, {why}") })
+        }
     }
 }
 
@@ -149,7 +151,8 @@ fn python_package_folder() -> Result<PathBuf, String> {
 }
 
 fn sha256_of(path: &Path) -> Result<String, TextError> {
-    let unreadable = |error: std::io::Error| TextError::Unreadable { path: path.to_path_buf(), reason: error.to_string() };
+    let unreadable =
+        |error: std::io::Error| TextError::Unreadable { path: path.to_path_buf(), reason: error.to_string() };
     let mut file = File::open(path).map_err(unreadable)?;
     let mut hasher = Sha256::new();
     let mut buffer = vec![0u8; 1 << 20];

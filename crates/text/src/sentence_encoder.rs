@@ -11,6 +11,7 @@ use std::fmt;
 use candle_core::{DType, Device, Tensor};
 use candle_nn::VarBuilder;
 use candle_transformers::models::bert::{BertModel, Config};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use tokenizers::{Encoding, Tokenizer, TruncationParams};
 
@@ -34,7 +35,12 @@ impl EncoderIdentity {
 
 impl fmt::Display for EncoderIdentity {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "weights SHA-256 {}…, {}", &self.model_sha256[..12.min(self.model_sha256.len())], self.pooling)
+        write!(
+            f,
+            "weights SHA-256 {}…, {}",
+            &self.model_sha256[..12.min(self.model_sha256.len())],
+            self.pooling
+        )
     }
 }
 
@@ -48,7 +54,7 @@ pub struct Embeddings {
 impl Embeddings {
     /// Rows of `dim` floats laid end to end; `values.len()` must be a multiple of `dim`.
     pub fn from_rows(dim: usize, values: Vec<f32>) -> Self {
-        assert!(dim > 0 && values.len() % dim == 0, "{} floats are not rows of {dim}", values.len());
+        assert!(dim > 0 && values.len().is_multiple_of(dim), "{} floats are not rows of {dim}", values.len());
         Self { dim, values }
     }
 
@@ -105,16 +111,27 @@ impl SentenceEncoder {
         // batch to its longest text (done here per batch) and cuts at max_seq_length.
         tokenizer.with_padding(None);
         tokenizer
-            .with_truncation(Some(TruncationParams { max_length: pooling.max_seq_length, ..Default::default() }))
+            .with_truncation(Some(TruncationParams {
+                max_length: pooling.max_seq_length,
+                ..Default::default()
+            }))
             .map_err(|error| bad_model(format!("tokenizer.json: {error}")))?;
         let device = Device::Cpu;
-        let weights = std::fs::read(files.weights_path())
-            .map_err(|error| TextError::Unreadable { path: files.weights_path(), reason: error.to_string() })?;
+        let weights = std::fs::read(files.weights_path()).map_err(|error| TextError::Unreadable {
+            path: files.weights_path(),
+            reason: error.to_string(),
+        })?;
         let variables = VarBuilder::from_buffered_safetensors(weights, DType::F32, &device)
             .map_err(|error| bad_model(format!("model.safetensors: {error}")))?;
         let bert = BertModel::load(variables, &config)
             .map_err(|error| bad_model(format!("model.safetensors: {error}")))?;
-        Ok(Self { bert, tokenizer, identity: EncoderIdentity::of(files, pooling), dim: config.hidden_size, device })
+        Ok(Self {
+            bert,
+            tokenizer,
+            identity: EncoderIdentity::of(files, pooling),
+            dim: config.hidden_size,
+            device,
+        })
     }
 
     /// Length of each vector (384 for all-MiniLM-L6-v2).
@@ -128,7 +145,8 @@ impl SentenceEncoder {
 
     /// Tokens of `text` as the encoder sees it: `[CLS]` and `[SEP]` included, after truncation.
     pub fn token_count(&self, text: &str) -> Result<usize, TextError> {
-        let encoding = self.tokenizer.encode_fast(text, true).map_err(|e| TextError::Tokenizer(e.to_string()))?;
+        let encoding =
+            self.tokenizer.encode_fast(text, true).map_err(|e| TextError::Tokenizer(e.to_string()))?;
         Ok(encoding.len())
     }
 
@@ -138,27 +156,40 @@ impl SentenceEncoder {
         &self,
         texts: &[S],
         batch_size: usize,
-        mut progress: impl FnMut(usize),
+        mut progress: impl FnMut(usize) + Send,
     ) -> Result<Embeddings, TextError> {
         assert!(batch_size > 0, "batch_size must be at least 1");
         let inputs: Vec<&str> = texts.iter().map(AsRef::as_ref).collect();
-        let encodings =
-            self.tokenizer.encode_batch_fast(inputs, true).map_err(|e| TextError::Tokenizer(e.to_string()))?;
+        let encodings = self
+            .tokenizer
+            .encode_batch_fast(inputs, true)
+            .map_err(|e| TextError::Tokenizer(e.to_string()))?;
         let mut by_length: Vec<usize> = (0..encodings.len()).collect();
         by_length.sort_by_key(|&index| Reverse(encodings[index].len()));
         let mut values = vec![0.0f32; encodings.len() * self.dim];
-        for batch in by_length.chunks(batch_size) {
-            let pooled = self.embed_batch(batch.iter().map(|&index| &encodings[index]))?;
-            for (row, &index) in pooled.chunks_exact(self.dim).zip(batch) {
+        let batches: Vec<&[usize]> = by_length.chunks(batch_size).collect();
+        let progress = std::sync::Mutex::new(&mut progress);
+        let pooled: Vec<Vec<f32>> = batches
+            .par_iter()
+            .map(|batch| {
+                let pooled = self.embed_batch(batch.iter().map(|&index| &encodings[index]));
+                (progress.lock().expect("progress callback"))(batch.len());
+                pooled
+            })
+            .collect::<Result<_, _>>()?;
+        for (batch, pooled) in batches.iter().zip(pooled) {
+            for (row, &index) in pooled.chunks_exact(self.dim).zip(*batch) {
                 values[index * self.dim..(index + 1) * self.dim].copy_from_slice(row);
             }
-            progress(batch.len());
         }
         Ok(Embeddings::from_rows(self.dim, values))
     }
 
     /// One forward pass over `encodings`, padded to the longest: row-major [batch, dim].
-    fn embed_batch<'e>(&self, encodings: impl ExactSizeIterator<Item = &'e Encoding>) -> Result<Vec<f32>, TextError> {
+    fn embed_batch<'e>(
+        &self,
+        encodings: impl ExactSizeIterator<Item = &'e Encoding>,
+    ) -> Result<Vec<f32>, TextError> {
         let batch = encodings.len();
         let encodings: Vec<&Encoding> = encodings.collect();
         let longest = encodings.iter().map(|encoding| encoding.len()).max().unwrap_or(0);

@@ -96,7 +96,8 @@ fn progress_hears_every_text_once() {
     let encoder = tiny_encoder(PoolingSettings::SENTENCE_TRANSFORMERS);
     let mut batches = Vec::new();
     encoder.embed(&golden.sentences, 4, |done| batches.push(done)).unwrap();
-    assert_eq!(batches, [4, 4, 3]);
+    batches.sort_unstable(); // batches run in parallel and finish in any order
+    assert_eq!(batches, [3, 4, 4]);
 }
 
 /// The real all-MiniLM-L6-v2, found as `pigoal embed` finds it. Skipped, saying so, when it is
