@@ -11,9 +11,9 @@ use std::path::{Path, PathBuf};
 
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 
+use crate::embeddings::{Embeddings, EncoderIdentity};
 use crate::error::TextError;
 use crate::pooling::PoolingSettings;
-use crate::sentence_encoder::{Embeddings, EncoderIdentity};
 
 /// The value of the `format` metadata key.
 pub const CACHE_FORMAT: &str = "pigoal-embeddings/1";

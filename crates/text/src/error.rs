@@ -24,6 +24,7 @@ pub enum TextError {
     BadModel { path: PathBuf, reason: String },
     #[error("cannot tokenise text: {0}")]
     Tokenizer(String),
+    #[cfg(feature = "encoder")]
     #[error("BERT forward pass failed: {0}")]
     Candle(#[from] candle_core::Error),
     #[error("{path} is not a pigoal embedding cache: {reason}")]

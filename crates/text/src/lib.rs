@@ -11,15 +11,22 @@
 //!   normalisation, as sentence-transformers' `Transformer → Pooling(mean) → Normalize` does;
 //! - [`EmbeddingCache`] stores texts with their vectors, the model's hash and the pooling
 //!   settings in one safetensors file, so that a cache made by another model is detected.
+//!
+//! Only [`SentenceEncoder`] needs candle; it is behind the default feature `encoder`, so that
+//! the environments can read shipped caches without building a neural-network library.
 
 mod embedding_cache;
+mod embeddings;
 mod error;
 mod model_files;
 mod pooling;
+#[cfg(feature = "encoder")]
 mod sentence_encoder;
 
 pub use embedding_cache::{CACHE_FORMAT, EmbeddingCache};
+pub use embeddings::{Embeddings, EncoderIdentity};
 pub use error::TextError;
 pub use model_files::{ALL_MINILM_L6_V2_SHA256, INSTALL_COMMAND, MODEL_ENV_VAR, ModelFiles, ModelSource};
 pub use pooling::PoolingSettings;
-pub use sentence_encoder::{Embeddings, EncoderIdentity, SentenceEncoder};
+#[cfg(feature = "encoder")]
+pub use sentence_encoder::SentenceEncoder;

@@ -3,7 +3,6 @@
 
 use std::fmt;
 
-use candle_core::{DType, Tensor};
 use serde::{Deserialize, Serialize};
 
 /// How texts are cut and their token vectors pooled. Part of an embedding's identity: a cache
@@ -20,20 +19,6 @@ pub struct PoolingSettings {
 impl PoolingSettings {
     /// all-MiniLM-L6-v2 as sentence-transformers runs it.
     pub const SENTENCE_TRANSFORMERS: Self = Self { max_seq_length: 256, normalize: true };
-
-    /// Mean of `hidden` [batch, tokens, dim] over the tokens where `mask` [batch, tokens] is
-    /// 1, then (if [`Self::normalize`]) divided by its L2 norm: [batch, dim].
-    pub(crate) fn pool(&self, hidden: &Tensor, mask: &Tensor) -> candle_core::Result<Tensor> {
-        let mask = mask.to_dtype(DType::F32)?.unsqueeze(2)?;
-        let summed = hidden.broadcast_mul(&mask)?.sum(1)?;
-        let counts = mask.sum(1)?.clamp(1e-9f32, f32::MAX)?;
-        let mean = summed.broadcast_div(&counts)?;
-        if !self.normalize {
-            return Ok(mean);
-        }
-        let norm = mean.sqr()?.sum_keepdim(1)?.sqrt()?.clamp(1e-12f32, f32::MAX)?;
-        mean.broadcast_div(&norm)
-    }
 }
 
 impl fmt::Display for PoolingSettings {

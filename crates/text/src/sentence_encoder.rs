@@ -6,83 +6,17 @@
 //! rounding, since the attention mask removes padded tokens from attention and pooling.
 
 use std::cmp::Reverse;
-use std::fmt;
 
 use candle_core::{DType, Device, Tensor};
 use candle_nn::VarBuilder;
 use candle_transformers::models::bert::{BertModel, Config};
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 use tokenizers::{Encoding, Tokenizer, TruncationParams};
 
+use crate::embeddings::{Embeddings, EncoderIdentity};
 use crate::error::TextError;
 use crate::model_files::ModelFiles;
 use crate::pooling::PoolingSettings;
-
-/// What determines a text's vector besides the text: the weights and the pooling.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct EncoderIdentity {
-    pub model_sha256: String,
-    pub pooling: PoolingSettings,
-}
-
-impl EncoderIdentity {
-    /// The identity of an encoder of `files` and `pooling`, known without loading the model.
-    pub fn of(files: &ModelFiles, pooling: PoolingSettings) -> Self {
-        Self { model_sha256: files.weights_sha256().to_string(), pooling }
-    }
-}
-
-impl fmt::Display for EncoderIdentity {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "weights SHA-256 {}…, {}",
-            &self.model_sha256[..12.min(self.model_sha256.len())],
-            self.pooling
-        )
-    }
-}
-
-/// Sentence vectors, one row of `dim` floats per text, in the order of the texts.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Embeddings {
-    dim: usize,
-    values: Vec<f32>,
-}
-
-impl Embeddings {
-    /// Rows of `dim` floats laid end to end; `values.len()` must be a multiple of `dim`.
-    pub fn from_rows(dim: usize, values: Vec<f32>) -> Self {
-        assert!(dim > 0 && values.len().is_multiple_of(dim), "{} floats are not rows of {dim}", values.len());
-        Self { dim, values }
-    }
-
-    pub fn dim(&self) -> usize {
-        self.dim
-    }
-
-    pub fn len(&self) -> usize {
-        self.values.len() / self.dim
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.values.is_empty()
-    }
-
-    pub fn row(&self, index: usize) -> &[f32] {
-        &self.values[index * self.dim..(index + 1) * self.dim]
-    }
-
-    pub fn rows(&self) -> impl ExactSizeIterator<Item = &[f32]> {
-        self.values.chunks_exact(self.dim)
-    }
-
-    /// All rows, row-major.
-    pub fn as_slice(&self) -> &[f32] {
-        &self.values
-    }
-}
 
 /// all-MiniLM-L6-v2 (or another BERT of the same layout) with sentence-transformers' pooling.
 pub struct SentenceEncoder {
@@ -207,8 +141,22 @@ impl SentenceEncoder {
         let type_ids = Tensor::from_vec(type_ids, shape, &self.device)?;
         let mask = Tensor::from_vec(mask, shape, &self.device)?;
         let hidden = self.bert.forward(&ids, &type_ids, Some(&mask))?;
-        Ok(self.identity.pooling.pool(&hidden, &mask)?.flatten_all()?.to_vec1::<f32>()?)
+        Ok(pool(&self.identity.pooling, &hidden, &mask)?.flatten_all()?.to_vec1::<f32>()?)
     }
+}
+
+/// Mean of `hidden` [batch, tokens, dim] over the tokens where `mask` [batch, tokens] is
+/// 1, then (if `settings.normalize`) divided by its L2 norm: [batch, dim].
+fn pool(settings: &PoolingSettings, hidden: &Tensor, mask: &Tensor) -> candle_core::Result<Tensor> {
+    let mask = mask.to_dtype(DType::F32)?.unsqueeze(2)?;
+    let summed = hidden.broadcast_mul(&mask)?.sum(1)?;
+    let counts = mask.sum(1)?.clamp(1e-9f32, f32::MAX)?;
+    let mean = summed.broadcast_div(&counts)?;
+    if !settings.normalize {
+        return Ok(mean);
+    }
+    let norm = mean.sqr()?.sum_keepdim(1)?.sqrt()?.clamp(1e-12f32, f32::MAX)?;
+    mean.broadcast_div(&norm)
 }
 
 fn read_text(path: &std::path::Path) -> Result<String, TextError> {
