@@ -121,7 +121,7 @@ fn bad_input_gets_one_line_naming_the_value_and_the_accepted_ones() {
     assert_user_error(&["env", "bench", "--envs", "x"], &["'x'", "--envs"]);
     assert_user_error(&["env", "show", "--colour"], &["--colour"]);
     assert_user_error(&["env", "shoe"], &["shoe", "accepted: list, show, check, bench"]);
-    assert_user_error(&["fly"], &["fly", "accepted: env, train"]);
+    assert_user_error(&["fly"], &["fly", "accepted: env, embed, train"]);
     assert_user_error(&["env", "show", "--out", "sheet.jpg"], &["sheet.jpg", ".png"]);
 }
 
