@@ -7,6 +7,8 @@ pub enum ConfigError {
     UnknownEnv { name: String, accepted: String },
     #[error("unknown preset '{name}' for {env} (accepted: {accepted})")]
     UnknownPreset { env: String, name: String, accepted: String },
+    #[error("{0}")]
+    GoalVectors(String),
     #[error("{key} = {value} cannot work: {accepted}")]
     Invalid { key: &'static str, value: String, accepted: String },
 }

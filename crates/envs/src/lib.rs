@@ -62,9 +62,11 @@
 //! ```
 
 pub mod analysis;
+pub mod apartment;
 pub mod contact_sheet;
 mod env;
 mod error;
+pub mod goal_vectors;
 pub mod object_manipulation;
 mod registry;
 mod spec;

@@ -8,8 +8,10 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use pigoal_envs::analysis::{self, Reachability};
+use pigoal_envs::apartment::{self, PRODUCTS, Task, map};
 use pigoal_envs::contact_sheet::contact_sheet;
-use pigoal_envs::{ENV_NAMES, EnvConfig, EpisodeRng, GoalMdp, GoalPool, TabularEnv, VecEnv};
+use pigoal_envs::{ENV_NAMES, EnvConfig, EpisodeRng, GoalMdp, GoalPool, TabularEnv, VecEnv, goal_vectors};
+use pigoal_text::{EmbeddingCache, ModelFiles, PoolingSettings, SentenceEncoder};
 use rand::{RngExt, SeedableRng};
 
 use crate::overrides;
@@ -37,6 +39,12 @@ pub enum EnvCommand {
     Check {
         #[command(flatten)]
         env: EnvArgs,
+    },
+    /// Recompute the shipped SBERT vectors of the built-in text goals (needs the model).
+    EmbedGoals {
+        /// Output embedding cache [default: the shipped file in the repository]
+        #[arg(long, default_value = goal_vectors::SHIPPED_PATH)]
+        out: PathBuf,
     },
     /// Measure environment steps per second with a random policy, on one thread.
     Bench {
@@ -105,6 +113,7 @@ pub fn run(command: EnvCommand) -> Result<ExitCode> {
         EnvCommand::List => list(),
         EnvCommand::Show { env, out, columns, zoom } => show(&env, out, columns, zoom),
         EnvCommand::Check { env } => check(&env),
+        EnvCommand::EmbedGoals { out } => embed_goals(&out),
         EnvCommand::Bench { env, envs, seconds, seed } => bench(&env, envs, seconds, seed),
     }
 }
@@ -121,7 +130,7 @@ fn list() -> Result<ExitCode> {
             let (goals, held_out) = config.num_goals();
             println!(
                 "{env:<22} {preset:<7} {:>7} {goals:>6} {held_out:>9} {:<14} {:>7} {:>5}",
-                config.num_states(),
+                config.num_states().map_or_else(|| "built".to_string(), |n| n.to_string()),
                 spec.goal.to_string(),
                 spec.num_actions,
                 spec.max_steps
@@ -143,9 +152,36 @@ fn show(args: &EnvArgs, out: Option<PathBuf>, columns: usize, zoom: usize) -> Re
     if out.extension().is_none_or(|ext| !ext.eq_ignore_ascii_case("png")) {
         bail!("--out {} is not a .png file (accepted: a path ending in .png)", out.display());
     }
+    let (task, apartment_config) = match &config {
+        EnvConfig::ObjectSearch(c) => (Task::ObjectSearch, c),
+        EnvConfig::EmbodiedQa(c) => (Task::EmbodiedQa, c),
+        EnvConfig::ObjectManipulation(_) => return show_contact_sheet(&config, &out, columns, zoom),
+    };
+    let (picture, captions) = map::overview(apartment_config, task, columns, zoom)?;
+    write_png(
+        &out,
+        picture.width as u32,
+        picture.height as u32,
+        &picture.pixels,
+        image::ExtendedColorType::Rgb8,
+    )?;
+    println!(
+        "wrote {} ({}x{}): the floor plan (walls dark, rooms tinted, furniture brown, products as grey dots) \
+         with numbered arrows at goal states, beside those states' views as the agent sees them",
+        out.display(),
+        picture.width,
+        picture.height
+    );
+    for caption in captions {
+        println!("  {caption}");
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn show_contact_sheet(config: &EnvConfig, out: &Path, columns: usize, zoom: usize) -> Result<ExitCode> {
     let world = config.build()?;
     let (sheet, goals) = contact_sheet(&world, columns, zoom);
-    write_png(&out, sheet.width as u32, sheet.height as u32, &sheet.pixels)?;
+    write_png(out, sheet.width as u32, sheet.height as u32, &sheet.pixels, image::ExtendedColorType::L8)?;
     println!(
         "wrote {} ({}x{}): top row the goal inputs, bottom row their goal states as the agent sees them",
         out.display(),
@@ -158,18 +194,38 @@ fn show(args: &EnvArgs, out: Option<PathBuf>, columns: usize, zoom: usize) -> Re
     Ok(ExitCode::SUCCESS)
 }
 
-/// Writes a grey PNG through a temporary file, so a failure leaves any existing file intact.
-fn write_png(out: &Path, width: u32, height: u32, pixels: &[u8]) -> Result<()> {
+/// Embeds every product name and the goal texts of every preset's default layout of the
+/// text-goal benchmarks with the real model, and writes them as the shipped cache.
+fn embed_goals(out: &Path) -> Result<ExitCode> {
+    let mut texts: Vec<String> = PRODUCTS.iter().map(|p| p.name.to_string()).collect();
+    for task in [Task::ObjectSearch, Task::EmbodiedQa] {
+        for preset in apartment::PRESETS {
+            let (_, goals) = apartment::ApartmentConfig::preset(task, preset)?.generate(task)?;
+            texts.extend(goals.into_iter().map(|goal| goal.text));
+        }
+    }
+    let mut seen = std::collections::HashSet::new();
+    texts.retain(|text| seen.insert(text.clone()));
+    let files = ModelFiles::locate_all_minilm(None)?;
+    let encoder = SentenceEncoder::load(&files, PoolingSettings::SENTENCE_TRANSFORMERS)?;
+    let vectors = encoder.embed(&texts, 64, |_| {})?;
+    let count = texts.len();
+    EmbeddingCache::new(texts, vectors, encoder.identity().clone()).save(out)?;
+    println!("wrote {} goal-text vectors to {}", count, out.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Writes a PNG through a temporary file, so a failure leaves any existing file intact.
+fn write_png(
+    out: &Path,
+    width: u32,
+    height: u32,
+    pixels: &[u8],
+    colour: image::ExtendedColorType,
+) -> Result<()> {
     let temporary = out.with_extension("png.partial");
-    image::save_buffer_with_format(
-        &temporary,
-        pixels,
-        width,
-        height,
-        image::ExtendedColorType::L8,
-        image::ImageFormat::Png,
-    )
-    .with_context(|| format!("cannot write {}", temporary.display()))?;
+    image::save_buffer_with_format(&temporary, pixels, width, height, colour, image::ImageFormat::Png)
+        .with_context(|| format!("cannot write {}", temporary.display()))?;
     std::fs::rename(&temporary, out).with_context(|| format!("cannot write {}", out.display()))
 }
 

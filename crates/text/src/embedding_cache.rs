@@ -78,10 +78,16 @@ impl EmbeddingCache {
 
     /// Reads a cache written by [`Self::save`] (or `pigoal embed --out FILE.safetensors`).
     pub fn load(path: &Path) -> Result<Self, TextError> {
-        let bad = |reason: String| TextError::BadCache { path: path.to_path_buf(), reason };
         let bytes = std::fs::read(path)
             .map_err(|error| TextError::Unreadable { path: path.to_path_buf(), reason: error.to_string() })?;
-        let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|error| bad(error.to_string()))?;
+        Self::from_bytes(&bytes, path)
+    }
+
+    /// Reads a cache from the bytes of a file; `origin` names it in errors.
+    pub fn from_bytes(bytes: &[u8], origin: &Path) -> Result<Self, TextError> {
+        let path = origin;
+        let bad = |reason: String| TextError::BadCache { path: path.to_path_buf(), reason };
+        let (_, header) = SafeTensors::read_metadata(bytes).map_err(|error| bad(error.to_string()))?;
         let metadata = header.metadata().clone().unwrap_or_default();
         let field = |key: &str| metadata.get(key).ok_or_else(|| bad(format!("no `{key}` in its metadata")));
         if field("format")? != CACHE_FORMAT {
@@ -92,7 +98,7 @@ impl EmbeddingCache {
         let pooling: PoolingSettings =
             serde_json::from_str(field("pooling")?).map_err(|error| bad(format!("pooling: {error}")))?;
         let identity = EncoderIdentity { model_sha256: field("model_sha256")?.clone(), pooling };
-        let tensors = SafeTensors::deserialize(&bytes).map_err(|error| bad(error.to_string()))?;
+        let tensors = SafeTensors::deserialize(bytes).map_err(|error| bad(error.to_string()))?;
         let tensor = tensors.tensor(TENSOR).map_err(|_| bad(format!("no tensor `{TENSOR}`")))?;
         let (rows, dim) = match (tensor.dtype(), tensor.shape()) {
             (Dtype::F32, &[rows, dim]) if rows == texts.len() && dim > 0 => (rows, dim),

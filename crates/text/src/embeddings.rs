@@ -5,7 +5,7 @@ use std::fmt;
 
 use serde::{Deserialize, Serialize};
 
-use crate::model_files::ModelFiles;
+use crate::model_files::{ALL_MINILM_L6_V2_SHA256, ModelFiles};
 use crate::pooling::PoolingSettings;
 
 /// What determines a text's vector besides the text: the weights and the pooling.
@@ -16,6 +16,14 @@ pub struct EncoderIdentity {
 }
 
 impl EncoderIdentity {
+    /// all-MiniLM-L6-v2 run as sentence-transformers runs it: the paper's goal encoder.
+    pub fn all_minilm() -> Self {
+        Self {
+            model_sha256: ALL_MINILM_L6_V2_SHA256.to_string(),
+            pooling: PoolingSettings::SENTENCE_TRANSFORMERS,
+        }
+    }
+
     /// The identity of an encoder of `files` and `pooling`, known without loading the model.
     pub fn of(files: &ModelFiles, pooling: PoolingSettings) -> Self {
         Self { model_sha256: files.weights_sha256().to_string(), pooling }
