@@ -62,11 +62,12 @@ impl EnvConfig {
         }
     }
 
-    /// The number of states, where it is known without building the world.
-    pub fn num_states(&self) -> Option<usize> {
+    /// The number of states; an apartment's is known once it is generated (a fraction of a second).
+    pub fn num_states(&self) -> Result<usize, ConfigError> {
         match self {
-            EnvConfig::ObjectManipulation(config) => Some(config.num_states()),
-            EnvConfig::ObjectSearch(_) | EnvConfig::EmbodiedQa(_) => None,
+            EnvConfig::ObjectManipulation(config) => Ok(config.num_states()),
+            EnvConfig::ObjectSearch(config) => Ok(config.generate(Task::ObjectSearch)?.0.num_states()),
+            EnvConfig::EmbodiedQa(config) => Ok(config.generate(Task::EmbodiedQa)?.0.num_states()),
         }
     }
 

@@ -130,7 +130,7 @@ fn list() -> Result<ExitCode> {
             let (goals, held_out) = config.num_goals();
             println!(
                 "{env:<22} {preset:<7} {:>7} {goals:>6} {held_out:>9} {:<14} {:>7} {:>5}",
-                config.num_states().map_or_else(|| "built".to_string(), |n| n.to_string()),
+                config.num_states()?,
                 spec.goal.to_string(),
                 spec.num_actions,
                 spec.max_steps

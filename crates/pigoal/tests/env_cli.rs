@@ -51,6 +51,30 @@ fn show_writes_a_contact_sheet_of_goals_above_their_goal_states() {
 }
 
 #[test]
+fn the_apartment_benchmarks_are_listed_checked_and_drawn() {
+    let dir = tempfile::tempdir().unwrap();
+    let list = stdout(&pigoal(&["env", "list"], dir.path()));
+    for row in
+        ["object-search          paper      5448     24", "embodied-qa            paper      5448    138"]
+    {
+        assert!(list.contains(row), "missing '{row}' in\n{list}");
+    }
+    for env in ["object-search", "embodied-qa"] {
+        let check = pigoal(&["env", "check", "--env", env, "--preset", "tiny"], dir.path());
+        assert!(check.status.success(), "{}", stdout(&check));
+        assert!(stdout(&check).contains("well formed: yes"));
+    }
+    let show =
+        pigoal(&["env", "show", "--env", "embodied-qa", "--preset", "tiny", "--out", "qa.png"], dir.path());
+    assert!(show.status.success(), "{}", stderr(&show));
+    let text = stdout(&show);
+    assert!(text.contains("the floor plan") && text.contains("?"), "{text}");
+    let picture = image::open(dir.path().join("qa.png")).unwrap();
+    assert_eq!(picture.color(), image::ColorType::Rgb8);
+    assert!(picture.width() > 400 && picture.height() > 150);
+}
+
+#[test]
 fn check_passes_on_the_tiny_preset_and_prints_the_random_policy_rate() {
     let dir = tempfile::tempdir().unwrap();
     let output = pigoal(&["env", "check", "--preset", "tiny"], dir.path());
@@ -120,7 +144,7 @@ fn bad_input_gets_one_line_naming_the_value_and_the_accepted_ones() {
     assert_user_error(&["env", "bench", "--envs", "0"], &["--envs 0", "accepted 1 to 65536"]);
     assert_user_error(&["env", "bench", "--envs", "x"], &["'x'", "--envs"]);
     assert_user_error(&["env", "show", "--colour"], &["--colour"]);
-    assert_user_error(&["env", "shoe"], &["shoe", "accepted: list, show, check, bench"]);
+    assert_user_error(&["env", "shoe"], &["shoe", "accepted: list, show, check, embed-goals, bench"]);
     assert_user_error(&["fly"], &["fly", "accepted: env, embed, train"]);
     assert_user_error(&["env", "show", "--out", "sheet.jpg"], &["sheet.jpg", ".png"]);
 }

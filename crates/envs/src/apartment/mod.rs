@@ -30,9 +30,10 @@ use crate::goal_vectors::{self, SBERT_DIM};
 use crate::spec::{EnvSpec, GoalForm, ImageShape};
 use crate::tabular::{GoalInputs, GoalMdp, MdpParts};
 pub use catalogue::{PRODUCTS, Product};
-pub use layout::{CELL_METRES, Layout};
+pub use layout::{CELL_METRES, Cell, Layout};
 use questions::Question;
-use render::{Camera, ObjectView, Renderer};
+pub use render::ObjectView;
+use render::{Camera, Renderer};
 
 pub const OBJECT_SEARCH: &str = "object-search";
 pub const EMBODIED_QA: &str = "embodied-qa";
