@@ -139,7 +139,7 @@ fn every_question_has_an_answer_a_goal_state_where_its_objects_are_seen_and_a_te
             assert!(!goal.states.is_empty(), "{}", goal.text);
             // Every product the question names (by name) is seen and close at its goal states.
             let named: Vec<usize> = (0..apartment.layout.objects.len())
-                .filter(|&o| goal.text.contains(apartment.layout.objects[o].product.name))
+                .filter(|&o| goal.text.contains(&*apartment.layout.objects[o].product.name))
                 .collect();
             for &state in &goal.states {
                 for &object in &named {
@@ -167,6 +167,21 @@ fn different_questions_are_answered_at_one_view() {
         }
     }
     assert!(by_state.values().any(|&n| n >= 3), "some view answers three or more questions");
+}
+
+#[test]
+fn object_search_takes_its_names_from_a_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let names = dir.path().join("names.txt");
+    std::fs::write(&names, "# mine\nblue thermos\n\ngreen watering can\nyellow rubber duck\n").unwrap();
+    let config = ApartmentConfig { goal_texts: names.to_str().unwrap().into(), ..tiny(Task::ObjectSearch) };
+    let (_, goals) = config.generate(Task::ObjectSearch).unwrap();
+    let texts: Vec<&str> = goals.iter().map(|g| g.text.as_str()).collect();
+    assert_eq!(texts, ["blue thermos", "green watering can", "yellow rubber duck"]);
+    let short = ApartmentConfig { objects: 3, goals: 3, ..config };
+    std::fs::write(&names, "only one\n").unwrap();
+    let error = short.generate(Task::ObjectSearch).err().map(|e| e.to_string()).unwrap_or_default();
+    assert!(error.contains("it names 1 products, but objects = 3"), "{error}");
 }
 
 #[test]

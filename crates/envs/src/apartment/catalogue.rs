@@ -5,6 +5,8 @@
 //! names read alike ("coca cola glass bottle", "coca cola plastic bottle"); the layout places
 //! the members of a family in different rooms, so that alike texts mean far-apart goals.
 
+use std::borrow::Cow;
+
 /// A piece of furniture: its footprint in cells (along the wall, away from it), its height in
 /// metres, whether objects stand on it, and its surface pattern.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -154,11 +156,11 @@ pub enum Shape {
 }
 
 /// A household product: its name (the Object Search goal text) and what questions ask about.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Product {
-    pub name: &'static str,
+    pub name: Cow<'static, str>,
     /// Products of one family have alike names and stand in different rooms.
-    pub family: &'static str,
+    pub family: Cow<'static, str>,
     /// What "how many …s" counts: bottle, can, box, jar, mug.
     pub kind: &'static str,
     pub color: &'static str,
@@ -176,7 +178,7 @@ const fn product(
     material: &'static str,
     size: (f32, f32),
 ) -> Product {
-    Product { name, family, kind, color, material, shape, size }
+    Product { name: Cow::Borrowed(name), family: Cow::Borrowed(family), kind, color, material, shape, size }
 }
 
 const BOTTLE: (&str, Shape) = ("bottle", Shape::Bottle);

@@ -339,7 +339,7 @@ impl Layout {
             let mut jitter = || rng.random_range(-0.08f32..0.08);
             let (jx, jy) = (jitter(), jitter());
             self.objects.push(PlacedObject {
-                product: *product,
+                product: product.clone(),
                 piece,
                 room: self.pieces[piece as usize].room,
                 x: (x as f32 + 0.5) * CELL_METRES + jx,

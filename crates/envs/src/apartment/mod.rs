@@ -21,6 +21,8 @@ pub mod map;
 pub mod questions;
 mod render;
 
+use std::borrow::Cow;
+
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
@@ -197,15 +199,15 @@ impl ApartmentConfig {
                 format!("it names {} products, but objects = {}", names.len(), self.objects),
             ));
         }
-        // A user's names take the built-in products' looks, family by name.
+        // A user's names take the built-in products' looks; each is a family of its own.
         Ok(names
             .into_iter()
             .take(self.objects)
             .zip(PRODUCTS.iter().cycle())
             .map(|(name, looks)| Product {
-                name: Box::leak(name.clone().into_boxed_str()),
-                family: Box::leak(name.into_boxed_str()),
-                ..*looks
+                name: Cow::Owned(name.clone()),
+                family: Cow::Owned(name),
+                ..looks.clone()
             })
             .collect())
     }
@@ -387,7 +389,7 @@ impl Apartment {
                             && (width / 4.0..=width * 3.0 / 4.0).contains(&v.centre_x)
                     })
                 });
-                let name = self.layout.objects[object].product.name;
+                let name = &self.layout.objects[object].product.name;
                 if states.is_empty() {
                     return Err(format!("'{name}' is nowhere seen close and centred"));
                 }
