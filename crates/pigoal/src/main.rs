@@ -37,6 +37,7 @@ enum Command {
 const USER_ERROR: u8 = 2;
 
 fn main() -> ExitCode {
+    quit_quietly_on_closed_pipe();
     configure_candle_threads();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
@@ -64,6 +65,16 @@ fn main() -> ExitCode {
             eprintln!("error: {error:#}");
             ExitCode::from(USER_ERROR)
         }
+    }
+}
+
+/// `pigoal env list | head -3` ends pigoal the way it ends other Unix tools, instead of a panic
+/// in `println!` once the reader has gone.
+fn quit_quietly_on_closed_pipe() {
+    #[cfg(unix)]
+    // SAFETY: restoring the default action of one signal, before any other thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }
 
