@@ -198,3 +198,21 @@ fn a_failed_command_leaves_an_existing_output_file_alone() {
     assert_eq!(output.status.code(), Some(2));
     assert!(stderr(&output).contains("cannot write"));
 }
+
+/// `pigoal env list | head -1`: once the reader has gone, pigoal ends by SIGPIPE as other Unix
+/// tools do, not with a panic and a backtrace.
+#[cfg(unix)]
+#[test]
+fn a_closed_output_pipe_ends_pigoal_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let output = Command::new(env!("CARGO_BIN_EXE_pigoal"))
+        .args(["env", "list"])
+        .stdout(writer)
+        .output()
+        .expect("pigoal runs");
+    assert!(!stderr(&output).contains("panicked"), "{}", stderr(&output));
+    const SIGPIPE: i32 = 13; // on Linux and the BSDs
+    assert_eq!(output.status.signal(), Some(SIGPIPE));
+}

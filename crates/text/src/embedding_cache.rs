@@ -83,9 +83,8 @@ impl EmbeddingCache {
         Self::from_bytes(&bytes, path)
     }
 
-    /// Reads a cache from the bytes of a file; `origin` names it in errors.
-    pub fn from_bytes(bytes: &[u8], origin: &Path) -> Result<Self, TextError> {
-        let path = origin;
+    /// Reads a cache from the bytes of a file; `path` names it in errors.
+    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, TextError> {
         let bad = |reason: String| TextError::BadCache { path: path.to_path_buf(), reason };
         let (_, header) = SafeTensors::read_metadata(bytes).map_err(|error| bad(error.to_string()))?;
         let metadata = header.metadata().clone().unwrap_or_default();

@@ -61,9 +61,8 @@ pub fn overview(
     zoom: usize,
 ) -> Result<(RgbImage, Vec<String>), ConfigError> {
     let (apartment, goals) = config.generate(task)?;
-    let shown: Vec<&TextGoal> = (0..shown.clamp(1, 8).min(goals.len()))
-        .map(|i| &goals[i * goals.len() / shown.clamp(1, 8).min(goals.len())])
-        .collect();
+    let count = shown.clamp(1, MARKERS.len()).min(goals.len());
+    let shown: Vec<&TextGoal> = (0..count).map(|i| &goals[i * goals.len() / count]).collect();
     let layout = &apartment.layout;
     let (map_w, map_h) = (layout.width * CELL_PIXELS, layout.height * CELL_PIXELS);
     let view = apartment.shape;
