@@ -93,24 +93,24 @@ pub struct UpdateStats {
 
 /// A DQN agent with the goal-representation method `method`.
 pub struct Agent {
-    method: Method,
+    pub(crate) method: Method,
     config: AgentConfig,
     spec: EnvSpec,
     base_device: Device,
     device: Device,
     /// Taken out only while the optimiser steps, so it can update the weights in place.
-    nets: Option<AgentNets>,
-    target: AgentNets,
-    curl_key_encoder: Option<GaussianEncoder>,
+    pub(crate) nets: Option<AgentNets>,
+    pub(crate) target: AgentNets,
+    pub(crate) curl_key_encoder: Option<GaussianEncoder>,
     /// One Adam per update step, in the order of Algorithm 1.
-    optimizers: Vec<(UpdateStep, ModuleOptimizer)>,
-    replay: TrajectoryReplay,
-    rng: EpisodeRng,
-    actions: Vec<usize>,
-    num_envs: usize,
-    env_steps: usize,
-    updates: usize,
-    total_steps: usize,
+    pub(crate) optimizers: Vec<(UpdateStep, ModuleOptimizer)>,
+    pub(crate) replay: TrajectoryReplay,
+    pub(crate) rng: EpisodeRng,
+    pub(crate) actions: Vec<usize>,
+    pub(crate) num_envs: usize,
+    pub(crate) env_steps: usize,
+    pub(crate) updates: usize,
+    pub(crate) total_steps: usize,
     transitions: TransitionBatch,
     goal_states: GoalStateBatch,
 }

@@ -7,7 +7,8 @@
 //! - [`methods`]: one file per method, with only its own losses;
 //! - [`replay`]: trajectories stored once, serving the TD loss, Eq. (3) and Eq. (4);
 //! - [`agent`]: acting and learning on batches of goal-conditioned environments;
-//! - [`config`]: every hyper-parameter with its default and its reason.
+//! - [`config`]: every hyper-parameter with its default and its reason;
+//! - [`snapshot`]: an agent's whole state, for checkpoints that resume exactly.
 //!
 //! The agent sees what [`pigoal_envs::ObservationBatch`] carries — observations, goal inputs,
 //! "reached" and "truncated" — and identifies goal states only of the goals it was commanded.
@@ -19,6 +20,8 @@ pub mod losses;
 pub mod methods;
 pub mod networks;
 pub mod replay;
+pub mod snapshot;
 
 pub use agent::{Agent, AgentError, AgentNets, UpdateStats};
 pub use config::{AgentConfig, Method};
+pub use snapshot::{AgentSnapshot, NamedTensor, SnapshotError};

@@ -9,15 +9,16 @@
 
 use rand::RngExt;
 use rand::seq::index;
+use serde::{Deserialize, Serialize};
 
 use pigoal_envs::{EpisodeRng, GoalForm, GoalInput};
 
 const NO_ACTION: u8 = u8::MAX;
 
 /// Goal inputs, one row per entry: pixels for image goals, floats for vector goals.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 enum GoalRows {
-    Pixels(Vec<u8>),
+    Pixels(#[serde(with = "serde_bytes")] Vec<u8>),
     Floats(Vec<f32>),
 }
 
@@ -57,7 +58,7 @@ fn put_row<T: Copy>(rows: &mut Vec<T>, row: usize, value: &[T]) {
 }
 
 /// One stored frame and, once the next frame of its trajectory is in, the step out of it.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 struct Slot {
     /// When the frame was written (count of frames before it); tells stale links apart.
     stamp: u64,
@@ -72,7 +73,7 @@ struct Slot {
 }
 
 /// Where an environment's running trajectory ends in the ring.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 struct Cursor {
     slot: u32,
     stamp: u64,
@@ -102,11 +103,14 @@ pub struct GoalStateBatch {
     pub goal_states: Vec<f32>,
 }
 
-/// The replay memory of trajectories, with its goal-state buffer.
+/// The replay memory of trajectories, with its goal-state buffer. Serialisable whole, for
+/// checkpoints.
+#[derive(Serialize, Deserialize)]
 pub struct TrajectoryReplay {
     obs_len: usize,
     goal_len: usize,
     capacity: usize,
+    #[serde(with = "serde_bytes")]
     frames: Vec<u8>,
     slots: Vec<Slot>,
     frames_written: u64,
@@ -249,11 +253,13 @@ fn push_pixels(out: &mut Vec<f32>, pixels: &[u8]) {
 
 /// (g, s_g) pairs: the goal input of an episode that reached its commanded goal, and the goal
 /// state where it did. The agent learns goal states only of commanded goals (section IV-D).
+#[derive(Serialize, Deserialize)]
 pub struct GoalStateBuffer {
     obs_len: usize,
     goal_len: usize,
     capacity: usize,
     goals: GoalRows,
+    #[serde(with = "serde_bytes")]
     goal_states: Vec<u8>,
     written: usize,
 }

@@ -67,7 +67,7 @@ pub trait GoalEnv {
 }
 
 /// Identifies a goal of an environment's goal set, for evaluation and logging only.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
 pub struct GoalId(pub u32);
 
 impl GoalId {

@@ -77,5 +77,5 @@ pub use env::{EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalId, GoalInput,
 pub use error::ConfigError;
 pub use registry::{ENV_NAMES, EnvConfig};
 pub use spec::{EnvSpec, GoalForm, ImageShape, StepOutcome};
-pub use tabular::{EmptyPoolError, GoalInputs, GoalMdp, MdpError, MdpParts, TabularEnv};
-pub use vec_env::{FinishedEpisode, GoalBatch, ObservationBatch, VecEnv, VecEnvError};
+pub use tabular::{EmptyPoolError, Episode, GoalInputs, GoalMdp, MdpError, MdpParts, TabularEnv};
+pub use vec_env::{FinishedEpisode, GoalBatch, ObservationBatch, VecEnv, VecEnvError, VecEnvState};

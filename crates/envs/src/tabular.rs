@@ -10,6 +10,7 @@
 use std::sync::Arc;
 
 use rand::RngExt;
+use serde::{Deserialize, Serialize};
 
 use crate::env::{EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalId, GoalInput, GoalPool};
 use crate::spec::{EnvSpec, GoalForm, StepOutcome};
@@ -281,11 +282,15 @@ pub struct EmptyPoolError {
 pub struct TabularEnv {
     mdp: Arc<GoalMdp>,
     pool: GoalPool,
+    /// Goals commanded in turn (evaluation), or none: drawn uniformly from the pool.
+    in_turn: Option<(Vec<GoalId>, usize)>,
     episode: Option<Episode>,
 }
 
-#[derive(Clone, Copy, Debug)]
-struct Episode {
+/// The running episode: all a [`TabularEnv`] holds beyond its world, so it is also what a
+/// checkpoint saves of it. World-side; its fields stay private.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Episode {
     goal: GoalId,
     state: u32,
     steps: usize,
@@ -296,11 +301,44 @@ impl TabularEnv {
         if mdp.goals(pool).is_empty() {
             return Err(EmptyPoolError { env: mdp.name.clone(), pool });
         }
-        Ok(Self { mdp, pool, episode: None })
+        Ok(Self { mdp, pool, in_turn: None, episode: None })
+    }
+
+    /// An environment that commands `goals` of `pool` in this order, one per episode, cycling
+    /// (start states still drawn at random): evaluation episodes that cover every goal.
+    ///
+    /// # Panics
+    /// If `goals` is empty or holds a goal that is not in `pool`.
+    pub fn commanding_in_turn(mdp: Arc<GoalMdp>, pool: GoalPool, goals: Vec<GoalId>) -> Self {
+        assert!(!goals.is_empty(), "at least one goal to command");
+        assert!(goals.iter().all(|g| mdp.goals(pool).contains(g)), "every goal is in the {pool:?} pool");
+        Self { mdp, pool, in_turn: Some((goals, 0)), episode: None }
     }
 
     fn episode(&self) -> &Episode {
         self.episode.as_ref().expect("no episode started: call reset first")
+    }
+
+    /// The running episode, for a checkpoint.
+    pub fn episode_state(&self) -> Option<Episode> {
+        self.episode
+    }
+
+    /// Continues `episode` (from [`Self::episode_state`] of an environment of the same world
+    /// and pool); refuses one that cannot belong to this world.
+    pub fn restore_episode(&mut self, episode: Episode) -> Result<(), String> {
+        let goal_ok = self.mdp.goals(self.pool).contains(&episode.goal);
+        if !goal_ok
+            || episode.state as usize >= self.mdp.num_states
+            || episode.steps >= self.mdp.spec.max_steps
+        {
+            return Err(format!(
+                "episode (goal {}, state {}, step {}) does not belong to {}",
+                episode.goal.0, episode.state, episode.steps, self.mdp.name
+            ));
+        }
+        self.episode = Some(episode);
+        Ok(())
     }
 }
 
@@ -310,8 +348,16 @@ impl GoalEnv for TabularEnv {
     }
 
     fn reset(&mut self, rng: &mut EpisodeRng) {
-        let goals = self.mdp.goals(self.pool);
-        let goal = goals[rng.random_range(0..goals.len())];
+        let goal = match &mut self.in_turn {
+            Some((goals, next)) => {
+                *next += 1;
+                goals[(*next - 1) % goals.len()]
+            }
+            None => {
+                let goals = self.mdp.goals(self.pool);
+                goals[rng.random_range(0..goals.len())]
+            }
+        };
         let state = self.mdp.sample_start(goal, rng);
         self.episode = Some(Episode { goal, state, steps: 0 });
     }

@@ -7,9 +7,11 @@
 //! episode is in [`ObservationBatch::final_observation`]. Nothing is allocated per step.
 
 use rand::SeedableRng;
+use serde::{Deserialize, Serialize};
 
 use crate::env::{EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalInput};
 use crate::spec::{EnvSpec, GoalForm};
+use crate::tabular::{Episode, TabularEnv};
 
 /// The goal inputs of a batch, one row per environment.
 #[derive(Clone, Debug, PartialEq)]
@@ -248,6 +250,52 @@ impl<E: GoalEnv + EpisodeLog> VecEnv<E> {
     }
 }
 
+/// What a [`VecEnv`] of [`TabularEnv`]s holds beyond its world, for a checkpoint: each
+/// environment's generator, running episode and episode length. World-side and opaque.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VecEnvState {
+    rngs: Vec<EpisodeRng>,
+    episodes: Vec<Episode>,
+    lengths: Vec<usize>,
+}
+
+impl VecEnv<TabularEnv> {
+    /// The state to continue from, taken between steps.
+    pub fn state(&self) -> VecEnvState {
+        VecEnvState {
+            rngs: self.rngs.clone(),
+            episodes: self
+                .envs
+                .iter()
+                .map(|env| env.episode_state().expect("episodes start in new"))
+                .collect(),
+            lengths: self.lengths.clone(),
+        }
+    }
+
+    /// Continues from `state`, taken of a vectorised environment of the same world and size:
+    /// the next [`Self::step`] is the one the saved environment would have taken. The batch
+    /// holds each running episode's observation and goal input, as after a step that ended none.
+    pub fn restore(&mut self, state: VecEnvState) -> Result<(), String> {
+        let num_envs = self.envs.len();
+        if state.rngs.len() != num_envs || state.episodes.len() != num_envs || state.lengths.len() != num_envs
+        {
+            return Err(format!("the state is of {} environments, not {num_envs}", state.rngs.len()));
+        }
+        for (index, episode) in state.episodes.into_iter().enumerate() {
+            self.envs[index].restore_episode(episode)?;
+            self.batch.write_observation(index, self.envs[index].observation());
+            self.batch.write_goal_input(index, self.envs[index].goal_input());
+            self.batch.reached[index] = false;
+            self.batch.truncated[index] = false;
+            self.finished[index] = None;
+        }
+        self.rngs = state.rngs;
+        self.lengths = state.lengths;
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use std::sync::Arc;
@@ -336,5 +384,44 @@ mod tests {
         let b = TabularEnv::new(Arc::new(corridor(4, &[1], 6, &[])), GoalPool::Train).unwrap();
         assert!(matches!(VecEnv::new(vec![a, b], 0), Err(VecEnvError::SpecMismatch { index: 1, .. })));
         assert!(matches!(VecEnv::<TabularEnv>::new(vec![], 0), Err(VecEnvError::Empty)));
+    }
+
+    #[test]
+    fn a_restored_state_continues_the_very_same_episodes() {
+        let world = Arc::new(corridor(8, &[7, 0, 4], 10, &[]));
+        let actions = |t: usize| [t % 2, (t / 3) % 2, 0];
+        let mut original = vec_env(&world, 3, 5);
+        for t in 0..37 {
+            original.step(&actions(t));
+        }
+        let state = original.state();
+        let mut resumed = vec_env(&world, 3, 99);
+        resumed.restore(state).unwrap();
+        assert_eq!(resumed.batch().observations(), original.batch().observations());
+        assert_eq!(resumed.batch().goal_inputs(), original.batch().goal_inputs());
+        for t in 37..200 {
+            original.step(&actions(t));
+            resumed.step(&actions(t));
+            assert_eq!(resumed.batch().observations(), original.batch().observations(), "step {t}");
+            assert_eq!(resumed.finished_episodes(), original.finished_episodes(), "step {t}");
+        }
+        let wrong_size = vec_env(&world, 2, 5).state();
+        assert_eq!(resumed.restore(wrong_size).unwrap_err(), "the state is of 2 environments, not 3");
+    }
+
+    #[test]
+    fn environments_commanding_in_turn_cycle_through_their_goals() {
+        let world = Arc::new(corridor(8, &[7, 0, 4], 3, &[]));
+        let goals = vec![GoalId(2), GoalId(0)];
+        let envs = vec![TabularEnv::commanding_in_turn(world.clone(), GoalPool::Train, goals)];
+        let mut envs = VecEnv::new(envs, 1).unwrap();
+        let mut commanded = vec![envs.episode_records().next().unwrap().goal];
+        while commanded.len() < 5 {
+            envs.step(&[1]);
+            if envs.batch().done(0) {
+                commanded.push(envs.episode_records().next().unwrap().goal);
+            }
+        }
+        assert_eq!(commanded, [GoalId(2), GoalId(0), GoalId(2), GoalId(0), GoalId(2)]);
     }
 }

@@ -1,13 +1,26 @@
-//! Greedy evaluation on a fixed, seeded set of episodes.
+//! Greedy evaluation on a fixed, seeded set of episodes that commands every goal of a pool
+//! equally often.
 
 use std::sync::Arc;
 
 use pigoal_agents::Agent;
-use pigoal_envs::{EmptyPoolError, GoalMdp, GoalPool, TabularEnv, VecEnv};
+use pigoal_envs::{EmptyPoolError, GoalId, GoalMdp, GoalPool, TabularEnv, VecEnv};
+use serde::Serialize;
 
-/// The greedy policy's success over a set of evaluation episodes.
-#[derive(Clone, Debug, PartialEq)]
+/// The greedy policy's success over a set of evaluation episodes, overall and per goal.
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Evaluation {
+    pub episodes: usize,
+    pub successes: usize,
+    /// One entry per goal of the pool, in the pool's order.
+    pub per_goal: Vec<GoalResult>,
+}
+
+/// How one goal fared in an evaluation.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct GoalResult {
+    pub goal: u32,
+    pub label: String,
     pub episodes: usize,
     pub successes: usize,
 }
@@ -18,8 +31,21 @@ impl Evaluation {
     }
 }
 
-/// Runs `episodes` greedy episodes on goals of `pool`, drawn from `seed` (so every call with
-/// the same seed evaluates the same goals and starts), in `num_envs` environments.
+impl GoalResult {
+    pub fn success_rate(&self) -> f64 {
+        self.successes as f64 / self.episodes.max(1) as f64
+    }
+}
+
+/// The number of episodes an evaluation of `requested` episodes runs on a pool of `goals`
+/// goals: rounded up to a multiple of `goals`, so each goal gets the same number.
+pub fn episodes_covering(requested: usize, goals: usize) -> usize {
+    requested.div_ceil(goals.max(1)) * goals.max(1)
+}
+
+/// Runs at least `episodes` greedy episodes (see [`episodes_covering`]) on the goals of
+/// `pool`, each goal commanded equally often, with starts drawn from `seed` — the same set at
+/// every call with the same arguments — in `num_envs` environments stepped together.
 pub fn evaluate(
     agent: &Agent,
     world: &Arc<GoalMdp>,
@@ -28,13 +54,33 @@ pub fn evaluate(
     num_envs: usize,
     seed: u64,
 ) -> Result<Evaluation, EmptyPoolError> {
-    let envs = (0..num_envs).map(|_| TabularEnv::new(world.clone(), pool)).collect::<Result<_, _>>()?;
+    let goals = world.goals(pool).to_vec();
+    if goals.is_empty() {
+        return Err(EmptyPoolError { env: world.name().to_string(), pool });
+    }
+    let episodes = episodes_covering(episodes, goals.len());
+    // Episode k commands goal k mod G; environment i runs episodes i, i + N, i + 2N, …
+    let num_envs = num_envs.min(episodes);
+    let schedules: Vec<Vec<GoalId>> = (0..num_envs)
+        .map(|env| (env..episodes).step_by(num_envs).map(|k| goals[k % goals.len()]).collect())
+        .collect();
+    let quota: Vec<usize> = schedules.iter().map(Vec::len).collect();
+    let envs = schedules
+        .into_iter()
+        .map(|goals| TabularEnv::commanding_in_turn(world.clone(), pool, goals))
+        .collect();
     let mut vec_env = VecEnv::new(envs, seed).expect("environments of one world share a spec");
-    // Each environment runs its share of the episodes, so the set does not depend on timing.
-    let quota: Vec<usize> =
-        (0..num_envs).map(|i| episodes / num_envs + usize::from(i < episodes % num_envs)).collect();
     let mut finished = vec![0; num_envs];
-    let mut successes = 0;
+    let mut per_goal: Vec<GoalResult> = goals
+        .iter()
+        .map(|&goal| GoalResult {
+            goal: goal.0,
+            label: world.goal_label(goal).to_string(),
+            episodes: 0,
+            successes: 0,
+        })
+        .collect();
+    let slot = |goal: GoalId| goals.iter().position(|&g| g == goal).expect("a goal of the pool");
     while finished.iter().zip(&quota).any(|(done, quota)| done < quota) {
         let actions = agent.greedy(vec_env.batch());
         vec_env.step(&actions);
@@ -43,9 +89,24 @@ pub fn evaluate(
                 && finished[env] < quota[env]
             {
                 finished[env] += 1;
-                successes += usize::from(episode.reached);
+                let result = &mut per_goal[slot(episode.record.goal)];
+                result.episodes += 1;
+                result.successes += usize::from(episode.reached);
             }
         }
     }
-    Ok(Evaluation { episodes, successes })
+    let successes = per_goal.iter().map(|g| g.successes).sum();
+    Ok(Evaluation { episodes, successes, per_goal })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn evaluations_are_rounded_up_to_cover_every_goal_equally() {
+        assert_eq!(episodes_covering(200, 16), 208);
+        assert_eq!(episodes_covering(200, 8), 200);
+        assert_eq!(episodes_covering(5, 138), 138);
+    }
 }

@@ -1,15 +1,23 @@
-//! Training and evaluation: the loop of Algorithm 1 over vectorised environments, greedy
-//! evaluation on fixed, seeded episodes, the metrics of a run, and the statistics that compare
-//! runs over seeds ([`statistics`]).
+//! Running experiments: the configuration of a run ([`run_config`]), the training loop of
+//! Algorithm 1 over vectorised environments ([`Training`]), greedy evaluation on fixed,
+//! seeded episodes, checkpoints that resume exactly ([`checkpoint`]), the files of a run
+//! directory ([`run_dir`]), and the statistics that compare runs over seeds ([`statistics`]).
 //!
 //! The agent gets only the agent-side [`pigoal_envs::ObservationBatch`]; episode records with
 //! goal ids stay on this side, for success rates.
 
+pub mod checkpoint;
 mod evaluate;
 mod metrics;
+pub mod overrides;
+pub mod run_config;
+pub mod run_dir;
 pub mod statistics;
 mod train;
 
-pub use evaluate::{Evaluation, evaluate};
-pub use metrics::{MetricsRow, MetricsWriter};
-pub use train::{EVAL_SEED, TrainError, TrainSpec, train};
+pub use checkpoint::{Checkpoint, CheckpointError};
+pub use evaluate::{Evaluation, GoalResult, episodes_covering, evaluate};
+pub use metrics::{MetricsRow, MetricsTable, MetricsWriter, metrics_header};
+pub use run_config::{Choices, RunConfig, RunConfigError, Schedule};
+pub use run_dir::{RunDir, RunState, Status};
+pub use train::{EVAL_SEED, Observer, TrainError, Training};

@@ -1,36 +1,30 @@
 //! The training loop of Algorithm 1 over N environments in lock step: act (one batched forward
-//! pass), step, record the transitions, update every `train_frequency` environment steps;
-//! log every `log_interval` steps, evaluate the greedy policy every `eval_interval` steps.
+//! pass), step, record the transitions, update every `train_frequency` environment steps; log
+//! every `log_interval` steps, evaluate the greedy policy every `eval_interval` steps, and
+//! checkpoint every `checkpoint_interval` steps, each at a logging row.
+//!
+//! A [`Training`] can be checkpointed and resumed: the agent's snapshot plus the
+//! environments' generators and running episodes and the loop's recent successes. Resumed, it
+//! produces the same rows as the run that never stopped, bit for bit on CPU (tested).
 
 use std::collections::VecDeque;
 use std::sync::Arc;
 use std::time::Instant;
 
 use burn::tensor::Device;
-use pigoal_agents::{Agent, AgentConfig, AgentError, Method};
-use pigoal_envs::{EmptyPoolError, GoalMdp, GoalPool, TabularEnv, VecEnv};
+use pigoal_agents::{Agent, AgentError, Method, SnapshotError};
+use pigoal_envs::{EmptyPoolError, GoalMdp, GoalPool, TabularEnv, VecEnv, VecEnvState};
+use serde::{Deserialize, Serialize};
 
-use crate::evaluate::evaluate;
+use crate::checkpoint::Checkpoint;
+use crate::evaluate::{Evaluation, evaluate};
 use crate::metrics::MetricsRow;
+use crate::run_config::RunConfig;
 
 /// The seed of the evaluation episodes: one fixed set for every run, so runs compare.
 pub const EVAL_SEED: u64 = 0x00E7_A15E;
 /// Training success rate is over this many most recent episodes.
 const RECENT_EPISODES: usize = 100;
-
-/// What to train, for how long, and how often to log and evaluate.
-#[derive(Clone, Debug)]
-pub struct TrainSpec {
-    pub method: Method,
-    pub agent: AgentConfig,
-    /// Seed of the networks, the agent's generator and the training episodes.
-    pub seed: u64,
-    /// Environment steps to train for.
-    pub steps: usize,
-    pub log_interval: usize,
-    pub eval_interval: usize,
-    pub eval_episodes: usize,
-}
 
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
@@ -40,56 +34,192 @@ pub enum TrainError {
     EmptyPool(#[from] EmptyPoolError),
     #[error("{0}")]
     Io(#[from] std::io::Error),
+    #[error("cannot resume: {0}")]
+    Resume(String),
+    #[error(
+        "loss {loss} became {value} at step {step}: training stopped (the last good checkpoint is kept; try a lower learning_rate or max_grad_norm)"
+    )]
+    NonFinite { loss: String, value: f32, step: usize },
 }
 
-/// Trains an agent on `world`; `on_row` receives each metrics row as it is made.
-pub fn train(
-    world: &Arc<GoalMdp>,
-    spec: &TrainSpec,
-    device: Device,
-    mut on_row: impl FnMut(&MetricsRow) -> std::io::Result<()>,
-) -> Result<Agent, TrainError> {
-    let num_envs = spec.agent.num_envs;
-    let envs =
-        (0..num_envs).map(|_| TabularEnv::new(world.clone(), GoalPool::Train)).collect::<Result<_, _>>()?;
-    let mut vec_env = VecEnv::new(envs, spec.seed).expect("environments of one world share a spec");
-    let mut agent =
-        Agent::new(spec.method, spec.agent.clone(), *world.spec(), device, spec.seed, spec.steps)?;
-    agent.begin(vec_env.batch())?;
+impl From<SnapshotError> for TrainError {
+    fn from(error: SnapshotError) -> Self {
+        TrainError::Resume(error.0)
+    }
+}
 
-    let mut recent = VecDeque::with_capacity(RECENT_EPISODES);
-    let mut episodes = 0;
-    let mut interval = Interval::new(spec.method);
-    while agent.env_steps() < spec.steps {
-        let before = agent.env_steps();
-        let actions = agent.act(vec_env.batch());
-        vec_env.step(actions);
-        if let Some(stats) = agent.observe(vec_env.batch()) {
-            interval.add(&stats.losses, stats.q_mean);
+/// What a run reports as it goes: metrics rows with their evaluations, and checkpoints due.
+pub trait Observer {
+    /// A metrics row, with the evaluations run for it (train goals first, then held-out).
+    fn row(&mut self, row: &MetricsRow, evaluations: &[(GoalPool, Evaluation)]) -> std::io::Result<()>;
+    /// A checkpoint is due: `training` is between steps, right after the row just reported.
+    fn checkpoint(&mut self, training: &Training) -> std::io::Result<()>;
+    /// The environment steps done so far, after every step (for a progress bar).
+    fn progress(&mut self, _env_steps: usize) {}
+}
+
+/// The loop's own state beyond the agent, as saved in a checkpoint.
+#[derive(Serialize, Deserialize)]
+struct LoopState {
+    vec_env: VecEnvState,
+    recent: VecDeque<bool>,
+    episodes: usize,
+    last_checkpoint: usize,
+}
+
+/// A run in progress: the agent, its environments and the loop's counters.
+pub struct Training {
+    world: Arc<GoalMdp>,
+    config: RunConfig,
+    agent: Agent,
+    vec_env: VecEnv<TabularEnv>,
+    recent: VecDeque<bool>,
+    episodes: usize,
+    last_checkpoint: usize,
+}
+
+impl Training {
+    /// A fresh run of `config` on `world` (built from `config.env`).
+    pub fn new(world: Arc<GoalMdp>, config: RunConfig, device: Device) -> Result<Self, TrainError> {
+        let num_envs = config.agent.num_envs;
+        let envs = (0..num_envs)
+            .map(|_| TabularEnv::new(world.clone(), GoalPool::Train))
+            .collect::<Result<_, _>>()?;
+        let vec_env = VecEnv::new(envs, config.seed).expect("environments of one world share a spec");
+        let mut agent = Agent::new(
+            config.method,
+            config.agent.clone(),
+            *world.spec(),
+            device,
+            config.seed,
+            config.steps,
+        )?;
+        agent.begin(vec_env.batch())?;
+        Ok(Self {
+            world,
+            config,
+            agent,
+            vec_env,
+            recent: VecDeque::with_capacity(RECENT_EPISODES),
+            episodes: 0,
+            last_checkpoint: 0,
+        })
+    }
+
+    /// Continues the run saved in `checkpoint`, whose configuration must be `config`.
+    pub fn resume(
+        world: Arc<GoalMdp>,
+        config: RunConfig,
+        device: Device,
+        checkpoint: Checkpoint,
+    ) -> Result<Self, TrainError> {
+        let mut training = Self::new(world, config, device)?;
+        training.agent.restore(checkpoint.agent)?;
+        let state: LoopState = postcard::from_bytes(&checkpoint.training)
+            .map_err(|e| TrainError::Resume(format!("the training state does not decode: {e}")))?;
+        training.vec_env.restore(state.vec_env).map_err(TrainError::Resume)?;
+        training.recent = state.recent;
+        training.episodes = state.episodes;
+        training.last_checkpoint = state.last_checkpoint;
+        if training.agent.env_steps() != checkpoint.env_steps {
+            return Err(TrainError::Resume("the agent and the checkpoint disagree on the step".into()));
         }
-        for episode in vec_env.finished_episodes().iter().flatten() {
-            episodes += 1;
-            if recent.len() == RECENT_EPISODES {
-                recent.pop_front();
-            }
-            recent.push_back(episode.reached);
-        }
-        let now = agent.env_steps();
-        let crossed = |every: usize| now / every > before / every || now >= spec.steps;
-        if crossed(spec.log_interval) {
-            let eval_success_rate = if crossed(spec.eval_interval) {
-                Some(
-                    evaluate(&agent, world, GoalPool::Train, spec.eval_episodes, num_envs, EVAL_SEED)?
-                        .success_rate(),
-                )
-            } else {
-                None
-            };
-            let row = interval.finish(&agent, episodes, &recent, eval_success_rate);
-            on_row(&row)?;
+        Ok(training)
+    }
+
+    pub fn agent(&self) -> &Agent {
+        &self.agent
+    }
+
+    pub fn env_steps(&self) -> usize {
+        self.agent.env_steps()
+    }
+
+    pub fn is_finished(&self) -> bool {
+        self.agent.env_steps() >= self.config.steps
+    }
+
+    /// The run's state now, with its configuration as `config.toml` holds it.
+    pub fn checkpoint(&self) -> Checkpoint {
+        let state = LoopState {
+            vec_env: self.vec_env.state(),
+            recent: self.recent.clone(),
+            episodes: self.episodes,
+            last_checkpoint: self.agent.env_steps(),
+        };
+        Checkpoint {
+            env_steps: self.agent.env_steps(),
+            config_toml: self.config.to_toml(),
+            agent: self.agent.snapshot(),
+            training: postcard::to_stdvec(&state).expect("the loop state serialises"),
         }
     }
-    Ok(agent)
+
+    /// Trains until the configured number of steps, reporting to `observer`.
+    pub fn run(&mut self, observer: &mut impl Observer) -> Result<(), TrainError> {
+        let schedule = self.config.schedule.clone();
+        let num_envs = self.config.agent.num_envs;
+        let mut interval = Interval::new(self.config.method, self.agent.env_steps());
+        let mut last_eval = self.agent.env_steps();
+        while !self.is_finished() {
+            let before = self.agent.env_steps();
+            let actions = self.agent.act(self.vec_env.batch());
+            self.vec_env.step(actions);
+            if let Some(stats) = self.agent.observe(self.vec_env.batch()) {
+                let step = self.agent.env_steps();
+                let q = [("q_mean", stats.q_mean)];
+                if let Some((name, value)) = stats.losses.iter().chain(&q).find(|(_, v)| !v.is_finite()) {
+                    return Err(TrainError::NonFinite { loss: name.to_string(), value: *value, step });
+                }
+                interval.add(&stats.losses, stats.q_mean);
+            }
+            for episode in self.vec_env.finished_episodes().iter().flatten() {
+                self.episodes += 1;
+                if self.recent.len() == RECENT_EPISODES {
+                    self.recent.pop_front();
+                }
+                self.recent.push_back(episode.reached);
+            }
+            let now = self.agent.env_steps();
+            observer.progress(now);
+            let (finished, crossed) =
+                (now >= self.config.steps, |every: usize, since: usize| now / every > since / every);
+            if !(crossed(schedule.log_interval, before) || finished) {
+                continue;
+            }
+            let mut evaluations = Vec::new();
+            if crossed(schedule.eval_interval, last_eval) || finished {
+                last_eval = now;
+                for pool in [GoalPool::Train, GoalPool::HeldOut] {
+                    if !self.world.goals(pool).is_empty() {
+                        let evaluation = evaluate(
+                            &self.agent,
+                            &self.world,
+                            pool,
+                            schedule.eval_episodes,
+                            num_envs,
+                            EVAL_SEED,
+                        )?;
+                        evaluations.push((pool, evaluation));
+                    }
+                }
+            }
+            let rate = |pool| evaluations.iter().find(|(p, _)| *p == pool).map(|(_, e)| e.success_rate());
+            let row = interval.finish(
+                &self.agent,
+                self.episodes,
+                &self.recent,
+                rate(GoalPool::Train),
+                rate(GoalPool::HeldOut),
+            );
+            observer.row(&row, &evaluations)?;
+            if crossed(schedule.checkpoint_interval, self.last_checkpoint) || finished {
+                self.last_checkpoint = now;
+                observer.checkpoint(self)?;
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Sums of the losses over the updates of one logging interval.
@@ -104,7 +234,7 @@ struct Interval {
 }
 
 impl Interval {
-    fn new(method: Method) -> Self {
+    fn new(method: Method, start_steps: usize) -> Self {
         let loss_names = method.loss_names();
         Self {
             loss_names,
@@ -113,7 +243,7 @@ impl Interval {
             q_sum: 0.0,
             updates: 0,
             started: Instant::now(),
-            start_steps: 0,
+            start_steps,
         }
     }
 
@@ -134,6 +264,7 @@ impl Interval {
         episodes: usize,
         recent: &VecDeque<bool>,
         eval: Option<f64>,
+        held_out: Option<f64>,
     ) -> MetricsRow {
         let elapsed = self.started.elapsed().as_secs_f64();
         let row = MetricsRow {
@@ -141,6 +272,7 @@ impl Interval {
             episodes,
             train_success_rate: recent.iter().filter(|&&r| r).count() as f64 / recent.len().max(1) as f64,
             eval_success_rate: eval,
+            held_out_success_rate: held_out,
             epsilon: agent.exploration_rate(),
             losses: self
                 .loss_names
@@ -151,7 +283,7 @@ impl Interval {
             q_mean: self.q_sum / self.updates as f64,
             sps: (agent.env_steps() - self.start_steps) as f64 / elapsed,
         };
-        *self = Self { start_steps: agent.env_steps(), ..Self::new(agent.method()) };
+        *self = Self::new(agent.method(), agent.env_steps());
         row
     }
 }

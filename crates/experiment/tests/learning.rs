@@ -8,25 +8,37 @@
 use std::sync::Arc;
 
 use burn::tensor::Device;
-use pigoal_agents::{AgentConfig, Method};
-use pigoal_envs::{EnvConfig, GoalPool, analysis};
-use pigoal_experiment::{EVAL_SEED, TrainSpec, evaluate, train};
+use pigoal_agents::Method;
+use pigoal_envs::{GoalPool, analysis};
+use pigoal_experiment::{
+    Choices, EVAL_SEED, Evaluation, MetricsRow, Observer, RunConfig, Training, evaluate,
+};
+
+/// Reports nothing: the test evaluates once, at the end.
+struct Quiet;
+
+impl Observer for Quiet {
+    fn row(&mut self, _: &MetricsRow, _: &[(GoalPool, Evaluation)]) -> std::io::Result<()> {
+        Ok(())
+    }
+    fn checkpoint(&mut self, _: &Training) -> std::io::Result<()> {
+        Ok(())
+    }
+}
 
 fn greedy_success_after_training(method: Method) -> (f64, f64) {
-    let world = Arc::new(EnvConfig::preset("object-manipulation", "tiny").unwrap().build().unwrap());
-    let random = analysis::random_policy_success(&world, GoalPool::Train);
-    let spec = TrainSpec {
-        method,
-        // ε falls to its final value over the first 1,000 of the 5,000 steps.
-        agent: AgentConfig { exploration_fraction: 0.2, ..AgentConfig::default() },
-        seed: 0,
-        steps: 5_000,
-        log_interval: 1_000,
-        eval_interval: 1_000_000,
-        eval_episodes: 1,
+    // The built-in default run (Object Manipulation `tiny`, 5,000 steps), evaluated once.
+    let choices = Choices {
+        method: Some(method.name().into()),
+        sets: vec!["eval_interval=1000000".into()],
+        ..Choices::default()
     };
-    let agent = train(&world, &spec, Device::flex(), |_| Ok(())).unwrap();
-    let evaluation = evaluate(&agent, &world, GoalPool::Train, 400, 8, EVAL_SEED).unwrap();
+    let config = RunConfig::from_choices(&choices).unwrap();
+    let world = Arc::new(config.env.build().unwrap());
+    let random = analysis::random_policy_success(&world, GoalPool::Train);
+    let mut training = Training::new(world.clone(), config, Device::flex()).unwrap();
+    training.run(&mut Quiet).unwrap();
+    let evaluation = evaluate(training.agent(), &world, GoalPool::Train, 400, 8, EVAL_SEED).unwrap();
     (evaluation.success_rate(), random)
 }
 

@@ -14,7 +14,7 @@ use pigoal_envs::{ENV_NAMES, EnvConfig, EpisodeRng, GoalMdp, GoalPool, TabularEn
 use pigoal_text::{EmbeddingCache, ModelFiles, PoolingSettings, SentenceEncoder};
 use rand::{RngExt, SeedableRng};
 
-use crate::overrides;
+use pigoal_experiment::overrides;
 
 #[derive(Subcommand)]
 pub enum EnvCommand {

@@ -5,7 +5,6 @@
 
 mod embed_command;
 mod env_commands;
-mod overrides;
 mod train_command;
 
 use std::process::ExitCode;

@@ -1,6 +1,8 @@
-//! `pigoal train`: train one agent on one benchmark and write its metrics.
+//! `pigoal train`: train one agent on one benchmark into a run directory, with metrics,
+//! evaluations and checkpoints; `--resume` continues it from its last checkpoint.
 
 use std::fs;
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -8,50 +10,64 @@ use std::sync::Arc;
 use anyhow::{Context, Result, bail};
 use burn::tensor::Device;
 use clap::{Args, ValueEnum};
-use pigoal_agents::{AgentConfig, Method};
-use pigoal_envs::{ENV_NAMES, EnvConfig, GoalPool, analysis};
-use pigoal_experiment::{MetricsWriter, TrainSpec, train};
-use serde::Serialize;
+use indicatif::{ProgressBar, ProgressStyle};
+use pigoal_envs::{GoalPool, analysis};
+use pigoal_experiment::run_dir::{EvaluationRecord, Provenance, unix_now, write_atomically};
+use pigoal_experiment::{
+    Checkpoint, Choices, Evaluation, MetricsRow, MetricsWriter, Observer, RunConfig, RunDir, RunState,
+    TrainError, Training,
+};
 
-use crate::overrides;
+/// The git commit pigoal was built from (build.rs), "unknown" outside a git checkout.
+pub const GIT_COMMIT: &str = env!("PIGOAL_GIT_COMMIT");
 
 #[derive(Args)]
 pub struct TrainArgs {
-    /// Benchmark name (see `pigoal env list`).
-    #[arg(long, default_value = ENV_NAMES[0])]
-    env: String,
-    /// Preset of the benchmark.
-    #[arg(long, default_value = "tiny")]
-    preset: String,
+    /// A TOML config: any part of a run's config.toml; the flags below override it.
+    #[arg(long, value_name = "FILE.toml")]
+    config: Option<PathBuf>,
+    /// Benchmark name (see `pigoal env list`) [default: object-manipulation].
+    #[arg(long)]
+    env: Option<String>,
+    /// Preset of the benchmark [default: tiny].
+    #[arg(long)]
+    preset: Option<String>,
     /// Seed of the world; each preset has a fixed default.
     #[arg(long)]
     layout_seed: Option<u64>,
     /// Method: pi-goal, dqn, vae, rad, curl, ib, pi-goal-shared, pi-goal-mean,
-    /// pi-goal-no-infomin, pi-goal-no-infomax.
-    #[arg(long, default_value = "pi-goal")]
-    method: String,
-    /// Seed of the networks, the agent's generator and the training episodes.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Environment steps to train for.
-    #[arg(long, default_value_t = 5_000)]
-    steps: usize,
-    /// Run directory: gets config.toml and metrics.csv [default: runs/ENV-PRESET-METHOD-sSEED].
+    /// pi-goal-no-infomin, pi-goal-no-infomax [default: pi-goal].
+    #[arg(long)]
+    method: Option<String>,
+    /// Seed of the networks, the agent's generator and the training episodes [default: 0].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Environment steps to train for [default: 5000].
+    #[arg(long)]
+    steps: Option<usize>,
+    /// Run directory [default: runs/ENV-PRESET-METHOD-sSEED].
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Environment steps between metrics rows.
-    #[arg(long, default_value_t = 1_000)]
-    log_interval: usize,
-    /// Environment steps between greedy evaluations.
-    #[arg(long, default_value_t = 1_000)]
-    eval_interval: usize,
-    /// Greedy evaluation episodes.
-    #[arg(long, default_value_t = 200)]
-    eval_episodes: usize,
+    /// Continue the run in the run directory from its last checkpoint (start it if it has
+    /// none); the configuration must be the run's own. A finished run is left as it is.
+    #[arg(long)]
+    resume: bool,
+    /// Environment steps between metrics rows [default: 1000].
+    #[arg(long)]
+    log_interval: Option<usize>,
+    /// Environment steps between greedy evaluations [default: 1000].
+    #[arg(long)]
+    eval_interval: Option<usize>,
+    /// Greedy evaluation episodes, rounded up to cover every goal equally [default: 200].
+    #[arg(long)]
+    eval_episodes: Option<usize>,
+    /// Environment steps between checkpoints [default: 10000].
+    #[arg(long)]
+    checkpoint_interval: Option<usize>,
     /// Where the networks run.
     #[arg(long, value_enum, default_value_t = DeviceChoice::Flex)]
     device: DeviceChoice,
-    /// Override an agent or benchmark configuration key, e.g. `--set beta=0.1` (repeatable).
+    /// Override a configuration key, e.g. `--set beta=0.1` or `--set agent.beta=0.1` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
 }
@@ -67,7 +83,7 @@ pub enum DeviceChoice {
 }
 
 impl DeviceChoice {
-    fn device(self) -> Device {
+    pub fn device(self) -> Device {
         match self {
             DeviceChoice::Flex => Device::flex(),
             // burn-tch is deprecated upstream (gone in burn 0.23); kept as an optional feature.
@@ -78,96 +94,204 @@ impl DeviceChoice {
     }
 }
 
-/// The fully resolved configuration of a run, saved beside its metrics.
-#[derive(Serialize)]
-struct RunConfig<'a> {
-    pigoal_version: &'static str,
-    method: &'a str,
-    seed: u64,
-    steps: usize,
-    env: &'a EnvConfig,
-    agent: &'a AgentConfig,
+impl TrainArgs {
+    fn resolve(&self) -> Result<RunConfig> {
+        let mut sets = Vec::new();
+        for (key, value) in [
+            ("schedule.log_interval", self.log_interval),
+            ("schedule.eval_interval", self.eval_interval),
+            ("schedule.eval_episodes", self.eval_episodes),
+            ("schedule.checkpoint_interval", self.checkpoint_interval),
+        ] {
+            if let Some(value) = value {
+                sets.push(format!("{key}={value}"));
+            }
+        }
+        sets.extend(self.overrides.iter().cloned());
+        let choices = Choices {
+            env: self.env.clone(),
+            preset: self.preset.clone(),
+            method: self.method.clone(),
+            seed: self.seed,
+            steps: self.steps,
+            layout_seed: self.layout_seed,
+            sets,
+        };
+        Ok(match &self.config {
+            Some(path) => RunConfig::from_file(path, &choices)?,
+            None => RunConfig::from_choices(&choices)?,
+        })
+    }
 }
 
 pub fn run(args: TrainArgs) -> Result<ExitCode> {
-    let method = Method::parse(&args.method).map_err(anyhow::Error::msg)?;
-    let preset = EnvConfig::preset(&args.env, &args.preset)?;
-    let (env_overrides, agent_overrides) =
-        overrides::split(&args.overrides, (&preset, &["env"]), (&AgentConfig::default(), &[]))?;
-    let mut env = overrides::apply(&preset, &env_overrides, &["env"])?;
-    if let Some(seed) = args.layout_seed {
-        env.set_layout_seed(seed);
-    }
-    env.validate()?;
-    let agent = overrides::apply(&AgentConfig::default(), &agent_overrides, &[])?;
-    agent.validate().map_err(anyhow::Error::msg)?;
-    for (flag, value) in [
-        ("--steps", args.steps),
-        ("--log-interval", args.log_interval),
-        ("--eval-interval", args.eval_interval),
-        ("--eval-episodes", args.eval_episodes),
-    ] {
-        if value == 0 {
-            bail!("{flag} 0 cannot work (accepted 1 or more)");
+    let config = args.resolve()?;
+    let run_dir =
+        RunDir::new(args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(config.run_name())));
+    let start = prepare(&run_dir, &config, args.resume)?;
+    let Some(checkpoint) = start else {
+        println!("{} is finished: nothing to resume", run_dir.path().display());
+        return Ok(ExitCode::SUCCESS);
+    };
+
+    let world = Arc::new(config.env.build()?);
+    let device = args.device.device();
+    let mut training = match checkpoint {
+        Resume::FromCheckpoint(checkpoint) => {
+            Training::resume(world.clone(), config.clone(), device, *checkpoint)?
+        }
+        Resume::Fresh => Training::new(world.clone(), config.clone(), device)?,
+    };
+    println!(
+        "training {} on {} / {} (layout seed {}) for {} steps, seed {}{}; random policy success {:.4}; run directory {}",
+        config.method,
+        config.env.name(),
+        config.preset,
+        config.env.layout_seed(),
+        config.steps,
+        config.seed,
+        match training.env_steps() {
+            0 => String::new(),
+            step => format!(", resumed at step {step}"),
+        },
+        analysis::random_policy_success(&world, GoalPool::Train),
+        run_dir.path().display()
+    );
+    let metrics = fs::OpenOptions::new().append(true).open(run_dir.metrics_path())?;
+    let mut observer = RunObserver {
+        run_dir: &run_dir,
+        metrics: MetricsWriter::appending(std::io::BufWriter::new(metrics), config.method.loss_names()),
+        progress: progress_bar(config.steps, training.env_steps()),
+    };
+    run_dir.write_status(RunState::Running, training.env_steps(), None)?;
+    let result = training.run(&mut observer);
+    observer.progress.finish_and_clear();
+    match result {
+        Ok(()) => {
+            run_dir.write_status(RunState::Finished, training.env_steps(), None)?;
+            println!("finished: {}", run_dir.path().display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Err(error) => {
+            let message = error.to_string();
+            run_dir.write_status(RunState::Failed, training.env_steps(), Some(message.clone()))?;
+            match error {
+                // A run that failed while training, not a bad input: status 1.
+                TrainError::NonFinite { .. } | TrainError::Io(_) => {
+                    eprintln!("error: {message}");
+                    Ok(ExitCode::FAILURE)
+                }
+                _ => bail!(message),
+            }
         }
     }
-    let out = args.out.unwrap_or_else(|| {
-        PathBuf::from(format!("runs/{}-{}-{method}-s{}", env.name(), args.preset, args.seed))
-    });
-    fs::create_dir_all(&out).with_context(|| format!("cannot create run directory {}", out.display()))?;
-    let metrics_path = out.join("metrics.csv");
-    if metrics_path.exists() {
-        bail!("{} exists: choose another --out, or remove it to train again", metrics_path.display());
+}
+
+/// How a run starts: afresh, or from a checkpoint.
+enum Resume {
+    Fresh,
+    FromCheckpoint(Box<Checkpoint>),
+}
+
+/// Checks the run directory against the request and prepares its files; `None` for a
+/// finished run asked to resume. Nothing already written is lost on a refusal.
+fn prepare(run_dir: &RunDir, config: &RunConfig, resume: bool) -> Result<Option<Resume>> {
+    let dir = run_dir.path();
+    let exists = run_dir.config_path().exists();
+    if exists && !resume {
+        bail!("{} holds a run already: add --resume to continue it, or choose another --out", dir.display());
     }
-
-    let run_config = RunConfig {
-        pigoal_version: env!("CARGO_PKG_VERSION"),
-        method: method.name(),
-        seed: args.seed,
-        steps: args.steps,
-        env: &env,
-        agent: &agent,
+    if exists {
+        let saved = run_dir.read_config()?;
+        if let Some(difference) = saved.first_difference(config) {
+            bail!(
+                "{} belongs to a different config: its {difference} here (accepted: the run's own config, or another --out)",
+                dir.display(),
+            );
+        }
+        if run_dir.read_status().is_some_and(|s| s.state == RunState::Finished) {
+            return Ok(None);
+        }
+        if let Some(path) = Checkpoint::latest(&run_dir.checkpoints_dir())? {
+            let checkpoint = Checkpoint::read(&path)?;
+            if checkpoint.config_toml != config.to_toml() {
+                bail!("checkpoint {} belongs to a different config than {}", path.display(), dir.display());
+            }
+            run_dir.truncate_after(checkpoint.env_steps)?;
+            return Ok(Some(Resume::FromCheckpoint(Box::new(checkpoint))));
+        }
+    }
+    fs::create_dir_all(dir).with_context(|| format!("cannot create run directory {}", dir.display()))?;
+    write_atomically(&run_dir.config_path(), config.to_toml().as_bytes())
+        .with_context(|| format!("cannot write {}", run_dir.config_path().display()))?;
+    let provenance = Provenance {
+        pigoal_version: env!("CARGO_PKG_VERSION").into(),
+        git_commit: GIT_COMMIT.into(),
+        command: std::env::args().collect(),
+        started: unix_now(),
     };
-    fs::write(out.join("config.toml"), toml::to_string(&run_config)?)
-        .with_context(|| format!("cannot write {}", out.display()))?;
+    write_atomically(&run_dir.provenance_path(), serde_json::to_string_pretty(&provenance)?.as_bytes())?;
+    let header = pigoal_experiment::metrics_header(config.method.loss_names()) + "\n";
+    write_atomically(&run_dir.metrics_path(), header.as_bytes())?;
+    write_atomically(&run_dir.evaluations_path(), b"")?;
+    Ok(Some(Resume::Fresh))
+}
 
-    let world = Arc::new(env.build()?);
-    println!(
-        "training {method} on {} / {} (layout seed {}) for {} steps, seed {}; random policy success {:.4}; run directory {}",
-        env.name(),
-        args.preset,
-        env.layout_seed(),
-        args.steps,
-        args.seed,
-        analysis::random_policy_success(&world, GoalPool::Train),
-        out.display()
+/// A bar on a terminal; hidden elsewhere (CI, Slurm), where each metrics row is a plain line.
+fn progress_bar(steps: usize, done: usize) -> ProgressBar {
+    if !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(steps as u64).with_position(done as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} steps  {per_sec}  ETA {eta}  {msg}")
+            .expect("a valid template"),
     );
-    let file = fs::File::create(&metrics_path)
-        .with_context(|| format!("cannot write {}", metrics_path.display()))?;
-    let mut writer = MetricsWriter::new(std::io::BufWriter::new(file), method.loss_names())?;
-    let spec = TrainSpec {
-        method,
-        agent,
-        seed: args.seed,
-        steps: args.steps,
-        log_interval: args.log_interval,
-        eval_interval: args.eval_interval,
-        eval_episodes: args.eval_episodes,
-    };
-    train(&world, &spec, args.device.device(), |row| {
-        let eval = row.eval_success_rate.map_or(String::new(), |r| format!(" eval {r:.3}"));
+    bar.reset_eta();
+    bar
+}
+
+/// Writes the run's files as training reports.
+struct RunObserver<'a> {
+    run_dir: &'a RunDir,
+    metrics: MetricsWriter<std::io::BufWriter<fs::File>>,
+    progress: ProgressBar,
+}
+
+impl Observer for RunObserver<'_> {
+    fn row(&mut self, row: &MetricsRow, evaluations: &[(GoalPool, Evaluation)]) -> std::io::Result<()> {
+        self.metrics.write(row)?;
+        for (pool, evaluation) in evaluations {
+            self.run_dir.append_evaluation(&EvaluationRecord::new(row.env_steps, *pool, evaluation))?;
+        }
+        let rate = |label: &str, r: Option<f64>| r.map_or(String::new(), |r| format!(" {label} {r:.3}"));
         let losses: Vec<String> = row.losses.iter().map(|(n, v)| format!("{n} {v:.4}")).collect();
-        println!(
-            "steps {:>8} episodes {:>6} train {:.3}{eval} ε {:.3} sps {:.0} | {}",
+        let line = format!(
+            "steps {:>8} episodes {:>6} train {:.3}{}{} ε {:.3} sps {:.0} | {}",
             row.env_steps,
             row.episodes,
             row.train_success_rate,
+            rate("eval", row.eval_success_rate),
+            rate("held-out", row.held_out_success_rate),
             row.epsilon,
             row.sps,
             losses.join(" ")
         );
-        writer.write(row)
-    })?;
-    println!("wrote {}", metrics_path.display());
-    Ok(ExitCode::SUCCESS)
+        if self.progress.is_hidden() {
+            println!("{line}");
+        } else {
+            self.progress.println(line);
+            self.progress.set_message(format!("recent success {:.3}", row.train_success_rate));
+        }
+        Ok(())
+    }
+
+    fn checkpoint(&mut self, training: &Training) -> std::io::Result<()> {
+        training.checkpoint().write_into(&self.run_dir.checkpoints_dir())?;
+        self.run_dir.write_status(RunState::Running, training.env_steps(), None)
+    }
+
+    fn progress(&mut self, env_steps: usize) {
+        self.progress.set_position(env_steps as u64);
+    }
 }

@@ -1,5 +1,7 @@
-//! `pigoal train`, run as a user runs it: a short run writes its config and metrics.
+//! `pigoal train`, run as a user runs it: a short run writes its run directory; a run killed
+//! with SIGKILL and resumed writes the same metrics as one never interrupted.
 
+use std::path::Path;
 use std::process::Command;
 
 fn pigoal(args: &[&str], dir: &std::path::Path) -> std::process::Output {
@@ -38,7 +40,7 @@ fn a_short_run_writes_its_resolved_config_and_one_metrics_row_per_interval() {
     let lines: Vec<&str> = metrics.lines().collect();
     assert_eq!(
         lines[0],
-        "env_steps,episodes,train_success_rate,eval_success_rate,epsilon,q_mean,sps,losses/td"
+        "env_steps,episodes,train_success_rate,eval_success_rate,held_out_success_rate,epsilon,q_mean,sps,losses/td"
     );
     assert_eq!(lines.len(), 3, "{metrics}");
     assert!(lines[1].starts_with("200,") && lines[2].starts_with("400,"), "{metrics}");
@@ -48,12 +50,141 @@ fn a_short_run_writes_its_resolved_config_and_one_metrics_row_per_interval() {
     for line in ["method = \"dqn\"", "beta = 0.1", "max_steps = 12", "env = \"object-manipulation\""] {
         assert!(config.contains(line), "config.toml lacks '{line}':\n{config}");
     }
+    let run = dir.path().join("run");
+    let status = std::fs::read_to_string(run.join("status.json")).unwrap();
+    assert!(status.contains("\"state\": \"finished\""), "{status}");
+    assert!(std::fs::read_to_string(run.join("provenance.json")).unwrap().contains("\"git_commit\""));
+    let evaluation = std::fs::read_to_string(run.join("evaluations.jsonl")).unwrap();
+    assert!(evaluation.starts_with("{\"env_steps\":400,\"pool\":\"train\""), "{evaluation}");
+    assert!(run.join("checkpoints/step-000000000400.safetensors").exists());
 
-    // A second run into the same directory would overwrite the metrics: it is refused.
+    // A second run into the same directory would overwrite it: refused, nothing changed.
     let again = pigoal(&args, dir.path());
     assert_eq!(again.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&again.stderr).contains("exists"));
-    assert_eq!(std::fs::read_to_string(dir.path().join("run/metrics.csv")).unwrap(), metrics);
+    assert!(String::from_utf8_lossy(&again.stderr).contains("add --resume"));
+    assert_eq!(std::fs::read_to_string(run.join("metrics.csv")).unwrap(), metrics);
+    // Resuming with another configuration is refused, naming the key; a finished run stays.
+    let other = [&args[..], &["--resume", "--set", "gamma=0.9"]].concat();
+    let output = pigoal(&other, dir.path());
+    assert_eq!(output.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("belongs to a different config: its agent.gamma = 0.99"), "{stderr}");
+    let output = pigoal(&[&args[..], &["--resume"]].concat(), dir.path());
+    assert!(output.status.success());
+    assert_eq!(std::fs::read_to_string(run.join("metrics.csv")).unwrap(), metrics);
+}
+
+/// Every column of metrics.csv but SPS (the 8th).
+fn metrics_without_sps(run: &Path) -> Vec<String> {
+    let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    metrics
+        .lines()
+        .map(|line| {
+            let columns: Vec<&str> = line.split(',').collect();
+            [&columns[..7], &columns[8..]].concat().join(",")
+        })
+        .collect()
+}
+
+#[test]
+fn a_run_killed_with_sigkill_and_resumed_writes_the_metrics_of_an_uninterrupted_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = |out: &str| {
+        [
+            "train",
+            "--method",
+            "dqn",
+            "--steps",
+            "3200",
+            "--log-interval",
+            "400",
+            "--checkpoint-interval",
+            "800",
+            "--eval-interval",
+            "800",
+            "--eval-episodes",
+            "8",
+            "--out",
+            out,
+            "--set",
+            "learning_starts=200",
+            "--set",
+            "max_steps=12",
+            "--set",
+            "image_height=36",
+            "--set",
+            "image_width=36",
+        ]
+        .map(str::to_string)
+    };
+    let whole = pigoal(&args("whole").each_ref().map(String::as_str), dir.path());
+    assert!(whole.status.success(), "{}", String::from_utf8_lossy(&whole.stderr));
+
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pigoal"))
+        .args(args("killed"))
+        .current_dir(dir.path())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let checkpoints = dir.path().join("killed/checkpoints");
+    let started = std::time::Instant::now();
+    while !checkpoints.join("step-000000000800.safetensors").exists() {
+        assert!(started.elapsed().as_secs() < 300, "no checkpoint within 5 minutes");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let status = std::fs::read_to_string(dir.path().join("killed/status.json")).unwrap();
+    assert!(status.contains("\"running\""), "killed before the end: {status}");
+
+    let mut resume = args("killed").to_vec();
+    resume.push("--resume".into());
+    let resumed = pigoal(&resume.iter().map(String::as_str).collect::<Vec<_>>(), dir.path());
+    assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
+    assert!(String::from_utf8_lossy(&resumed.stdout).contains("resumed at step"));
+    let (a, b) =
+        (metrics_without_sps(&dir.path().join("whole")), metrics_without_sps(&dir.path().join("killed")));
+    assert_eq!(a.len(), 9, "{a:?}");
+    assert_eq!(a, b);
+}
+
+#[test]
+fn a_truncated_checkpoint_is_refused_on_resume_and_nothing_is_lost() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = [
+        "train",
+        "--method",
+        "dqn",
+        "--steps",
+        "400",
+        "--log-interval",
+        "200",
+        "--checkpoint-interval",
+        "200",
+        "--eval-episodes",
+        "8",
+        "--out",
+        "run",
+        "--set",
+        "learning_starts=100",
+        "--set",
+        "max_steps=12",
+    ];
+    assert!(pigoal(&args, dir.path()).status.success());
+    let run = dir.path().join("run");
+    // As if the run had been killed after its last checkpoint, which was then cut short.
+    std::fs::write(run.join("status.json"), "{}").unwrap();
+    let checkpoint = run.join("checkpoints/step-000000000400.safetensors");
+    let bytes = std::fs::read(&checkpoint).unwrap();
+    std::fs::write(&checkpoint, &bytes[..bytes.len() / 2]).unwrap();
+    let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    let output = pigoal(&[&args[..], &["--resume"]].concat(), dir.path());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("step-000000000400.safetensors: corrupt or truncated"), "{stderr}");
+    assert_eq!(std::fs::read_to_string(run.join("metrics.csv")).unwrap(), metrics);
+    assert_eq!(std::fs::read(&checkpoint).unwrap().len(), bytes.len() / 2);
 }
 
 #[test]
@@ -63,7 +194,8 @@ fn bad_train_input_gets_one_line_and_status_2() {
         (vec!["train", "--method", "sac"], "unknown method 'sac' (accepted: pi-goal, dqn, vae"),
         (vec!["train", "--set", "gamma=2"], "gamma = 2"),
         (vec!["train", "--set", "colour=1"], "unknown key 'colour'"),
-        (vec!["train", "--steps", "0"], "--steps 0"),
+        (vec!["train", "--steps", "0"], "steps = 0 cannot work"),
+        (vec!["train", "--config", "missing.toml"], "cannot read config missing.toml"),
         (vec!["train", "--device", "tpu"], "accepted: flex"),
     ] {
         let output = pigoal(&args, dir.path());
@@ -100,19 +232,11 @@ fn the_libtorch_backend_trains_the_same_agent_reproducibly() {
         ];
         let output = pigoal(&args, dir.path());
         assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
-        let metrics = std::fs::read_to_string(dir.path().join(out).join("metrics.csv")).unwrap();
-        // Every column but SPS (the 7th).
-        metrics
-            .lines()
-            .map(|line| {
-                let columns: Vec<&str> = line.split(',').collect();
-                [&columns[..6], &columns[7..]].concat().join(",")
-            })
-            .collect::<Vec<_>>()
+        metrics_without_sps(&dir.path().join(out))
     };
     let (a, b) = (run("a"), run("b"));
     assert_eq!(a.len(), 3, "{a:?}");
-    let losses: Vec<f64> = a[2].split(',').skip(6).map(|v| v.parse().unwrap()).collect();
+    let losses: Vec<f64> = a[2].split(',').skip(7).map(|v| v.parse().unwrap()).collect();
     assert!(losses.iter().all(|l| l.is_finite()), "{a:?}");
     assert_eq!(a, b, "two libtorch runs with the same seed differ");
 }

@@ -1,0 +1,233 @@
+//! Checkpoints: everything a run needs to continue exactly, in one safetensors file.
+//!
+//! The networks' parameters are `f32` tensors by path (`nets.q_network.…`, `target.…`,
+//! `curl_key.…`), so the file opens in any safetensors reader. Adam's state (burn's own
+//! serialisation), the agent's replay memory, generator and counters, and the training loop's
+//! state (the environments' generators and running episodes, the recent successes) are `u8`
+//! tensors. The metadata holds the format, the step, the parameter ids and the run's resolved
+//! configuration, which `--resume` compares with its own.
+//!
+//! Files are written to a temporary name, synced and renamed, so a checkpoint is either whole
+//! or absent; a truncated or foreign file is refused with its name.
+
+use std::collections::HashMap;
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use pigoal_agents::{AgentSnapshot, NamedTensor};
+use safetensors::{Dtype, SafeTensors, tensor::TensorView};
+
+/// The value of the `format` metadata key.
+pub const FORMAT: &str = "pigoal-checkpoint/1";
+/// Checkpoints kept in a run directory; older ones are removed once a newer one is written.
+pub const KEPT: usize = 2;
+
+const OPTIMIZER: &str = "optimizer.";
+const AGENT_STATE: &str = "agent.state";
+const TRAINING_STATE: &str = "training.state";
+
+/// A run's state at one step.
+#[derive(Clone, Debug)]
+pub struct Checkpoint {
+    pub env_steps: usize,
+    /// The run's resolved configuration (`config.toml`).
+    pub config_toml: String,
+    pub agent: AgentSnapshot,
+    /// The training loop's own state (postcard).
+    pub training: Vec<u8>,
+}
+
+/// A checkpoint that cannot be read: the file and the reason.
+#[derive(Debug, thiserror::Error)]
+#[error("checkpoint {path}: {reason}")]
+pub struct CheckpointError {
+    pub path: PathBuf,
+    pub reason: String,
+}
+
+impl Checkpoint {
+    /// The file name of the checkpoint at `env_steps`; names sort by step.
+    pub fn file_name(env_steps: usize) -> String {
+        format!("step-{env_steps:012}.safetensors")
+    }
+
+    /// Writes the checkpoint into `dir` atomically (temporary file, fsync, rename, fsync of the
+    /// directory), then removes all but the newest [`KEPT`]. Returns the path written.
+    pub fn write_into(&self, dir: &Path) -> std::io::Result<PathBuf> {
+        fs::create_dir_all(dir)?;
+        let path = dir.join(Self::file_name(self.env_steps));
+        let partial = path.with_extension("safetensors.partial");
+        {
+            let mut file = fs::File::create(&partial)?;
+            file.write_all(&self.serialize()?)?;
+            file.sync_all()?;
+        }
+        fs::rename(&partial, &path)?;
+        fs::File::open(dir)?.sync_all()?;
+        let listed = list(dir)?;
+        for (_, old) in listed.iter().rev().skip(KEPT) {
+            fs::remove_file(old)?;
+        }
+        Ok(path)
+    }
+
+    fn serialize(&self) -> std::io::Result<Vec<u8>> {
+        let floats: Vec<(String, Vec<usize>, Vec<u8>)> = self
+            .agent
+            .tensors
+            .iter()
+            .map(|t| {
+                (t.name.clone(), t.shape.clone(), t.values.iter().flat_map(|v| v.to_le_bytes()).collect())
+            })
+            .collect();
+        let mut blobs: Vec<(String, &[u8])> = self
+            .agent
+            .optimizers
+            .iter()
+            .enumerate()
+            .map(|(i, bytes)| (format!("{OPTIMIZER}{i}"), bytes.as_slice()))
+            .collect();
+        blobs.push((AGENT_STATE.into(), &self.agent.state));
+        blobs.push((TRAINING_STATE.into(), &self.training));
+        let invalid = |e: safetensors::SafeTensorError| std::io::Error::other(e.to_string());
+        let mut views = Vec::new();
+        for (name, shape, bytes) in &floats {
+            views.push((name.clone(), TensorView::new(Dtype::F32, shape.clone(), bytes).map_err(invalid)?));
+        }
+        for (name, bytes) in &blobs {
+            views
+                .push((name.clone(), TensorView::new(Dtype::U8, vec![bytes.len()], bytes).map_err(invalid)?));
+        }
+        let ids: HashMap<&str, u64> =
+            self.agent.tensors.iter().map(|t| (t.name.as_str(), t.param_id)).collect();
+        let metadata = HashMap::from([
+            ("format".to_string(), FORMAT.to_string()),
+            ("env_steps".to_string(), self.env_steps.to_string()),
+            ("optimizers".to_string(), self.agent.optimizers.len().to_string()),
+            ("param_ids".to_string(), serde_json::to_string(&ids).expect("a map serialises")),
+            ("config".to_string(), self.config_toml.clone()),
+            ("pigoal_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+        ]);
+        safetensors::serialize(views, Some(metadata)).map_err(invalid)
+    }
+
+    /// Reads a checkpoint written by [`Self::write_into`].
+    pub fn read(path: &Path) -> Result<Self, CheckpointError> {
+        let bad = |reason: String| CheckpointError { path: path.to_path_buf(), reason };
+        let bytes = fs::read(path).map_err(|e| bad(format!("cannot read it: {e}")))?;
+        let corrupt = |e: safetensors::SafeTensorError| bad(format!("corrupt or truncated ({e})"));
+        let (_, header) = SafeTensors::read_metadata(&bytes).map_err(corrupt)?;
+        let metadata = header.metadata().clone().unwrap_or_default();
+        let field = |key: &str| metadata.get(key).ok_or_else(|| bad(format!("no `{key}` in its metadata")));
+        if field("format")? != FORMAT {
+            return Err(bad(format!("format {} is not {FORMAT}", field("format")?)));
+        }
+        let number = |key: &str| field(key)?.parse::<usize>().map_err(|_| bad(format!("bad `{key}`")));
+        let (env_steps, num_optimizers) = (number("env_steps")?, number("optimizers")?);
+        let ids: HashMap<String, u64> =
+            serde_json::from_str(field("param_ids")?).map_err(|_| bad("bad `param_ids`".into()))?;
+        let config_toml = field("config")?.clone();
+        let tensors = SafeTensors::deserialize(&bytes).map_err(corrupt)?;
+        let blob = |name: &str| -> Result<Vec<u8>, CheckpointError> {
+            let view = tensors.tensor(name).map_err(|_| bad(format!("no tensor `{name}`")))?;
+            Ok(view.data().to_vec())
+        };
+        let mut floats = Vec::new();
+        for (name, view) in tensors.tensors() {
+            let Some(&param_id) = ids.get(&name) else { continue };
+            if view.dtype() != Dtype::F32 {
+                return Err(bad(format!("parameter `{name}` is {:?}, not F32", view.dtype())));
+            }
+            let values =
+                view.data().chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+            floats.push(NamedTensor { name, shape: view.shape().to_vec(), values, param_id });
+        }
+        let optimizers =
+            (0..num_optimizers).map(|i| blob(&format!("{OPTIMIZER}{i}"))).collect::<Result<_, _>>()?;
+        Ok(Checkpoint {
+            env_steps,
+            config_toml,
+            agent: AgentSnapshot { tensors: floats, optimizers, state: blob(AGENT_STATE)? },
+            training: blob(TRAINING_STATE)?,
+        })
+    }
+
+    /// The newest checkpoint file in `dir`, if any.
+    pub fn latest(dir: &Path) -> std::io::Result<Option<PathBuf>> {
+        if !dir.exists() {
+            return Ok(None);
+        }
+        Ok(list(dir)?.pop().map(|(_, path)| path))
+    }
+}
+
+/// The checkpoint files of `dir` with their steps, oldest first.
+fn list(dir: &Path) -> std::io::Result<Vec<(usize, PathBuf)>> {
+    let mut found = Vec::new();
+    for entry in fs::read_dir(dir)? {
+        let path = entry?.path();
+        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+        if let Some(step) = name.strip_prefix("step-").and_then(|rest| rest.strip_suffix(".safetensors"))
+            && let Ok(step) = step.parse::<usize>()
+        {
+            found.push((step, path));
+        }
+    }
+    found.sort();
+    Ok(found)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn checkpoint(env_steps: usize) -> Checkpoint {
+        Checkpoint {
+            env_steps,
+            config_toml: "seed = 1\n".into(),
+            agent: AgentSnapshot {
+                tensors: vec![NamedTensor {
+                    name: "nets.q.weight".into(),
+                    shape: vec![2, 3],
+                    values: vec![0.5, -1.0, 2.0, 3.5, 1e-9, f32::MAX],
+                    param_id: 42,
+                }],
+                optimizers: vec![vec![1, 2, 3], vec![]],
+                state: vec![9; 100],
+            },
+            training: vec![7, 7],
+        }
+    }
+
+    #[test]
+    fn a_checkpoint_reads_back_as_written_and_only_the_newest_two_are_kept() {
+        let dir = tempfile::tempdir().unwrap();
+        for step in [100, 200, 300] {
+            checkpoint(step).write_into(dir.path()).unwrap();
+        }
+        let names: Vec<String> = list(dir.path()).unwrap().iter().map(|(s, _)| s.to_string()).collect();
+        assert_eq!(names, ["200", "300"]);
+        let latest = Checkpoint::latest(dir.path()).unwrap().unwrap();
+        let read = Checkpoint::read(&latest).unwrap();
+        let written = checkpoint(300);
+        assert_eq!(read.env_steps, 300);
+        assert_eq!(read.config_toml, written.config_toml);
+        assert_eq!(read.agent.tensors, written.agent.tensors);
+        assert_eq!(read.agent.optimizers, written.agent.optimizers);
+        assert_eq!((read.agent.state, read.training), (written.agent.state, written.training));
+    }
+
+    #[test]
+    fn a_truncated_checkpoint_is_refused_with_its_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = checkpoint(100).write_into(dir.path()).unwrap();
+        let bytes = fs::read(&path).unwrap();
+        for cut in [bytes.len() - 1, bytes.len() / 2, 5] {
+            fs::write(&path, &bytes[..cut]).unwrap();
+            let error = Checkpoint::read(&path).unwrap_err().to_string();
+            assert!(error.starts_with(&format!("checkpoint {}: ", path.display())), "{error}");
+            assert!(error.contains("corrupt or truncated"), "{error}");
+        }
+    }
+}

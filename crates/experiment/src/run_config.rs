@@ -1,0 +1,368 @@
+//! The configuration of one run — what to train, on which benchmark, for how long, how often to
+//! log, evaluate and checkpoint, and every hyper-parameter — as one TOML file.
+//!
+//! A run's `config.toml` is the fully resolved configuration. A user's config file may give any
+//! part of it; it is layered as: the preset of the benchmark and the defaults (of
+//! [`Schedule`] here, of [`AgentConfig`] in the agents crate), then the file, then the flags,
+//! then `--set KEY=VALUE`. Every layer is checked key by key, so an error names the file or
+//! flag, the key, and what is accepted.
+//!
+//! ```toml
+//! method = "dqn"
+//! seed = 3
+//! steps = 20000
+//! preset = "small"
+//!
+//! [schedule]
+//! eval_interval = 2000
+//!
+//! [env]
+//! env = "object-manipulation"
+//! goals = 12
+//!
+//! [agent]
+//! beta = 0.1
+//! ```
+
+use std::path::Path;
+
+use pigoal_agents::{AgentConfig, Method};
+use pigoal_envs::{ENV_NAMES, EnvConfig};
+use serde::{Deserialize, Serialize};
+
+use crate::overrides::{self, OverrideError};
+
+/// The built-in default run: PI-Goal on Object Manipulation `tiny` for 5,000 steps, which shows
+/// learning in about five minutes on a 2-core CPU (README, Quick start).
+pub const DEFAULT_ENV: &str = ENV_NAMES[0];
+pub const DEFAULT_PRESET: &str = "tiny";
+pub const DEFAULT_METHOD: Method = Method::PiGoal;
+pub const DEFAULT_STEPS: usize = 5_000;
+
+/// Everything that determines a run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    pub method: Method,
+    /// Seed of the networks, the agent's generator and the training episodes.
+    pub seed: u64,
+    /// Environment steps to train for.
+    pub steps: usize,
+    /// The preset the `env` table started from; the table itself is complete.
+    pub preset: String,
+    pub schedule: Schedule,
+    pub env: EnvConfig,
+    pub agent: AgentConfig,
+}
+
+/// How often a run logs, evaluates and checkpoints, in environment steps.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Schedule {
+    /// Steps between metrics rows.
+    pub log_interval: usize,
+    /// Steps between greedy evaluations (each at the first metrics row past a multiple).
+    pub eval_interval: usize,
+    /// Greedy evaluation episodes, rounded up to a multiple of the number of goals so that
+    /// every goal is commanded equally often.
+    pub eval_episodes: usize,
+    /// Steps between checkpoints (each at the first metrics row past a multiple; the last
+    /// step always gets one).
+    pub checkpoint_interval: usize,
+}
+
+impl Default for Schedule {
+    fn default() -> Self {
+        Self { log_interval: 1_000, eval_interval: 1_000, eval_episodes: 200, checkpoint_interval: 10_000 }
+    }
+}
+
+/// A configuration that cannot be used; one line naming the file or flag, the key or value,
+/// and what is accepted.
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[error("{0}")]
+pub struct RunConfigError(pub String);
+
+impl From<OverrideError> for RunConfigError {
+    fn from(error: OverrideError) -> Self {
+        RunConfigError(error.0)
+    }
+}
+
+impl From<pigoal_envs::ConfigError> for RunConfigError {
+    fn from(error: pigoal_envs::ConfigError) -> Self {
+        RunConfigError(error.to_string())
+    }
+}
+
+/// The choices given on the command line, each overriding the file's.
+#[derive(Clone, Debug, Default)]
+pub struct Choices {
+    pub env: Option<String>,
+    pub preset: Option<String>,
+    pub method: Option<String>,
+    pub seed: Option<u64>,
+    pub steps: Option<usize>,
+    pub layout_seed: Option<u64>,
+    /// `KEY=VALUE`, where KEY is `env.K`, `agent.K`, `schedule.K` or a bare key of one of them.
+    pub sets: Vec<String>,
+}
+
+const TOP_LEVEL_KEYS: [&str; 7] = ["method", "seed", "steps", "preset", "schedule", "env", "agent"];
+
+impl RunConfig {
+    /// Reads a config file and layers `choices` over it (see the module docs).
+    pub fn from_file(path: &Path, choices: &Choices) -> Result<Self, RunConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| RunConfigError(format!("cannot read config {}: {e}", path.display())))?;
+        let table: toml::Table = toml::from_str(&text).map_err(|e| {
+            RunConfigError(format!("{}: {}", path.display(), e.to_string().replace('\n', " ").trim()))
+        })?;
+        Self::resolve(&table, &path.display().to_string(), choices)
+    }
+
+    /// The defaults with `choices` layered over them.
+    pub fn from_choices(choices: &Choices) -> Result<Self, RunConfigError> {
+        Self::resolve(&toml::Table::new(), "", choices)
+    }
+
+    /// Layers `table` (from `source`) and then `choices` over the defaults.
+    pub fn resolve(table: &toml::Table, source: &str, choices: &Choices) -> Result<Self, RunConfigError> {
+        if let Some(key) = table.keys().find(|k| !TOP_LEVEL_KEYS.contains(&k.as_str())) {
+            return Err(RunConfigError(format!(
+                "{source}: unknown key '{key}' (accepted: {})",
+                TOP_LEVEL_KEYS.join(", ")
+            )));
+        }
+        let sub_table = |name: &str| -> Result<Vec<(String, toml::Value)>, RunConfigError> {
+            match table.get(name) {
+                None => Ok(Vec::new()),
+                Some(toml::Value::Table(t)) => Ok(t.iter().map(|(k, v)| (k.clone(), v.clone())).collect()),
+                Some(other) => Err(RunConfigError(format!(
+                    "{source}: '{name}' is a {}, accepted: a table [{name}]",
+                    other.type_str()
+                ))),
+            }
+        };
+        let file_env = sub_table("env")?;
+        let method_name = match (&choices.method, table.get("method")) {
+            (Some(name), _) => name.clone(),
+            (None, Some(value)) => string(value, source, "method")?,
+            (None, None) => DEFAULT_METHOD.name().to_string(),
+        };
+        let method = Method::parse(&method_name).map_err(RunConfigError)?;
+        let env_name = match (&choices.env, file_env.iter().find(|(k, _)| k == "env")) {
+            (Some(name), _) => name.clone(),
+            (None, Some((_, value))) => string(value, source, "env.env")?,
+            (None, None) => DEFAULT_ENV.to_string(),
+        };
+        let preset = match (&choices.preset, table.get("preset")) {
+            (Some(name), _) => name.clone(),
+            (None, Some(value)) => string(value, source, "preset")?,
+            (None, None) => DEFAULT_PRESET.to_string(),
+        };
+        let seed = match (choices.seed, table.get("seed")) {
+            (Some(seed), _) => seed,
+            (None, Some(value)) => integer(value, source, "seed")? as u64,
+            (None, None) => 0,
+        };
+        let steps = match (choices.steps, table.get("steps")) {
+            (Some(steps), _) => steps,
+            (None, Some(value)) => integer(value, source, "steps")? as usize,
+            (None, None) => DEFAULT_STEPS,
+        };
+
+        let (env_sets, agent_sets, schedule_sets) = split_sets(&choices.sets, &env_name, &preset)?;
+        let file_env: Vec<_> = file_env.into_iter().filter(|(k, _)| k != "env").collect();
+        let mut env = EnvConfig::preset(&env_name, &preset)?;
+        env = overrides::apply_values(&env, &file_env, &["env"], &format!("{source} [env]"))?;
+        if let Some(layout_seed) = choices.layout_seed {
+            env.set_layout_seed(layout_seed);
+        }
+        env = overrides::apply_values(&env, &env_sets, &["env"], "--set")?;
+        let agent = overrides::apply_values(
+            &AgentConfig::default(),
+            &sub_table("agent")?,
+            &[],
+            &format!("{source} [agent]"),
+        )?;
+        let agent = overrides::apply_values(&agent, &agent_sets, &[], "--set")?;
+        let schedule = overrides::apply_values(
+            &Schedule::default(),
+            &sub_table("schedule")?,
+            &[],
+            &format!("{source} [schedule]"),
+        )?;
+        let schedule = overrides::apply_values(&schedule, &schedule_sets, &[], "--set")?;
+        let config = RunConfig { method, seed, steps, preset, schedule, env, agent };
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Checks the values that cannot work, naming the key and the accepted range.
+    pub fn validate(&self) -> Result<(), RunConfigError> {
+        self.env.validate()?;
+        self.agent.validate().map_err(RunConfigError)?;
+        for (key, value) in [
+            ("steps", self.steps),
+            ("schedule.log_interval", self.schedule.log_interval),
+            ("schedule.eval_interval", self.schedule.eval_interval),
+            ("schedule.eval_episodes", self.schedule.eval_episodes),
+            ("schedule.checkpoint_interval", self.schedule.checkpoint_interval),
+        ] {
+            if value == 0 {
+                return Err(RunConfigError(format!("{key} = 0 cannot work (accepted 1 or more)")));
+            }
+        }
+        Ok(())
+    }
+
+    /// The resolved configuration as the TOML of a run's `config.toml`.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a run configuration is a TOML table")
+    }
+
+    /// The first key (dotted) whose value differs between two configurations, as
+    /// "KEY = A, not B" (A this one's, B the other's), if any.
+    pub fn first_difference(&self, other: &RunConfig) -> Option<String> {
+        let (a, b) = (toml::Table::try_from(self).ok()?, toml::Table::try_from(other).ok()?);
+        first_difference(&a, &b, "")
+    }
+
+    /// A run directory name: ENV-PRESET-METHOD-sSEED.
+    pub fn run_name(&self) -> String {
+        format!("{}-{}-{}-s{}", self.env.name(), self.preset, self.method, self.seed)
+    }
+}
+
+fn first_difference(a: &toml::Table, b: &toml::Table, prefix: &str) -> Option<String> {
+    let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+    for key in keys {
+        let path = if prefix.is_empty() { key.clone() } else { format!("{prefix}.{key}") };
+        match (a.get(key), b.get(key)) {
+            (Some(toml::Value::Table(x)), Some(toml::Value::Table(y))) => {
+                if let Some(found) = first_difference(x, y, &path) {
+                    return Some(found);
+                }
+            }
+            (x, y) if x != y => {
+                let show = |v: Option<&toml::Value>| v.map_or("absent".to_string(), |v| v.to_string());
+                return Some(format!("{path} = {}, not {}", show(x), show(y)));
+            }
+            _ => {}
+        }
+    }
+    None
+}
+
+/// Sorts `--set` assignments into the env, agent and schedule tables.
+#[allow(clippy::type_complexity)]
+fn split_sets(
+    sets: &[String],
+    env_name: &str,
+    preset: &str,
+) -> Result<
+    (Vec<(String, toml::Value)>, Vec<(String, toml::Value)>, Vec<(String, toml::Value)>),
+    RunConfigError,
+> {
+    let env_keys = overrides::keys(&EnvConfig::preset(env_name, preset)?, &["env"]);
+    let agent_keys = overrides::keys(&AgentConfig::default(), &[]);
+    let schedule_keys = overrides::keys(&Schedule::default(), &[]);
+    let accepted = || {
+        let mut all = Vec::new();
+        for (table, keys) in [("env", &env_keys), ("agent", &agent_keys), ("schedule", &schedule_keys)] {
+            all.extend(keys.iter().map(|k| format!("{table}.{k}")));
+        }
+        all
+    };
+    let (mut env, mut agent, mut schedule) = (Vec::new(), Vec::new(), Vec::new());
+    for assignment in sets {
+        let (key, value) = overrides::parse_assignment(assignment, accepted)?;
+        let (table, bare) = match key.split_once('.') {
+            Some((table, bare)) => (Some(table), bare.to_string()),
+            None => (None, key.clone()),
+        };
+        let target = match table {
+            Some("env") => &mut env,
+            Some("agent") => &mut agent,
+            Some("schedule") => &mut schedule,
+            None if env_keys.contains(&bare) => &mut env,
+            None if agent_keys.contains(&bare) => &mut agent,
+            None if schedule_keys.contains(&bare) => &mut schedule,
+            _ => {
+                return Err(RunConfigError(format!(
+                    "--set: unknown key '{key}' (accepted: {})",
+                    accepted().join(", ")
+                )));
+            }
+        };
+        target.push((bare, value));
+    }
+    Ok((env, agent, schedule))
+}
+
+fn string(value: &toml::Value, source: &str, key: &str) -> Result<String, RunConfigError> {
+    value.as_str().map(str::to_string).ok_or_else(|| {
+        RunConfigError(format!("{source}: {key} = {value} is a {}, accepted: a string", value.type_str()))
+    })
+}
+
+fn integer(value: &toml::Value, source: &str, key: &str) -> Result<i64, RunConfigError> {
+    value.as_integer().filter(|&v| v >= 0).ok_or_else(|| {
+        RunConfigError(format!("{source}: {key} = {value} cannot work, accepted: an integer, 0 or more"))
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn resolve(text: &str, choices: &Choices) -> Result<RunConfig, RunConfigError> {
+        RunConfig::resolve(&toml::from_str(text).unwrap(), "run.toml", choices)
+    }
+
+    #[test]
+    fn defaults_then_file_then_flags_then_sets() {
+        let file = "method = \"dqn\"\nseed = 3\nsteps = 900\n[agent]\nbeta = 0.5\ngamma = 0.9\n[env]\ngoals = 8\n[schedule]\neval_episodes = 16\n";
+        let choices = Choices {
+            seed: Some(7),
+            sets: vec!["agent.gamma=0.95".into(), "max_steps=12".into(), "log_interval=300".into()],
+            ..Default::default()
+        };
+        let config = resolve(file, &choices).unwrap();
+        assert_eq!(config.method, Method::Dqn);
+        assert_eq!((config.seed, config.steps), (7, 900));
+        assert_eq!((config.agent.beta, config.agent.gamma), (0.5, 0.95));
+        assert_eq!(config.schedule, Schedule { eval_episodes: 16, log_interval: 300, ..Schedule::default() });
+        let EnvConfig::ObjectManipulation(env) = &config.env else { panic!("the default benchmark") };
+        assert_eq!((env.goals, env.max_steps), (8, 12));
+        assert_eq!(config.agent.learning_rate, AgentConfig::default().learning_rate);
+
+        // The resolved config reads back as itself, and changes are found by key.
+        let again = resolve(&config.to_toml(), &Choices::default()).unwrap();
+        assert_eq!(again, config);
+        let other = RunConfig { agent: AgentConfig { beta: 0.1, ..config.agent.clone() }, ..config.clone() };
+        assert_eq!(config.first_difference(&other).as_deref(), Some("agent.beta = 0.5, not 0.1"));
+        assert_eq!(config.first_difference(&config), None);
+    }
+
+    #[test]
+    fn bad_files_are_refused_naming_the_file_the_key_and_what_is_accepted() {
+        let bad = |text: &str| resolve(text, &Choices::default()).unwrap_err().0;
+        assert!(bad("colour = 1").starts_with("run.toml: unknown key 'colour' (accepted: method, seed"));
+        assert!(
+            bad("[agent]\ncolour = 1")
+                .starts_with("run.toml [agent]: unknown key 'colour' (accepted: adam_epsilon")
+        );
+        let wrong_type = bad("[agent]\nbeta = \"high\"");
+        assert!(wrong_type.starts_with("run.toml [agent]: beta = \"high\": invalid type"), "{wrong_type}");
+        assert!(bad("[agent]\ngamma = 3.0").starts_with("gamma = 3"));
+        assert!(bad("method = \"sac\"").starts_with("unknown method 'sac' (accepted: pi-goal, dqn"));
+        assert!(bad("[env]\nenv = \"atari\"").contains("atari"));
+        assert!(bad("steps = -4").starts_with("run.toml: steps = -4 cannot work"));
+        assert!(bad("agent = 3").starts_with("run.toml: 'agent' is a integer, accepted: a table [agent]"));
+        assert!(bad("[schedule]\nlog_interval = 0").starts_with("schedule.log_interval = 0 cannot work"));
+        let set = Choices { sets: vec!["colour=1".into()], ..Default::default() };
+        assert!(resolve("", &set).unwrap_err().0.starts_with("--set: unknown key 'colour' (accepted: env."));
+    }
+}
