@@ -1,7 +1,8 @@
 //! Running experiments: the configuration of a run ([`run_config`]), the training loop of
 //! Algorithm 1 over vectorised environments ([`Training`]), greedy evaluation on fixed,
 //! seeded episodes, checkpoints that resume exactly ([`checkpoint`]), the files of a run
-//! directory ([`run_dir`]), and the statistics that compare runs over seeds ([`statistics`]).
+//! directory ([`run_dir`]), sweeps of many runs ([`sweep`]), and the statistics that compare
+//! runs over seeds ([`statistics`]).
 //!
 //! The agent gets only the agent-side [`pigoal_envs::ObservationBatch`]; episode records with
 //! goal ids stay on this side, for success rates.
@@ -13,6 +14,7 @@ pub mod overrides;
 pub mod run_config;
 pub mod run_dir;
 pub mod statistics;
+pub mod sweep;
 mod train;
 
 pub use checkpoint::{Checkpoint, CheckpointError};
@@ -20,4 +22,4 @@ pub use evaluate::{Evaluation, GoalResult, episodes_covering, evaluate};
 pub use metrics::{MetricsRow, MetricsTable, MetricsWriter, metrics_header};
 pub use run_config::{Choices, RunConfig, RunConfigError, Schedule};
 pub use run_dir::{RunDir, RunState, Status};
-pub use train::{EVAL_SEED, Observer, TrainError, Training};
+pub use train::{EVAL_SEED, Observer, TrainError, Training, load_agent};

@@ -246,7 +246,12 @@ fn first_difference(a: &toml::Table, b: &toml::Table, prefix: &str) -> Option<St
                 }
             }
             (x, y) if x != y => {
-                let show = |v: Option<&toml::Value>| v.map_or("absent".to_string(), |v| v.to_string());
+                let show = |v: Option<&toml::Value>| match v {
+                    // f32 keys come through TOML as f64: show them as the f32 they are.
+                    Some(toml::Value::Float(f)) if (*f as f32) as f64 == *f => (*f as f32).to_string(),
+                    Some(v) => v.to_string(),
+                    None => "absent".to_string(),
+                };
                 return Some(format!("{path} = {}, not {}", show(x), show(y)));
             }
             _ => {}

@@ -222,6 +222,19 @@ impl Training {
     }
 }
 
+/// The agent saved in `checkpoint` of a run of `config`, for evaluation or analysis.
+pub fn load_agent(
+    world: &GoalMdp,
+    config: &RunConfig,
+    device: Device,
+    checkpoint: Checkpoint,
+) -> Result<Agent, TrainError> {
+    let mut agent =
+        Agent::new(config.method, config.agent.clone(), *world.spec(), device, config.seed, config.steps)?;
+    agent.restore(checkpoint.agent)?;
+    Ok(agent)
+}
+
 /// Sums of the losses over the updates of one logging interval.
 struct Interval {
     loss_names: &'static [&'static str],

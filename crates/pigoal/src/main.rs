@@ -5,6 +5,8 @@
 
 mod embed_command;
 mod env_commands;
+mod eval_command;
+mod sweep_command;
 mod train_command;
 
 use std::process::ExitCode;
@@ -29,8 +31,12 @@ enum Command {
     },
     /// Embed texts (one per line) with SBERT all-MiniLM-L6-v2, as the text-goal benchmarks do.
     Embed(embed_command::EmbedArgs),
-    /// Train an agent on a benchmark; writes config.toml and metrics.csv into its run directory.
+    /// Train an agent on a benchmark into a run directory (config, metrics, evaluations, checkpoints).
     Train(train_command::TrainArgs),
+    /// Evaluate a saved agent greedily, per goal; prints a table and writes JSON.
+    Eval(eval_command::EvalArgs),
+    /// Run the cross product of benchmarks, presets, methods, seeds and a grid, J at a time.
+    Sweep(sweep_command::SweepArgs),
 }
 
 const USER_ERROR: u8 = 2;
@@ -57,6 +63,8 @@ fn main() -> ExitCode {
         Command::Embed(args) => embed_command::run(args),
         Command::Env { command } => env_commands::run(command),
         Command::Train(args) => train_command::run(args),
+        Command::Eval(args) => eval_command::run(args),
+        Command::Sweep(args) => sweep_command::run(args),
     };
     match result {
         Ok(code) => code,

@@ -83,6 +83,11 @@ pub enum DeviceChoice {
 }
 
 impl DeviceChoice {
+    /// The flag's value, as `--device` takes it.
+    pub fn name(self) -> String {
+        self.to_possible_value().expect("no variant is skipped").get_name().to_string()
+    }
+
     pub fn device(self) -> Device {
         match self {
             DeviceChoice::Flex => Device::flex(),

@@ -1,0 +1,311 @@
+//! A sweep: the cross product of benchmarks, presets, methods, seeds and any grid of config
+//! values, as a manifest of runs, each with its own run directory.
+//!
+//! The manifest (`manifest.tsv`, one line per run) and the run directories' `status.json` are
+//! all a launcher needs: the local launcher (`pigoal sweep --jobs J`) and a cluster's job array
+//! read the same files, and every run is `pigoal train --config RUN/config.toml --out RUN
+//! --resume`, so running a sweep again skips finished runs and resumes interrupted ones.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use crate::run_config::{Choices, RunConfig, RunConfigError};
+use crate::run_dir::{RunDir, RunState, write_atomically};
+
+/// What to sweep over.
+#[derive(Clone, Debug, Default)]
+pub struct SweepSpec {
+    pub envs: Vec<String>,
+    pub presets: Vec<String>,
+    pub methods: Vec<String>,
+    pub seeds: Vec<u64>,
+    /// Each (KEY, values): one more dimension of the cross product.
+    pub grid: Vec<(String, Vec<String>)>,
+    pub steps: Option<usize>,
+    /// `KEY=VALUE` set on every run.
+    pub sets: Vec<String>,
+    /// A base config file for every run.
+    pub config: Option<PathBuf>,
+}
+
+/// One run of a sweep.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlannedRun {
+    /// The run directory's name under `runs/`.
+    pub name: String,
+    pub env: String,
+    pub preset: String,
+    pub method: String,
+    pub seed: u64,
+    /// The grid's `KEY=VALUE`s of this run.
+    pub grid: Vec<String>,
+}
+
+/// Where a run of a sweep stands.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RunProgress {
+    /// Not started: no status yet.
+    Pending,
+    /// Started and not finished: running now, or interrupted (it resumes).
+    Started,
+    Finished,
+    Failed,
+}
+
+impl RunProgress {
+    pub fn name(self) -> &'static str {
+        match self {
+            RunProgress::Pending => "pending",
+            RunProgress::Started => "started",
+            RunProgress::Finished => "finished",
+            RunProgress::Failed => "failed",
+        }
+    }
+}
+
+const MANIFEST_HEADER: &str = "index\trun\tenv\tpreset\tmethod\tseed\tgrid";
+
+/// Parses seeds: `0..10` (10 excluded), `0..=9`, `3`, or a list `1,4,9`.
+pub fn parse_seeds(text: &str) -> Result<Vec<u64>, String> {
+    let bad = || format!("--seeds '{text}' cannot be read (accepted: 0..10, 0..=9, 3, or 1,4,9)");
+    let number = |s: &str| s.trim().parse::<u64>().map_err(|_| bad());
+    let seeds: Vec<u64> = if let Some((a, b)) = text.split_once("..=") {
+        (number(a)?..=number(b)?).collect()
+    } else if let Some((a, b)) = text.split_once("..") {
+        (number(a)?..number(b)?).collect()
+    } else {
+        text.split(',').map(number).collect::<Result<_, _>>()?
+    };
+    if seeds.is_empty() {
+        return Err(bad());
+    }
+    Ok(seeds)
+}
+
+/// Parses `KEY=V1,V2,…`.
+pub fn parse_grid(text: &str) -> Result<(String, Vec<String>), String> {
+    match text.split_once('=') {
+        Some((key, values)) if !key.trim().is_empty() && !values.trim().is_empty() => {
+            Ok((key.trim().to_string(), values.split(',').map(|v| v.trim().to_string()).collect()))
+        }
+        _ => Err(format!("--grid '{text}' is not KEY=V1,V2,… (e.g. beta=0,0.001,0.01)")),
+    }
+}
+
+impl SweepSpec {
+    /// The runs of the cross product, in a fixed order (env, preset, grid, method, seed).
+    pub fn runs(&self) -> Vec<PlannedRun> {
+        let mut grid_points: Vec<Vec<String>> = vec![Vec::new()];
+        for (key, values) in &self.grid {
+            grid_points = grid_points
+                .into_iter()
+                .flat_map(|point| {
+                    values.iter().map(move |v| [point.clone(), vec![format!("{key}={v}")]].concat())
+                })
+                .collect();
+        }
+        let mut runs = Vec::new();
+        for env in &self.envs {
+            for preset in &self.presets {
+                for point in &grid_points {
+                    for method in &self.methods {
+                        for &seed in &self.seeds {
+                            let suffix: String = point.iter().map(|kv| format!("-{kv}")).collect();
+                            runs.push(PlannedRun {
+                                name: format!("{env}-{preset}-{method}{suffix}-s{seed}"),
+                                env: env.clone(),
+                                preset: preset.clone(),
+                                method: method.clone(),
+                                seed,
+                                grid: point.clone(),
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        runs
+    }
+
+    /// The resolved configuration of `run`: checked before anything runs.
+    pub fn config_of(&self, run: &PlannedRun) -> Result<RunConfig, RunConfigError> {
+        let choices = Choices {
+            env: Some(run.env.clone()),
+            preset: Some(run.preset.clone()),
+            method: Some(run.method.clone()),
+            seed: Some(run.seed),
+            steps: self.steps,
+            layout_seed: None,
+            sets: [self.sets.clone(), run.grid.clone()].concat(),
+        };
+        match &self.config {
+            Some(path) => RunConfig::from_file(path, &choices),
+            None => RunConfig::from_choices(&choices),
+        }
+    }
+}
+
+/// A sweep directory: `manifest.tsv` and `runs/NAME/` per run.
+#[derive(Clone, Debug)]
+pub struct SweepDir {
+    path: PathBuf,
+}
+
+impl SweepDir {
+    pub fn new(path: impl Into<PathBuf>) -> Self {
+        Self { path: path.into() }
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    pub fn manifest_path(&self) -> PathBuf {
+        self.path.join("manifest.tsv")
+    }
+
+    pub fn run_dir(&self, run: &PlannedRun) -> RunDir {
+        RunDir::new(self.path.join("runs").join(&run.name))
+    }
+
+    /// Writes the manifest and each run's config.toml, or checks that they are the ones there
+    /// (a sweep run again). A sweep directory of another sweep is refused, untouched.
+    pub fn prepare(&self, runs: &[PlannedRun], configs: &[RunConfig]) -> Result<(), String> {
+        let manifest = manifest_text(runs);
+        match fs::read_to_string(self.manifest_path()) {
+            Ok(existing) if existing != manifest => {
+                let first = existing.lines().zip(manifest.lines()).find(|(a, b)| a != b);
+                let detail = match first {
+                    Some((a, b)) => format!("its line '{a}' would be '{b}'"),
+                    None => {
+                        format!("it has {} runs, this sweep {}", existing.lines().count() - 1, runs.len())
+                    }
+                };
+                return Err(format!(
+                    "{} holds another sweep: {detail} (accepted: the same sweep, or another --out)",
+                    self.path.display()
+                ));
+            }
+            Ok(_) => {}
+            Err(_) => {
+                fs::create_dir_all(&self.path)
+                    .map_err(|e| format!("cannot create {}: {e}", self.path.display()))?;
+                write_atomically(&self.manifest_path(), manifest.as_bytes())
+                    .map_err(|e| format!("cannot write {}: {e}", self.manifest_path().display()))?;
+            }
+        }
+        for (run, config) in runs.iter().zip(configs) {
+            let run_dir = self.run_dir(run);
+            if run_dir.config_path().exists() {
+                continue; // written by an earlier call, and checked by `pigoal train --resume`
+            }
+            fs::create_dir_all(run_dir.path())
+                .map_err(|e| format!("cannot create {}: {e}", run_dir.path().display()))?;
+            write_atomically(&run_dir.config_path(), config.to_toml().as_bytes())
+                .map_err(|e| format!("cannot write {}: {e}", run_dir.config_path().display()))?;
+        }
+        Ok(())
+    }
+
+    /// The runs listed in the manifest.
+    pub fn read_manifest(&self) -> Result<Vec<PlannedRun>, String> {
+        let path = self.manifest_path();
+        let text = fs::read_to_string(&path).map_err(|e| {
+            format!("{} is not a sweep directory: cannot read {}: {e}", self.path.display(), path.display())
+        })?;
+        let mut lines = text.lines();
+        if lines.next() != Some(MANIFEST_HEADER) {
+            return Err(format!(
+                "{}: not a pigoal manifest (its first line is not '{MANIFEST_HEADER}')",
+                path.display()
+            ));
+        }
+        lines
+            .enumerate()
+            .map(|(number, line)| {
+                let cells: Vec<&str> = line.split('\t').collect();
+                let bad =
+                    || format!("{} line {}: '{line}' is not a manifest row", path.display(), number + 2);
+                if cells.len() != 7 {
+                    return Err(bad());
+                }
+                Ok(PlannedRun {
+                    name: cells[1].to_string(),
+                    env: cells[2].to_string(),
+                    preset: cells[3].to_string(),
+                    method: cells[4].to_string(),
+                    seed: cells[5].parse().map_err(|_| bad())?,
+                    grid: cells[6].split(' ').filter(|s| !s.is_empty()).map(str::to_string).collect(),
+                })
+            })
+            .collect()
+    }
+
+    /// Where `run` stands, from its status file.
+    pub fn progress(&self, run: &PlannedRun) -> RunProgress {
+        match self.run_dir(run).read_status().map(|s| s.state) {
+            None => RunProgress::Pending,
+            Some(RunState::Running) => RunProgress::Started,
+            Some(RunState::Finished) => RunProgress::Finished,
+            Some(RunState::Failed) => RunProgress::Failed,
+        }
+    }
+}
+
+fn manifest_text(runs: &[PlannedRun]) -> String {
+    let mut text = format!("{MANIFEST_HEADER}\n");
+    for (index, run) in runs.iter().enumerate() {
+        text.push_str(&format!(
+            "{index}\t{}\t{}\t{}\t{}\t{}\t{}\n",
+            run.name,
+            run.env,
+            run.preset,
+            run.method,
+            run.seed,
+            run.grid.join(" ")
+        ));
+    }
+    text
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seeds_and_grids_parse_as_documented() {
+        assert_eq!(parse_seeds("0..3").unwrap(), [0, 1, 2]);
+        assert_eq!(parse_seeds("2..=4").unwrap(), [2, 3, 4]);
+        assert_eq!(parse_seeds("1,4,9").unwrap(), [1, 4, 9]);
+        assert!(parse_seeds("a..b").unwrap_err().starts_with("--seeds 'a..b' cannot be read"));
+        assert!(parse_seeds("3..3").is_err());
+        assert_eq!(parse_grid("beta=0,0.01").unwrap(), ("beta".to_string(), vec!["0".into(), "0.01".into()]));
+        assert!(parse_grid("beta").is_err());
+    }
+
+    #[test]
+    fn the_cross_product_names_every_run_and_the_manifest_reads_back() {
+        let spec = SweepSpec {
+            envs: vec!["object-manipulation".into()],
+            presets: vec!["tiny".into()],
+            methods: vec!["dqn".into(), "pi-goal".into()],
+            seeds: vec![0, 1],
+            grid: vec![("beta".into(), vec!["0".into(), "0.1".into()])],
+            ..SweepSpec::default()
+        };
+        let runs = spec.runs();
+        assert_eq!(runs.len(), 8);
+        assert_eq!(runs[0].name, "object-manipulation-tiny-dqn-beta=0-s0");
+        assert_eq!(runs[7].name, "object-manipulation-tiny-pi-goal-beta=0.1-s1");
+        assert_eq!(spec.config_of(&runs[7]).unwrap().agent.beta, 0.1);
+        let dir = tempfile::tempdir().unwrap();
+        let sweep = SweepDir::new(dir.path().join("sweep"));
+        let configs: Vec<RunConfig> = runs.iter().map(|r| spec.config_of(r).unwrap()).collect();
+        sweep.prepare(&runs, &configs).unwrap();
+        assert_eq!(sweep.read_manifest().unwrap(), runs);
+        sweep.prepare(&runs, &configs).unwrap();
+        assert_eq!(sweep.progress(&runs[0]), RunProgress::Pending);
+        let error = sweep.prepare(&runs[..4], &configs[..4]).unwrap_err();
+        assert!(error.contains("holds another sweep: it has 8 runs, this sweep 4"), "{error}");
+    }
+}
