@@ -244,6 +244,20 @@ impl Agent {
         self.nets().valid().greedy_actions(observations, goals)
     }
 
+    /// φ(g) of each goal input of `goals` (one row each): the means and the standard
+    /// deviations, `rows × d_z` each, for plots of the learned goal representations (Fig. 4).
+    pub fn goal_representations(&self, goals: &GoalBatch, rows: usize) -> (Vec<f32>, Vec<f32>) {
+        let goals = match goals {
+            GoalBatch::Images(pixels) => pixels_to_tensor(pixels, rows, &self.base_device),
+            GoalBatch::Vectors(values) => {
+                floats(values.clone(), rows, self.spec.goal.len(), &self.base_device)
+            }
+        };
+        let phi = self.nets().valid().goal_encoder_phi.forward(goals);
+        let read = |t: Tensor<2>| t.into_data().try_to_vec::<f32>().expect("f32 outputs");
+        (read(phi.mean), read(phi.std))
+    }
+
     /// Records the step just taken with the last [`Self::act`] actions, whose results are in
     /// `batch`, and runs the gradient updates that are due. Returns the last update's stats.
     pub fn observe(&mut self, batch: &ObservationBatch) -> Option<UpdateStats> {

@@ -29,6 +29,31 @@ pub fn distances_to_goal(mdp: &GoalMdp, predecessors: &Predecessors, goal: GoalI
     distance
 }
 
+/// For every pair of goals, how far apart their goal states are: the fewest steps from a goal
+/// state of one to a goal state of the other, averaged over both directions (`u32::MAX` where
+/// neither reaches the other). For grouping goals whose goal states are close.
+pub fn goal_distances(mdp: &GoalMdp) -> Vec<Vec<u32>> {
+    let predecessors = Predecessors::new(mdp);
+    let goals: Vec<GoalId> = mdp.all_goals().collect();
+    let to: Vec<Vec<Option<u32>>> = goals.iter().map(|&g| distances_to_goal(mdp, &predecessors, g)).collect();
+    let one_way = |from: GoalId, to_goal: usize| {
+        mdp.goal_states(from).iter().filter_map(|&s| to[to_goal][s as usize]).min()
+    };
+    goals
+        .iter()
+        .map(|&a| {
+            goals
+                .iter()
+                .map(|&b| match (one_way(a, b.index()), one_way(b, a.index())) {
+                    (Some(x), Some(y)) => (x + y).div_ceil(2),
+                    (Some(x), None) | (None, Some(x)) => x,
+                    (None, None) => u32::MAX,
+                })
+                .collect()
+        })
+        .collect()
+}
+
 /// The transition graph reversed: for each state, the states that lead to it by one action.
 pub struct Predecessors {
     offsets: Vec<usize>,

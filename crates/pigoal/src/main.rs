@@ -6,8 +6,10 @@
 mod embed_command;
 mod env_commands;
 mod eval_command;
+mod report_command;
 mod sweep_command;
 mod train_command;
+mod viz_command;
 
 use std::process::ExitCode;
 
@@ -37,6 +39,13 @@ enum Command {
     Eval(eval_command::EvalArgs),
     /// Run the cross product of benchmarks, presets, methods, seeds and a grid, J at a time.
     Sweep(sweep_command::SweepArgs),
+    /// Tabulate and plot a sweep: Table I, IQM with 95% intervals, learning curves, β and ablations.
+    Report(report_command::ReportArgs),
+    /// Plot what an agent learned.
+    Viz {
+        #[command(subcommand)]
+        command: viz_command::VizCommand,
+    },
 }
 
 const USER_ERROR: u8 = 2;
@@ -65,6 +74,8 @@ fn main() -> ExitCode {
         Command::Train(args) => train_command::run(args),
         Command::Eval(args) => eval_command::run(args),
         Command::Sweep(args) => sweep_command::run(args),
+        Command::Report(args) => report_command::run(args),
+        Command::Viz { command } => viz_command::run(command),
     };
     match result {
         Ok(code) => code,

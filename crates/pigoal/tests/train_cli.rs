@@ -58,6 +58,22 @@ fn a_short_run_writes_its_resolved_config_and_one_metrics_row_per_interval() {
     assert!(evaluation.starts_with("{\"env_steps\":400,\"pool\":\"train\""), "{evaluation}");
     assert!(run.join("checkpoints/step-000000000400.safetensors").exists());
 
+    // `pigoal eval` of the saved agent repeats the run's last evaluation (the same episodes).
+    let output = pigoal(&["eval", "--run", "run", "--episodes", "8"], dir.path());
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let table = String::from_utf8_lossy(&output.stdout);
+    assert!(table.contains("train goals: success") && table.contains("goal  label"), "{table}");
+    let json = std::fs::read_to_string(run.join("eval-step-400.json")).unwrap();
+    let report: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let successes = report["evaluations"][0]["successes"].as_u64().unwrap() as f64;
+    assert_eq!(format!("{:.4}", successes / 8.0), eval, "{json}");
+    assert_eq!(report["evaluations"][0]["per_goal"].as_array().unwrap().len(), 8);
+    // `pigoal viz goals` draws the goal representations of the saved agent.
+    let output = pigoal(&["viz", "goals", "--run", "run"], dir.path());
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let png = image::open(run.join("goals-step-400.png")).unwrap();
+    assert_eq!((png.width(), png.height()), (760, 640));
+
     // A second run into the same directory would overwrite it: refused, nothing changed.
     let again = pigoal(&args, dir.path());
     assert_eq!(again.status.code(), Some(2));

@@ -1,0 +1,133 @@
+//! `pigoal viz goals`: a saved agent's goal representations φ(g) in 2-D (the paper's Fig. 4).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Result, bail};
+use clap::{Args, Subcommand};
+use pigoal_envs::{GoalBatch, GoalInput, analysis};
+use pigoal_experiment::{Checkpoint, RunDir, load_agent};
+use pigoal_report::goal_map::{GoalPoint, goal_map, group_by_distance};
+use rand::SeedableRng;
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::train_command::DeviceChoice;
+
+#[derive(Subcommand)]
+pub enum VizCommand {
+    /// The learned goal representations, PCA-projected: means filled, Gaussian samples faded,
+    /// coloured by groups of goals whose goal states are close.
+    Goals(GoalsArgs),
+}
+
+#[derive(Args)]
+pub struct GoalsArgs {
+    /// The run directory (of `pigoal train`).
+    #[arg(long)]
+    run: PathBuf,
+    /// The checkpoint [default: the run's newest].
+    #[arg(long, value_name = "FILE.safetensors")]
+    checkpoint: Option<PathBuf>,
+    /// Samples of each goal's Gaussian to draw.
+    #[arg(long, default_value_t = 6)]
+    samples: usize,
+    /// Colour groups of goals with close goal states.
+    #[arg(long, default_value_t = 6)]
+    groups: usize,
+    /// The figure [default: RUN/goals-step-N.png, with an SVG beside it].
+    #[arg(long, value_name = "FILE.png")]
+    out: Option<PathBuf>,
+    /// Where the networks run.
+    #[arg(long, value_enum, default_value_t = DeviceChoice::Flex)]
+    device: DeviceChoice,
+}
+
+pub fn run(command: VizCommand) -> Result<ExitCode> {
+    let VizCommand::Goals(args) = command;
+    if args.groups == 0 {
+        bail!("--groups 0 cannot work (accepted 1 or more)");
+    }
+    let run_dir = RunDir::new(&args.run);
+    if !run_dir.config_path().exists() {
+        bail!("{} is not a run directory: it has no config.toml", args.run.display());
+    }
+    let config = run_dir.read_config()?;
+    let path = match args.checkpoint {
+        Some(path) => path,
+        None => match Checkpoint::latest(&run_dir.checkpoints_dir())? {
+            Some(path) => path,
+            None => bail!(
+                "{} has no checkpoint yet (accepted: a run with one, or --checkpoint FILE)",
+                args.run.display()
+            ),
+        },
+    };
+    let checkpoint = Checkpoint::read(&path)?;
+    let env_steps = checkpoint.env_steps;
+    let world = config.env.build()?;
+    let agent = load_agent(&world, &config, args.device.device(), checkpoint)?;
+    let goals: Vec<_> = world.all_goals().collect();
+    let batch = match world.goal_input(goals[0]) {
+        GoalInput::Image(_) => GoalBatch::Images(
+            goals
+                .iter()
+                .flat_map(|&g| match world.goal_input(g) {
+                    GoalInput::Image(pixels) => pixels.to_vec(),
+                    GoalInput::Vector(_) => unreachable!("one form per world"),
+                })
+                .collect(),
+        ),
+        GoalInput::Vector(_) => GoalBatch::Vectors(
+            goals
+                .iter()
+                .flat_map(|&g| match world.goal_input(g) {
+                    GoalInput::Vector(values) => values.to_vec(),
+                    GoalInput::Image(_) => unreachable!("one form per world"),
+                })
+                .collect(),
+        ),
+    };
+    let (means, stds) = agent.goal_representations(&batch, goals.len());
+    let d_z = config.agent.latent_dim;
+    let groups = group_by_distance(&analysis::goal_distances(&world), args.groups);
+    // Samples z = μ + σ ε with ε from a fixed seed: the same figure every time.
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x0F16_0004);
+    let points: Vec<GoalPoint> = goals
+        .iter()
+        .enumerate()
+        .map(|(i, &goal)| {
+            let (mean, std) = (&means[i * d_z..][..d_z], &stds[i * d_z..][..d_z]);
+            let samples = (0..args.samples)
+                .map(|_| {
+                    mean.iter()
+                        .zip(std)
+                        .map(|(m, s)| {
+                            let e: f32 = StandardNormal.sample(&mut rng);
+                            m + s * e
+                        })
+                        .collect::<Vec<f32>>()
+                })
+                .collect();
+            let held_out = if world.goals(pigoal_envs::GoalPool::HeldOut).contains(&goal) { "*" } else { "" };
+            GoalPoint {
+                label: format!("{}{held_out}", goal.0),
+                group: groups[i],
+                mean: mean.to_vec(),
+                samples,
+            }
+        })
+        .collect();
+    let out = args.out.unwrap_or_else(|| run_dir.path().join(format!("goals-step-{env_steps}.png")));
+    let title =
+        format!("φ(g) of {} on {} / {} at step {env_steps}", config.method, config.env.name(), config.preset);
+    let (png, svg) = goal_map(&out.with_extension(""), &title, &points)?;
+    println!(
+        "wrote {} and {} ({} goals, {} samples each; colours: {} groups of close goal states; * held out)",
+        png.display(),
+        svg.display(),
+        points.len(),
+        args.samples,
+        groups.iter().max().map_or(0, |m| m + 1)
+    );
+    Ok(ExitCode::SUCCESS)
+}

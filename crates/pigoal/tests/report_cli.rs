@@ -1,0 +1,119 @@
+//! `pigoal report` on small real sweeps: Table I with the IQM, the learning curves, the
+//! ablation bars and success against β, with a run that did not finish marked, not dropped.
+
+use std::path::Path;
+use std::process::Command;
+
+fn pigoal(args: &[&str], dir: &Path) -> std::process::Output {
+    let output =
+        Command::new(env!("CARGO_BIN_EXE_pigoal")).args(args).current_dir(dir).output().expect("pigoal runs");
+    assert!(output.status.success(), "{args:?}: {}", String::from_utf8_lossy(&output.stderr));
+    output
+}
+
+const SHORT: [&str; 14] = [
+    "--steps",
+    "400",
+    "--set",
+    "learning_starts=100",
+    "--set",
+    "log_interval=200",
+    "--set",
+    "eval_episodes=8",
+    "--set",
+    "max_steps=12",
+    "--set",
+    "image_height=36",
+    "--set",
+    "image_width=36",
+];
+
+fn png_size(path: &Path) -> (u32, u32) {
+    let image = image::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    (image.width(), image.height())
+}
+
+#[test]
+fn a_report_tabulates_and_plots_a_sweep_and_marks_a_missing_seed() {
+    let dir = tempfile::tempdir().unwrap();
+    let sweep =
+        [
+            &[
+                "sweep",
+                "--methods",
+                "pi-goal,pi-goal-mean,dqn",
+                "--seeds",
+                "0..2",
+                "--jobs",
+                "2",
+                "--out",
+                "s",
+            ][..],
+            &SHORT,
+        ]
+        .concat();
+    pigoal(&sweep, dir.path());
+    // One run as if killed after its first row: it has no value at step 400.
+    let cut = dir.path().join("s/runs/object-manipulation-tiny-dqn-s1");
+    let metrics = std::fs::read_to_string(cut.join("metrics.csv")).unwrap();
+    std::fs::write(cut.join("metrics.csv"), metrics.lines().take(2).collect::<Vec<_>>().join("\n")).unwrap();
+    std::fs::write(cut.join("status.json"), r#"{"state":"running","env_steps":200,"updated":0}"#).unwrap();
+
+    let output = pigoal(&["report", "s", "--steps", "400", "--metric", "train"], dir.path());
+    assert!(String::from_utf8_lossy(&output.stdout).contains("wrote s/report/report.md"));
+    let report = std::fs::read_to_string(dir.path().join("s/report/report.md")).unwrap();
+    for expected in [
+        "## Table I: success rate at 400 environment steps",
+        "| method | object-manipulation / tiny |",
+        "| pi-goal-mean | ",
+        "(1/2 seeds)",
+        "- `object-manipulation-tiny-dqn-s1`: started (last evaluated at step 200, short of 400)",
+        "| method | IQM | 95% CI | runs |",
+        "| dqn | ",
+        "1/2 |",
+        "![object-manipulation / tiny](curves-object-manipulation-tiny.png)",
+        "## Ablations (Fig. 6)",
+        "5 finished, 1 started",
+    ] {
+        assert!(report.contains(expected), "report.md lacks '{expected}':\n{report}");
+    }
+    assert_eq!(report.matches("**").count() % 2, 0);
+    let figures = dir.path().join("s/report");
+    assert_eq!(png_size(&figures.join("curves-object-manipulation-tiny.png")), (800, 520));
+    assert!(png_size(&figures.join("ablations-object-manipulation-tiny.png")).0 >= 520);
+    let svg = std::fs::read_to_string(figures.join("curves-object-manipulation-tiny.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("pi-goal-mean"), "the SVG has the legend");
+
+    let beta =
+        [&["sweep", "--methods", "ib", "--seeds", "0", "--grid", "beta=0,0.1", "--out", "b"][..], &SHORT]
+            .concat();
+    pigoal(&beta, dir.path());
+    pigoal(&["report", "b"], dir.path());
+    let report = std::fs::read_to_string(dir.path().join("b/report/report.md")).unwrap();
+    assert!(report.contains("## Success against β (Fig. 5)"), "{report}");
+    assert!(report.contains("| ib beta=0.1 | "), "{report}");
+    assert!(png_size(&dir.path().join("b/report/beta-object-manipulation-tiny-ib.png")).0 >= 520);
+}
+
+#[test]
+fn a_report_of_a_directory_that_is_not_a_sweep_is_refused_in_one_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = Command::new(env!("CARGO_BIN_EXE_pigoal"))
+        .args(["report", "nowhere"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("nowhere is not a sweep directory"), "{stderr}");
+    let output = Command::new(env!("CARGO_BIN_EXE_pigoal"))
+        .args(["report", ".", "--metric", "best"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        String::from_utf8_lossy(&output.stderr)
+            .contains("unknown metric 'best' (accepted: eval, train, held-out)")
+    );
+}

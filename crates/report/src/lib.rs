@@ -1,0 +1,15 @@
+//! Reports of pigoal sweeps, for a paper draft: the paper's Table I (mean ± std over seeds,
+//! best in bold, second underlined) with the interquartile mean and its stratified-bootstrap
+//! interval as rliable computes it ([`table`]); learning curves, success against β and the
+//! ablation bars as PNG and SVG ([`plots`]); all from a sweep directory's manifest and run
+//! directories ([`results`]), into one Markdown file ([`report`]); and the learned goal
+//! representations of one agent projected to 2-D ([`goal_map`]).
+
+pub mod goal_map;
+pub mod plots;
+pub mod report;
+pub mod results;
+pub mod table;
+
+pub use report::{ReportOptions, Written, write_report};
+pub use results::Metric;

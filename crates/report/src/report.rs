@@ -1,0 +1,226 @@
+//! `pigoal report`: from a sweep directory, a Markdown report with the figures beside it.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use pigoal_experiment::statistics::mean_and_std;
+use pigoal_experiment::sweep::{RunProgress, SweepDir};
+
+use crate::plots::{self, Bar, colour, mean_curve};
+use crate::results::{self, Metric, RunResult, distinct};
+use crate::table::{BOOTSTRAP_REPLICATES, StepTable};
+
+/// The methods of the paper's ablation figure (Fig. 6), PI-Goal first.
+const ABLATIONS: [&str; 5] =
+    ["pi-goal", "pi-goal-shared", "pi-goal-mean", "pi-goal-no-infomin", "pi-goal-no-infomax"];
+
+/// What to report.
+#[derive(Clone, Debug)]
+pub struct ReportOptions {
+    /// Steps of the tables; empty: each run's last evaluation.
+    pub steps: Vec<usize>,
+    pub metric: Metric,
+    /// Where report.md and the figures go.
+    pub out: PathBuf,
+}
+
+/// What was written.
+#[derive(Clone, Debug)]
+pub struct Written {
+    pub report: PathBuf,
+    pub figures: Vec<PathBuf>,
+}
+
+/// Writes the report of the sweep in `sweep` into `options.out`.
+pub fn write_report(sweep: &SweepDir, options: &ReportOptions) -> Result<Written, String> {
+    let results = results::load(sweep, options.metric)?;
+    if results.is_empty() {
+        return Err(format!("{} lists no runs", sweep.manifest_path().display()));
+    }
+    fs::create_dir_all(&options.out).map_err(|e| format!("cannot create {}: {e}", options.out.display()))?;
+    let io = |e: std::io::Error| e.to_string();
+    let methods = distinct(&results, RunResult::method);
+    let colour_of = |method: &str| colour(methods.iter().position(|m| m == method).unwrap_or(0));
+    let mut figures = Vec::new();
+    let mut md = header(sweep, &results, options);
+
+    let steps: Vec<Option<usize>> =
+        if options.steps.is_empty() { vec![None] } else { options.steps.iter().map(|&s| Some(s)).collect() };
+    for step in steps {
+        let table = StepTable::new(&results, step);
+        let at =
+            step.map_or("the last evaluation of each run".to_string(), |s| format!("{s} environment steps"));
+        md.push_str(&format!("## Table I: success rate at {at}\n\n{}\n", table.markdown()));
+        md.push_str(&format!(
+            "Interquartile mean over every run of every task, with its 95% stratified-bootstrap confidence interval ({BOOTSTRAP_REPLICATES} replicates):\n\n{}\n",
+            table.iqm_markdown()
+        ));
+        if !table.missing.is_empty() {
+            md.push_str("Runs without a value here (counted in the seeds above, not in the means):\n\n");
+            for (name, why) in &table.missing {
+                md.push_str(&format!("- `{name}`: {why}\n"));
+            }
+            md.push('\n');
+        }
+    }
+
+    md.push_str("## Learning curves\n\nMean over seeds, shaded ±1 standard deviation.\n\n");
+    for task in distinct(&results, RunResult::task) {
+        let curves: Vec<_> = methods
+            .iter()
+            .map(|method| {
+                let runs: Vec<&RunResult> =
+                    results.iter().filter(|r| r.task() == task && &r.method() == method).collect();
+                mean_curve(method.clone(), colour_of(method), &runs)
+            })
+            .filter(|c| !c.points.is_empty())
+            .collect();
+        if curves.is_empty() {
+            continue;
+        }
+        let stem = options.out.join(format!("curves-{}", slug(&task)));
+        let (png, svg) =
+            plots::learning_curves(&stem, &task, &y_label(options.metric), &curves).map_err(io)?;
+        md.push_str(&format!("![{task}]({}) ([SVG]({}))\n\n", file_name(&png), file_name(&svg)));
+        figures.extend([png, svg]);
+    }
+
+    let beta_figures = beta_figures(&results, options, &mut md).map_err(io)?;
+    figures.extend(beta_figures);
+    let ablation_figures = ablation_figures(&results, options, &mut md, &colour_of).map_err(io)?;
+    figures.extend(ablation_figures);
+
+    let report = options.out.join("report.md");
+    fs::write(&report, md).map_err(|e| format!("cannot write {}: {e}", report.display()))?;
+    Ok(Written { report, figures })
+}
+
+fn header(sweep: &SweepDir, results: &[RunResult], options: &ReportOptions) -> String {
+    let count = |p: RunProgress| results.iter().filter(|r| r.progress == p).count();
+    format!(
+        "# pigoal report: {}\n\n\
+         Made by pigoal {} from the {} runs of `{}`: {} finished, {} started (running or interrupted), {} failed, {} not started.\n\n\
+         Success rate: the {}. Cells give the mean ± sample standard deviation over seeds; \
+         per column the best mean is **bold** and the second <u>underlined</u>. \
+         A cell whose runs did not all reach the step says how many seeds it holds.\n\n",
+        sweep.path().display(),
+        env!("CARGO_PKG_VERSION"),
+        results.len(),
+        sweep.manifest_path().display(),
+        count(RunProgress::Finished),
+        count(RunProgress::Started),
+        count(RunProgress::Failed),
+        count(RunProgress::Pending),
+        options.metric.describe(),
+    )
+}
+
+/// Fig. 5: where the grid varies β, the final success per β value, per task and method.
+fn beta_figures(
+    results: &[RunResult],
+    options: &ReportOptions,
+    md: &mut String,
+) -> std::io::Result<Vec<PathBuf>> {
+    let beta_of = |r: &RunResult| {
+        r.run.grid.iter().find_map(|kv| {
+            let (key, value) = kv.split_once('=')?;
+            (key == "beta" || key == "agent.beta").then(|| value.to_string())
+        })
+    };
+    let with_beta: Vec<&RunResult> = results.iter().filter(|r| beta_of(r).is_some()).collect();
+    if with_beta.is_empty() {
+        return Ok(Vec::new());
+    }
+    md.push_str("## Success against β (Fig. 5)\n\nEach run's last evaluation, mean ± std over seeds.\n\n");
+    let mut written = Vec::new();
+    let tasks = distinct(results, RunResult::task);
+    let methods = distinct(results, |r| r.run.method.clone());
+    for task in &tasks {
+        for method in &methods {
+            let runs: Vec<&&RunResult> =
+                with_beta.iter().filter(|r| &r.task() == task && &r.run.method == method).collect();
+            let mut betas: Vec<String> = runs.iter().filter_map(|r| beta_of(r)).collect();
+            betas.sort_by(|a, b| {
+                a.parse::<f64>().unwrap_or(f64::MAX).total_cmp(&b.parse().unwrap_or(f64::MAX))
+            });
+            betas.dedup();
+            if betas.is_empty() {
+                continue;
+            }
+            let bars: Vec<Bar> = betas
+                .iter()
+                .enumerate()
+                .map(|(i, beta)| {
+                    let values: Vec<f64> = runs
+                        .iter()
+                        .filter(|r| beta_of(r).as_deref() == Some(beta))
+                        .filter_map(|r| r.last())
+                        .collect();
+                    let (mean, std) = mean_and_std(&values);
+                    Bar { label: format!("β={beta}"), colour: colour(i), mean, std, runs: values.len() }
+                })
+                .collect();
+            let stem = options.out.join(format!("beta-{}-{}", slug(task), slug(method)));
+            let title = format!("{method} on {task}");
+            let (png, svg) = plots::bars(&stem, &title, "β", &y_label(options.metric), &bars)?;
+            md.push_str(&format!("![{title}]({}) ([SVG]({}))\n\n", file_name(&png), file_name(&svg)));
+            written.extend([png, svg]);
+        }
+    }
+    Ok(written)
+}
+
+/// Fig. 6: where the sweep holds PI-Goal and its ablations, their final success per task.
+fn ablation_figures(
+    results: &[RunResult],
+    options: &ReportOptions,
+    md: &mut String,
+    colour_of: &dyn Fn(&str) -> plotters::style::RGBColor,
+) -> std::io::Result<Vec<PathBuf>> {
+    let present: Vec<&str> = ABLATIONS
+        .into_iter()
+        .filter(|m| results.iter().any(|r| r.run.grid.is_empty() && r.run.method == *m))
+        .collect();
+    if present.len() < 2 || !present.contains(&"pi-goal") {
+        return Ok(Vec::new());
+    }
+    md.push_str("## Ablations (Fig. 6)\n\nEach run's last evaluation, mean ± std over seeds.\n\n");
+    let mut written = Vec::new();
+    for task in distinct(results, RunResult::task) {
+        let bars: Vec<Bar> = present
+            .iter()
+            .map(|method| {
+                let values: Vec<f64> = results
+                    .iter()
+                    .filter(|r| r.task() == task && r.run.grid.is_empty() && r.run.method == *method)
+                    .filter_map(RunResult::last)
+                    .collect();
+                let (mean, std) = mean_and_std(&values);
+                Bar { label: method.to_string(), colour: colour_of(method), mean, std, runs: values.len() }
+            })
+            .collect();
+        let stem = options.out.join(format!("ablations-{}", slug(&task)));
+        let (png, svg) = plots::bars(&stem, &task, "method", &y_label(options.metric), &bars)?;
+        md.push_str(&format!("![ablations on {task}]({}) ([SVG]({}))\n\n", file_name(&png), file_name(&svg)));
+        written.extend([png, svg]);
+    }
+    Ok(written)
+}
+
+fn y_label(metric: Metric) -> String {
+    match metric {
+        Metric::Eval => "success rate (greedy, evaluation)".into(),
+        Metric::Train => "success rate (training)".into(),
+        Metric::HeldOut => "success rate (held-out goals)".into(),
+    }
+}
+
+fn slug(text: &str) -> String {
+    let slug: String =
+        text.chars().map(|c| if c.is_ascii_alphanumeric() || c == '.' { c } else { '-' }).collect();
+    slug.split('-').filter(|s| !s.is_empty()).collect::<Vec<_>>().join("-")
+}
+
+fn file_name(path: &Path) -> String {
+    path.file_name().map_or(String::new(), |n| n.to_string_lossy().into_owned())
+}
