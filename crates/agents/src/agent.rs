@@ -309,6 +309,41 @@ impl Agent {
         stats
     }
 
+    /// One update of ψ (and its critic) by Eq. (3) on the adjacent frames `states[i]` →
+    /// `next_states[i]` (`u8` pixels, one row each): pre-training on pre-collected
+    /// trajectories before reinforcement learning (section IV-D). Returns the losses.
+    pub fn pretrain_state_encoder(
+        &mut self,
+        states: &[u8],
+        next_states: &[u8],
+    ) -> Result<Vec<(&'static str, f32)>, AgentError> {
+        let Some(index) = self.optimizers.iter().position(|(step, _)| *step == UpdateStep::StateBottleneck)
+        else {
+            return Err(AgentError::Config(format!(
+                "{} has no state encoder ψ to pre-train (accepted: pi-goal and its variants)",
+                self.method
+            )));
+        };
+        let rows = states.len() / self.spec.observation.len();
+        let (s, next) =
+            (pixels_to_tensor(states, rows, &self.device), pixels_to_tensor(next_states, rows, &self.device));
+        let terms = Terms {
+            beta: if self.method == Method::PiGoalNoInfomin { 0.0 } else { self.config.beta },
+            infomax: self.method != Method::PiGoalNoInfomax,
+        };
+        let Self { nets, rng, device, config, .. } = self;
+        let nets = nets.as_ref().expect("the networks are back after each update");
+        let d_z = config.latent_dim;
+        let losses =
+            pi_goal::state_bottleneck(nets, s, next, terms, || standard_normal(rng, rows, d_z, device));
+        let total = losses.iter().map(|l| l.value.clone()).reduce(|a, b| a + b).expect("Eq. (3) has terms");
+        let gradients = GradientsParams::from_grads(total.backward(), self.nets());
+        let values = losses.into_iter().map(|l| (l.name, l.value.into_scalar::<f32>())).collect();
+        let nets = self.nets.take().expect("the networks are back after each update");
+        self.nets = Some(self.optimizers[index].1.step(self.config.learning_rate, nets, gradients));
+        Ok(values)
+    }
+
     /// The sampled minibatch as tensors, with the goal inputs as stored.
     fn transition_tensors(&self) -> Transitions {
         let (rows, device, t) = (self.config.batch_size, &self.device, &self.transitions);

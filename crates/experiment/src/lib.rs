@@ -2,7 +2,8 @@
 //! Algorithm 1 over vectorised environments ([`Training`]), greedy evaluation on fixed,
 //! seeded episodes, checkpoints that resume exactly ([`checkpoint`]), the files of a run
 //! directory ([`run_dir`]), sweeps of many runs ([`sweep`]), and the statistics that compare
-//! runs over seeds ([`statistics`]).
+//! runs over seeds ([`statistics`]); and collected trajectories to pre-train ψ on
+//! ([`trajectories`]).
 //!
 //! The agent gets only the agent-side [`pigoal_envs::ObservationBatch`]; episode records with
 //! goal ids stay on this side, for success rates.
@@ -16,10 +17,11 @@ pub mod run_dir;
 pub mod statistics;
 pub mod sweep;
 mod train;
+pub mod trajectories;
 
 pub use checkpoint::{Checkpoint, CheckpointError};
 pub use evaluate::{Evaluation, GoalResult, episodes_covering, evaluate};
 pub use metrics::{MetricsRow, MetricsTable, MetricsWriter, metrics_header};
-pub use run_config::{Choices, RunConfig, RunConfigError, Schedule};
+pub use run_config::{Choices, Pretrain, RunConfig, RunConfigError, Schedule};
 pub use run_dir::{RunDir, RunState, Status};
-pub use train::{EVAL_SEED, Observer, TrainError, Training, load_agent};
+pub use train::{EVAL_SEED, Observer, PretrainSummary, TrainError, Training, load_agent};

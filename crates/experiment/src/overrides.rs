@@ -34,7 +34,12 @@ pub fn apply_values<T: Serialize + DeserializeOwned + Clone>(
         }
         table.insert(key.clone(), value.clone());
         if let Err(error) = table.clone().try_into::<T>() {
-            return Err(OverrideError(format!("{source}: {key} = {value}: {}", error.message().trim())));
+            let message = error.message().trim();
+            return Err(OverrideError(match (source, value) {
+                ("--set", toml::Value::String(raw)) => format!("--set {key}={raw}: {message}"),
+                ("--set", value) => format!("--set {key}={value}: {message}"),
+                _ => format!("{source}: {key} = {value}: {message}"),
+            }));
         }
     }
     Ok(table.try_into().expect("checked key by key"))

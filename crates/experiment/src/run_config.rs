@@ -24,7 +24,7 @@
 //! beta = 0.1
 //! ```
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use pigoal_agents::{AgentConfig, Method};
 use pigoal_envs::{ENV_NAMES, EnvConfig};
@@ -53,6 +53,20 @@ pub struct RunConfig {
     pub schedule: Schedule,
     pub env: EnvConfig,
     pub agent: AgentConfig,
+    /// Pre-training of ψ before reinforcement learning; absent: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pretrain: Option<Pretrain>,
+}
+
+/// Pre-training of PI-Goal's state encoder ψ by Eq. (3) on collected trajectories before
+/// reinforcement learning starts (section IV-D; `pigoal collect` makes the data).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pretrain {
+    /// The trajectories file.
+    pub data: PathBuf,
+    /// Gradient steps of Eq. (3), each on `agent.batch_size` adjacent frame pairs.
+    pub steps: usize,
 }
 
 /// How often a run logs, evaluates and checkpoints, in environment steps.
@@ -106,9 +120,11 @@ pub struct Choices {
     pub layout_seed: Option<u64>,
     /// `KEY=VALUE`, where KEY is `env.K`, `agent.K`, `schedule.K` or a bare key of one of them.
     pub sets: Vec<String>,
+    pub pretrain: Option<Pretrain>,
 }
 
-const TOP_LEVEL_KEYS: [&str; 7] = ["method", "seed", "steps", "preset", "schedule", "env", "agent"];
+const TOP_LEVEL_KEYS: [&str; 8] =
+    ["method", "seed", "steps", "preset", "schedule", "env", "agent", "pretrain"];
 
 impl RunConfig {
     /// Reads a config file and layers `choices` over it (see the module docs).
@@ -194,7 +210,17 @@ impl RunConfig {
             &format!("{source} [schedule]"),
         )?;
         let schedule = overrides::apply_values(&schedule, &schedule_sets, &[], "--set")?;
-        let config = RunConfig { method, seed, steps, preset, schedule, env, agent };
+        let pretrain = match (&choices.pretrain, table.get("pretrain")) {
+            (Some(pretrain), _) => Some(pretrain.clone()),
+            (None, Some(value)) => Some(value.clone().try_into::<Pretrain>().map_err(|e| {
+                RunConfigError(format!(
+                    "{source} [pretrain]: {} (accepted: data = \"FILE\", steps = N)",
+                    e.message().trim()
+                ))
+            })?),
+            (None, None) => None,
+        };
+        let config = RunConfig { method, seed, steps, preset, schedule, env, agent, pretrain };
         config.validate()?;
         Ok(config)
     }
@@ -212,6 +238,17 @@ impl RunConfig {
         ] {
             if value == 0 {
                 return Err(RunConfigError(format!("{key} = 0 cannot work (accepted 1 or more)")));
+            }
+        }
+        if let Some(pretrain) = &self.pretrain {
+            if !self.method.is_pi_goal() {
+                return Err(RunConfigError(format!(
+                    "pre-training ψ needs a method with ψ, not {} (accepted: pi-goal and its variants)",
+                    self.method
+                )));
+            }
+            if pretrain.steps == 0 {
+                return Err(RunConfigError("pretrain.steps = 0 cannot work (accepted 1 or more)".into()));
             }
         }
         Ok(())

@@ -137,6 +137,7 @@ impl SweepSpec {
             steps: self.steps,
             layout_seed: None,
             sets: [self.sets.clone(), run.grid.clone()].concat(),
+            pretrain: None,
         };
         match &self.config {
             Some(path) => RunConfig::from_file(path, &choices),

@@ -14,12 +14,14 @@ use std::time::Instant;
 use burn::tensor::Device;
 use pigoal_agents::{Agent, AgentError, Method, SnapshotError};
 use pigoal_envs::{EmptyPoolError, GoalMdp, GoalPool, TabularEnv, VecEnv, VecEnvState};
+use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::Checkpoint;
 use crate::evaluate::{Evaluation, evaluate};
 use crate::metrics::MetricsRow;
 use crate::run_config::RunConfig;
+use crate::trajectories::Trajectories;
 
 /// The seed of the evaluation episodes: one fixed set for every run, so runs compare.
 pub const EVAL_SEED: u64 = 0x00E7_A15E;
@@ -36,6 +38,8 @@ pub enum TrainError {
     Io(#[from] std::io::Error),
     #[error("cannot resume: {0}")]
     Resume(String),
+    #[error("{0}")]
+    Pretrain(String),
     #[error(
         "loss {loss} became {value} at step {step}: training stopped (the last good checkpoint is kept; try a lower learning_rate or max_grad_norm)"
     )]
@@ -56,6 +60,17 @@ pub trait Observer {
     fn checkpoint(&mut self, training: &Training) -> std::io::Result<()>;
     /// The environment steps done so far, after every step (for a progress bar).
     fn progress(&mut self, _env_steps: usize) {}
+}
+
+/// What pre-training ψ did, for the run's record: the environment steps the data cost are
+/// counted here, apart from the run's own.
+#[derive(Clone, Debug, Serialize)]
+pub struct PretrainSummary {
+    pub steps: usize,
+    pub data_env_steps: usize,
+    pub data_policy: String,
+    pub first_losses: Vec<(String, f32)>,
+    pub last_losses: Vec<(String, f32)>,
 }
 
 /// The loop's own state beyond the agent, as saved in a checkpoint.
@@ -129,6 +144,56 @@ impl Training {
 
     pub fn agent(&self) -> &Agent {
         &self.agent
+    }
+
+    /// Pre-trains ψ as the configuration's `pretrain` says (nothing when it is absent), before
+    /// the first step: each gradient step of Eq. (3) on `batch_size` adjacent pairs drawn from
+    /// the trajectories with a generator of the run's seed.
+    pub fn pretrain(&mut self) -> Result<Option<PretrainSummary>, TrainError> {
+        let Some(pretrain) = self.config.pretrain.clone() else { return Ok(None) };
+        let data = Trajectories::read(&pretrain.data).map_err(TrainError::Pretrain)?;
+        if data.env != self.world.name()
+            || data.layout_seed != self.world.layout_seed()
+            || data.frame_len != self.world.spec().observation.len()
+        {
+            return Err(TrainError::Pretrain(format!(
+                "trajectories {} are of {} (layout seed {}, {} pixels a frame), not of this run's {} (layout seed {}, {} pixels)",
+                pretrain.data.display(),
+                data.env,
+                data.layout_seed,
+                data.frame_len,
+                self.world.name(),
+                self.world.layout_seed(),
+                self.world.spec().observation.len()
+            )));
+        }
+        let mut rng = pigoal_envs::EpisodeRng::seed_from_u64(self.config.seed);
+        rng.set_stream(0x09E7_4A10);
+        let (mut states, mut next) = (Vec::new(), Vec::new());
+        let mut summary = PretrainSummary {
+            steps: pretrain.steps,
+            data_env_steps: data.env_steps(),
+            data_policy: data.policy.clone(),
+            first_losses: Vec::new(),
+            last_losses: Vec::new(),
+        };
+        for step in 0..pretrain.steps {
+            data.sample_pairs(self.config.agent.batch_size, &mut rng, &mut states, &mut next);
+            let losses = self.agent.pretrain_state_encoder(&states, &next)?;
+            if let Some((name, value)) = losses.iter().find(|(_, v)| !v.is_finite()) {
+                return Err(TrainError::NonFinite {
+                    loss: format!("{name} (pre-training)"),
+                    value: *value,
+                    step,
+                });
+            }
+            let losses: Vec<(String, f32)> = losses.into_iter().map(|(n, v)| (n.to_string(), v)).collect();
+            if step == 0 {
+                summary.first_losses = losses.clone();
+            }
+            summary.last_losses = losses;
+        }
+        Ok(Some(summary))
     }
 
     pub fn env_steps(&self) -> usize {

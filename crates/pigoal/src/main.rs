@@ -3,6 +3,7 @@
 //! Every user error (an unknown name, a bad flag or value, an unwritable file) ends with one
 //! line on stderr naming the bad value and what is accepted, and exit status 2.
 
+mod collect_command;
 mod embed_command;
 mod env_commands;
 mod eval_command;
@@ -37,6 +38,8 @@ enum Command {
     Train(train_command::TrainArgs),
     /// Evaluate a saved agent greedily, per goal; prints a table and writes JSON.
     Eval(eval_command::EvalArgs),
+    /// Record trajectories (random, or a saved agent's) to pre-train ψ on (`train --pretrain-psi`).
+    Collect(collect_command::CollectArgs),
     /// Run the cross product of benchmarks, presets, methods, seeds and a grid, J at a time.
     Sweep(sweep_command::SweepArgs),
     /// Tabulate and plot a sweep: Table I, IQM with 95% intervals, learning curves, β and ablations.
@@ -73,6 +76,7 @@ fn main() -> ExitCode {
         Command::Env { command } => env_commands::run(command),
         Command::Train(args) => train_command::run(args),
         Command::Eval(args) => eval_command::run(args),
+        Command::Collect(args) => collect_command::run(args),
         Command::Sweep(args) => sweep_command::run(args),
         Command::Report(args) => report_command::run(args),
         Command::Viz { command } => viz_command::run(command),

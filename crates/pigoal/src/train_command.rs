@@ -64,6 +64,12 @@ pub struct TrainArgs {
     /// Environment steps between checkpoints [default: 10000].
     #[arg(long)]
     checkpoint_interval: Option<usize>,
+    /// Pre-train ψ by Eq. (3) on these trajectories (`pigoal collect`) before RL starts.
+    #[arg(long, value_name = "DATA.safetensors", requires = "pretrain_steps")]
+    pretrain_psi: Option<PathBuf>,
+    /// Gradient steps of the pre-training.
+    #[arg(long, requires = "pretrain_psi")]
+    pretrain_steps: Option<usize>,
     /// Where the networks run.
     #[arg(long, value_enum, default_value_t = DeviceChoice::Flex)]
     device: DeviceChoice,
@@ -121,6 +127,11 @@ impl TrainArgs {
             steps: self.steps,
             layout_seed: self.layout_seed,
             sets,
+            pretrain: self
+                .pretrain_psi
+                .clone()
+                .zip(self.pretrain_steps)
+                .map(|(data, steps)| pigoal_experiment::Pretrain { data, steps }),
         };
         Ok(match &self.config {
             Some(path) => RunConfig::from_file(path, &choices)?,
@@ -145,7 +156,25 @@ pub fn run(args: TrainArgs) -> Result<ExitCode> {
         Resume::FromCheckpoint(checkpoint) => {
             Training::resume(world.clone(), config.clone(), device, *checkpoint)?
         }
-        Resume::Fresh => Training::new(world.clone(), config.clone(), device)?,
+        Resume::Fresh => {
+            let mut training = Training::new(world.clone(), config.clone(), device)?;
+            if let Some(summary) = training.pretrain()? {
+                let losses = |l: &[(String, f32)]| {
+                    l.iter().map(|(n, v)| format!("{n} {v:.4}")).collect::<Vec<_>>().join(" ")
+                };
+                println!(
+                    "pre-trained ψ for {} steps on {} environment steps of trajectories ({}), not counted in the run's steps: {} → {}",
+                    summary.steps,
+                    summary.data_env_steps,
+                    summary.data_policy,
+                    losses(&summary.first_losses),
+                    losses(&summary.last_losses)
+                );
+                let path = run_dir.path().join("pretrain.json");
+                write_atomically(&path, serde_json::to_string_pretty(&summary)?.as_bytes())?;
+            }
+            training
+        }
     };
     println!(
         "training {} on {} / {} (layout seed {}) for {} steps, seed {}{}; random policy success {:.4}; run directory {}",

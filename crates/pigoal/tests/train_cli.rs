@@ -256,3 +256,73 @@ fn the_libtorch_backend_trains_the_same_agent_reproducibly() {
     assert!(losses.iter().all(|l| l.is_finite()), "{a:?}");
     assert_eq!(a, b, "two libtorch runs with the same seed differ");
 }
+
+#[test]
+fn psi_pretrained_on_collected_trajectories_is_recorded_apart_from_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let collect = pigoal(
+        &["collect", "--episodes", "12", "--out", "data.safetensors", "--set", "max_steps=12"],
+        dir.path(),
+    );
+    assert!(collect.status.success(), "{}", String::from_utf8_lossy(&collect.stderr));
+    let said = String::from_utf8_lossy(&collect.stdout);
+    assert!(
+        said.contains("12 episodes of object-manipulation / tiny") && said.contains("policy random"),
+        "{said}"
+    );
+    let train = |method: &str, out: &str| {
+        let args = [
+            "train",
+            "--method",
+            method,
+            "--steps",
+            "200",
+            "--log-interval",
+            "200",
+            "--eval-episodes",
+            "8",
+            "--out",
+            out,
+            "--set",
+            "learning_starts=100",
+            "--set",
+            "max_steps=12",
+            "--pretrain-psi",
+            "data.safetensors",
+            "--pretrain-steps",
+            "5",
+        ];
+        pigoal(&args, dir.path())
+    };
+    let output = train("pi-goal", "run");
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    assert!(String::from_utf8_lossy(&output.stdout).contains("pre-trained ψ for 5 steps on "));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("run/pretrain.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["steps"], 5);
+    assert!(summary["data_env_steps"].as_u64().unwrap() >= 12);
+    let config = std::fs::read_to_string(dir.path().join("run/config.toml")).unwrap();
+    assert!(config.contains("[pretrain]") && config.contains("steps = 5"), "{config}");
+
+    // DQN has no ψ; data of another world does not fit.
+    let output = train("dqn", "dqn");
+    assert_eq!(output.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&output.stderr).contains("pre-training ψ needs a method with ψ, not dqn")
+    );
+    let other = pigoal(
+        &["collect", "--episodes", "2", "--out", "data.safetensors", "--layout-seed", "5"],
+        dir.path(),
+    );
+    assert!(other.status.success());
+    let output = train("pi-goal", "other");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains(
+            "(layout seed 5, 2304 pixels a frame), not of this run's object-manipulation (layout seed 0"
+        ),
+        "{stderr}"
+    );
+}

@@ -1,0 +1,222 @@
+//! Pre-collected trajectories, for pre-training PI-Goal's state encoder ψ with Eq. (3)
+//! before reinforcement learning starts (section IV-D).
+//!
+//! A dataset is one safetensors file: every episode's frames in order (`u8`, one row per
+//! frame, s_0 … s_T) and each episode's frame count, with metadata naming the benchmark, its
+//! layout seed, the policy that collected it and the environment steps that cost, so that a
+//! comparison can count them.
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::sync::Arc;
+
+use pigoal_agents::Agent;
+use pigoal_envs::{EpisodeRng, GoalMdp, GoalPool, TabularEnv, VecEnv};
+use rand::{RngExt, SeedableRng};
+use safetensors::{Dtype, SafeTensors, tensor::TensorView};
+
+use crate::run_dir::write_atomically;
+
+/// The value of the `format` metadata key.
+pub const FORMAT: &str = "pigoal-trajectories/1";
+
+/// Episodes of one benchmark, frame by frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trajectories {
+    /// The benchmark (`GoalMdp::name`) and its layout seed.
+    pub env: String,
+    pub layout_seed: u64,
+    /// Pixels per frame.
+    pub frame_len: usize,
+    /// Every episode's frames, one after the other.
+    pub frames: Vec<u8>,
+    /// Frames of each episode (its steps + 1).
+    pub episode_frames: Vec<u32>,
+    /// `random`, or the run and ε of the agent that acted.
+    pub policy: String,
+}
+
+/// Who acts while collecting.
+pub enum CollectPolicy<'a> {
+    /// Uniformly random actions.
+    Random,
+    /// A trained agent, ε-greedy.
+    Agent { agent: &'a Agent, epsilon: f64, name: String },
+}
+
+impl Trajectories {
+    /// Environment steps the collection took.
+    pub fn env_steps(&self) -> usize {
+        self.episode_frames.iter().map(|&f| f as usize - 1).sum()
+    }
+
+    /// Adjacent pairs (s_t, s_{t+1}) available.
+    pub fn num_pairs(&self) -> usize {
+        self.env_steps()
+    }
+
+    /// Samples `rows` adjacent pairs uniformly (with replacement) into `states` and `next`.
+    pub fn sample_pairs(&self, rows: usize, rng: &mut EpisodeRng, states: &mut Vec<u8>, next: &mut Vec<u8>) {
+        // Pair k is frame k of the concatenated frames, skipping each episode's last frame.
+        let starts: Vec<usize> = self
+            .episode_frames
+            .iter()
+            .scan(0usize, |offset, &frames| {
+                let start = *offset;
+                *offset += frames as usize;
+                Some((start, frames as usize - 1))
+            })
+            .flat_map(|(start, pairs)| start..start + pairs)
+            .collect();
+        states.clear();
+        next.clear();
+        let len = self.frame_len;
+        for _ in 0..rows {
+            let frame = starts[rng.random_range(0..starts.len())];
+            states.extend_from_slice(&self.frames[frame * len..][..len]);
+            next.extend_from_slice(&self.frames[(frame + 1) * len..][..len]);
+        }
+    }
+
+    /// Writes the dataset atomically.
+    pub fn write(&self, path: &Path) -> std::io::Result<()> {
+        let frames = self.frames.len() / self.frame_len.max(1);
+        let counts: Vec<u8> = self.episode_frames.iter().flat_map(|f| f.to_le_bytes()).collect();
+        let invalid = |e: safetensors::SafeTensorError| std::io::Error::other(e.to_string());
+        let views = [
+            (
+                "frames",
+                TensorView::new(Dtype::U8, vec![frames, self.frame_len], &self.frames).map_err(invalid)?,
+            ),
+            (
+                "episode_frames",
+                TensorView::new(Dtype::U32, vec![self.episode_frames.len()], &counts).map_err(invalid)?,
+            ),
+        ];
+        let metadata = HashMap::from([
+            ("format".to_string(), FORMAT.to_string()),
+            ("env".to_string(), self.env.clone()),
+            ("layout_seed".to_string(), self.layout_seed.to_string()),
+            ("policy".to_string(), self.policy.clone()),
+            ("env_steps".to_string(), self.env_steps().to_string()),
+        ]);
+        write_atomically(path, &safetensors::serialize(views, Some(metadata)).map_err(invalid)?)
+    }
+
+    /// Reads a dataset written by [`Self::write`]; the error names the file and the reason.
+    pub fn read(path: &Path) -> Result<Self, String> {
+        let bad = |reason: String| format!("trajectories {}: {reason}", path.display());
+        let bytes = std::fs::read(path).map_err(|e| bad(format!("cannot read it: {e}")))?;
+        let corrupt = |e: safetensors::SafeTensorError| bad(format!("corrupt or truncated ({e})"));
+        let (_, header) = SafeTensors::read_metadata(&bytes).map_err(corrupt)?;
+        let metadata = header.metadata().clone().unwrap_or_default();
+        let field =
+            |key: &str| metadata.get(key).cloned().ok_or_else(|| bad(format!("no `{key}` in its metadata")));
+        if field("format")? != FORMAT {
+            return Err(bad(format!("format {} is not {FORMAT}", field("format")?)));
+        }
+        let tensors = SafeTensors::deserialize(&bytes).map_err(corrupt)?;
+        let frames = tensors.tensor("frames").map_err(|_| bad("no tensor `frames`".into()))?;
+        let counts =
+            tensors.tensor("episode_frames").map_err(|_| bad("no tensor `episode_frames`".into()))?;
+        let frame_len = *frames.shape().get(1).ok_or_else(|| bad("`frames` is not a matrix".into()))?;
+        let episode_frames: Vec<u32> =
+            counts.data().chunks_exact(4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+        let total: usize = episode_frames.iter().map(|&f| f as usize).sum();
+        if total != frames.shape()[0] || episode_frames.iter().any(|&f| f < 2) {
+            return Err(bad("its episode lengths do not add up to its frames".into()));
+        }
+        Ok(Self {
+            env: field("env")?,
+            layout_seed: field("layout_seed")?.parse().map_err(|_| bad("bad `layout_seed`".into()))?,
+            frame_len,
+            frames: frames.data().to_vec(),
+            episode_frames,
+            policy: field("policy")?,
+        })
+    }
+}
+
+/// Runs `episodes` episodes on the train goals of `world` in `num_envs` environments, from
+/// `seed`, and records every frame.
+pub fn collect(
+    world: &Arc<GoalMdp>,
+    episodes: usize,
+    num_envs: usize,
+    seed: u64,
+    policy: &CollectPolicy<'_>,
+) -> Result<Trajectories, pigoal_envs::EmptyPoolError> {
+    let envs =
+        (0..num_envs).map(|_| TabularEnv::new(world.clone(), GoalPool::Train)).collect::<Result<_, _>>()?;
+    let mut vec_env = VecEnv::new(envs, seed).expect("environments of one world share a spec");
+    let mut rng = EpisodeRng::seed_from_u64(seed);
+    rng.set_stream(0x0C01_1EC7);
+    let num_actions = world.spec().num_actions;
+    let mut running: Vec<Vec<u8>> = (0..num_envs).map(|i| vec_env.batch().observation(i).to_vec()).collect();
+    let (mut frames, mut episode_frames) = (Vec::new(), Vec::new());
+    while episode_frames.len() < episodes {
+        let actions: Vec<usize> = match policy {
+            CollectPolicy::Random => (0..num_envs).map(|_| rng.random_range(0..num_actions)).collect(),
+            CollectPolicy::Agent { agent, epsilon, .. } => agent
+                .greedy(vec_env.batch())
+                .into_iter()
+                .map(|a| if rng.random_bool(*epsilon) { rng.random_range(0..num_actions) } else { a })
+                .collect(),
+        };
+        let batch = vec_env.step(&actions);
+        for (env, episode) in running.iter_mut().enumerate() {
+            if batch.done(env) {
+                episode.extend_from_slice(batch.final_observation(env));
+                if episode_frames.len() < episodes {
+                    episode_frames.push((episode.len() / world.spec().observation.len()) as u32);
+                    frames.extend_from_slice(episode);
+                }
+                episode.clear();
+            }
+            episode.extend_from_slice(batch.observation(env));
+        }
+    }
+    Ok(Trajectories {
+        env: world.name().to_string(),
+        layout_seed: world.layout_seed(),
+        frame_len: world.spec().observation.len(),
+        frames,
+        episode_frames,
+        policy: match policy {
+            CollectPolicy::Random => "random".to_string(),
+            CollectPolicy::Agent { name, epsilon, .. } => format!("{name} ε={epsilon}"),
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn collected_trajectories_read_back_and_pairs_are_adjacent_frames() {
+        let world =
+            Arc::new(pigoal_envs::EnvConfig::preset("object-manipulation", "tiny").unwrap().build().unwrap());
+        let data = collect(&world, 5, 2, 3, &CollectPolicy::Random).unwrap();
+        assert_eq!(data.episode_frames.len(), 5);
+        assert_eq!(data.frames.len(), data.episode_frames.iter().sum::<u32>() as usize * data.frame_len);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("data.safetensors");
+        data.write(&path).unwrap();
+        assert_eq!(Trajectories::read(&path).unwrap(), data);
+        // A pair is two consecutive frames of one episode: one action apart. (Every state of
+        // Object Manipulation looks different, so a frame tells its state.)
+        let state_of: HashMap<&[u8], u32> =
+            (0..world.num_states() as u32).map(|s| (world.observation(s), s)).collect();
+        let (mut s, mut n) = (Vec::new(), Vec::new());
+        data.sample_pairs(64, &mut EpisodeRng::seed_from_u64(1), &mut s, &mut n);
+        assert_eq!(s.len(), 64 * data.frame_len);
+        for (from, to) in s.chunks(data.frame_len).zip(n.chunks(data.frame_len)) {
+            let (from, to) = (state_of[from], state_of[to]);
+            assert!((0..6).any(|a| world.next_state(from, a) == to), "{from} → {to} is not one step");
+        }
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::write(&path, &bytes[..bytes.len() - 10]).unwrap();
+        assert!(Trajectories::read(&path).unwrap_err().contains("corrupt or truncated"));
+    }
+}

@@ -1,0 +1,106 @@
+//! `pigoal collect`: record trajectories (random, or from a saved agent) to pre-train ψ on.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+
+use anyhow::{Result, bail};
+use clap::Args;
+use pigoal_experiment::trajectories::{CollectPolicy, collect};
+use pigoal_experiment::{Checkpoint, Choices, RunConfig, RunDir, load_agent};
+
+use crate::train_command::DeviceChoice;
+
+#[derive(Args)]
+pub struct CollectArgs {
+    /// Benchmark name (see `pigoal env list`) [default: object-manipulation].
+    #[arg(long)]
+    env: Option<String>,
+    /// Preset of the benchmark [default: tiny].
+    #[arg(long)]
+    preset: Option<String>,
+    /// Seed of the world; each preset has a fixed default.
+    #[arg(long)]
+    layout_seed: Option<u64>,
+    /// Override a benchmark configuration key (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
+    /// Episodes to record.
+    #[arg(long)]
+    episodes: usize,
+    /// Seed of the episodes and the random actions.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Act with the newest checkpoint of this run (ε-greedy) instead of at random; the
+    /// benchmark is then the run's.
+    #[arg(long)]
+    run: Option<PathBuf>,
+    /// ε of the saved agent's ε-greedy policy.
+    #[arg(long, default_value_t = 0.1)]
+    epsilon: f64,
+    /// Environments stepped together.
+    #[arg(long, default_value_t = 8)]
+    num_envs: usize,
+    /// The trajectories file to write.
+    #[arg(long, value_name = "DATA.safetensors")]
+    out: PathBuf,
+    /// Where a saved agent's networks run.
+    #[arg(long, value_enum, default_value_t = DeviceChoice::Flex)]
+    device: DeviceChoice,
+}
+
+pub fn run(args: CollectArgs) -> Result<ExitCode> {
+    if args.episodes == 0 || args.num_envs == 0 {
+        bail!("--episodes and --num-envs must be 1 or more (got {} and {})", args.episodes, args.num_envs);
+    }
+    if !(0.0..=1.0).contains(&args.epsilon) {
+        bail!("--epsilon {} cannot work (accepted 0 to 1)", args.epsilon);
+    }
+    if args.out.extension().and_then(|e| e.to_str()) != Some("safetensors") {
+        bail!("--out {}: accepted a .safetensors file", args.out.display());
+    }
+    let (config, saved) = match &args.run {
+        Some(run) => {
+            let run_dir = RunDir::new(run);
+            let config = run_dir.read_config()?;
+            let Some(path) = Checkpoint::latest(&run_dir.checkpoints_dir())? else {
+                bail!("{} has no checkpoint yet (accepted: a run with one)", run.display());
+            };
+            (config, Some((Checkpoint::read(&path)?, run.display().to_string())))
+        }
+        None => {
+            let choices = Choices {
+                env: args.env.clone(),
+                preset: args.preset.clone(),
+                layout_seed: args.layout_seed,
+                sets: args.overrides.iter().map(|s| format!("env.{s}")).collect(),
+                ..Choices::default()
+            };
+            (RunConfig::from_choices(&choices)?, None)
+        }
+    };
+    let world = Arc::new(config.env.build()?);
+    let agent = match saved {
+        Some((checkpoint, name)) => {
+            Some((load_agent(&world, &config, args.device.device(), checkpoint)?, name))
+        }
+        None => None,
+    };
+    let policy = match &agent {
+        Some((agent, name)) => CollectPolicy::Agent { agent, epsilon: args.epsilon, name: name.clone() },
+        None => CollectPolicy::Random,
+    };
+    let data = collect(&world, args.episodes, args.num_envs, args.seed, &policy)?;
+    data.write(&args.out).map_err(|e| anyhow::anyhow!("cannot write {}: {e}", args.out.display()))?;
+    println!(
+        "wrote {}: {} episodes of {} / {} ({} frames), {} environment steps, policy {}",
+        args.out.display(),
+        data.episode_frames.len(),
+        config.env.name(),
+        config.preset,
+        data.frames.len() / data.frame_len,
+        data.env_steps(),
+        data.policy
+    );
+    Ok(ExitCode::SUCCESS)
+}
