@@ -187,45 +187,47 @@ fn draw_bars<DB: DrawingBackend>(
     bars: &[Bar],
 ) -> DrawResult<DB> {
     root.fill(&WHITE)?;
-    let n = bars.len() as u32;
+    // Bar i is centred on x = i.
+    let n = bars.len();
     let mut chart = ChartBuilder::on(root)
         .caption(title, ("sans-serif", 22))
         .margin(12)
         .x_label_area_size(48)
         .y_label_area_size(56)
-        .build_cartesian_2d((0..n).into_segmented(), 0.0..1.0)?;
+        .build_cartesian_2d(-0.5..n as f64 - 0.5, 0.0..1.0)?;
     chart
         .configure_mesh()
         .disable_x_mesh()
+        .x_labels(n.max(2) * 2 + 1)
         .x_desc(x_label)
         .y_desc(y_label)
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 16))
-        .x_label_formatter(&|x| match x {
-            SegmentValue::CenterOf(i) => bars.get(*i as usize).map_or(String::new(), |b| b.label.clone()),
-            _ => String::new(),
+        .x_label_formatter(&|x| {
+            let i = x.round();
+            match bars.get(i as usize) {
+                Some(bar) if (x - i).abs() < 1e-6 && i >= 0.0 => bar.label.clone(),
+                _ => String::new(),
+            }
         })
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
     for (i, bar) in bars.iter().enumerate() {
-        let i = i as u32;
-        let mut rect = Rectangle::new(
-            [(SegmentValue::Exact(i), 0.0), (SegmentValue::Exact(i + 1), bar.mean)],
+        let x = i as f64;
+        chart.draw_series(std::iter::once(Rectangle::new(
+            [(x - 0.35, 0.0), (x + 0.35, bar.mean)],
             bar.colour.mix(0.8).filled(),
-        );
-        rect.set_margin(0, 0, 14, 14);
-        chart.draw_series(std::iter::once(rect))?;
-        chart.draw_series(std::iter::once(ErrorBar::new_vertical(
-            SegmentValue::CenterOf(i),
-            (bar.mean - bar.std).max(0.0),
-            bar.mean,
-            (bar.mean + bar.std).min(1.0),
-            BLACK.stroke_width(2),
-            12,
         )))?;
+        let (low, high) = ((bar.mean - bar.std).max(0.0), (bar.mean + bar.std).min(1.0));
+        let whisker = [
+            vec![(x, low), (x, high)],
+            vec![(x - 0.08, low), (x + 0.08, low)],
+            vec![(x - 0.08, high), (x + 0.08, high)],
+        ];
+        chart.draw_series(whisker.into_iter().map(|line| PathElement::new(line, BLACK.stroke_width(2))))?;
         chart.draw_series(std::iter::once(Text::new(
             format!("{:.2} (n={})", bar.mean, bar.runs),
-            (SegmentValue::CenterOf(i), (bar.mean + bar.std).min(1.0) + 0.03),
+            (x, high + 0.03),
             ("sans-serif", 13).into_font().color(&BLACK).pos(plotters::style::text_anchor::Pos::new(
                 plotters::style::text_anchor::HPos::Center,
                 plotters::style::text_anchor::VPos::Bottom,
