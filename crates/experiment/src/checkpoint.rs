@@ -12,11 +12,12 @@
 
 use std::collections::HashMap;
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use pigoal_agents::{AgentSnapshot, NamedTensor};
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
+
+use crate::run_dir::write_atomically;
 
 /// The value of the `format` metadata key.
 pub const FORMAT: &str = "pigoal-checkpoint/1";
@@ -57,14 +58,7 @@ impl Checkpoint {
     pub fn write_into(&self, dir: &Path) -> std::io::Result<PathBuf> {
         fs::create_dir_all(dir)?;
         let path = dir.join(Self::file_name(self.env_steps));
-        let partial = path.with_extension("safetensors.partial");
-        {
-            let mut file = fs::File::create(&partial)?;
-            file.write_all(&self.serialize()?)?;
-            file.sync_all()?;
-        }
-        fs::rename(&partial, &path)?;
-        fs::File::open(dir)?.sync_all()?;
+        write_atomically(&path, &self.serialize()?)?;
         let listed = list(dir)?;
         for (_, old) in listed.iter().rev().skip(KEPT) {
             fs::remove_file(old)?;

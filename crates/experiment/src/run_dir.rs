@@ -205,7 +205,8 @@ impl RunDir {
     }
 }
 
-/// Writes `bytes` to `path` through a temporary file, synced and renamed.
+/// Writes `bytes` to `path` through a temporary file, synced, renamed, and the directory
+/// synced: after a crash the file holds the old bytes or the new ones, never a part.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let mut partial = path.as_os_str().to_owned();
     partial.push(".partial");
@@ -215,5 +216,7 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         file.write_all(bytes)?;
         file.sync_all()?;
     }
-    fs::rename(&partial, path)
+    fs::rename(&partial, path)?;
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    fs::File::open(dir)?.sync_all()
 }

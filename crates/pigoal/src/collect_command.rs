@@ -7,8 +7,9 @@ use std::sync::Arc;
 use anyhow::{Result, bail};
 use clap::Args;
 use pigoal_experiment::trajectories::{CollectPolicy, collect};
-use pigoal_experiment::{Checkpoint, Choices, RunConfig, RunDir, load_agent};
+use pigoal_experiment::{Choices, RunConfig, load_agent};
 
+use crate::saved_run;
 use crate::train_command::DeviceChoice;
 
 #[derive(Args)]
@@ -61,12 +62,8 @@ pub fn run(args: CollectArgs) -> Result<ExitCode> {
     }
     let (config, saved) = match &args.run {
         Some(run) => {
-            let run_dir = RunDir::new(run);
-            let config = run_dir.read_config()?;
-            let Some(path) = Checkpoint::latest(&run_dir.checkpoints_dir())? else {
-                bail!("{} has no checkpoint yet (accepted: a run with one)", run.display());
-            };
-            (config, Some((Checkpoint::read(&path)?, run.display().to_string())))
+            let saved = saved_run::open(run, None)?;
+            (saved.config, Some((saved.checkpoint, run.display().to_string())))
         }
         None => {
             let choices = Choices {

@@ -8,9 +8,10 @@ use anyhow::{Result, bail};
 use clap::Args;
 use pigoal_envs::GoalPool;
 use pigoal_experiment::run_dir::{EvaluationRecord, write_atomically};
-use pigoal_experiment::{Checkpoint, EVAL_SEED, RunDir, evaluate, load_agent};
+use pigoal_experiment::{EVAL_SEED, evaluate, load_agent};
 use serde::Serialize;
 
+use crate::saved_run::{self, SavedRun};
 use crate::train_command::DeviceChoice;
 
 #[derive(Args)]
@@ -43,26 +44,9 @@ struct EvalReport {
 }
 
 pub fn run(args: EvalArgs) -> Result<ExitCode> {
-    let run_dir = RunDir::new(&args.run);
-    if !run_dir.config_path().exists() {
-        bail!("{} is not a run directory: it has no config.toml", args.run.display());
-    }
-    let config = run_dir.read_config()?;
-    let path = match args.checkpoint {
-        Some(path) => path,
-        None => match Checkpoint::latest(&run_dir.checkpoints_dir())? {
-            Some(path) => path,
-            None => bail!(
-                "{} has no checkpoint yet (accepted: a run with one, or --checkpoint FILE)",
-                args.run.display()
-            ),
-        },
-    };
-    let checkpoint = Checkpoint::read(&path)?;
+    let SavedRun { run_dir, config, checkpoint_path: path, checkpoint } =
+        saved_run::open(&args.run, args.checkpoint)?;
     let env_steps = checkpoint.env_steps;
-    if checkpoint.config_toml != config.to_toml() {
-        bail!("checkpoint {} belongs to another run than {}", path.display(), args.run.display());
-    }
     let episodes = match args.episodes {
         Some(0) => bail!("--episodes 0 cannot work (accepted 1 or more)"),
         Some(episodes) => episodes,

@@ -8,6 +8,7 @@ mod embed_command;
 mod env_commands;
 mod eval_command;
 mod report_command;
+mod saved_run;
 mod sweep_command;
 mod train_command;
 mod viz_command;

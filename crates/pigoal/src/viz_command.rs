@@ -6,11 +6,12 @@ use std::process::ExitCode;
 use anyhow::{Result, bail};
 use clap::{Args, Subcommand};
 use pigoal_envs::{GoalBatch, GoalInput, analysis};
-use pigoal_experiment::{Checkpoint, RunDir, load_agent};
+use pigoal_experiment::load_agent;
 use pigoal_report::goal_map::{GoalPoint, goal_map, group_by_distance};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 
+use crate::saved_run::{self, SavedRun};
 use crate::train_command::DeviceChoice;
 
 #[derive(Subcommand)]
@@ -47,22 +48,7 @@ pub fn run(command: VizCommand) -> Result<ExitCode> {
     if args.groups == 0 {
         bail!("--groups 0 cannot work (accepted 1 or more)");
     }
-    let run_dir = RunDir::new(&args.run);
-    if !run_dir.config_path().exists() {
-        bail!("{} is not a run directory: it has no config.toml", args.run.display());
-    }
-    let config = run_dir.read_config()?;
-    let path = match args.checkpoint {
-        Some(path) => path,
-        None => match Checkpoint::latest(&run_dir.checkpoints_dir())? {
-            Some(path) => path,
-            None => bail!(
-                "{} has no checkpoint yet (accepted: a run with one, or --checkpoint FILE)",
-                args.run.display()
-            ),
-        },
-    };
-    let checkpoint = Checkpoint::read(&path)?;
+    let SavedRun { run_dir, config, checkpoint, .. } = saved_run::open(&args.run, args.checkpoint)?;
     let env_steps = checkpoint.env_steps;
     let world = config.env.build()?;
     let agent = load_agent(&world, &config, args.device.device(), checkpoint)?;
