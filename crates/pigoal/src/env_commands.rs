@@ -46,6 +46,14 @@ pub enum EnvCommand {
         #[arg(long, default_value = goal_vectors::SHIPPED_PATH)]
         out: PathBuf,
     },
+    /// Write the whole finite MDP as NumPy arrays (.npz), for use from Python (python/pigoal_env).
+    Export {
+        #[command(flatten)]
+        env: EnvArgs,
+        /// The .npz file to write.
+        #[arg(long, value_name = "FILE.npz")]
+        out: PathBuf,
+    },
     /// Measure environment steps per second with a random policy, on one thread.
     Bench {
         #[command(flatten)]
@@ -115,6 +123,22 @@ pub fn run(command: EnvCommand) -> Result<ExitCode> {
         EnvCommand::Check { env } => check(&env),
         EnvCommand::EmbedGoals { out } => embed_goals(&out),
         EnvCommand::Bench { env, envs, seconds, seed } => bench(&env, envs, seconds, seed),
+        EnvCommand::Export { env, out } => {
+            if out.extension().and_then(|e| e.to_str()) != Some("npz") {
+                anyhow::bail!("--out {}: accepted a .npz file", out.display());
+            }
+            let (preset, config) = env.config()?;
+            let world = config.build()?;
+            crate::env_export::export(&world, &preset, &out)?;
+            println!(
+                "wrote {}: {} / {preset}, {} states, {} goals",
+                out.display(),
+                world.name(),
+                world.num_states(),
+                world.num_goals()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
     }
 }
 

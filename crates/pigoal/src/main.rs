@@ -6,6 +6,7 @@
 mod collect_command;
 mod embed_command;
 mod env_commands;
+mod env_export;
 mod eval_command;
 mod report_command;
 mod saved_run;

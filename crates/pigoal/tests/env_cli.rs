@@ -181,9 +181,10 @@ fn bad_input_gets_one_line_naming_the_value_and_the_accepted_ones() {
     assert_user_error(&["env", "bench", "--envs", "0"], &["--envs 0", "accepted 1 to 65536"]);
     assert_user_error(&["env", "bench", "--envs", "x"], &["'x'", "--envs"]);
     assert_user_error(&["env", "show", "--colour"], &["--colour"]);
-    assert_user_error(&["env", "shoe"], &["shoe", "accepted: list, show, check, embed-goals, bench"]);
+    assert_user_error(&["env", "shoe"], &["shoe", "accepted: list, show, check, embed-goals, export, bench"]);
     assert_user_error(&["fly"], &["fly", "accepted: env, embed, train"]);
     assert_user_error(&["env", "show", "--out", "sheet.jpg"], &["sheet.jpg", ".png"]);
+    assert_user_error(&["env", "export", "--out", "mdp.zip"], &["--out mdp.zip", "a .npz file"]);
 }
 
 #[test]

@@ -1,0 +1,99 @@
+//! `pigoal env export` and `python/pigoal_env`: for the same seed and actions, the Python
+//! environments give exactly pigoal's observations, goal inputs, rewards and episode ends.
+//!
+//! Needs python3 with numpy (`$PIGOAL_PYTHON` names another interpreter). Without numpy the
+//! test says SKIPPED and passes, unless `PIGOAL_REQUIRE_PYTHON` is set, as CI sets it.
+
+use std::process::Command;
+use std::sync::Arc;
+
+use pigoal_envs::{EnvConfig, GoalInput, GoalPool, TabularEnv, VecEnv};
+
+const STEPS: usize = 300;
+const NUM_ENVS: usize = 3;
+const SEED: u64 = 7;
+
+/// FNV-1a, 64 bits: the same few lines in the Python script below.
+fn fnv(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
+}
+
+fn action(t: usize, env: usize) -> usize {
+    (t * 7 + env * 3 + t / 5) % 6
+}
+
+const SCRIPT: &str = r#"
+import sys
+sys.path.insert(0, sys.argv[1])
+from pigoal_env import VecEnv
+def fnv(data):
+    h = 0xcbf29ce484222325
+    for b in data:
+        h = ((h ^ b) * 0x100000001b3) & 0xFFFFFFFFFFFFFFFF
+    return h
+steps, n, seed = int(sys.argv[3]), int(sys.argv[4]), int(sys.argv[5])
+envs = VecEnv(sys.argv[2], n, seed)
+for t in range(steps):
+    actions = [(t * 7 + e * 3 + t // 5) % 6 for e in range(n)]
+    obs, goals, rewards, terminated, truncated, _ = envs.step(actions)
+    for e in range(n):
+        print(fnv(obs[e].tobytes()), fnv(goals[e].tobytes()), int(rewards[e]), int(terminated[e]), int(truncated[e]))
+"#;
+
+#[test]
+fn python_environments_over_an_export_repeat_pigoal_step_for_step() {
+    let python = std::env::var("PIGOAL_PYTHON").unwrap_or_else(|_| "python3".into());
+    let has_numpy =
+        Command::new(&python).args(["-c", "import numpy"]).output().is_ok_and(|o| o.status.success());
+    if !has_numpy {
+        assert!(std::env::var_os("PIGOAL_REQUIRE_PYTHON").is_none(), "{python} with numpy is required");
+        println!("SKIPPED: {python} cannot import numpy (python3 -m pip install numpy)");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    for (env, preset) in [("object-manipulation", "tiny"), ("object-search", "tiny")] {
+        let export = dir.path().join(format!("{env}.npz"));
+        let output = Command::new(env!("CARGO_BIN_EXE_pigoal"))
+            .args(["env", "export", "--env", env, "--preset", preset, "--out"])
+            .arg(&export)
+            .output()
+            .unwrap();
+        assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+
+        let package = concat!(env!("CARGO_MANIFEST_DIR"), "/../../python");
+        let output = Command::new(&python)
+            .args(["-c", SCRIPT, package])
+            .arg(&export)
+            .args([STEPS.to_string(), NUM_ENVS.to_string(), SEED.to_string()])
+            .output()
+            .unwrap();
+        assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+        let from_python = String::from_utf8(output.stdout).unwrap();
+
+        let world = Arc::new(EnvConfig::preset(env, preset).unwrap().build().unwrap());
+        let envs = (0..NUM_ENVS).map(|_| TabularEnv::new(world.clone(), GoalPool::Train).unwrap()).collect();
+        let mut vec_env = VecEnv::new(envs, SEED).unwrap();
+        let mut from_pigoal = String::new();
+        let mut episodes = 0;
+        for t in 0..STEPS {
+            let actions: Vec<usize> = (0..NUM_ENVS).map(|e| action(t, e)).collect();
+            let batch = vec_env.step(&actions);
+            for e in 0..NUM_ENVS {
+                let goal = match batch.goal_input(e) {
+                    GoalInput::Image(pixels) => fnv(pixels),
+                    GoalInput::Vector(values) => {
+                        fnv(&values.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>())
+                    }
+                };
+                let (reached, truncated) = (batch.reached(e) as u8, batch.truncated(e) as u8);
+                episodes += usize::from(batch.done(e));
+                from_pigoal.push_str(&format!(
+                    "{} {goal} {reached} {reached} {truncated}\n",
+                    fnv(batch.observation(e))
+                ));
+            }
+        }
+        assert!(episodes > 20, "{env}: the trace covers many episodes ({episodes})");
+        assert_eq!(from_python, from_pigoal, "{env} / {preset}: Python and pigoal differ");
+    }
+}
