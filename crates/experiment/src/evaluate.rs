@@ -1,10 +1,11 @@
-//! Greedy evaluation on a fixed, seeded set of episodes that commands every goal of a pool
-//! equally often.
+//! Greedy (or ε-greedy) evaluation on a fixed, seeded set of episodes that commands every goal
+//! of a pool equally often.
 
 use std::sync::Arc;
 
 use pigoal_agents::Agent;
-use pigoal_envs::{EmptyPoolError, GoalId, GoalMdp, GoalPool, TabularEnv, VecEnv};
+use pigoal_envs::{EmptyPoolError, EpisodeRng, GoalId, GoalMdp, GoalPool, TabularEnv, VecEnv};
+use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 
 /// The greedy policy's success over a set of evaluation episodes, overall and per goal.
@@ -43,9 +44,11 @@ pub fn episodes_covering(requested: usize, goals: usize) -> usize {
     requested.div_ceil(goals.max(1)) * goals.max(1)
 }
 
-/// Runs at least `episodes` greedy episodes (see [`episodes_covering`]) on the goals of
-/// `pool`, each goal commanded equally often, with starts drawn from `seed` — the same set at
-/// every call with the same arguments — in `num_envs` environments stepped together.
+/// Runs at least `episodes` episodes (see [`episodes_covering`]) on the goals of `pool`, each
+/// goal commanded equally often, with starts drawn from `seed` — the same set at every call
+/// with the same arguments — in `num_envs` environments stepped together. The policy is
+/// greedy, but for a random action with probability `epsilon` (drawn from `seed` too; 0 is
+/// purely greedy, 0.05 what DQN's Atari evaluations used).
 pub fn evaluate(
     agent: &Agent,
     world: &Arc<GoalMdp>,
@@ -53,6 +56,7 @@ pub fn evaluate(
     episodes: usize,
     num_envs: usize,
     seed: u64,
+    epsilon: f64,
 ) -> Result<Evaluation, EmptyPoolError> {
     let goals = world.goals(pool).to_vec();
     if goals.is_empty() {
@@ -81,8 +85,18 @@ pub fn evaluate(
         })
         .collect();
     let slot = |goal: GoalId| goals.iter().position(|&g| g == goal).expect("a goal of the pool");
+    let mut rng = EpisodeRng::seed_from_u64(seed);
+    rng.set_stream(0x0E5_0E5);
+    let num_actions = world.spec().num_actions;
     while finished.iter().zip(&quota).any(|(done, quota)| done < quota) {
-        let actions = agent.greedy(vec_env.batch());
+        let mut actions = agent.greedy(vec_env.batch());
+        if epsilon > 0.0 {
+            for action in &mut actions {
+                if rng.random_bool(epsilon) {
+                    *action = rng.random_range(0..num_actions);
+                }
+            }
+        }
         vec_env.step(&actions);
         for (env, episode) in vec_env.finished_episodes().iter().enumerate() {
             if let Some(episode) = episode

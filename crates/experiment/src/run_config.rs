@@ -80,6 +80,9 @@ pub struct Schedule {
     /// Greedy evaluation episodes, rounded up to a multiple of the number of goals so that
     /// every goal is commanded equally often.
     pub eval_episodes: usize,
+    /// ε of the evaluation policy: 0 is greedy. Greedy policies of DQN can loop for ever in a
+    /// deterministic world (the apartments show it); DQN's Atari evaluations used 0.05.
+    pub eval_epsilon: f64,
     /// Steps between checkpoints (each at the first metrics row past a multiple; the last
     /// step always gets one).
     pub checkpoint_interval: usize,
@@ -87,7 +90,13 @@ pub struct Schedule {
 
 impl Default for Schedule {
     fn default() -> Self {
-        Self { log_interval: 1_000, eval_interval: 1_000, eval_episodes: 200, checkpoint_interval: 10_000 }
+        Self {
+            log_interval: 1_000,
+            eval_interval: 1_000,
+            eval_episodes: 200,
+            eval_epsilon: 0.0,
+            checkpoint_interval: 10_000,
+        }
     }
 }
 
@@ -239,6 +248,12 @@ impl RunConfig {
             if value == 0 {
                 return Err(RunConfigError(format!("{key} = 0 cannot work (accepted 1 or more)")));
             }
+        }
+        if !(0.0..=1.0).contains(&self.schedule.eval_epsilon) {
+            return Err(RunConfigError(format!(
+                "schedule.eval_epsilon = {} cannot work (accepted 0 to 1)",
+                self.schedule.eval_epsilon
+            )));
         }
         if let Some(pretrain) = &self.pretrain {
             if !self.method.is_pi_goal() {

@@ -264,6 +264,7 @@ impl Training {
                             schedule.eval_episodes,
                             num_envs,
                             EVAL_SEED,
+                            schedule.eval_epsilon,
                         )?;
                         evaluations.push((pool, evaluation));
                     }

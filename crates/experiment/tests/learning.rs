@@ -38,7 +38,7 @@ fn greedy_success_after_training(method: Method) -> (f64, f64) {
     let random = analysis::random_policy_success(&world, GoalPool::Train);
     let mut training = Training::new(world.clone(), config, Device::flex()).unwrap();
     training.run(&mut Quiet).unwrap();
-    let evaluation = evaluate(training.agent(), &world, GoalPool::Train, 400, 8, EVAL_SEED).unwrap();
+    let evaluation = evaluate(training.agent(), &world, GoalPool::Train, 400, 8, EVAL_SEED, 0.0).unwrap();
     (evaluation.success_rate(), random)
 }
 

@@ -25,6 +25,9 @@ pub struct EvalArgs {
     /// Episodes per goal pool, rounded up to cover every goal equally [default: the run's eval_episodes].
     #[arg(long)]
     episodes: Option<usize>,
+    /// ε of the evaluation policy, 0 greedy [default: the run's schedule.eval_epsilon].
+    #[arg(long)]
+    epsilon: Option<f64>,
     /// Where to write the JSON [default: RUN/eval-step-N.json].
     #[arg(long, value_name = "FILE.json")]
     out: Option<PathBuf>,
@@ -40,6 +43,7 @@ struct EvalReport {
     checkpoint: String,
     env_steps: usize,
     eval_seed: u64,
+    epsilon: f64,
     evaluations: Vec<EvaluationRecord>,
 }
 
@@ -52,6 +56,10 @@ pub fn run(args: EvalArgs) -> Result<ExitCode> {
         Some(episodes) => episodes,
         None => config.schedule.eval_episodes,
     };
+    let epsilon = args.epsilon.unwrap_or(config.schedule.eval_epsilon);
+    if !(0.0..=1.0).contains(&epsilon) {
+        bail!("--epsilon {epsilon} cannot work (accepted 0 to 1)");
+    }
     let world = Arc::new(config.env.build()?);
     let agent = load_agent(&world, &config, args.device.device(), checkpoint)?;
     let mut evaluations = Vec::new();
@@ -59,7 +67,7 @@ pub fn run(args: EvalArgs) -> Result<ExitCode> {
         if world.goals(pool).is_empty() {
             continue;
         }
-        let evaluation = evaluate(&agent, &world, pool, episodes, config.agent.num_envs, EVAL_SEED)?;
+        let evaluation = evaluate(&agent, &world, pool, episodes, config.agent.num_envs, EVAL_SEED, epsilon)?;
         evaluations.push(EvaluationRecord::new(env_steps, pool, &evaluation));
     }
     println!(
@@ -78,6 +86,7 @@ pub fn run(args: EvalArgs) -> Result<ExitCode> {
         checkpoint: path.display().to_string(),
         env_steps,
         eval_seed: EVAL_SEED,
+        epsilon,
         evaluations,
     };
     write_atomically(&out, serde_json::to_string_pretty(&report)?.as_bytes())

@@ -68,6 +68,17 @@ fn a_short_run_writes_its_resolved_config_and_one_metrics_row_per_interval() {
     let successes = report["evaluations"][0]["successes"].as_u64().unwrap() as f64;
     assert_eq!(format!("{:.4}", successes / 8.0), eval, "{json}");
     assert_eq!(report["evaluations"][0]["per_goal"].as_array().unwrap().len(), 8);
+    // ε-greedy evaluation: recorded in the JSON; out of range refused.
+    let output = pigoal(
+        &["eval", "--run", "run", "--episodes", "8", "--epsilon", "1", "--out", "random.json"],
+        dir.path(),
+    );
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let json = std::fs::read_to_string(dir.path().join("random.json")).unwrap();
+    assert!(json.contains("\"epsilon\": 1.0"), "{json}");
+    let output = pigoal(&["eval", "--run", "run", "--epsilon", "1.5"], dir.path());
+    assert_eq!(output.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("--epsilon 1.5 cannot work (accepted 0 to 1)"));
     // `pigoal viz goals` draws the goal representations of the saved agent.
     let output = pigoal(&["viz", "goals", "--run", "run"], dir.path());
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
