@@ -147,6 +147,14 @@ impl Checkpoint {
         })
     }
 
+    /// Whether this checkpoint was taken of a run of `config`: the configurations are compared
+    /// key by key once read, so keys that a later pigoal added with their defaults still match.
+    pub fn is_of(&self, config: &crate::RunConfig) -> bool {
+        let Ok(table) = toml::from_str::<toml::Table>(&self.config_toml) else { return false };
+        crate::RunConfig::resolve(&table, "checkpoint", &crate::Choices::default())
+            .is_ok_and(|saved| saved.first_difference(config).is_none())
+    }
+
     /// The newest checkpoint file in `dir`, if any.
     pub fn latest(dir: &Path) -> std::io::Result<Option<PathBuf>> {
         if !dir.exists() {

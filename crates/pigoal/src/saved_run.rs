@@ -33,7 +33,7 @@ pub fn open(run: &Path, checkpoint: Option<PathBuf>) -> Result<SavedRun> {
         },
     };
     let checkpoint = Checkpoint::read(&checkpoint_path)?;
-    if checkpoint.config_toml != config.to_toml() {
+    if !checkpoint.is_of(&config) {
         bail!("checkpoint {} belongs to another run than {}", checkpoint_path.display(), run.display());
     }
     Ok(SavedRun { run_dir, config, checkpoint_path, checkpoint })

@@ -248,7 +248,7 @@ fn prepare(run_dir: &RunDir, config: &RunConfig, resume: bool) -> Result<Option<
         }
         if let Some(path) = Checkpoint::latest(&run_dir.checkpoints_dir())? {
             let checkpoint = Checkpoint::read(&path)?;
-            if checkpoint.config_toml != config.to_toml() {
+            if !checkpoint.is_of(config) {
                 bail!("checkpoint {} belongs to a different config than {}", path.display(), dir.display());
             }
             run_dir.truncate_after(checkpoint.env_steps)?;
