@@ -52,12 +52,16 @@ class PigoalEnv:
 
     Episodes draw from ChaCha8 stream ``stream`` of ``seed``, as environment ``stream`` of a
     pigoal ``VecEnv`` seeded with ``seed`` does, so the same seed and actions give pigoal's
-    observations and rewards.
+    observations and rewards. ``goals_in_turn`` commands those goals in order instead, as
+    pigoal's evaluation does.
     """
 
-    def __init__(self, mdp, pool="train", seed=0, stream=0):
+    def __init__(self, mdp, pool="train", seed=0, stream=0, goals_in_turn=None):
         self.mdp = mdp if isinstance(mdp, GoalMdp) else GoalMdp(mdp)
         self._goals = self.mdp.pool(pool)
+        # Evaluation: these goals commanded in this order, cycling; only starts are drawn.
+        self._in_turn = None if goals_in_turn is None else [int(g) for g in goals_in_turn]
+        self._episodes = 0
         self._stream = stream
         self._rng = ChaCha8(seed, stream)
         self._goal = None
@@ -74,7 +78,11 @@ class PigoalEnv:
         """Starts an episode; ``seed`` restarts the generator (stream kept)."""
         if seed is not None:
             self._rng = ChaCha8(seed, self._stream)
-        self._goal = int(self._goals[self._rng.below(len(self._goals))])
+        if self._in_turn is None:
+            self._goal = int(self._goals[self._rng.below(len(self._goals))])
+        else:
+            self._goal = self._in_turn[self._episodes % len(self._in_turn)]
+        self._episodes += 1
         while True:
             state = self._rng.below(self.mdp.num_states)
             if not self.mdp.goal_holds(self._goal, state):

@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# pigoal against the CleanRL-style PyTorch reference (bench/reference/dqn_reference.py), DQN,
+# on the very same export of a benchmark, alternately (pigoal, PyTorch, pigoal, ...), and the
+# ratio pigoal / PyTorch per pair with the medians. Both run end to end as processes, timed
+# from start to exit (set-up included), without evaluations; peak resident memory from
+# /usr/bin/time. PI-Goal's reference is not written yet (issue 7).
+#
+#   PYTHON=/path/to/python-with-torch bench/compare.sh [ENV] [PRESET] [STEPS] [PAIRS]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ENV=${1:-object-manipulation} PRESET=${2:-tiny} STEPS=${3:-3000} PAIRS=${4:-3}
+PIGOAL=${PIGOAL_BIN:-target/release/pigoal}
+PYTHON=${PYTHON:-python3}
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+
+"$PIGOAL" env export --env "$ENV" --preset "$PRESET" --out "$work/mdp.npz" > /dev/null
+echo "machine: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), $(nproc) cores;" \
+  "torch threads $("$PYTHON" -c 'import torch; print(torch.get_num_threads())'), torch $("$PYTHON" -c 'import torch; print(torch.__version__)')"
+echo "benchmark: $ENV / $PRESET, DQN, $STEPS environment steps, 8 environments, pigoal's defaults on both sides"
+printf '%-5s %12s %12s %8s %14s %14s\n' pair "pigoal SPS" "torch SPS" ratio "pigoal MB" "torch MB"
+
+timed() { # command... → "seconds peak_kb" on the last line of $work/time
+  /usr/bin/time -f '%e %M' -o "$work/time" "$@" > "$work/log" 2>&1 || { cat "$work/log" >&2; exit 1; }
+  cat "$work/time"
+}
+ratios=()
+for pair in $(seq 1 "$PAIRS"); do
+  read -r p_seconds p_kb < <(timed "$PIGOAL" train --env "$ENV" --preset "$PRESET" --method dqn --steps "$STEPS" \
+    --eval-interval 1000000000 --eval-episodes 1 --checkpoint-interval 1000000000 --out "$work/run$pair")
+  read -r t_seconds t_kb < <(timed "$PYTHON" bench/reference/dqn_reference.py --export "$work/mdp.npz" \
+    --steps "$STEPS" --no-eval --log-interval 1000000000)
+  p_sps=$(echo "$STEPS / $p_seconds" | bc -l)
+  t_sps=$(echo "$STEPS / $t_seconds" | bc -l)
+  ratio=$(echo "$p_sps / $t_sps" | bc -l)
+  ratios+=("$ratio")
+  printf '%-5s %12.1f %12.1f %8.2f %14.0f %14.0f\n' "$pair" "$p_sps" "$t_sps" "$ratio" $((p_kb / 1024)) $((t_kb / 1024))
+done
+median=$(printf '%s\n' "${ratios[@]}" | sort -g | awk '{a[NR]=$1} END {print (NR % 2) ? a[(NR + 1) / 2] : (a[NR / 2] + a[NR / 2 + 1]) / 2}')
+printf 'median ratio pigoal / PyTorch: %.2f\n' "$median"
