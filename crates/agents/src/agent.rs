@@ -202,6 +202,11 @@ impl Agent {
         self.env_steps
     }
 
+    /// Rounds of gradient updates so far.
+    pub fn updates(&self) -> usize {
+        self.updates
+    }
+
     /// The current exploration rate ε.
     pub fn exploration_rate(&self) -> f64 {
         self.config.exploration_rate(self.env_steps, self.total_steps)

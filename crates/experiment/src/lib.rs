@@ -24,4 +24,4 @@ pub use evaluate::{Evaluation, GoalResult, episodes_covering, evaluate};
 pub use metrics::{MetricsRow, MetricsTable, MetricsWriter, metrics_header};
 pub use run_config::{Choices, Pretrain, RunConfig, RunConfigError, Schedule};
 pub use run_dir::{RunDir, RunState, Status};
-pub use train::{EVAL_SEED, Observer, PretrainSummary, TrainError, Training, load_agent};
+pub use train::{EVAL_SEED, Observer, PretrainSummary, Timings, TrainError, Training, load_agent};

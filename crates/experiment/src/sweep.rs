@@ -110,7 +110,9 @@ impl SweepSpec {
                 for point in &grid_points {
                     for method in &self.methods {
                         for &seed in &self.seeds {
-                            let suffix: String = point.iter().map(|kv| format!("-{kv}")).collect();
+                            // A value may be a path: keep the run directory one level deep.
+                            let suffix: String =
+                                point.iter().map(|kv| format!("-{}", kv.replace(['/', '\\'], "_"))).collect();
                             runs.push(PlannedRun {
                                 name: format!("{env}-{preset}-{method}{suffix}-s{seed}"),
                                 env: env.clone(),

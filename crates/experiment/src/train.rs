@@ -82,6 +82,36 @@ struct LoopState {
     last_checkpoint: usize,
 }
 
+/// Wall-clock rates of a process's part of a run, evaluations and checkpoints included.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Timings {
+    pub seconds: f64,
+    pub env_steps_per_second: f64,
+    pub updates_per_second: f64,
+    /// Mean time of one batched ε-greedy action selection for all environments.
+    pub action_latency_ms: f64,
+}
+
+struct Clock {
+    started: Instant,
+    start_steps: usize,
+    start_updates: usize,
+    acting: std::time::Duration,
+    act_calls: usize,
+}
+
+impl Clock {
+    fn new(agent: &Agent) -> Self {
+        Self {
+            started: Instant::now(),
+            start_steps: agent.env_steps(),
+            start_updates: agent.updates(),
+            acting: std::time::Duration::ZERO,
+            act_calls: 0,
+        }
+    }
+}
+
 /// A run in progress: the agent, its environments and the loop's counters.
 pub struct Training {
     world: Arc<GoalMdp>,
@@ -91,6 +121,7 @@ pub struct Training {
     recent: VecDeque<bool>,
     episodes: usize,
     last_checkpoint: usize,
+    timings: Clock,
 }
 
 impl Training {
@@ -113,6 +144,7 @@ impl Training {
         Ok(Self {
             world,
             config,
+            timings: Clock::new(&agent),
             agent,
             vec_env,
             recent: VecDeque::with_capacity(RECENT_EPISODES),
@@ -136,6 +168,7 @@ impl Training {
         training.recent = state.recent;
         training.episodes = state.episodes;
         training.last_checkpoint = state.last_checkpoint;
+        training.timings = Clock::new(&training.agent);
         if training.agent.env_steps() != checkpoint.env_steps {
             return Err(TrainError::Resume("the agent and the checkpoint disagree on the step".into()));
         }
@@ -144,6 +177,17 @@ impl Training {
 
     pub fn agent(&self) -> &Agent {
         &self.agent
+    }
+
+    /// How fast this process has run: since it started or resumed the run.
+    pub fn timings(&self) -> Timings {
+        let seconds = self.timings.started.elapsed().as_secs_f64();
+        Timings {
+            seconds,
+            env_steps_per_second: (self.agent.env_steps() - self.timings.start_steps) as f64 / seconds,
+            updates_per_second: (self.agent.updates() - self.timings.start_updates) as f64 / seconds,
+            action_latency_ms: 1e3 * self.timings.acting.as_secs_f64() / self.timings.act_calls.max(1) as f64,
+        }
     }
 
     /// Pre-trains ψ as the configuration's `pretrain` says (nothing when it is absent), before
@@ -228,7 +272,10 @@ impl Training {
         let mut last_eval = self.agent.env_steps();
         while !self.is_finished() {
             let before = self.agent.env_steps();
+            let acting = Instant::now();
             let actions = self.agent.act(self.vec_env.batch());
+            self.timings.acting += acting.elapsed();
+            self.timings.act_calls += 1;
             self.vec_env.step(actions);
             if let Some(stats) = self.agent.observe(self.vec_env.batch()) {
                 let step = self.agent.env_steps();

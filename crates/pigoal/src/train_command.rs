@@ -203,7 +203,15 @@ pub fn run(args: TrainArgs) -> Result<ExitCode> {
     match result {
         Ok(()) => {
             run_dir.write_status(RunState::Finished, training.env_steps(), None)?;
-            println!("finished: {}", run_dir.path().display());
+            let t = training.timings();
+            println!(
+                "finished: {} ({:.1} s: {:.1} env steps/s, {:.1} updates/s, action selection {:.2} ms)",
+                run_dir.path().display(),
+                t.seconds,
+                t.env_steps_per_second,
+                t.updates_per_second,
+                t.action_latency_ms
+            );
             Ok(ExitCode::SUCCESS)
         }
         Err(error) => {
