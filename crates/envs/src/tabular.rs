@@ -212,6 +212,11 @@ impl GoalMdp {
     }
 
     /// The goal input of `goal`.
+    /// Every goal's input, one row per goal in id order (for exports and plots).
+    pub fn all_goal_inputs(&self) -> &GoalInputs {
+        &self.goal_inputs
+    }
+
     pub fn goal_input(&self, goal: GoalId) -> GoalInput<'_> {
         let len = self.spec.goal.len();
         match &self.goal_inputs {

@@ -419,6 +419,7 @@ mod tests {
         assert!(bad("steps = -4").starts_with("run.toml: steps = -4 cannot work"));
         assert!(bad("agent = 3").starts_with("run.toml: 'agent' is a integer, accepted: a table [agent]"));
         assert!(bad("[schedule]\nlog_interval = 0").starts_with("schedule.log_interval = 0 cannot work"));
+        assert!(bad("[schedule]\neval_epsilon = 1.5").starts_with("schedule.eval_epsilon = 1.5 cannot work"));
         let set = Choices { sets: vec!["colour=1".into()], ..Default::default() };
         assert!(resolve("", &set).unwrap_err().0.starts_with("--set: unknown key 'colour' (accepted: env."));
     }

@@ -309,6 +309,9 @@ mod tests {
         sweep.prepare(&runs, &configs).unwrap();
         assert_eq!(sweep.progress(&runs[0]), RunProgress::Pending);
         let error = sweep.prepare(&runs[..4], &configs[..4]).unwrap_err();
+        let paths =
+            SweepSpec { grid: vec![("goal_texts".into(), vec!["texts/a.txt".into()])], ..spec.clone() };
+        assert_eq!(paths.runs()[0].name, "object-manipulation-tiny-dqn-goal_texts=texts_a.txt-s0");
         assert!(error.contains("holds another sweep: it has 8 runs, this sweep 4"), "{error}");
     }
 }

@@ -221,8 +221,9 @@ impl Training {
             first_losses: Vec::new(),
             last_losses: Vec::new(),
         };
+        let starts = data.pair_starts();
         for step in 0..pretrain.steps {
-            data.sample_pairs(self.config.agent.batch_size, &mut rng, &mut states, &mut next);
+            data.sample_pairs(&starts, self.config.agent.batch_size, &mut rng, &mut states, &mut next);
             let losses = self.agent.pretrain_state_encoder(&states, &next)?;
             if let Some((name, value)) = losses.iter().find(|(_, v)| !v.is_finite()) {
                 return Err(TrainError::NonFinite {

@@ -55,19 +55,30 @@ impl Trajectories {
         self.env_steps()
     }
 
-    /// Samples `rows` adjacent pairs uniformly (with replacement) into `states` and `next`.
-    pub fn sample_pairs(&self, rows: usize, rng: &mut EpisodeRng, states: &mut Vec<u8>, next: &mut Vec<u8>) {
-        // Pair k is frame k of the concatenated frames, skipping each episode's last frame.
-        let starts: Vec<usize> = self
-            .episode_frames
+    /// The first frame of every adjacent pair (s_t, s_{t+1}): each episode's frames but its
+    /// last. Built once, then passed to [`Self::sample_pairs`].
+    pub fn pair_starts(&self) -> Vec<usize> {
+        self.episode_frames
             .iter()
             .scan(0usize, |offset, &frames| {
                 let start = *offset;
                 *offset += frames as usize;
-                Some((start, frames as usize - 1))
+                Some(start..start + frames as usize - 1)
             })
-            .flat_map(|(start, pairs)| start..start + pairs)
-            .collect();
+            .flatten()
+            .collect()
+    }
+
+    /// Samples `rows` adjacent pairs uniformly (with replacement) into `states` and `next`;
+    /// `starts` is [`Self::pair_starts`].
+    pub fn sample_pairs(
+        &self,
+        starts: &[usize],
+        rows: usize,
+        rng: &mut EpisodeRng,
+        states: &mut Vec<u8>,
+        next: &mut Vec<u8>,
+    ) {
         states.clear();
         next.clear();
         let len = self.frame_len;
@@ -209,7 +220,7 @@ mod tests {
         let state_of: HashMap<&[u8], u32> =
             (0..world.num_states() as u32).map(|s| (world.observation(s), s)).collect();
         let (mut s, mut n) = (Vec::new(), Vec::new());
-        data.sample_pairs(64, &mut EpisodeRng::seed_from_u64(1), &mut s, &mut n);
+        data.sample_pairs(&data.pair_starts(), 64, &mut EpisodeRng::seed_from_u64(1), &mut s, &mut n);
         assert_eq!(s.len(), 64 * data.frame_len);
         for (from, to) in s.chunks(data.frame_len).zip(n.chunks(data.frame_len)) {
             let (from, to) = (state_of[from], state_of[to]);

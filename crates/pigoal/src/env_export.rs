@@ -22,7 +22,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use npyz::WriterBuilder;
-use pigoal_envs::{GoalInput, GoalMdp, GoalPool};
+use pigoal_envs::{GoalInputs, GoalMdp, GoalPool};
 use serde::Serialize;
 
 /// The value of the metadata's `format` key.
@@ -55,15 +55,17 @@ pub fn export(world: &GoalMdp, preset: &str, path: &Path) -> Result<()> {
         .map(|(st, ac)| world.next_state(st, ac))
         .collect();
     members.push(("transitions", npy(&transitions, &[s as u64, a as u64])?));
-    members.push(match world.goal_input(goals[0]) {
-        GoalInput::Image(_) => {
-            let pixels: Vec<u8> = goals.iter().flat_map(|&g| image_of(world.goal_input(g))).collect();
-            ("goal_inputs", npy(&pixels, &[goals.len() as u64, h, w])?)
+    let num_goals = goals.len() as u64;
+    members.push(match world.all_goal_inputs() {
+        GoalInputs::Images(pixels) => {
+            let (gh, gw) = match spec.goal {
+                pigoal_envs::GoalForm::Image(shape) => (shape.height as u64, shape.width as u64),
+                pigoal_envs::GoalForm::Vector { .. } => unreachable!("image goal inputs have an image form"),
+            };
+            ("goal_inputs", npy(pixels, &[num_goals, gh, gw])?)
         }
-        GoalInput::Vector(v) => {
-            let dim = v.len() as u64;
-            let values: Vec<f32> = goals.iter().flat_map(|&g| vector_of(world.goal_input(g))).collect();
-            ("goal_inputs", npy(&values, &[goals.len() as u64, dim])?)
+        GoalInputs::Vectors(values) => {
+            ("goal_inputs", npy(values, &[num_goals, values.len() as u64 / num_goals])?)
         }
     });
     let mut offsets = vec![0u64];
@@ -114,18 +116,4 @@ fn npy<T: npyz::Serialize + npyz::AutoSerialize + Copy>(values: &[T], shape: &[u
         writer.finish()?;
     }
     Ok(out.into_inner())
-}
-
-fn image_of(input: GoalInput<'_>) -> Vec<u8> {
-    match input {
-        GoalInput::Image(pixels) => pixels.to_vec(),
-        GoalInput::Vector(_) => unreachable!("one goal form per world"),
-    }
-}
-
-fn vector_of(input: GoalInput<'_>) -> Vec<f32> {
-    match input {
-        GoalInput::Vector(values) => values.to_vec(),
-        GoalInput::Image(_) => unreachable!("one goal form per world"),
-    }
 }

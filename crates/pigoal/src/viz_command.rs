@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use anyhow::{Result, bail};
 use clap::{Args, Subcommand};
-use pigoal_envs::{GoalBatch, GoalInput, analysis};
+use pigoal_envs::{GoalBatch, GoalInputs, analysis};
 use pigoal_experiment::load_agent;
 use pigoal_report::goal_map::{GoalPoint, goal_map, group_by_distance};
 use rand::SeedableRng;
@@ -53,25 +53,9 @@ pub fn run(command: VizCommand) -> Result<ExitCode> {
     let world = config.env.build()?;
     let agent = load_agent(&world, &config, args.device.device(), checkpoint)?;
     let goals: Vec<_> = world.all_goals().collect();
-    let batch = match world.goal_input(goals[0]) {
-        GoalInput::Image(_) => GoalBatch::Images(
-            goals
-                .iter()
-                .flat_map(|&g| match world.goal_input(g) {
-                    GoalInput::Image(pixels) => pixels.to_vec(),
-                    GoalInput::Vector(_) => unreachable!("one form per world"),
-                })
-                .collect(),
-        ),
-        GoalInput::Vector(_) => GoalBatch::Vectors(
-            goals
-                .iter()
-                .flat_map(|&g| match world.goal_input(g) {
-                    GoalInput::Vector(values) => values.to_vec(),
-                    GoalInput::Image(_) => unreachable!("one form per world"),
-                })
-                .collect(),
-        ),
+    let batch = match world.all_goal_inputs() {
+        GoalInputs::Images(pixels) => GoalBatch::Images(pixels.clone()),
+        GoalInputs::Vectors(values) => GoalBatch::Vectors(values.clone()),
     };
     let (means, stds) = agent.goal_representations(&batch, goals.len());
     let d_z = config.agent.latent_dim;

@@ -36,6 +36,8 @@ fn a_short_run_writes_its_resolved_config_and_one_metrics_row_per_interval() {
     ];
     let output = pigoal(&args, dir.path());
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let said = String::from_utf8_lossy(&output.stdout);
+    assert!(said.contains(" env steps/s, ") && said.contains(" updates/s, action selection "), "{said}");
     let metrics = std::fs::read_to_string(dir.path().join("run/metrics.csv")).unwrap();
     let lines: Vec<&str> = metrics.lines().collect();
     assert_eq!(
