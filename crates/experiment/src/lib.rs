@@ -1,7 +1,8 @@
 //! Running experiments: the configuration of a run ([`run_config`]), the training loop of
 //! Algorithm 1 over vectorised environments ([`Training`]), greedy evaluation on fixed,
 //! seeded episodes, checkpoints that resume exactly ([`checkpoint`]), the files of a run
-//! directory ([`run_dir`]), sweeps of many runs ([`sweep`]), and the statistics that compare
+//! directory ([`run_dir`]), sweeps of many runs ([`sweep`]) run here or as a Slurm job
+//! array ([`slurm`]), and the statistics that compare
 //! runs over seeds ([`statistics`]); and collected trajectories to pre-train ψ on
 //! ([`trajectories`]).
 //!
@@ -14,6 +15,7 @@ mod metrics;
 pub mod overrides;
 pub mod run_config;
 pub mod run_dir;
+pub mod slurm;
 pub mod statistics;
 pub mod sweep;
 mod train;

@@ -44,6 +44,19 @@ pub struct Status {
     pub error: Option<String>,
     /// Seconds since the Unix epoch.
     pub updated: u64,
+    /// The exit status of the `pigoal train` that failed, as its launcher saw it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exit_code: Option<i32>,
+    /// The Slurm job of the run's task (`JOB_INDEX`), where it ran under Slurm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slurm_job: Option<String>,
+}
+
+/// `JOB_INDEX` of the Slurm array task this process is, if it is one.
+fn slurm_job() -> Option<String> {
+    let job = std::env::var("SLURM_ARRAY_JOB_ID").ok()?;
+    let index = std::env::var("SLURM_ARRAY_TASK_ID").ok()?;
+    Some(format!("{job}_{index}"))
 }
 
 /// Where a run came from, for the record.
@@ -161,8 +174,36 @@ impl RunDir {
         env_steps: usize,
         error: Option<String>,
     ) -> std::io::Result<()> {
-        let status = Status { state, env_steps, error, updated: unix_now() };
-        write_atomically(&self.status_path(), serde_json::to_string_pretty(&status)?.as_bytes())
+        let status =
+            Status { state, env_steps, error, updated: unix_now(), exit_code: None, slurm_job: slurm_job() };
+        self.store_status(&status)
+    }
+
+    /// Records that the run's `pigoal train` ended with `exit_code` (`None`: by a signal): a
+    /// status the process could not write itself (it crashed, or failed before it began) is
+    /// written here; a finished run is left alone.
+    pub fn record_exit(&self, exit_code: Option<i32>, reason: &str) -> std::io::Result<()> {
+        let earlier = self.read_status();
+        if earlier.as_ref().is_some_and(|s| s.state == RunState::Finished) {
+            return Ok(());
+        }
+        let (env_steps, error) = match earlier {
+            Some(Status { state: RunState::Failed, env_steps, error, .. }) => (env_steps, error),
+            Some(Status { env_steps, .. }) => (env_steps, None),
+            None => (0, None),
+        };
+        self.store_status(&Status {
+            state: RunState::Failed,
+            env_steps,
+            error: Some(error.unwrap_or_else(|| reason.to_string())),
+            updated: unix_now(),
+            exit_code,
+            slurm_job: slurm_job(),
+        })
+    }
+
+    fn store_status(&self, status: &Status) -> std::io::Result<()> {
+        write_atomically(&self.status_path(), serde_json::to_string_pretty(status)?.as_bytes())
     }
 
     /// The evaluations written so far.

@@ -10,7 +10,8 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use crate::run_config::{Choices, RunConfig, RunConfigError};
-use crate::run_dir::{RunDir, RunState, write_atomically};
+use crate::run_dir::{RunDir, RunState, Status, write_atomically};
+use crate::slurm::TaskState;
 
 /// What to sweep over.
 #[derive(Clone, Debug, Default)]
@@ -60,6 +61,75 @@ impl RunProgress {
             RunProgress::Finished => "finished",
             RunProgress::Failed => "failed",
         }
+    }
+}
+
+/// Where a run stands for `pigoal sweep status`: its status file, and Slurm's word where the
+/// sweep went to Slurm.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Standing {
+    /// Submitted and waiting for Slurm to start it.
+    Queued,
+    Running,
+    Finished,
+    /// Failed, or stopped (cancelled, out of time, its node lost) before it finished: why.
+    Failed(String),
+    /// Not started and not queued.
+    Missing,
+}
+
+impl Standing {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Standing::Queued => "queued",
+            Standing::Running => "running",
+            Standing::Finished => "finished",
+            Standing::Failed(_) => "failed",
+            Standing::Missing => "missing",
+        }
+    }
+}
+
+/// What Slurm can say of a run's task.
+#[derive(Clone, Copy, Debug)]
+pub enum SlurmView<'a> {
+    /// A local sweep, or Slurm cannot be asked: the status files alone.
+    Unknown,
+    /// Slurm's state of the run's task; `None` when no job of the sweep holds it (never
+    /// submitted, or ended long enough ago that Slurm forgot it).
+    Known(Option<&'a TaskState>),
+}
+
+/// Combines a run's status file with Slurm's view. A queued or running task wins over an old
+/// failure (it is the retry); a status left `running` by a task that Slurm no longer runs is a
+/// run that was stopped.
+pub fn standing(status: Option<&Status>, slurm: SlurmView) -> Standing {
+    if status.is_some_and(|s| s.state == RunState::Finished) {
+        return Standing::Finished;
+    }
+    match slurm {
+        SlurmView::Known(Some(TaskState::Queued)) => return Standing::Queued,
+        SlurmView::Known(Some(TaskState::Running)) => return Standing::Running,
+        _ => {}
+    }
+    let slurm_said = match slurm {
+        SlurmView::Known(Some(TaskState::Ended(word))) => format!("; Slurm: {word}"),
+        _ => String::new(),
+    };
+    match status {
+        Some(Status { state: RunState::Failed, error, exit_code, env_steps, .. }) => {
+            let code = exit_code.map_or(String::new(), |c| format!("exit {c}, "));
+            let why = error.as_deref().unwrap_or("no reason recorded");
+            Standing::Failed(format!("{code}at step {env_steps}: {why}{slurm_said}"))
+        }
+        Some(Status { env_steps, .. }) => match slurm {
+            SlurmView::Unknown => Standing::Running,
+            SlurmView::Known(_) => Standing::Failed(format!(
+                "stopped at step {env_steps} while running{slurm_said}; it resumes from its checkpoint"
+            )),
+        },
+        None if !slurm_said.is_empty() => Standing::Failed(format!("ended before it started{slurm_said}")),
+        None => Standing::Missing,
     }
 }
 
@@ -274,6 +344,40 @@ fn manifest_text(runs: &[PlannedRun]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_run_stands_by_its_status_file_and_slurms_word() {
+        let status = |state, exit_code| Status {
+            state,
+            env_steps: 400,
+            error: (state == RunState::Failed).then(|| "loss td became NaN".to_string()),
+            updated: 0,
+            exit_code,
+            slurm_job: None,
+        };
+        let finished = status(RunState::Finished, None);
+        let running = status(RunState::Running, None);
+        let failed = status(RunState::Failed, Some(1));
+        let queued = TaskState::Queued;
+        let cancelled = TaskState::Ended("CANCELLED".into());
+        assert_eq!(standing(Some(&finished), SlurmView::Known(Some(&cancelled))), Standing::Finished);
+        assert_eq!(standing(None, SlurmView::Unknown), Standing::Missing);
+        assert_eq!(standing(None, SlurmView::Known(None)), Standing::Missing);
+        assert_eq!(standing(None, SlurmView::Known(Some(&queued))), Standing::Queued);
+        // A retry queued after a failure is queued; a run's own status wins where Slurm is silent.
+        assert_eq!(standing(Some(&failed), SlurmView::Known(Some(&queued))), Standing::Queued);
+        assert_eq!(standing(Some(&running), SlurmView::Unknown), Standing::Running);
+        assert_eq!(
+            standing(Some(&failed), SlurmView::Unknown),
+            Standing::Failed("exit 1, at step 400: loss td became NaN".into())
+        );
+        // Left running by a task that Slurm no longer runs: stopped, and it resumes.
+        let Standing::Failed(why) = standing(Some(&running), SlurmView::Known(Some(&cancelled))) else {
+            panic!("a cancelled run is a failed one")
+        };
+        assert!(why.starts_with("stopped at step 400") && why.contains("Slurm: CANCELLED"), "{why}");
+        assert!(matches!(standing(None, SlurmView::Known(Some(&cancelled))), Standing::Failed(_)));
+    }
 
     #[test]
     fn seeds_and_grids_parse_as_documented() {

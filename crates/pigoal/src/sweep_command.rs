@@ -1,20 +1,27 @@
-//! `pigoal sweep`: the cross product of runs, J at a time as separate `pigoal train`
-//! processes, each in its own run directory with its own log.
+//! `pigoal sweep`: the cross product of runs, run here J at a time as separate `pigoal train`
+//! processes, or submitted to Slurm as one job array; `pigoal sweep status` says where each
+//! run stands, and `pigoal sweep task` is the step both launchers run for one run.
 
 use std::fs;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode, Stdio};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use anyhow::{Result, anyhow, bail};
-use clap::Args;
-use pigoal_experiment::sweep::{PlannedRun, RunProgress, SweepDir, SweepSpec, parse_grid, parse_seeds};
+use anyhow::{Context, Result, anyhow, bail};
+use clap::{Args, Subcommand, ValueEnum};
+use pigoal_experiment::slurm::{self, JobArray, SlurmOptions, Submission};
+use pigoal_experiment::sweep::{
+    PlannedRun, RunProgress, SlurmView, Standing, SweepDir, SweepSpec, parse_grid, parse_seeds, standing,
+};
 
 use crate::train_command::DeviceChoice;
 
 #[derive(Args)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct SweepArgs {
+    #[command(subcommand)]
+    command: Option<SweepCommand>,
     /// Benchmarks, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "object-manipulation")]
     envs: Vec<String>,
@@ -44,13 +51,84 @@ pub struct SweepArgs {
     jobs: usize,
     /// The sweep directory: manifest.tsv and runs/NAME/ for each run.
     #[arg(long)]
-    out: PathBuf,
+    out: Option<PathBuf>,
     /// List what would run, and run nothing.
     #[arg(long)]
     dry_run: bool,
     /// Where the networks run.
     #[arg(long, value_enum, default_value_t = DeviceChoice::Flex)]
     device: DeviceChoice,
+    /// Where the runs run: here, --jobs at a time, or on Slurm as one job array.
+    #[arg(long, value_enum, default_value_t = Backend::Local)]
+    backend: Backend,
+    #[command(flatten)]
+    slurm: SlurmArgs,
+    /// Slurm: submit again only the runs of the sweep in --out that failed or are missing
+    /// (the sweep is read from its manifest; Slurm flags given here override the script's).
+    #[arg(long)]
+    resubmit_failed: bool,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Backend {
+    Local,
+    Slurm,
+}
+
+/// The job array's `#SBATCH` options (`--backend slurm`).
+#[derive(Args)]
+struct SlurmArgs {
+    /// Slurm partition.
+    #[arg(long, help_heading = "Slurm")]
+    partition: Option<String>,
+    /// Time limit of each task, e.g. 04:00:00 (a task that runs out resumes when resubmitted).
+    #[arg(long, value_name = "HH:MM:SS", help_heading = "Slurm")]
+    time: Option<String>,
+    /// CPUs of each task.
+    #[arg(long, help_heading = "Slurm")]
+    cpus_per_task: Option<usize>,
+    /// Generic resources of each task, e.g. gpu:1.
+    #[arg(long, help_heading = "Slurm")]
+    gres: Option<String>,
+    /// At most K tasks at once.
+    #[arg(long, value_name = "K", help_heading = "Slurm")]
+    max_parallel: Option<usize>,
+    /// Any other sbatch option, one #SBATCH line each, e.g. --sbatch-arg=--mem=8G (repeatable).
+    #[arg(long = "sbatch-arg", value_name = "OPTION", allow_hyphen_values = true, help_heading = "Slurm")]
+    sbatch_args: Vec<String>,
+}
+
+impl SlurmArgs {
+    fn options(&self) -> SlurmOptions {
+        SlurmOptions {
+            partition: self.partition.clone(),
+            time: self.time.clone(),
+            cpus_per_task: self.cpus_per_task,
+            gres: self.gres.clone(),
+            max_parallel: self.max_parallel,
+            extra: self.sbatch_args.clone(),
+        }
+    }
+}
+
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Where each run of a sweep stands: queued, running, finished, failed or missing.
+    Status {
+        /// The sweep directory.
+        dir: PathBuf,
+    },
+    /// Run (or resume) run INDEX of a sweep's manifest, and record how it ended: what each
+    /// Slurm array task runs.
+    Task {
+        /// The sweep directory.
+        dir: PathBuf,
+        /// The run's line in manifest.tsv (its first column).
+        index: usize,
+        /// Where the networks run.
+        #[arg(long, value_enum, default_value_t = DeviceChoice::Flex)]
+        device: DeviceChoice,
+    },
 }
 
 impl SweepArgs {
@@ -74,8 +152,25 @@ impl SweepArgs {
 }
 
 pub fn run(args: SweepArgs) -> Result<ExitCode> {
+    match args.command {
+        Some(SweepCommand::Status { dir }) => return status(&SweepDir::new(dir)),
+        Some(SweepCommand::Task { dir, index, device }) => return task(&SweepDir::new(dir), index, device),
+        None => {}
+    }
+    let options = args.slurm.options();
+    if args.backend == Backend::Local && (options != SlurmOptions::default() || args.resubmit_failed) {
+        bail!("the Slurm flags (--partition, --time, --resubmit-failed, …) need --backend slurm");
+    }
+    options.validate().map_err(|e| anyhow!(e))?;
     if args.jobs == 0 {
         bail!("--jobs 0 cannot work (accepted 1 or more)");
+    }
+    let Some(out) = args.out.clone() else {
+        bail!("--out DIR is needed: the sweep directory (or `pigoal sweep status DIR`)");
+    };
+    let sweep = SweepDir::new(&out);
+    if args.resubmit_failed {
+        return submit_to_slurm(&args, &sweep, &sweep.read_manifest().map_err(|e| anyhow!(e))?, &options);
     }
     let spec = args.spec()?;
     let runs = spec.runs();
@@ -84,9 +179,12 @@ pub fn run(args: SweepArgs) -> Result<ExitCode> {
         .iter()
         .map(|run| spec.config_of(run).map_err(|e| anyhow!("run {}: {e}", run.name)))
         .collect::<Result<Vec<_>>>()?;
-    let sweep = SweepDir::new(&args.out);
+    if args.backend == Backend::Slurm && !args.dry_run {
+        sweep.prepare(&runs, &configs).map_err(|e| anyhow!(e))?;
+        return submit_to_slurm(&args, &sweep, &runs, &options);
+    }
     if args.dry_run {
-        println!("{} runs in {}:", runs.len(), args.out.display());
+        println!("{} runs in {}:", runs.len(), out.display());
         for run in &runs {
             let action = match sweep.progress(run) {
                 RunProgress::Finished => "skip (finished)",
@@ -102,7 +200,7 @@ pub fn run(args: SweepArgs) -> Result<ExitCode> {
         runs.iter().filter(|run| sweep.progress(run) != RunProgress::Finished).collect();
     println!(
         "sweep {}: {} runs, {} finished already, {} to run, {} at a time",
-        args.out.display(),
+        out.display(),
         runs.len(),
         runs.len() - todo.len(),
         todo.len(),
@@ -116,7 +214,7 @@ pub fn run(args: SweepArgs) -> Result<ExitCode> {
         for _ in 0..args.jobs.min(todo.len()) {
             scope.spawn(|| {
                 while let Some(run) = todo.get(next.fetch_add(1, Ordering::SeqCst)) {
-                    let outcome = train(&exe, &sweep, run, args.device);
+                    let outcome = run_one(&exe, &sweep, run, args.device);
                     let count = done.fetch_add(1, Ordering::SeqCst) + 1;
                     match outcome {
                         Ok(()) => println!("[{count}/{}] finished {}", todo.len(), run.name),
@@ -134,7 +232,7 @@ pub fn run(args: SweepArgs) -> Result<ExitCode> {
     });
     let failures = failures.into_inner().unwrap_or_else(|p| p.into_inner());
     if failures.is_empty() {
-        println!("all {} runs finished; `pigoal report {}` tabulates them", runs.len(), args.out.display());
+        println!("all {} runs finished; `pigoal report {}` tabulates them", runs.len(), out.display());
         return Ok(ExitCode::SUCCESS);
     }
     println!("{} of {} runs failed:", failures.len(), todo.len());
@@ -144,21 +242,174 @@ pub fn run(args: SweepArgs) -> Result<ExitCode> {
     Ok(ExitCode::FAILURE)
 }
 
-/// Runs (or resumes) one run as its own process, its output appended to its train.log.
-fn train(
-    exe: &std::path::Path,
+/// Submits the runs that are neither finished nor queued or running as one job array, after
+/// writing its script; a sweep still queued or running is not submitted twice.
+fn submit_to_slurm(
+    args: &SweepArgs,
     sweep: &SweepDir,
-    run: &PlannedRun,
-    device: DeviceChoice,
-) -> Result<(), String> {
+    runs: &[PlannedRun],
+    options: &SlurmOptions,
+) -> Result<ExitCode> {
+    let dir = fs::canonicalize(sweep.path())
+        .with_context(|| format!("{} is not a sweep directory", sweep.path().display()))?;
+    let script_path = JobArray::script_path(&dir);
+    if args.resubmit_failed {
+        if !script_path.exists() {
+            bail!(
+                "{} has no sweep.sbatch: --resubmit-failed needs a sweep submitted with --backend slurm",
+                dir.display()
+            );
+        }
+    } else {
+        let array = JobArray {
+            sweep_dir: dir.clone(),
+            pigoal: std::env::current_exe()?,
+            device: args.device.name().to_string(),
+            runs: runs.len(),
+            options: options.clone(),
+        };
+        let script = array.script().map_err(|e| anyhow!(e))?;
+        fs::create_dir_all(dir.join("slurm"))?;
+        pigoal_experiment::run_dir::write_atomically(&script_path, script.as_bytes())
+            .with_context(|| format!("cannot write {}", script_path.display()))?;
+    }
+    let standings = standings(sweep, runs)?;
+    let todo: Vec<usize> = standings
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| matches!(s, Standing::Failed(_) | Standing::Missing))
+        .map(|(index, _)| index)
+        .collect();
+    let count = |name: &str| standings.iter().filter(|s| s.name() == name).count();
+    if todo.is_empty() {
+        println!(
+            "nothing to submit in {}: {} finished, {} queued, {} running",
+            dir.display(),
+            count("finished"),
+            count("queued"),
+            count("running")
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    let overrides = if args.resubmit_failed { options.clone() } else { SlurmOptions::default() };
+    let job = slurm::submit(&script_path, &todo, options.max_parallel, &overrides)?;
+    let array = slurm::array_spec(&todo, None);
+    let submitted =
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    slurm::record_submission(&dir, &Submission { job: job.clone(), array: array.clone(), submitted })
+        .map_err(|e| anyhow!("job {job} was submitted, but {e}"))?;
+    println!(
+        "submitted job {job}: {} of {} runs (array {array}); `pigoal sweep status {}` follows them",
+        todo.len(),
+        runs.len(),
+        sweep.path().display()
+    );
+    println!("{job}");
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Where every run stands, from its status file and from Slurm where the sweep was submitted.
+fn standings(sweep: &SweepDir, runs: &[PlannedRun]) -> Result<Vec<Standing>> {
+    let submissions = slurm::read_submissions(sweep.path()).map_err(|e| anyhow!(e))?;
+    let tasks = if submissions.is_empty() { None } else { Some(slurm::task_states(&submissions)?) };
+    Ok(runs
+        .iter()
+        .enumerate()
+        .map(|(index, run)| {
+            let view = match &tasks {
+                Some(tasks) => SlurmView::Known(tasks.get(&index)),
+                None => SlurmView::Unknown,
+            };
+            standing(sweep.run_dir(run).read_status().as_ref(), view)
+        })
+        .collect())
+}
+
+/// `pigoal sweep status DIR`.
+fn status(sweep: &SweepDir) -> Result<ExitCode> {
+    let runs = sweep.read_manifest().map_err(|e| anyhow!(e))?;
+    let standings = match standings(sweep, &runs) {
+        Ok(standings) => standings,
+        Err(error) => {
+            // Slurm cannot be asked: the status files still say most of it.
+            eprintln!("note: {error:#}; the states below are the status files' alone");
+            runs.iter()
+                .map(|run| standing(sweep.run_dir(run).read_status().as_ref(), SlurmView::Unknown))
+                .collect()
+        }
+    };
+    let width = runs.iter().map(|r| r.name.len()).max().unwrap_or(3).max(3);
+    println!("{:>5}  {:<width$}  {:<8}  detail", "index", "run", "state");
+    for (index, (run, standing)) in runs.iter().zip(&standings).enumerate() {
+        let detail = match standing {
+            Standing::Failed(why) => why.clone(),
+            Standing::Running | Standing::Finished => sweep
+                .run_dir(run)
+                .read_status()
+                .map_or(String::new(), |s| format!("{} env steps", s.env_steps)),
+            Standing::Queued | Standing::Missing => String::new(),
+        };
+        println!("{index:>5}  {:<width$}  {:<8}  {detail}", run.name, standing.name());
+    }
+    let mut counts = Vec::new();
+    for name in ["finished", "running", "queued", "failed", "missing"] {
+        let n = standings.iter().filter(|s| s.name() == name).count();
+        if n > 0 {
+            counts.push(format!("{n} {name}"));
+        }
+    }
+    println!("{} runs: {}", runs.len(), counts.join(", "));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `pigoal sweep task DIR INDEX`: one run, with the exit status of its `pigoal train`.
+fn task(sweep: &SweepDir, index: usize, device: DeviceChoice) -> Result<ExitCode> {
+    let runs = sweep.read_manifest().map_err(|e| anyhow!(e))?;
+    let Some(run) = runs.get(index) else {
+        bail!(
+            "index {index} is not in {}'s manifest (accepted: 0 to {})",
+            sweep.path().display(),
+            runs.len().saturating_sub(1)
+        );
+    };
+    let exe = std::env::current_exe()?;
+    match run_one(&exe, sweep, run, device) {
+        Ok(()) => {
+            println!("finished {}", run.name);
+            Ok(ExitCode::SUCCESS)
+        }
+        Err(failure) => {
+            eprintln!("FAILED {}: {}", run.name, failure.reason);
+            Ok(ExitCode::from(failure.exit_code.and_then(|c| u8::try_from(c).ok()).unwrap_or(1)))
+        }
+    }
+}
+
+/// How a run's `pigoal train` failed.
+struct Failure {
+    /// Its exit status; `None` when a signal ended it.
+    exit_code: Option<i32>,
+    reason: String,
+}
+
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.reason)
+    }
+}
+
+/// Runs (or resumes) one run as its own process, its output appended to its train.log; a
+/// failure is recorded in the run's status.json with the exit status. Both launchers run this.
+fn run_one(exe: &Path, sweep: &SweepDir, run: &PlannedRun, device: DeviceChoice) -> Result<(), Failure> {
     let run_dir = sweep.run_dir(run);
+    let failure = |reason: String| Failure { exit_code: None, reason };
     let log_path = run_dir.log_path();
     let log = fs::OpenOptions::new()
         .create(true)
         .append(true)
         .open(&log_path)
-        .map_err(|e| format!("cannot open {}: {e}", log_path.display()))?;
-    let log_err = log.try_clone().map_err(|e| e.to_string())?;
+        .map_err(|e| failure(format!("cannot open {}: {e}", log_path.display())))?;
+    let log_err = log.try_clone().map_err(|e| failure(e.to_string()))?;
     let status = Command::new(exe)
         .arg("train")
         .arg("--config")
@@ -172,16 +423,21 @@ fn train(
         .stdout(log)
         .stderr(log_err)
         .status()
-        .map_err(|e| format!("cannot start {}: {e}", exe.display()))?;
+        .map_err(|e| failure(format!("cannot start {}: {e}", exe.display())))?;
     if status.success() {
         return Ok(());
     }
     let tail = fs::read_to_string(&log_path).unwrap_or_default();
     let last: Vec<&str> = tail.lines().rev().take(3).collect();
     let code = status.code().map_or("a signal".to_string(), |c| format!("status {c}"));
-    Err(format!(
+    let reason = format!(
         "exit {code}; log {}: {}",
         log_path.display(),
         last.into_iter().rev().collect::<Vec<_>>().join(" / ")
-    ))
+    );
+    let said = tail.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("nothing");
+    if let Err(e) = run_dir.record_exit(status.code(), &format!("pigoal train ended with {code}: {said}")) {
+        eprintln!("warning: cannot record the failure in {}: {e}", run_dir.status_path().display());
+    }
+    Err(Failure { exit_code: status.code(), reason })
 }

@@ -51,6 +51,15 @@ fn a_sweep_isolates_failures_and_skips_finished_runs_when_run_again() {
     let manifest = std::fs::read_to_string(dir.path().join("sweep/manifest.tsv")).unwrap();
     assert_eq!(manifest.lines().count(), 5, "{manifest}");
 
+    // `sweep status` reads the same status files; the failures carry the exit status.
+    let status = pigoal(&["sweep", "status", "sweep"], dir.path());
+    let table = String::from_utf8_lossy(&status.stdout);
+    assert_eq!(status.status.code(), Some(0), "{table}");
+    assert!(table.trim_end().ends_with("4 runs: 2 finished, 2 failed"), "{table}");
+    let failed = table.lines().find(|l| l.contains("learning_rate=1e30-s0")).unwrap();
+    assert!(failed.contains("failed") && failed.contains("exit 1, at step"), "{failed}");
+    assert!(failed.contains("loss td became NaN"), "{failed}");
+
     let dry = pigoal(&[&SWEEP[..], &["--dry-run"]].concat(), dir.path());
     let listed = String::from_utf8_lossy(&dry.stdout);
     assert_eq!(listed.matches("skip (finished)").count(), 2, "{listed}");
@@ -75,6 +84,17 @@ fn a_bad_sweep_is_refused_before_anything_is_written() {
         (vec!["sweep", "--seeds", "x", "--out", "s"], "--seeds 'x' cannot be read"),
         (vec!["sweep", "--grid", "colour=1,2", "--out", "s"], "unknown key 'colour'"),
         (vec!["sweep", "--jobs", "0", "--out", "s"], "--jobs 0"),
+        (vec!["sweep", "--time", "01:00:00", "--out", "s"], "need --backend slurm"),
+        (
+            vec!["sweep", "--backend", "slurm", "--time", "2h", "--out", "s"],
+            "--time '2h' is not a Slurm time",
+        ),
+        (
+            vec!["sweep", "--backend", "slurm", "--resubmit-failed", "--out", "s"],
+            "s is not a sweep directory",
+        ),
+        (vec!["sweep", "--methods", "dqn"], "--out DIR is needed"),
+        (vec!["sweep", "status", "s"], "s is not a sweep directory"),
     ] {
         let output = pigoal(&args, dir.path());
         let stderr = String::from_utf8_lossy(&output.stderr);
