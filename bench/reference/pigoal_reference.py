@@ -1,20 +1,32 @@
-"""CleanRL-style PyTorch DQN, the same agent as pigoal's `dqn` method, on a `pigoal env export`.
+"""CleanRL-style PyTorch DQN and PI-Goal, the same agents as pigoal's `dqn` and `pi-goal`
+methods, on a `pigoal env export`.
 
 A speed peer and a second implementation: the same networks (Nature CNN or a 2-layer MLP per
-encoder, Gaussian heads with d_z = 50 whose means the policy uses, a 256-unit Q MLP on
-[z_s, z]), PyTorch's default initialisation (which burn's equals), and pigoal's default
-hyper-parameters and update schedule (crates/agents/src/config.rs):
+encoder, Gaussian heads with d_z = 50, a 256-unit Q MLP on [z_s, z], bilinear critics that
+start as the identity), PyTorch's default initialisation (which burn's equals), and pigoal's
+default hyper-parameters and update schedule (crates/agents/src/config.rs):
 
   8 environments in lock step; Adam lr 1e-3, eps 1e-8; each parameter tensor's gradient clipped
   to norm 10 (as burn clips); batch 32; replay 100,000 frames; learning starts at 500 steps;
   one update per 2 environment steps; target copy every 500 steps; ε from 1 to 0.05 over the
   first 20% of the steps; γ 0.99; Huber loss (δ = 1); truncation is not terminal.
 
+PI-Goal (crates/agents/src/methods/pi_goal.rs) adds, on the same minibatch and before the TD
+update, each with its own Adam as pigoal's update round has:
+
+  Eq. (3)  β KL(ψ(s) ‖ N(0, I)) + InfoNCE(z_s, z_{s'}),  z_s ~ ψ(s), z_{s'} ~ ψ(s')  (ψ, critic)
+  Eq. (4)  β KL(φ(g) ‖ N(0, I)) + InfoNCE(z, z_{s_g}),   z ~ φ(g), z_{s_g} ~ ψ(s_g) held fixed
+           on up to 32 distinct (g, s_g) pairs of a 10,000-pair buffer of the goal inputs and
+           final observations of episodes that reached their goal  (φ, critic)
+
+with β = 0.01; the TD loss then samples z ~ φ(g) (the policy acts on φ's and κ's means, as the
+target network does).
+
 It differs from pigoal in what cannot matter for speed or for the learning curve in
 distribution: its own generators (numpy, torch), and a replay memory of plain transition
 arrays rather than pigoal's linked trajectories.
 
-    python bench/reference/dqn_reference.py --export om-tiny.npz --steps 5000 --seed 0
+    python bench/reference/pigoal_reference.py --export om-tiny.npz --method pi-goal --steps 5000
 
 It prints one line per logging interval (steps, training success over the last 100 episodes,
 greedy success on 200 episodes every goal commanded equally, SPS) and, at the end, a JSON line
@@ -84,19 +96,70 @@ class GaussianEncoder(nn.Module):
         return out[:, : self.latent_dim], F.softplus(out[:, self.latent_dim :]) + MIN_STD
 
 
-class Agent(nn.Module):
-    """κ (state encoder), φ (goal encoder) and Q; the policy uses the means."""
+class Bilinear(nn.Module):
+    """The critic f(a, b) = aᵀ W b, W starting as the identity."""
 
-    def __init__(self, observation_shape, goal_shape, num_actions, latent_dim):
+    def __init__(self, latent_dim):
+        super().__init__()
+        self.weight = nn.Parameter(torch.eye(latent_dim))
+
+    def scores(self, anchors, candidates):
+        return anchors @ self.weight @ candidates.T
+
+
+class Agent(nn.Module):
+    """κ (state encoder), φ (goal encoder) and Q, and for PI-Goal ψ with the two critics."""
+
+    def __init__(self, observation_shape, goal_shape, num_actions, latent_dim, pi_goal):
         super().__init__()
         self.kappa = GaussianEncoder(observation_shape, latent_dim)
         self.phi = GaussianEncoder(goal_shape, latent_dim)
         self.q_hidden = nn.Linear(2 * latent_dim, HIDDEN)
         self.q_out = nn.Linear(HIDDEN, num_actions)
+        if pi_goal:
+            self.psi = GaussianEncoder(observation_shape, latent_dim)
+            self.state_critic = Bilinear(latent_dim)
+            self.goal_critic = Bilinear(latent_dim)
+
+    def q(self, z_s, z):
+        return self.q_out(F.relu(self.q_hidden(torch.cat([z_s, z], 1))))
 
     def forward(self, states, goals):
-        z_s, z = self.kappa(states)[0], self.phi(goals)[0]
-        return self.q_out(F.relu(self.q_hidden(torch.cat([z_s, z], 1))))
+        return self.q(self.kappa(states)[0], self.phi(goals)[0])
+
+    def rl_parameters(self):
+        return [p for m in (self.kappa, self.phi, self.q_hidden, self.q_out) for p in m.parameters()]
+
+
+def kl_to_standard_normal(mean, std):
+    return 0.5 * (mean.pow(2) + std.pow(2) - 2.0 * std.log() - 1.0).sum(1).mean()
+
+
+def info_nce(critic, anchors, positives):
+    return -F.log_softmax(critic.scores(anchors, positives), 1).diagonal().mean()
+
+
+def sample(gaussian):
+    mean, std = gaussian
+    return mean + std * torch.randn_like(mean)
+
+
+class GoalStateBuffer:
+    """(g, s_g) pairs of episodes that reached their commanded goal, in a ring."""
+
+    def __init__(self, capacity, obs_shape, goal_shape, goal_dtype):
+        self.goals = np.zeros((capacity, *goal_shape), goal_dtype)
+        self.states = np.zeros((capacity, *obs_shape), np.uint8)
+        self.capacity, self.size, self.position = capacity, 0, 0
+
+    def add(self, goal, goal_state):
+        self.goals[self.position], self.states[self.position] = goal, goal_state
+        self.position = (self.position + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def sample(self, rng, batch):
+        index = rng.choice(self.size, min(batch, self.size), replace=False)
+        return self.goals[index], self.states[index]
 
 
 def as_input(array, pixels):
@@ -154,6 +217,7 @@ class Replay:
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--export", required=True)
+    parser.add_argument("--method", choices=["dqn", "pi-goal"], default="dqn")
     parser.add_argument("--steps", type=int, default=5000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--log-interval", type=int, default=1000)
@@ -164,6 +228,8 @@ def main():
     num_envs, latent_dim, lr, batch, capacity = 8, 50, 1e-3, 32, 100_000
     learning_starts, train_frequency, target_interval, gamma = 500, 2, 500, 0.99
     eps_start, eps_end, eps_fraction, max_grad_norm = 1.0, 0.05, 0.2, 10.0
+    beta, goal_state_capacity = 0.01, 10_000
+    pi_goal = args.method == "pi-goal"
 
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
@@ -171,11 +237,25 @@ def main():
     envs = VecEnv(mdp, num_envs, args.seed)
     obs_shape, goal_shape = mdp.observations.shape[1:], mdp.goal_inputs.shape[1:]
     goal_pixels = mdp.goal_inputs.dtype == np.uint8
-    agent = Agent(obs_shape, goal_shape, mdp.num_actions, latent_dim)
-    target = Agent(obs_shape, goal_shape, mdp.num_actions, latent_dim)
+    agent = Agent(obs_shape, goal_shape, mdp.num_actions, latent_dim, pi_goal)
+    target = Agent(obs_shape, goal_shape, mdp.num_actions, latent_dim, pi_goal)
     target.load_state_dict(agent.state_dict())
-    optimizer = torch.optim.Adam(agent.parameters(), lr=lr, eps=1e-8)
+    adam = lambda params: torch.optim.Adam(params, lr=lr, eps=1e-8)  # noqa: E731
+    optimizer = adam(agent.rl_parameters())
+    if pi_goal:
+        state_optimizer = adam([*agent.psi.parameters(), *agent.state_critic.parameters()])
+        goal_optimizer = adam([*agent.phi.parameters(), *agent.goal_critic.parameters()])
+        goal_states = GoalStateBuffer(goal_state_capacity, obs_shape, goal_shape, mdp.goal_inputs.dtype)
     replay = Replay(capacity, obs_shape, goal_shape, mdp.goal_inputs.dtype)
+
+    def step(opt, loss):
+        """One update: its own backward pass, each tensor's gradient clipped, its own Adam."""
+        agent.zero_grad(set_to_none=True)
+        loss.backward()
+        for p in agent.parameters():
+            if p.grad is not None:
+                torch.nn.utils.clip_grad_norm_([p], max_grad_norm)
+        opt.step()
 
     observations, goals = envs.observations()
     recent, episodes, updates, env_steps = deque(maxlen=100), 0, 0, 0
@@ -192,6 +272,8 @@ def main():
         for i in range(num_envs):
             final = info["final_observation"][i]
             replay.add(observations[i], final if final is not None else next_observations[i], goals[i], actions[i], rewards[i])
+            if pi_goal and terminated[i]:
+                goal_states.add(goals[i], final)
             if terminated[i] or truncated[i]:
                 episodes += 1
                 recent.append(bool(terminated[i]))
@@ -201,16 +283,25 @@ def main():
         while updates < max(env_steps - learning_starts, 0) // train_frequency:
             s, s2, g, a, r = replay.sample(rng, batch)
             s, s2, g = as_input(s, True), as_input(s2, True), as_input(g, goal_pixels)
+            if pi_goal:
+                # Eq. (3): ψ on adjacent frames.
+                now, after = agent.psi(s), agent.psi(s2)
+                loss = beta * kl_to_standard_normal(*now) + info_nce(agent.state_critic, sample(now), sample(after))
+                step(state_optimizer, loss)
+                # Eq. (4): φ on reached goals' final frames, ψ held fixed.
+                if goal_states.size >= 2:
+                    gg, sg = goal_states.sample(rng, batch)
+                    goal = agent.phi(as_input(gg, goal_pixels))
+                    with torch.no_grad():
+                        z_goal_state = sample(agent.psi(as_input(sg, True)))
+                    loss = beta * kl_to_standard_normal(*goal) + info_nce(agent.goal_critic, sample(goal), z_goal_state)
+                    step(goal_optimizer, loss)
             with torch.no_grad():
                 # Rewards are 1 exactly where the step reached the goal, which is terminal.
                 target_values = torch.from_numpy(r) + gamma * (1.0 - torch.from_numpy(r)) * target(s2, g).max(1).values
-            q_taken = agent(s, g).gather(1, torch.from_numpy(a)[:, None]).squeeze(1)
-            loss = F.smooth_l1_loss(q_taken, target_values)
-            optimizer.zero_grad()
-            loss.backward()
-            for p in agent.parameters():
-                torch.nn.utils.clip_grad_norm_([p], max_grad_norm)
-            optimizer.step()
+            z = sample(agent.phi(g)) if pi_goal else agent.phi(g)[0]
+            q_taken = agent.q(agent.kappa(s)[0], z).gather(1, torch.from_numpy(a)[:, None]).squeeze(1)
+            step(optimizer, F.smooth_l1_loss(q_taken, target_values))
             updates += 1
         if env_steps // target_interval > before // target_interval:
             target.load_state_dict(agent.state_dict())
@@ -222,6 +313,7 @@ def main():
             interval_start, interval_steps = time.perf_counter(), 0
     elapsed = time.perf_counter() - started
     summary = {
+        "method": args.method,
         "sps": env_steps / elapsed,
         "updates_per_second": updates / elapsed,
         "action_latency_ms": 1000 * act_seconds / (env_steps / num_envs),
