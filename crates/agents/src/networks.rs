@@ -9,7 +9,7 @@ use burn::module::{Module, Param};
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::activation::{relu, softplus};
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{Device, Int, Tensor, TensorData};
 use pigoal_envs::{GoalForm, ImageShape};
 
 /// Hidden width of every MLP layer and of the image features.
@@ -59,13 +59,53 @@ impl ConvTorso {
 
     /// `pixels`: [batch, H·W] in [0, 1].
     pub fn forward(&self, pixels: Tensor<2>) -> Tensor<2> {
-        let [batch, _] = pixels.dims();
-        let x = pixels.reshape([batch, 1, self.height, self.width]);
-        let x = relu(self.conv1.forward(x));
-        let x = relu(self.conv2.forward(x));
-        let x = relu(self.conv3.forward(x));
-        relu(self.linear.forward(x.flatten::<2>(1, 3)))
+        let input = Plane { height: self.height, width: self.width };
+        let (x, plane) = conv_by_matmul(&self.conv1, pixels, input);
+        let (x, plane) = conv_by_matmul(&self.conv2, relu(x), plane);
+        let (x, _) = conv_by_matmul(&self.conv3, relu(x), plane);
+        relu(self.linear.forward(relu(x)))
     }
+}
+
+/// The side lengths of one sample's feature maps, stored flat in NCHW order.
+#[derive(Clone, Copy, Debug)]
+struct Plane {
+    height: usize,
+    width: usize,
+}
+
+/// `conv`'s valid (unpadded) convolution of the flat NCHW rows `x`, as im2col and one matmul:
+/// the patches are gathered by a precomputed index, so that the backward pass is one matmul
+/// for the weights and a scatter-add for the input. The same function as `conv.forward`, but
+/// matmul-bound: burn-flex's direct convolutions took 40% of a DQN run's time on these small
+/// images (perf), more than all its matmuls.
+fn conv_by_matmul(conv: &Conv2d, x: Tensor<2>, input: Plane) -> (Tensor<2>, Plane) {
+    let [batch, _] = x.dims();
+    let [out_channels, channels, kh, kw] = conv.weight.dims();
+    let [sy, sx] = conv.stride;
+    let output = Plane { height: (input.height - kh) / sy + 1, width: (input.width - kw) / sx + 1 };
+    let positions = output.height * output.width;
+    let patch = channels * kh * kw;
+    let mut index = Vec::with_capacity(positions * patch);
+    for oy in 0..output.height {
+        for ox in 0..output.width {
+            for c in 0..channels {
+                for ky in 0..kh {
+                    let row = (c * input.height + oy * sy + ky) * input.width + ox * sx;
+                    index.extend((row..row + kw).map(|i| i as i64));
+                }
+            }
+        }
+    }
+    let index = Tensor::<1, Int>::from_data(TensorData::new(index, [positions * patch]), &x.device());
+    let patches = x.select(1, index).reshape([batch * positions, patch]);
+    let weight = conv.weight.val().reshape([out_channels, patch]).transpose();
+    let mut y = patches.matmul(weight);
+    if let Some(bias) = &conv.bias {
+        y = y + bias.val().unsqueeze_dim(0);
+    }
+    let nchw = y.reshape([batch, positions, out_channels]).swap_dims(1, 2);
+    (nchw.reshape([batch, out_channels * positions]), output)
 }
 
 /// Two hidden layers for vector inputs (sentence embeddings).
@@ -198,5 +238,46 @@ impl BilinearCritic {
     /// Scores [batch, batch]: entry (i, j) = a_iᵀ W b_j.
     pub fn scores(&self, anchors: Tensor<2>, candidates: Tensor<2>) -> Tensor<2> {
         anchors.matmul(self.weight.val()).matmul(candidates.transpose())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// burn's own Conv2d layers, for comparison.
+    fn by_conv2d(torso: &ConvTorso, pixels: Tensor<2>) -> Tensor<2> {
+        let [batch, _] = pixels.dims();
+        let x = pixels.reshape([batch, 1, torso.height, torso.width]);
+        let x = relu(torso.conv1.forward(x));
+        let x = relu(torso.conv2.forward(x));
+        let x = relu(torso.conv3.forward(x));
+        relu(torso.linear.forward(x.flatten::<2>(1, 3)))
+    }
+
+    fn max_difference(a: Tensor<2>, b: Tensor<2>) -> f32 {
+        (a - b).abs().max().into_scalar::<f32>()
+    }
+
+    #[test]
+    fn the_torso_by_matmul_equals_burns_conv2d_forward_and_backward() {
+        let device = Device::flex().autodiff();
+        // Not square, so that a height mixed up with a width shows.
+        let torso = ConvTorso::new(ImageShape { height: 48, width: 40 }, &device);
+        let values: Vec<f32> = (0..3 * 48 * 40).map(|i| ((i * 7919) % 256) as f32 / 255.0).collect();
+        let pixels = Tensor::<2>::from_data(TensorData::new(values, [3, 48 * 40]), &device);
+        let ours = torso.forward(pixels.clone());
+        let burns = by_conv2d(&torso, pixels);
+        assert!(max_difference(ours.clone(), burns.clone()) < 1e-5);
+
+        let ours = ours.sum().backward();
+        let burns = burns.sum().backward();
+        for (name, weight) in [("conv1", &torso.conv1.weight), ("conv2", &torso.conv2.weight)] {
+            let (a, b) = (weight.grad(&ours).unwrap(), weight.grad(&burns).unwrap());
+            let [o, c, h, w] = a.dims();
+            let difference = max_difference(a.reshape([o, c * h * w]), b.reshape([o, c * h * w]));
+            assert!(difference < 1e-4, "{name}: gradients differ by {difference}");
+        }
+        assert_eq!(torso.conv1.weight.val().dims(), [32, 1, 8, 8], "the parameters keep Conv2d's shapes");
     }
 }
