@@ -6,10 +6,10 @@ encoder, Gaussian heads with d_z = 50, a 256-unit Q MLP on [z_s, z], bilinear cr
 start as the identity), PyTorch's default initialisation (which burn's equals), and pigoal's
 default hyper-parameters and update schedule (crates/agents/src/config.rs):
 
-  8 environments in lock step; Adam lr 1e-3, eps 1e-8; each parameter tensor's gradient clipped
+  8 environments in lock step; Adam lr 3e-4, eps 1e-8; each parameter tensor's gradient clipped
   to norm 10 (as burn clips); batch 32; replay 100,000 frames; learning starts at 500 steps;
   one update per 2 environment steps; target copy every 500 steps; ε from 1 to 0.05 over the
-  first 20% of the steps; γ 0.99; Huber loss (δ = 1); truncation is not terminal.
+  first 20% of the steps; γ 0.9; Huber loss (δ = 1); truncation is not terminal.
 
 PI-Goal (crates/agents/src/methods/pi_goal.rs) adds, on the same minibatch and before the TD
 update, each with its own Adam as pigoal's update round has:
@@ -225,8 +225,8 @@ def main():
     parser.add_argument("--no-eval", action="store_true", help="skip the evaluations (timing runs)")
     args = parser.parse_args()
 
-    num_envs, latent_dim, lr, batch, capacity = 8, 50, 1e-3, 32, 100_000
-    learning_starts, train_frequency, target_interval, gamma = 500, 2, 500, 0.99
+    num_envs, latent_dim, lr, batch, capacity = 8, 50, 3e-4, 32, 100_000
+    learning_starts, train_frequency, target_interval, gamma = 500, 2, 500, 0.9
     eps_start, eps_end, eps_fraction, max_grad_norm = 1.0, 0.05, 0.2, 10.0
     beta, goal_state_capacity = 0.01, 10_000
     pi_goal = args.method == "pi-goal"

@@ -112,15 +112,20 @@ pub struct AgentConfig {
     pub beta: f32,
     /// Weight of the KL term of the VAE baseline, beside its mean squared reconstruction error.
     pub vae_beta: f32,
-    /// Adam learning rate of every network. SB3 uses 1e-4 over millions of steps; the short
-    /// runs a 2-core CPU affords learn with 1e-3 (measured on Object Manipulation `tiny`).
+    /// Adam learning rate of every network. SB3 uses 1e-4 over millions of steps. 3e-4 with
+    /// γ = 0.9 learns every built-in benchmark in runs a 2-core CPU affords; 1e-3 learned Object
+    /// Manipulation but left DQN's greedy policy on Object Search `tiny` a constant action
+    /// (greedy success 0.29 against 0.90 at 12,500 steps, seed 0; README, "Defaults").
     pub learning_rate: f64,
     /// Adam ε. PyTorch's 1e-8; burn's default would be 1e-5.
     pub adam_epsilon: f32,
     /// Gradient clipping by norm, as SB3's max_grad_norm = 10. burn clips each parameter
     /// tensor's gradient to this norm, not the global norm of all of them.
     pub max_grad_norm: f32,
-    /// Discount factor γ.
+    /// Discount factor γ. 0.9: goals lie 5 to 30 steps away, so that at 0.99 the values of an
+    /// action and its neighbours differ by about 1% (the mean gap between the best and the
+    /// second-best action of Q* on Object Search `tiny` is 0.0017), less than a network's
+    /// error; at 0.9 the gaps are ten times as large (README, "Defaults").
     pub gamma: f32,
     /// Minibatch size of every loss, and the number of InfoNCE candidates. 32, as SB3's DQN:
     /// an update's cost grows with it, and updates are what a CPU run spends its time on.
@@ -162,10 +167,10 @@ impl Default for AgentConfig {
             latent_dim: 50,
             beta: 0.01,
             vae_beta: 0.01,
-            learning_rate: 1e-3,
+            learning_rate: 3e-4,
             adam_epsilon: 1e-8,
             max_grad_norm: 10.0,
-            gamma: 0.99,
+            gamma: 0.9,
             batch_size: 32,
             replay_capacity: 100_000,
             goal_state_capacity: 10_000,

@@ -93,11 +93,11 @@ fn a_short_run_writes_its_resolved_config_and_one_metrics_row_per_interval() {
     assert!(String::from_utf8_lossy(&again.stderr).contains("add --resume"));
     assert_eq!(std::fs::read_to_string(run.join("metrics.csv")).unwrap(), metrics);
     // Resuming with another configuration is refused, naming the key; a finished run stays.
-    let other = [&args[..], &["--resume", "--set", "gamma=0.9"]].concat();
+    let other = [&args[..], &["--resume", "--set", "gamma=0.99"]].concat();
     let output = pigoal(&other, dir.path());
     assert_eq!(output.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(stderr.contains("belongs to a different config: its agent.gamma = 0.99"), "{stderr}");
+    assert!(stderr.contains("belongs to a different config: its agent.gamma = 0.9"), "{stderr}");
     let output = pigoal(&[&args[..], &["--resume"]].concat(), dir.path());
     assert!(output.status.success());
     assert_eq!(std::fs::read_to_string(run.join("metrics.csv")).unwrap(), metrics);
