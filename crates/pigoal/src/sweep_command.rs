@@ -2,6 +2,7 @@
 //! processes, or submitted to Slurm as one job array; `pigoal sweep status` says where each
 //! run stands, and `pigoal sweep task` is the step both launchers run for one run.
 
+use std::collections::BTreeMap;
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode, Stdio};
@@ -10,7 +11,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Subcommand, ValueEnum};
-use pigoal_experiment::slurm::{self, JobArray, SlurmOptions, Submission};
+use pigoal_experiment::slurm::{self, JobArray, SlurmOptions, Submission, TaskState};
 use pigoal_experiment::sweep::{
     PlannedRun, RunProgress, SlurmView, Standing, SweepDir, SweepSpec, parse_grid, parse_seeds, standing,
 };
@@ -312,17 +313,22 @@ fn submit_to_slurm(
 fn standings(sweep: &SweepDir, runs: &[PlannedRun]) -> Result<Vec<Standing>> {
     let submissions = slurm::read_submissions(sweep.path()).map_err(|e| anyhow!(e))?;
     let tasks = if submissions.is_empty() { None } else { Some(slurm::task_states(&submissions)?) };
-    Ok(runs
-        .iter()
+    Ok(standings_by(sweep, runs, tasks.as_ref()))
+}
+
+/// Where every run stands, given Slurm's task states (`None`: the status files alone).
+fn standings_by(
+    sweep: &SweepDir,
+    runs: &[PlannedRun],
+    tasks: Option<&BTreeMap<usize, TaskState>>,
+) -> Vec<Standing> {
+    runs.iter()
         .enumerate()
         .map(|(index, run)| {
-            let view = match &tasks {
-                Some(tasks) => SlurmView::Known(tasks.get(&index)),
-                None => SlurmView::Unknown,
-            };
+            let view = tasks.map_or(SlurmView::Unknown, |tasks| SlurmView::Known(tasks.get(&index)));
             standing(sweep.run_dir(run).read_status().as_ref(), view)
         })
-        .collect())
+        .collect()
 }
 
 /// `pigoal sweep status DIR`.
@@ -333,9 +339,7 @@ fn status(sweep: &SweepDir) -> Result<ExitCode> {
         Err(error) => {
             // Slurm cannot be asked: the status files still say most of it.
             eprintln!("note: {error:#}; the states below are the status files' alone");
-            runs.iter()
-                .map(|run| standing(sweep.run_dir(run).read_status().as_ref(), SlurmView::Unknown))
-                .collect()
+            standings_by(sweep, &runs, None)
         }
     };
     let width = runs.iter().map(|r| r.name.len()).max().unwrap_or(3).max(3);
