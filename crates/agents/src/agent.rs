@@ -14,6 +14,7 @@ use pigoal_envs::{EnvSpec, EpisodeRng, GoalBatch, GoalForm, ObservationBatch};
 
 use crate::augment::augment;
 use crate::config::{AgentConfig, Method};
+use crate::inputs::Inputs;
 use crate::methods::dqn::{self, Sampling, Transitions};
 use crate::methods::pi_goal::{self, Terms};
 use crate::methods::{NamedLoss, curl, ib, rad, vae};
@@ -61,9 +62,9 @@ impl AgentNets {
     }
 
     /// Greedy actions: argmax_a Q(μ_κ(s), μ_φ(g)), one batched forward pass.
-    pub fn greedy_actions(&self, observations: Tensor<2>, goals: Tensor<2>) -> Vec<usize> {
-        let z_s = self.policy_state_encoder().forward(observations).mean;
-        let z = self.goal_encoder_phi.forward(goals).mean;
+    pub fn greedy_actions(&self, observations: &Inputs, goals: &Inputs) -> Vec<usize> {
+        let z_s = observations.encode(self.policy_state_encoder()).mean;
+        let z = goals.encode(&self.goal_encoder_phi).mean;
         let actions = self.q_network.forward(z_s, z).argmax(1).into_data();
         actions.iter::<i64>().map(|a| a as usize).collect()
     }
@@ -239,14 +240,13 @@ impl Agent {
 
     /// Greedy actions for a batch (evaluation).
     pub fn greedy(&self, batch: &ObservationBatch) -> Vec<usize> {
-        let observations = pixels_to_tensor(batch.observations(), batch.num_envs(), &self.base_device);
+        let device = &self.base_device;
+        let observations = Inputs::from_pixels(batch.observations(), self.spec.observation.len(), device);
         let goals = match batch.goal_inputs() {
-            GoalBatch::Images(pixels) => pixels_to_tensor(pixels, batch.num_envs(), &self.base_device),
-            GoalBatch::Vectors(values) => {
-                floats(values.clone(), batch.num_envs(), self.spec.goal.len(), &self.base_device)
-            }
+            GoalBatch::Images(pixels) => Inputs::from_pixels(pixels, self.spec.goal.len(), device),
+            GoalBatch::Vectors(values) => Inputs::new(values, self.spec.goal.len(), device),
         };
-        self.nets().valid().greedy_actions(observations, goals)
+        self.nets().valid().greedy_actions(&observations, &goals)
     }
 
     /// φ(g) of each goal input of `goals` (one row each): the means and the standard
@@ -330,8 +330,8 @@ impl Agent {
             )));
         };
         let rows = states.len() / self.spec.observation.len();
-        let (s, next) =
-            (pixels_to_tensor(states, rows, &self.device), pixels_to_tensor(next_states, rows, &self.device));
+        let frames =
+            Inputs::from_pixels(&[states, next_states].concat(), self.spec.observation.len(), &self.device);
         let terms = Terms {
             beta: if self.method == Method::PiGoalNoInfomin { 0.0 } else { self.config.beta },
             infomax: self.method != Method::PiGoalNoInfomax,
@@ -340,7 +340,7 @@ impl Agent {
         let nets = nets.as_ref().expect("the networks are back after each update");
         let d_z = config.latent_dim;
         let losses =
-            pi_goal::state_bottleneck(nets, s, next, terms, || standard_normal(rng, rows, d_z, device));
+            pi_goal::state_bottleneck(nets, &frames, terms, || standard_normal(rng, rows, d_z, device));
         let total = losses.iter().map(|l| l.value.clone()).reduce(|a, b| a + b).expect("Eq. (3) has terms");
         let gradients = GradientsParams::from_grads(total.backward(), self.nets());
         let values = losses.into_iter().map(|l| (l.name, l.value.into_scalar::<f32>())).collect();
@@ -353,9 +353,9 @@ impl Agent {
     fn transition_tensors(&self) -> Transitions {
         let (rows, device, t) = (self.config.batch_size, &self.device, &self.transitions);
         Transitions {
-            states: floats(t.states.clone(), rows, self.spec.observation.len(), device),
-            next_states: floats(t.next_states.clone(), rows, self.spec.observation.len(), device),
-            goals: floats(t.goals.clone(), rows, self.spec.goal.len(), device),
+            states: Inputs::new(&t.states, self.spec.observation.len(), device),
+            next_states: Inputs::new(&t.next_states, self.spec.observation.len(), device),
+            goals: Inputs::new(&t.goals, self.spec.goal.len(), device),
             actions: Tensor::<2, Int>::from_data(TensorData::new(t.actions.clone(), [rows, 1]), device),
             rewards: Tensor::from_data(TensorData::new(t.rewards.clone(), [rows]), device),
             terminal: Tensor::from_data(TensorData::new(t.terminal.clone(), [rows]), device),
@@ -377,14 +377,9 @@ impl Agent {
         };
         match step {
             UpdateStep::StateBottleneck => {
-                let losses = pi_goal::state_bottleneck(
-                    nets,
-                    batch.states.clone(),
-                    batch.next_states.clone(),
-                    terms,
-                    || noise(rng, batch_size),
-                );
-                (losses, None)
+                let adjacent = [&transitions.states[..], &transitions.next_states[..]].concat();
+                let frames = Inputs::new(&adjacent, spec.observation.len(), device);
+                (pi_goal::state_bottleneck(nets, &frames, terms, || noise(rng, batch_size)), None)
             }
             UpdateStep::GoalBottleneck => {
                 if replay.goal_state_buffer().len() < 2 {
@@ -392,13 +387,12 @@ impl Agent {
                 }
                 replay.goal_state_buffer().sample(batch_size, rng, goal_states);
                 let pairs = goal_states.goal_states.len() / spec.observation.len();
-                let goals = floats(goal_states.goals.clone(), pairs, goal_len, device);
-                let states = floats(goal_states.goal_states.clone(), pairs, spec.observation.len(), device);
-                (pi_goal::goal_bottleneck(nets, goals, states, terms, || noise(rng, pairs)), None)
+                let goals = Inputs::new(&goal_states.goals, goal_len, device);
+                let states = Inputs::new(&goal_states.goal_states, spec.observation.len(), device);
+                (pi_goal::goal_bottleneck(nets, &goals, &states, terms, || noise(rng, pairs)), None)
             }
             UpdateStep::Auxiliary if method == Method::Vae => {
-                let losses =
-                    vae::reconstruction(nets, batch.goals.clone(), config.vae_beta, noise(rng, batch_size));
+                let losses = vae::reconstruction(nets, &batch.goals, config.vae_beta, noise(rng, batch_size));
                 (losses, None)
             }
             UpdateStep::Auxiliary => {
@@ -420,8 +414,7 @@ impl Agent {
                 let rad_batch;
                 let batch = if method == Method::Rad {
                     let view = rad::td_goal_view(&transitions.goals, spec.goal, config, rng);
-                    rad_batch =
-                        Transitions { goals: floats(view, batch_size, goal_len, device), ..batch.clone() };
+                    rad_batch = Transitions { goals: Inputs::new(&view, goal_len, device), ..batch.clone() };
                     &rad_batch
                 } else {
                     batch
@@ -442,7 +435,7 @@ impl Agent {
                     });
                 let mut losses = vec![NamedLoss::new("td", td)];
                 if method == Method::Ib {
-                    losses.push(ib::goal_infomin(nets, batch.goals.clone(), config.beta));
+                    losses.push(ib::goal_infomin(nets, &batch.goals, config.beta));
                 }
                 (losses, Some(q_mean))
             }
@@ -546,12 +539,17 @@ mod tests {
         Tensor::random([rows, cols], Distribution::Uniform(0.0, 1.0), device)
     }
 
+    fn uniform_inputs(rows: usize, cols: usize, device: &Device) -> Inputs {
+        let values = uniform(rows, cols, device).into_data().try_to_vec::<f32>().unwrap();
+        Inputs::new(&values, cols, device)
+    }
+
     fn transitions(device: &Device) -> Transitions {
         let pixels = 36 * 36;
         Transitions {
-            states: uniform(BATCH, pixels, device),
-            next_states: uniform(BATCH, pixels, device),
-            goals: uniform(BATCH, pixels, device),
+            states: uniform_inputs(BATCH, pixels, device),
+            next_states: uniform_inputs(BATCH, pixels, device),
+            goals: uniform_inputs(BATCH, pixels, device),
             actions: Tensor::<2, Int>::from_data(TensorData::new(vec![0i64, 1, 2, 3], [BATCH, 1]), device),
             rewards: Tensor::from_data(TensorData::new(vec![1.0f32, 0.0, 0.0, 0.0], [BATCH]), device),
             terminal: Tensor::from_data(TensorData::new(vec![1.0f32, 0.0, 0.0, 0.0], [BATCH]), device),
@@ -590,10 +588,9 @@ mod tests {
     fn eq3_trains_only_psi() {
         let device = device();
         let nets = AgentNets::new(Method::PiGoal, &spec(), 8, &device);
-        let batch = transitions(&device);
         let terms = Terms { beta: 0.01, infomax: true };
-        let loss =
-            sum(pi_goal::state_bottleneck(&nets, batch.states, batch.next_states, terms, noise(&device)));
+        let frames = uniform_inputs(2 * BATCH, 36 * 36, &device);
+        let loss = sum(pi_goal::state_bottleneck(&nets, &frames, terms, noise(&device)));
         assert_eq!(trained_by(&nets, loss), ["psi"]);
     }
 
@@ -603,7 +600,7 @@ mod tests {
         let nets = AgentNets::new(Method::PiGoal, &spec(), 8, &device);
         let batch = transitions(&device);
         let terms = Terms { beta: 0.01, infomax: true };
-        let loss = sum(pi_goal::goal_bottleneck(&nets, batch.goals, batch.states, terms, noise(&device)));
+        let loss = sum(pi_goal::goal_bottleneck(&nets, &batch.goals, &batch.states, terms, noise(&device)));
         assert_eq!(trained_by(&nets, loss), ["phi"]);
     }
 

@@ -6,6 +6,7 @@
 //! - [`losses`]: KL, InfoNCE, Huber and the TD target;
 //! - [`methods`]: one file per method, with only its own losses;
 //! - [`replay`]: trajectories stored once, serving the TD loss, Eq. (3) and Eq. (4);
+//! - [`inputs`]: minibatches whose distinct inputs are encoded once;
 //! - [`agent`]: acting and learning on batches of goal-conditioned environments;
 //! - [`config`]: every hyper-parameter with its default and its reason;
 //! - [`snapshot`]: an agent's whole state, for checkpoints that resume exactly.
@@ -16,6 +17,7 @@
 pub mod agent;
 pub mod augment;
 pub mod config;
+pub mod inputs;
 pub mod losses;
 pub mod methods;
 pub mod networks;

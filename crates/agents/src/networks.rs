@@ -31,6 +31,14 @@ impl Gaussian {
     pub fn sample(&self, noise: Tensor<2>) -> Tensor<2> {
         self.mean.clone() + self.std.clone() * noise
     }
+
+    /// The `len` Gaussians from row `start` on.
+    pub fn rows(&self, start: usize, len: usize) -> Gaussian {
+        Gaussian {
+            mean: self.mean.clone().narrow(0, start, len),
+            std: self.std.clone().narrow(0, start, len),
+        }
+    }
 }
 
 /// The DQN ("Nature") convolutional torso: 32 8×8/4, 64 4×4/2, 64 3×3/1, then a linear layer.

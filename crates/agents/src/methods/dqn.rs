@@ -8,6 +8,7 @@
 use burn::tensor::{Int, Tensor};
 
 use crate::agent::AgentNets;
+use crate::inputs::Inputs;
 use crate::losses::{huber, td_target};
 use crate::networks::Gaussian;
 
@@ -21,9 +22,9 @@ pub struct Sampling {
 /// One minibatch of transitions as tensors.
 #[derive(Clone)]
 pub struct Transitions {
-    pub states: Tensor<2>,
-    pub next_states: Tensor<2>,
-    pub goals: Tensor<2>,
+    pub states: Inputs,
+    pub next_states: Inputs,
+    pub goals: Inputs,
     pub actions: Tensor<2, Int>,
     pub rewards: Tensor<1>,
     pub terminal: Tensor<1>,
@@ -44,23 +45,22 @@ pub fn td_loss(
     double_dqn: bool,
     mut noise: impl FnMut() -> Tensor<2>,
 ) -> (Tensor<1>, Tensor<1>) {
-    let z_s =
-        represent(online.policy_state_encoder().forward(batch.states.clone()), sampling.state, &mut noise);
-    let z = represent(online.goal_encoder_phi.forward(batch.goals.clone()), sampling.goal, &mut noise);
+    let z_s = represent(batch.states.encode(online.policy_state_encoder()), sampling.state, &mut noise);
+    let z = represent(batch.goals.encode(&online.goal_encoder_phi), sampling.goal, &mut noise);
     let q_taken =
         online.q_network.forward(z_s, z.clone()).gather(1, batch.actions.clone()).squeeze_dim::<1>(1);
 
     let next_values = {
-        let goals = batch.goals.clone().detach();
-        let next_states = batch.next_states.clone().detach();
+        let goals = batch.goals.detach();
+        let next_states = batch.next_states.detach();
         let target_q = target.q_network.forward(
-            target.policy_state_encoder().forward(next_states.clone()).mean,
-            target.goal_encoder_phi.forward(goals.clone()).mean,
+            next_states.encode(target.policy_state_encoder()).mean,
+            goals.encode(&target.goal_encoder_phi).mean,
         );
         let values = if double_dqn {
             let online_q = online.q_network.forward(
-                online.policy_state_encoder().forward(next_states).mean,
-                online.goal_encoder_phi.forward(goals).mean,
+                next_states.encode(online.policy_state_encoder()).mean,
+                goals.encode(&online.goal_encoder_phi).mean,
             );
             target_q.gather(1, online_q.argmax(1))
         } else {

@@ -14,6 +14,7 @@ use burn::tensor::Tensor;
 
 use super::NamedLoss;
 use crate::agent::AgentNets;
+use crate::inputs::Inputs;
 use crate::losses::{info_nce, kl_to_standard_normal};
 
 /// Which terms of Eq. (3) and (4) are on.
@@ -23,22 +24,24 @@ pub struct Terms {
     pub infomax: bool,
 }
 
-/// Eq. (3) on the pairs (s_t, s_{t+1}): trains ψ and its critic.
+/// Eq. (3) on the pairs (s_t, s_{t+1}): trains ψ and its critic. `frames` holds every pair's
+/// s_t and then every pair's s_{t+1}, so that ψ encodes each distinct frame once.
 pub fn state_bottleneck(
     nets: &AgentNets,
-    states: Tensor<2>,
-    next_states: Tensor<2>,
+    frames: &Inputs,
     terms: Terms,
     mut noise: impl FnMut() -> Tensor<2>,
 ) -> Vec<NamedLoss> {
     let psi = nets.state_encoder_psi.as_ref().expect("PI-Goal has ψ");
-    let current = psi.forward(states);
+    let encoded = frames.encode(psi);
+    let pairs = frames.batch_len() / 2;
+    let current = encoded.rows(0, pairs);
     let mut losses =
         vec![NamedLoss::new("state_infomin", kl_to_standard_normal(&current).mul_scalar(terms.beta))];
     if terms.infomax {
         let critic = nets.state_critic.as_ref().expect("PI-Goal has a state critic");
         let z_s = current.sample(noise());
-        let z_next = psi.forward(next_states).sample(noise());
+        let z_next = encoded.rows(pairs, pairs).sample(noise());
         losses.push(NamedLoss::new("state_infomax", info_nce(critic, z_s, z_next)));
     }
     losses
@@ -47,19 +50,19 @@ pub fn state_bottleneck(
 /// Eq. (4) on the pairs (g, s_g): trains φ and its critic; ψ(s_g) is held fixed.
 pub fn goal_bottleneck(
     nets: &AgentNets,
-    goals: Tensor<2>,
-    goal_states: Tensor<2>,
+    goals: &Inputs,
+    goal_states: &Inputs,
     terms: Terms,
     mut noise: impl FnMut() -> Tensor<2>,
 ) -> Vec<NamedLoss> {
-    let goal = nets.goal_encoder_phi.forward(goals);
+    let goal = goals.encode(&nets.goal_encoder_phi);
     let mut losses =
         vec![NamedLoss::new("goal_infomin", kl_to_standard_normal(&goal).mul_scalar(terms.beta))];
     if terms.infomax {
         let psi = nets.state_encoder_psi.as_ref().expect("PI-Goal has ψ");
         let critic = nets.goal_critic.as_ref().expect("PI-Goal has a goal critic");
         let z = goal.sample(noise());
-        let z_goal_state = psi.forward(goal_states).sample(noise()).detach();
+        let z_goal_state = goal_states.encode(psi).sample(noise()).detach();
         losses.push(NamedLoss::new("goal_infomax", info_nce(critic, z, z_goal_state)));
     }
     losses

@@ -1,0 +1,189 @@
+//! Minibatches of network inputs, each distinct input stored and encoded once.
+//!
+//! A minibatch of these benchmarks repeats its inputs: 32 transitions sampled from a replay of
+//! a few goals share a handful of goal images, and small state spaces repeat frames. The
+//! encoders are most of an update's work, so [`Inputs::encode`] runs an encoder on the
+//! distinct rows only and hands each row of the batch its row's output. That is the same
+//! function with the same gradients (the outputs' gradients add up over the repeats, as the
+//! encoder's own gradient sums would), found from the inputs' contents: the agent learns
+//! nothing about the goal space from it.
+
+use std::collections::HashMap;
+
+use burn::tensor::{Device, Int, Tensor, TensorData};
+
+use crate::networks::{Gaussian, GaussianEncoder};
+
+/// A batch of network inputs, one row each, held as its distinct rows and which of them each
+/// row of the batch is.
+#[derive(Clone, Debug)]
+pub struct Inputs {
+    /// The distinct rows, in the order of their first occurrence.
+    distinct: Tensor<2>,
+    /// For each row of the batch, its distinct row; `None` where every row is distinct, so
+    /// that `distinct` is the batch itself.
+    rows: Option<Tensor<1, Int>>,
+}
+
+impl Inputs {
+    /// The batch of `values`, `cols` per row, with rows of equal bits stored once.
+    pub fn new(values: &[f32], cols: usize, device: &Device) -> Self {
+        assert!(
+            cols > 0 && values.len().is_multiple_of(cols),
+            "{} values are not rows of {cols}",
+            values.len()
+        );
+        let (first_rows, rows) = distinct_rows(values, cols);
+        let batch = values.len() / cols;
+        if first_rows.len() == batch {
+            let distinct = Tensor::from_data(TensorData::new(values.to_vec(), [batch, cols]), device);
+            return Self { distinct, rows: None };
+        }
+        let distinct_values: Vec<f32> =
+            first_rows.iter().flat_map(|&row| &values[row * cols..][..cols]).copied().collect();
+        Self {
+            distinct: Tensor::from_data(TensorData::new(distinct_values, [first_rows.len(), cols]), device),
+            rows: Some(Tensor::from_data(TensorData::new(rows, [batch]), device)),
+        }
+    }
+
+    /// `pixels` (`u8`, `cols` per row) as network input in [0, 1].
+    pub fn from_pixels(pixels: &[u8], cols: usize, device: &Device) -> Self {
+        let values: Vec<f32> = pixels.iter().map(|&p| p as f32 / 255.0).collect();
+        Self::new(&values, cols, device)
+    }
+
+    /// How many rows the batch has.
+    pub fn batch_len(&self) -> usize {
+        self.rows.as_ref().map_or(self.distinct_len(), |rows| rows.dims()[0])
+    }
+
+    /// How many distinct rows the batch has.
+    pub fn distinct_len(&self) -> usize {
+        self.distinct.dims()[0]
+    }
+
+    /// The whole batch, row by row.
+    pub fn batch(&self) -> Tensor<2> {
+        self.expand(self.distinct.clone())
+    }
+
+    /// `encoder` on every row of the batch, computed once per distinct row.
+    pub fn encode(&self, encoder: &GaussianEncoder) -> Gaussian {
+        let Gaussian { mean, std } = encoder.forward(self.distinct.clone());
+        Gaussian { mean: self.expand(mean), std: self.expand(std) }
+    }
+
+    /// The same inputs outside the autodiff graph.
+    pub fn detach(&self) -> Self {
+        Self { distinct: self.distinct.clone().detach(), rows: self.rows.clone() }
+    }
+
+    /// One row of the batch per row of `per_distinct`, which has one per distinct row.
+    fn expand(&self, per_distinct: Tensor<2>) -> Tensor<2> {
+        match &self.rows {
+            Some(rows) => per_distinct.select(0, rows.clone()),
+            None => per_distinct,
+        }
+    }
+}
+
+/// The first row of each distinct row of `values` (equal bits), and each row's distinct index.
+fn distinct_rows(values: &[f32], cols: usize) -> (Vec<usize>, Vec<i64>) {
+    let mut first_rows: Vec<usize> = Vec::new();
+    let mut by_hash: HashMap<u64, Vec<usize>> = HashMap::new();
+    let mut rows = Vec::with_capacity(values.len() / cols);
+    let row_at = |row: usize| &values[row * cols..][..cols];
+    for (row, row_values) in values.chunks_exact(cols).enumerate() {
+        let candidates = by_hash.entry(bits_hash(row_values)).or_default();
+        let same = candidates.iter().copied().find(|&d| same_bits(row_at(first_rows[d]), row_values));
+        let index = same.unwrap_or_else(|| {
+            first_rows.push(row);
+            candidates.push(first_rows.len() - 1);
+            first_rows.len() - 1
+        });
+        rows.push(index as i64);
+    }
+    (first_rows, rows)
+}
+
+/// A fast multiplicative hash of the values' bits; equal bits give equal hashes.
+fn bits_hash(values: &[f32]) -> u64 {
+    values.iter().fold(0xcbf2_9ce4_8422_2325, |hash: u64, value| {
+        (hash.rotate_left(5) ^ u64::from(value.to_bits())).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+fn same_bits(a: &[f32], b: &[f32]) -> bool {
+    a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+#[cfg(test)]
+mod tests {
+    use burn::module::Module;
+    use pigoal_envs::{GoalForm, ImageShape};
+
+    use super::*;
+
+    fn max_difference(a: Tensor<2>, b: Tensor<2>) -> f32 {
+        (a - b).abs().max().into_scalar::<f32>()
+    }
+
+    #[test]
+    fn rows_with_equal_bits_are_stored_once_in_order_of_first_occurrence() {
+        let values = [1.0, 2.0, 3.0, 4.0, 1.0, 2.0, 0.0, -0.0, 3.0, 4.0];
+        let (first_rows, rows) = distinct_rows(&values, 2);
+        assert_eq!(first_rows, vec![0, 1, 3]); // 0.0 and -0.0 differ in their bits
+        assert_eq!(rows, vec![0, 1, 0, 2, 1]);
+        let device = Device::flex();
+        let inputs = Inputs::new(&values, 2, &device);
+        assert_eq!(inputs.distinct_len(), 3);
+        assert_eq!(inputs.batch().into_data().try_to_vec::<f32>().unwrap(), values.to_vec());
+        assert_eq!(Inputs::new(&values[..4], 2, &device).distinct_len(), 2);
+    }
+
+    /// Encoding the distinct rows gives the batch's outputs and the encoder's gradients of
+    /// encoding every row.
+    #[test]
+    fn encoding_distinct_rows_gives_the_outputs_and_gradients_of_the_whole_batch() {
+        let device = Device::flex().autodiff();
+        let shape = ImageShape { height: 40, width: 36 };
+        let encoder = GaussianEncoder::new(GoalForm::Image(shape), 8, &device);
+        let image = |k: usize| (0..shape.len()).map(move |i| ((i * 7919 + k * 104_729) % 256) as f32 / 255.0);
+        let values: Vec<f32> = [0, 1, 0, 0, 2, 1].iter().flat_map(|&k| image(k)).collect();
+        let inputs = Inputs::new(&values, shape.len(), &device);
+        assert_eq!(inputs.distinct_len(), 3);
+
+        let ours = inputs.encode(&encoder);
+        let whole = encoder.forward(inputs.batch());
+        assert!(max_difference(ours.mean.clone(), whole.mean.clone()) < 1e-6);
+        assert!(max_difference(ours.std.clone(), whole.std.clone()) < 1e-6);
+
+        // A loss that weighs the rows differently, so that each repeat's gradient counts.
+        let weights =
+            Tensor::<2>::from_data(TensorData::new((1..=6).map(|w| w as f32).collect(), [6, 1]), &device);
+        let loss = |g: Gaussian| (g.mean * weights.clone()).sum() + g.std.sum();
+        let (mut ours, mut whole) = (loss(ours).backward(), loss(whole).backward());
+        let grads = |grads: &mut _| burn::optim::GradientsParams::from_module(grads, &encoder);
+        let (ours, whole) = (grads(&mut ours), grads(&mut whole));
+        let mut compared = 0;
+        encoder.visit(&mut CompareGrads { ours: &ours, whole: &whole, compared: &mut compared });
+        assert!(compared >= 10, "every parameter's gradient is compared, {compared} were");
+    }
+
+    struct CompareGrads<'a> {
+        ours: &'a burn::optim::GradientsParams,
+        whole: &'a burn::optim::GradientsParams,
+        compared: &'a mut usize,
+    }
+
+    impl burn::module::ModuleVisitor for CompareGrads<'_> {
+        fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
+            let (a, b) = (self.ours.get::<D>(param.id).unwrap(), self.whole.get::<D>(param.id).unwrap());
+            let scale = b.clone().abs().max().into_scalar::<f32>().max(1.0);
+            let difference = (a - b).abs().max().into_scalar::<f32>();
+            assert!(difference <= 1e-4 * scale, "a gradient differs by {difference} (scale {scale})");
+            *self.compared += 1;
+        }
+    }
+}
