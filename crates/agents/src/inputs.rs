@@ -107,9 +107,10 @@ fn distinct_rows(values: &[f32], cols: usize) -> (Vec<usize>, Vec<i64>) {
     (first_rows, rows)
 }
 
-/// A fast multiplicative hash of the values' bits; equal bits give equal hashes.
+/// A fast multiplicative hash of every fourth value's bits; equal rows give equal hashes, and
+/// rows that collide are told apart by their whole contents.
 fn bits_hash(values: &[f32]) -> u64 {
-    values.iter().fold(0xcbf2_9ce4_8422_2325, |hash: u64, value| {
+    values.iter().step_by(4).fold(0xcbf2_9ce4_8422_2325, |hash: u64, value| {
         (hash.rotate_left(5) ^ u64::from(value.to_bits())).wrapping_mul(0x0100_0000_01b3)
     })
 }
@@ -131,13 +132,14 @@ mod tests {
 
     #[test]
     fn rows_with_equal_bits_are_stored_once_in_order_of_first_occurrence() {
-        let values = [1.0, 2.0, 3.0, 4.0, 1.0, 2.0, 0.0, -0.0, 3.0, 4.0];
+        // Row 5 hashes as row 0 does (the hash reads every fourth value) but differs.
+        let values = [1.0, 2.0, 3.0, 4.0, 1.0, 2.0, 0.0, -0.0, 3.0, 4.0, 1.0, 5.0];
         let (first_rows, rows) = distinct_rows(&values, 2);
-        assert_eq!(first_rows, vec![0, 1, 3]); // 0.0 and -0.0 differ in their bits
-        assert_eq!(rows, vec![0, 1, 0, 2, 1]);
+        assert_eq!(first_rows, vec![0, 1, 3, 5]); // 0.0 and -0.0 differ in their bits
+        assert_eq!(rows, vec![0, 1, 0, 2, 1, 3]);
         let device = Device::flex();
         let inputs = Inputs::new(&values, 2, &device);
-        assert_eq!(inputs.distinct_len(), 3);
+        assert_eq!((inputs.distinct_len(), inputs.batch_len()), (4, 6));
         assert_eq!(inputs.batch().into_data().try_to_vec::<f32>().unwrap(), values.to_vec());
         assert_eq!(Inputs::new(&values[..4], 2, &device).distinct_len(), 2);
     }
