@@ -594,6 +594,42 @@ mod tests {
         assert_eq!(trained_by(&nets, loss), ["psi"]);
     }
 
+    /// Eq. (3) on one batch of frames (the s_t, then the s_{t+1}) is the loss of encoding
+    /// each half apart: every s_t meets its own successor, also where frames repeat.
+    #[test]
+    fn eq3_pairs_each_frame_with_its_own_successor() {
+        let device = device();
+        let nets = AgentNets::new(Method::PiGoal, &spec(), 8, &device);
+        let pixels = 36 * 36;
+        // One trajectory of five frames: pair i is (frame i, frame i + 1), so frames repeat.
+        let trajectory = uniform(BATCH + 1, pixels, &device);
+        let (states, next) = (trajectory.clone().narrow(0, 0, BATCH), trajectory.narrow(0, 1, BATCH));
+        let values =
+            Tensor::cat(vec![states.clone(), next.clone()], 0).into_data().try_to_vec::<f32>().unwrap();
+        let frames = Inputs::new(&values, pixels, &device);
+        assert_eq!(frames.distinct_len(), BATCH + 1);
+
+        let noises = [uniform(BATCH, 8, &device), uniform(BATCH, 8, &device)];
+        let mut drawn = noises.iter().cloned();
+        let terms = Terms { beta: 0.01, infomax: true };
+        let losses = pi_goal::state_bottleneck(&nets, &frames, terms, || drawn.next().unwrap());
+
+        let psi = nets.state_encoder_psi.as_ref().unwrap();
+        let current = psi.forward(states);
+        let expected = [
+            crate::losses::kl_to_standard_normal(&current).mul_scalar(0.01),
+            crate::losses::info_nce(
+                nets.state_critic.as_ref().unwrap(),
+                current.sample(noises[0].clone()),
+                psi.forward(next).sample(noises[1].clone()),
+            ),
+        ];
+        for (loss, expected) in losses.into_iter().zip(expected) {
+            let (ours, theirs) = (loss.value.into_scalar::<f32>(), expected.into_scalar::<f32>());
+            assert!((ours - theirs).abs() < 1e-5, "{}: {ours} vs {theirs}", loss.name);
+        }
+    }
+
     #[test]
     fn eq4_trains_only_phi_with_psi_held_fixed() {
         let device = device();
