@@ -1,26 +1,37 @@
-"""CleanRL-style PyTorch DQN and PI-Goal, the same agents as pigoal's `dqn` and `pi-goal`
-methods, on a `pigoal env export`.
+"""CleanRL-style PyTorch DQN with the goal representations of pigoal's ten methods, on a
+`pigoal env export`: a second implementation, written from the paper and the baselines'
+papers, for speed comparisons (bench/compare.sh), learning curves (bench/learning-compare.sh)
+and the numerics check of every method's losses and gradients (bench/reference/numerics.py).
 
-A speed peer and a second implementation: the same networks (Nature CNN or a 2-layer MLP per
-encoder, Gaussian heads with d_z = 50, a 256-unit Q MLP on [z_s, z], bilinear critics that
-start as the identity), PyTorch's default initialisation (which burn's equals), and pigoal's
-default hyper-parameters and update schedule (crates/agents/src/config.rs):
+The agents are pigoal's (crates/agents): the same networks (Nature CNN or a 2-layer MLP per
+encoder, Gaussian heads, a 256-unit Q MLP on [z_s, z], bilinear critics that start as the
+identity), PyTorch's default initialisation (which burn's equals), and pigoal's default
+hyper-parameters and schedule (crates/agents/src/config.rs):
 
   8 environments in lock step; Adam lr 3e-4, eps 1e-8; each parameter tensor's gradient clipped
   to norm 10 (as burn clips); batch 32; replay 100,000 frames; learning starts at 500 steps;
-  one update per 2 environment steps; target copy every 500 steps; ε from 1 to 0.05 over the
-  first 20% of the steps; γ 0.9; Huber loss (δ = 1); truncation is not terminal.
+  one round of updates per 2 environment steps; target copy every 500 steps; ε from 1 to 0.05
+  over the first 20% of the steps; γ 0.9; Huber loss (δ = 1); truncation is not terminal.
 
-PI-Goal (crates/agents/src/methods/pi_goal.rs) adds, on the same minibatch and before the TD
-update, each with its own Adam as pigoal's update round has:
+A round sums the method's losses and takes one backward pass and one Adam step over every
+network (pigoal's crates/agents/src/methods/mod.rs says why). The methods:
 
-  Eq. (3)  β KL(ψ(s) ‖ N(0, I)) + InfoNCE(z_s, z_{s'}),  z_s ~ ψ(s), z_{s'} ~ ψ(s')  (ψ, critic)
-  Eq. (4)  β KL(φ(g) ‖ N(0, I)) + InfoNCE(z, z_{s_g}),   z ~ φ(g), z_{s_g} ~ ψ(s_g) held fixed
-           on up to 32 distinct (g, s_g) pairs of a 10,000-pair buffer of the goal inputs and
-           final observations of episodes that reached their goal  (φ, critic)
+  dqn      the TD loss, z = μ_φ(g)
+  rad      the TD loss on an augmented view of g (shift ±4 px for images, ×U(0.6, 1.4) for
+           vectors), online and target alike
+  ib       the TD loss on z ~ φ(g), + β_IB KL(φ(g) ‖ N(0, I)), β_IB = 1e-4
+  vae      the TD loss, + the negative ELBO of g: a Gaussian likelihood summed over g's
+           dimensions with the calibrated variance σ² = the batch's mean squared error (held
+           fixed), + β_vae KL, β_vae = 1
+  curl     the TD loss, + InfoNCE between φ(aug₁ g) and a momentum key encoder's φ_key(aug₂ g)
+           (k ← 0.95 k + 0.05 q after each step) with a bilinear critic
+  pi-goal  Eq. (3) β KL(ψ(s)) + InfoNCE(z_s, z_{s'}) on ψ; Eq. (4) β KL(φ(g)) +
+           InfoNCE(z, ψ(s_g) held fixed) on (g, s_g) pairs of reached goals; the TD loss on
+           z ~ φ(g); β = 0.01. Variants: -shared (the policy's state encoder is ψ), -mean (TD on
+           μ_φ), -no-infomin (no KL terms), -no-infomax (no InfoNCE terms).
 
-with β = 0.01; the TD loss then samples z ~ φ(g) (the policy acts on φ's and κ's means, as the
-target network does).
+Every InfoNCE masks the candidates whose anchor or positive input equals the anchor's own
+(false negatives: copies of the same goal, goal state or frame).
 
 It differs from pigoal in what cannot matter for speed or for the learning curve in
 distribution: its own generators (numpy, torch), and a replay memory of plain transition
@@ -36,6 +47,7 @@ and peak resident memory.
 
 import argparse
 import json
+import math
 import os
 import resource
 import sys
@@ -52,7 +64,37 @@ from pigoal_env import GoalMdp, PigoalEnv, VecEnv  # noqa: E402
 
 HIDDEN = 256
 MIN_STD = 1e-4
+MASKED_SCORE = -1e9
+MIN_VARIANCE = 1e-8
+METHODS = ["pi-goal", "dqn", "vae", "rad", "curl", "ib",
+           "pi-goal-shared", "pi-goal-mean", "pi-goal-no-infomin", "pi-goal-no-infomax"]
 
+
+class Args:
+    """pigoal's defaults (crates/agents/src/config.rs)."""
+    num_envs = 8
+    latent_dim = 50
+    learning_rate = 3e-4
+    adam_epsilon = 1e-8
+    max_grad_norm = 10.0
+    gamma = 0.9
+    batch_size = 32
+    replay_capacity = 100_000
+    goal_state_capacity = 10_000
+    learning_starts = 500
+    train_frequency = 2
+    target_update_interval = 500
+    exploration_initial, exploration_final, exploration_fraction = 1.0, 0.05, 0.2
+    double_dqn = False
+    beta = 0.01
+    ib_beta = 1e-4
+    vae_beta = 1.0
+    curl_momentum = 0.05
+    augment_shift = 4
+    augment_amplitude = (0.6, 1.4)
+
+
+# --- networks ---------------------------------------------------------------------------------
 
 class ConvTorso(nn.Module):
     """The DQN ("Nature") torso: 32 8×8/4, 64 4×4/2, 64 3×3/1, then a linear layer."""
@@ -93,7 +135,30 @@ class GaussianEncoder(nn.Module):
 
     def forward(self, x):
         out = self.head(self.torso(x))
-        return out[:, : self.latent_dim], F.softplus(out[:, self.latent_dim :]) + MIN_STD
+        return out[:, : self.latent_dim], F.softplus(out[:, self.latent_dim:]) + MIN_STD
+
+
+class QNetwork(nn.Module):
+    def __init__(self, latent_dim, num_actions):
+        super().__init__()
+        self.hidden = nn.Linear(2 * latent_dim, HIDDEN)
+        self.out = nn.Linear(HIDDEN, num_actions)
+
+    def forward(self, z_s, z):
+        return self.out(F.relu(self.hidden(torch.cat([z_s, z], 1))))
+
+
+class QNets(nn.Module):
+    """κ (ψ itself for pi-goal-shared), φ and Q: what every method trains by the TD loss."""
+
+    def __init__(self, obs_shape, goal_shape, num_actions, latent_dim):
+        super().__init__()
+        self.state_encoder = GaussianEncoder(obs_shape, latent_dim)
+        self.goal_encoder_phi = GaussianEncoder(goal_shape, latent_dim)
+        self.q_network = QNetwork(latent_dim, num_actions)
+
+    def forward(self, states, goals):
+        return self.q_network(self.state_encoder(states)[0], self.goal_encoder_phi(goals)[0])
 
 
 class Bilinear(nn.Module):
@@ -107,41 +172,215 @@ class Bilinear(nn.Module):
         return anchors @ self.weight @ candidates.T
 
 
-class Agent(nn.Module):
-    """κ (state encoder), φ (goal encoder) and Q, and for PI-Goal ψ with the two critics."""
-
-    def __init__(self, observation_shape, goal_shape, num_actions, latent_dim, pi_goal):
+class Decoder(nn.Module):
+    def __init__(self, latent_dim, goal_shape):
         super().__init__()
-        self.kappa = GaussianEncoder(observation_shape, latent_dim)
-        self.phi = GaussianEncoder(goal_shape, latent_dim)
-        self.q_hidden = nn.Linear(2 * latent_dim, HIDDEN)
-        self.q_out = nn.Linear(HIDDEN, num_actions)
-        if pi_goal:
-            self.psi = GaussianEncoder(observation_shape, latent_dim)
-            self.state_critic = Bilinear(latent_dim)
-            self.goal_critic = Bilinear(latent_dim)
+        self.hidden1 = nn.Linear(latent_dim, HIDDEN)
+        self.hidden2 = nn.Linear(HIDDEN, 2 * HIDDEN)
+        self.out = nn.Linear(2 * HIDDEN, int(np.prod(goal_shape)))
+        self.pixels = len(goal_shape) == 2
 
-    def q(self, z_s, z):
-        return self.q_out(F.relu(self.q_hidden(torch.cat([z_s, z], 1))))
+    def forward(self, z):
+        out = self.out(F.relu(self.hidden2(F.relu(self.hidden1(z)))))
+        return torch.sigmoid(out) if self.pixels else out
 
-    def forward(self, states, goals):
-        return self.q(self.kappa(states)[0], self.phi(goals)[0])
 
-    def rl_parameters(self):
-        return [p for m in (self.kappa, self.phi, self.q_hidden, self.q_out) for p in m.parameters()]
-
+# --- losses -----------------------------------------------------------------------------------
 
 def kl_to_standard_normal(mean, std):
     return 0.5 * (mean.pow(2) + std.pow(2) - 2.0 * std.log() - 1.0).sum(1).mean()
 
 
-def info_nce(critic, anchors, positives):
-    return -F.log_softmax(critic.scores(anchors, positives), 1).diagonal().mean()
+def row_ids(rows):
+    """Equal rows get equal ids."""
+    flat = np.ascontiguousarray(rows.reshape(len(rows), -1))
+    return np.unique(flat.view(np.dtype((np.void, flat.dtype.itemsize * flat.shape[1]))), return_inverse=True)[1].ravel()
 
 
-def sample(gaussian):
+def false_negatives(anchor_rows, positive_rows):
+    a, p = row_ids(anchor_rows), row_ids(positive_rows)
+    mask = (a[:, None] == a[None, :]) | (p[:, None] == p[None, :])
+    np.fill_diagonal(mask, False)
+    return torch.from_numpy(mask)
+
+
+def info_nce(critic, anchors, positives, mask):
+    scores = critic.scores(anchors, positives).masked_fill(mask, MASKED_SCORE)
+    return -F.log_softmax(scores, 1).diagonal().mean()
+
+
+def sample(gaussian, noise):
     mean, std = gaussian
-    return mean + std * torch.randn_like(mean)
+    return mean + std * noise
+
+
+def td_loss(args, online, target, batch, goals, sample_goal, draws):
+    z_s = online.state_encoder(batch["states"])[0]
+    phi = online.goal_encoder_phi(goals)
+    z = sample(phi, draws.normal(len(goals))) if sample_goal else phi[0]
+    q_taken = online.q_network(z_s, z).gather(1, batch["actions"][:, None]).squeeze(1)
+    with torch.no_grad():
+        target_q = target(batch["next_states"], goals)
+        if args.double_dqn:
+            next_values = target_q.gather(1, online(batch["next_states"], goals).argmax(1, keepdim=True)).squeeze(1)
+        else:
+            next_values = target_q.max(1).values
+        target_values = batch["rewards"] + args.gamma * (1.0 - batch["terminal"]) * next_values
+    return {"td": F.smooth_l1_loss(q_taken, target_values)}, q_taken.detach().mean()
+
+
+# --- methods: each one's networks and round of losses ----------------------------------------
+
+class Dqn(nn.Module):
+    def round_losses(self, args, online, target, batch, draws):
+        return td_loss(args, online, target, batch, batch["goals"], False, draws)
+
+
+class Rad(nn.Module):
+    def round_losses(self, args, online, target, batch, draws):
+        return td_loss(args, online, target, batch, draws.augmented_goals(), False, draws)
+
+
+class Ib(nn.Module):
+    def round_losses(self, args, online, target, batch, draws):
+        losses, q_mean = td_loss(args, online, target, batch, batch["goals"], True, draws)
+        losses["goal_infomin"] = args.ib_beta * kl_to_standard_normal(*online.goal_encoder_phi(batch["goals"]))
+        return losses, q_mean
+
+
+class Vae(nn.Module):
+    def __init__(self, args, online, goal_shape):
+        super().__init__()
+        self.decoder = Decoder(args.latent_dim, goal_shape)
+
+    def round_losses(self, args, online, target, batch, draws):
+        goals = batch["goals"]
+        posterior = online.goal_encoder_phi(goals)
+        reconstructed = self.decoder(sample(posterior, draws.normal(len(goals))))
+        squared_error = (reconstructed - goals).pow(2)
+        variance = squared_error.mean().detach().clamp_min(MIN_VARIANCE)
+        nll = squared_error.sum(1).mean() / (2 * variance) + goals.shape[1] * 0.5 * torch.log(2 * math.pi * variance)
+        losses, q_mean = td_loss(args, online, target, batch, goals, False, draws)
+        losses["reconstruction"] = nll
+        losses["vae_kl"] = args.vae_beta * kl_to_standard_normal(*posterior)
+        return losses, q_mean
+
+
+class Curl(nn.Module):
+    def __init__(self, args, online, goal_shape):
+        super().__init__()
+        self.critic = Bilinear(args.latent_dim)
+        self.key_encoder = GaussianEncoder(goal_shape, args.latent_dim).requires_grad_(False)
+        self.key_encoder.load_state_dict(online.goal_encoder_phi.state_dict())
+
+    def round_losses(self, args, online, target, batch, draws):
+        query_view, key_view = draws.augmented_goals(), draws.augmented_goals()
+        queries = online.goal_encoder_phi(query_view)[0]
+        with torch.no_grad():
+            keys = self.key_encoder(key_view)[0]
+        mask = false_negatives(batch["goals"].numpy(), batch["goals"].numpy())
+        losses, q_mean = td_loss(args, online, target, batch, batch["goals"], False, draws)
+        losses["curl_infonce"] = info_nce(self.critic, queries, keys, mask)
+        return losses, q_mean
+
+    @torch.no_grad()
+    def after_step(self, args, online):
+        for key, query in zip(self.key_encoder.parameters(), online.goal_encoder_phi.parameters()):
+            key.mul_(1.0 - args.curl_momentum).add_(args.curl_momentum * query)
+
+
+class PiGoal(nn.Module):
+    def __init__(self, args, online, obs_shape, variant):
+        super().__init__()
+        self.variant = variant
+        if variant != "shared":
+            self.state_encoder_psi = GaussianEncoder(obs_shape, args.latent_dim)
+        self.state_critic = Bilinear(args.latent_dim)
+        self.goal_critic = Bilinear(args.latent_dim)
+        self.infomin = variant != "no-infomin"
+        self.infomax = variant != "no-infomax"
+
+    def psi(self, online):
+        return online.state_encoder if self.variant == "shared" else self.state_encoder_psi
+
+    def state_bottleneck(self, args, online, states, next_states, draws):
+        """Eq. (3): β KL(ψ(s) ‖ N(0, I)) + InfoNCE(z_s, z_{s'})."""
+        losses = {}
+        current = self.psi(online)(states)
+        if self.infomin:
+            losses["state_infomin"] = args.beta * kl_to_standard_normal(*current)
+        if self.infomax:
+            z_s = sample(current, draws.normal(len(states)))
+            z_next = sample(self.psi(online)(next_states), draws.normal(len(states)))
+            mask = false_negatives(states.numpy(), next_states.numpy())
+            losses["state_infomax"] = info_nce(self.state_critic, z_s, z_next, mask)
+        return losses
+
+    def round_losses(self, args, online, target, batch, draws):
+        losses = self.state_bottleneck(args, online, batch["states"], batch["next_states"], draws)
+        pairs = draws.goal_state_pairs()
+        if pairs is not None:
+            # Eq. (4): β KL(φ(g) ‖ N(0, I)) + InfoNCE(z, z_{s_g}), ψ held fixed.
+            goals, goal_states = pairs
+            goal = online.goal_encoder_phi(goals)
+            if self.infomin:
+                losses["goal_infomin"] = args.beta * kl_to_standard_normal(*goal)
+            if self.infomax:
+                z = sample(goal, draws.normal(len(goals)))
+                with torch.no_grad():
+                    z_goal_state = sample(self.psi(online)(goal_states), draws.normal(len(goals)))
+                mask = false_negatives(goals.numpy(), goal_states.numpy())
+                losses["goal_infomax"] = info_nce(self.goal_critic, z, z_goal_state, mask)
+        td, q_mean = td_loss(args, online, target, batch, batch["goals"], self.variant != "mean", draws)
+        return {**td, **losses}, q_mean
+
+
+def build_method(name, args, online, obs_shape, goal_shape):
+    if name.startswith("pi-goal"):
+        return PiGoal(args, online, obs_shape, name[len("pi-goal-"):] or "full")
+    return {"dqn": lambda: Dqn(), "rad": lambda: Rad(), "ib": lambda: Ib(),
+            "vae": lambda: Vae(args, online, goal_shape), "curl": lambda: Curl(args, online, goal_shape)}[name]()
+
+
+def trained_parameters(online, method):
+    return [p for p in [*online.parameters(), *method.parameters()] if p.requires_grad]
+
+
+# --- training ---------------------------------------------------------------------------------
+
+def augment(goals, pixels, shape, args, rng):
+    """RAD's augmentations: shift ±`augment_shift` px with edges replicated, or ×U(lo, hi)."""
+    if not pixels:
+        return goals * rng.uniform(*args.augment_amplitude, size=(len(goals), 1)).astype(np.float32)
+    height, width = shape
+    out = np.empty_like(goals)
+    for i, image in enumerate(goals.reshape(-1, height, width)):
+        dx, dy = rng.integers(-args.augment_shift, args.augment_shift + 1, 2)
+        ys = np.clip(np.arange(height) + dy, 0, height - 1)
+        xs = np.clip(np.arange(width) + dx, 0, width - 1)
+        out[i] = image[ys][:, xs].reshape(-1)
+    return out
+
+
+class TrainingDraws:
+    """A round's random inputs: torch's generator for noise, numpy's for augmentation and
+    the goal-state buffer."""
+
+    def __init__(self, args, rng, goals, pixels, goal_shape, goal_states):
+        self.args, self.rng, self.goals, self.pixels = args, rng, goals, pixels
+        self.goal_shape, self.goal_states = goal_shape, goal_states
+
+    def normal(self, rows):
+        return torch.randn(rows, self.args.latent_dim)
+
+    def augmented_goals(self):
+        return torch.from_numpy(augment(self.goals.numpy(), self.pixels, self.goal_shape, self.args, self.rng))
+
+    def goal_state_pairs(self):
+        if self.goal_states is None or self.goal_states.size < 2:
+            return None
+        goals, states = self.goal_states.sample(self.rng, self.args.batch_size)
+        return as_input(goals, self.pixels), as_input(states, True)
 
 
 class GoalStateBuffer:
@@ -167,7 +406,7 @@ def as_input(array, pixels):
     return tensor.float().div_(255.0).flatten(1) if pixels else tensor.float()
 
 
-def evaluate(agent, mdp, episodes, num_envs, seed=0x00E7A15E):
+def evaluate(online, mdp, episodes, num_envs, seed=0x00E7A15E):
     """Greedy success on pigoal's evaluation episodes: `episodes` rounded up to cover every
     goal equally, episode k commanding goal k mod G, environment i running episodes i, i + N, …
     with starts from stream i of pigoal's evaluation seed."""
@@ -183,7 +422,7 @@ def evaluate(agent, mdp, episodes, num_envs, seed=0x00E7A15E):
             obs, _ = env.reset()
             while True:
                 with torch.no_grad():
-                    q = agent(as_input(obs["observation"][None], True), as_input(obs["goal"][None], goal_pixels))
+                    q = online(as_input(obs["observation"][None], True), as_input(obs["goal"][None], goal_pixels))
                 obs, _, terminated, truncated, _ = env.step(int(q.argmax(1)))
                 if terminated or truncated:
                     successes += int(terminated)
@@ -214,109 +453,94 @@ class Replay:
         return self.obs[index], self.next_obs[index], self.goals[index], self.actions[index], self.rewards[index]
 
 
+def clip_and_step(args, optimizer, parameters):
+    """Each tensor's gradient clipped to its own norm, as burn clips, then one Adam step."""
+    for p in parameters:
+        if p.grad is not None:
+            torch.nn.utils.clip_grad_norm_([p], args.max_grad_norm)
+    optimizer.step()
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--export", required=True)
-    parser.add_argument("--method", choices=["dqn", "pi-goal"], default="dqn")
+    parser.add_argument("--method", choices=METHODS, default="dqn")
     parser.add_argument("--steps", type=int, default=5000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--log-interval", type=int, default=1000)
     parser.add_argument("--eval-episodes", type=int, default=200)
     parser.add_argument("--no-eval", action="store_true", help="skip the evaluations (timing runs)")
-    args = parser.parse_args()
+    cli = parser.parse_args()
+    args = Args()
 
-    num_envs, latent_dim, lr, batch, capacity = 8, 50, 3e-4, 32, 100_000
-    learning_starts, train_frequency, target_interval, gamma = 500, 2, 500, 0.9
-    eps_start, eps_end, eps_fraction, max_grad_norm = 1.0, 0.05, 0.2, 10.0
-    beta, goal_state_capacity = 0.01, 10_000
-    pi_goal = args.method == "pi-goal"
-
-    torch.manual_seed(args.seed)
-    rng = np.random.default_rng(args.seed)
-    mdp = GoalMdp(args.export)
-    envs = VecEnv(mdp, num_envs, args.seed)
+    torch.manual_seed(cli.seed)
+    rng = np.random.default_rng(cli.seed)
+    mdp = GoalMdp(cli.export)
+    envs = VecEnv(mdp, args.num_envs, cli.seed)
     obs_shape, goal_shape = mdp.observations.shape[1:], mdp.goal_inputs.shape[1:]
     goal_pixels = mdp.goal_inputs.dtype == np.uint8
-    agent = Agent(obs_shape, goal_shape, mdp.num_actions, latent_dim, pi_goal)
-    target = Agent(obs_shape, goal_shape, mdp.num_actions, latent_dim, pi_goal)
-    target.load_state_dict(agent.state_dict())
-    adam = lambda params: torch.optim.Adam(params, lr=lr, eps=1e-8)  # noqa: E731
-    optimizer = adam(agent.rl_parameters())
-    if pi_goal:
-        state_optimizer = adam([*agent.psi.parameters(), *agent.state_critic.parameters()])
-        goal_optimizer = adam([*agent.phi.parameters(), *agent.goal_critic.parameters()])
-        goal_states = GoalStateBuffer(goal_state_capacity, obs_shape, goal_shape, mdp.goal_inputs.dtype)
-    replay = Replay(capacity, obs_shape, goal_shape, mdp.goal_inputs.dtype)
-
-    def step(opt, loss):
-        """One update: its own backward pass, each tensor's gradient clipped, its own Adam."""
-        agent.zero_grad(set_to_none=True)
-        loss.backward()
-        for p in agent.parameters():
-            if p.grad is not None:
-                torch.nn.utils.clip_grad_norm_([p], max_grad_norm)
-        opt.step()
+    online = QNets(obs_shape, goal_shape, mdp.num_actions, args.latent_dim)
+    target = QNets(obs_shape, goal_shape, mdp.num_actions, args.latent_dim)
+    target.load_state_dict(online.state_dict())
+    method = build_method(cli.method, args, online, obs_shape, goal_shape)
+    parameters = trained_parameters(online, method)
+    optimizer = torch.optim.Adam(parameters, lr=args.learning_rate, eps=args.adam_epsilon)
+    goal_states = GoalStateBuffer(args.goal_state_capacity, obs_shape, goal_shape, mdp.goal_inputs.dtype) \
+        if cli.method.startswith("pi-goal") else None
+    replay = Replay(args.replay_capacity, obs_shape, goal_shape, mdp.goal_inputs.dtype)
 
     observations, goals = envs.observations()
     recent, episodes, updates, env_steps = deque(maxlen=100), 0, 0, 0
     act_seconds, started, interval_start, interval_steps = 0.0, time.perf_counter(), time.perf_counter(), 0
-    while env_steps < args.steps:
-        epsilon = eps_start + min(env_steps / max(eps_fraction * args.steps, 1.0), 1.0) * (eps_end - eps_start)
+    while env_steps < cli.steps:
+        progress = min(env_steps / max(args.exploration_fraction * cli.steps, 1.0), 1.0)
+        epsilon = args.exploration_initial + progress * (args.exploration_final - args.exploration_initial)
         tic = time.perf_counter()
         with torch.no_grad():
-            greedy = agent(as_input(observations, True), as_input(goals, goal_pixels)).argmax(1).numpy()
+            greedy = online(as_input(observations, True), as_input(goals, goal_pixels)).argmax(1).numpy()
         act_seconds += time.perf_counter() - tic
-        explore = rng.random(num_envs) < epsilon
-        actions = np.where(explore, rng.integers(0, mdp.num_actions, num_envs), greedy)
+        explore = rng.random(args.num_envs) < epsilon
+        actions = np.where(explore, rng.integers(0, mdp.num_actions, args.num_envs), greedy)
         next_observations, next_goals, rewards, terminated, truncated, info = envs.step(actions)
-        for i in range(num_envs):
+        for i in range(args.num_envs):
             final = info["final_observation"][i]
             replay.add(observations[i], final if final is not None else next_observations[i], goals[i], actions[i], rewards[i])
-            if pi_goal and terminated[i]:
+            if goal_states is not None and terminated[i]:
                 goal_states.add(goals[i], final)
             if terminated[i] or truncated[i]:
                 episodes += 1
                 recent.append(bool(terminated[i]))
         observations, goals = next_observations, next_goals
-        before, env_steps = env_steps, env_steps + num_envs
-        interval_steps += num_envs
-        while updates < max(env_steps - learning_starts, 0) // train_frequency:
-            s, s2, g, a, r = replay.sample(rng, batch)
-            s, s2, g = as_input(s, True), as_input(s2, True), as_input(g, goal_pixels)
-            if pi_goal:
-                # Eq. (3): ψ on adjacent frames.
-                now, after = agent.psi(s), agent.psi(s2)
-                loss = beta * kl_to_standard_normal(*now) + info_nce(agent.state_critic, sample(now), sample(after))
-                step(state_optimizer, loss)
-                # Eq. (4): φ on reached goals' final frames, ψ held fixed.
-                if goal_states.size >= 2:
-                    gg, sg = goal_states.sample(rng, batch)
-                    goal = agent.phi(as_input(gg, goal_pixels))
-                    with torch.no_grad():
-                        z_goal_state = sample(agent.psi(as_input(sg, True)))
-                    loss = beta * kl_to_standard_normal(*goal) + info_nce(agent.goal_critic, sample(goal), z_goal_state)
-                    step(goal_optimizer, loss)
-            with torch.no_grad():
-                # Rewards are 1 exactly where the step reached the goal, which is terminal.
-                target_values = torch.from_numpy(r) + gamma * (1.0 - torch.from_numpy(r)) * target(s2, g).max(1).values
-            z = sample(agent.phi(g)) if pi_goal else agent.phi(g)[0]
-            q_taken = agent.q(agent.kappa(s)[0], z).gather(1, torch.from_numpy(a)[:, None]).squeeze(1)
-            step(optimizer, F.smooth_l1_loss(q_taken, target_values))
+        before, env_steps = env_steps, env_steps + args.num_envs
+        interval_steps += args.num_envs
+        while updates < max(env_steps - args.learning_starts, 0) // args.train_frequency:
+            s, s2, g, a, r = replay.sample(rng, args.batch_size)
+            reward = torch.from_numpy(r)
+            # Rewards are 1 exactly where the step reached the goal, which is terminal.
+            batch = {"states": as_input(s, True), "next_states": as_input(s2, True), "goals": as_input(g, goal_pixels),
+                     "actions": torch.from_numpy(a), "rewards": reward, "terminal": reward}
+            draws = TrainingDraws(args, rng, batch["goals"], goal_pixels, goal_shape, goal_states)
+            losses, _ = method.round_losses(args, online, target, batch, draws)
+            optimizer.zero_grad(set_to_none=True)
+            sum(losses.values()).backward()
+            clip_and_step(args, optimizer, parameters)
+            if hasattr(method, "after_step"):
+                method.after_step(args, online)
             updates += 1
-        if env_steps // target_interval > before // target_interval:
-            target.load_state_dict(agent.state_dict())
-        if env_steps // args.log_interval > before // args.log_interval or env_steps >= args.steps:
+        if env_steps // args.target_update_interval > before // args.target_update_interval:
+            target.load_state_dict(online.state_dict())
+        if env_steps // cli.log_interval > before // cli.log_interval or env_steps >= cli.steps:
             now = time.perf_counter()
-            evaluation = "" if args.no_eval else f" eval {evaluate(agent, mdp, args.eval_episodes, num_envs):.3f}"
+            evaluation = "" if cli.no_eval else f" eval {evaluate(online, mdp, cli.eval_episodes, args.num_envs):.3f}"
             print(f"steps {env_steps:>8} episodes {episodes:>6} train {sum(recent) / max(len(recent), 1):.3f}{evaluation} "
                   f"ε {epsilon:.3f} sps {interval_steps / (now - interval_start):.0f}", flush=True)
             interval_start, interval_steps = time.perf_counter(), 0
     elapsed = time.perf_counter() - started
     summary = {
-        "method": args.method,
+        "method": cli.method,
         "sps": env_steps / elapsed,
         "updates_per_second": updates / elapsed,
-        "action_latency_ms": 1000 * act_seconds / (env_steps / num_envs),
+        "action_latency_ms": 1000 * act_seconds / (env_steps / args.num_envs),
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "torch_threads": torch.get_num_threads(),
     }

@@ -7,110 +7,22 @@
 
 use serde::{Deserialize, Serialize};
 
-/// The methods of section V: PI-Goal, the five baselines and the four ablations.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Method {
-    /// PI-Goal: Eq. (3) for ψ, Eq. (4) for φ, DQN for φ, κ and Q (Algorithm 1).
-    PiGoal,
-    /// DQN alone: the goal encoder learns from the TD loss only.
-    Dqn,
-    /// VAE: the goal representation also reconstructs the goal input.
-    Vae,
-    /// RAD: the goal input is augmented in the TD loss.
-    Rad,
-    /// CURL: InfoNCE between two augmented views of the goal input, momentum key encoder.
-    Curl,
-    /// IB: KL of the goal representation to N(0, I) beside the TD loss.
-    Ib,
-    /// PI-Goal with a shared state encoder: the policy uses ψ in place of κ (Fig. 3b).
-    PiGoalShared,
-    /// PI-Goal (mean): the policy takes the mean of φ(g) (Fig. 6).
-    PiGoalMean,
-    /// PI-Goal without the infomin terms (β = 0) (Fig. 6).
-    PiGoalNoInfomin,
-    /// PI-Goal without the infomax terms (no InfoNCE) (Fig. 6).
-    PiGoalNoInfomax,
-}
-
-impl Method {
-    pub const ALL: [Method; 10] = [
-        Method::PiGoal,
-        Method::Dqn,
-        Method::Vae,
-        Method::Rad,
-        Method::Curl,
-        Method::Ib,
-        Method::PiGoalShared,
-        Method::PiGoalMean,
-        Method::PiGoalNoInfomin,
-        Method::PiGoalNoInfomax,
-    ];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Method::PiGoal => "pi-goal",
-            Method::Dqn => "dqn",
-            Method::Vae => "vae",
-            Method::Rad => "rad",
-            Method::Curl => "curl",
-            Method::Ib => "ib",
-            Method::PiGoalShared => "pi-goal-shared",
-            Method::PiGoalMean => "pi-goal-mean",
-            Method::PiGoalNoInfomin => "pi-goal-no-infomin",
-            Method::PiGoalNoInfomax => "pi-goal-no-infomax",
-        }
-    }
-
-    /// Parses a method name; the error names the accepted ones.
-    pub fn parse(name: &str) -> Result<Self, String> {
-        Method::ALL.into_iter().find(|m| m.name() == name).ok_or_else(|| {
-            let accepted: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
-            format!("unknown method '{name}' (accepted: {})", accepted.join(", "))
-        })
-    }
-
-    /// The names of the losses the method logs, in order.
-    pub fn loss_names(self) -> &'static [&'static str] {
-        match self {
-            Method::Dqn | Method::Rad => &["td"],
-            Method::Ib => &["td", "goal_infomin"],
-            Method::Vae => &["td", "reconstruction", "vae_kl"],
-            Method::Curl => &["td", "curl_infonce"],
-            Method::PiGoalNoInfomax => &["td", "state_infomin", "goal_infomin"],
-            _ => &["td", "state_infomin", "state_infomax", "goal_infomin", "goal_infomax"],
-        }
-    }
-
-    /// Whether the method learns the PI-Goal auxiliary encoder ψ.
-    pub fn is_pi_goal(self) -> bool {
-        matches!(
-            self,
-            Method::PiGoal
-                | Method::PiGoalShared
-                | Method::PiGoalMean
-                | Method::PiGoalNoInfomin
-                | Method::PiGoalNoInfomax
-        )
-    }
-}
-
-impl std::fmt::Display for Method {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
 /// The agent's hyper-parameters.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AgentConfig {
     /// d_z, the dimension of every representation. 50, as PI-SAC.
     pub latent_dim: usize,
-    /// β, the weight of the infomin terms of Eq. (3) and (4), and of IB's KL. 0.01, the
-    /// paper's best (Fig. 5) and PI-SAC's.
+    /// β, the weight of the infomin terms of Eq. (3) and (4) against their InfoNCE terms.
+    /// 0.01, the paper's best (Fig. 5) and PI-SAC's.
     pub beta: f32,
-    /// Weight of the KL term of the VAE baseline, beside its mean squared reconstruction error.
+    /// β_IB, the weight of IB's KL(φ(g) ‖ N(0, I)) against the TD loss (methods/ib.rs). The TD
+    /// loss of 0/1 rewards is about 1e-3, a thousandth of an InfoNCE, so PI-Goal's 0.01 would
+    /// collapse φ. 1e-4 puts β_IB KL at init (about 5 nats) below the TD loss; the tuning
+    /// of the study spans it.
+    pub ib_beta: f32,
+    /// β_vae, the weight of the VAE's KL against its summed Gaussian log-likelihood
+    /// (methods/vae.rs). 1: the evidence lower bound.
     pub vae_beta: f32,
     /// Adam learning rate of every network. SB3 uses 1e-4 over millions of steps. 3e-4 with
     /// γ = 0.9 learns every built-in benchmark in runs a 2-core CPU affords; 1e-3 learned Object
@@ -166,7 +78,8 @@ impl Default for AgentConfig {
         Self {
             latent_dim: 50,
             beta: 0.01,
-            vae_beta: 0.01,
+            ib_beta: 1e-4,
+            vae_beta: 1.0,
             learning_rate: 3e-4,
             adam_epsilon: 1e-8,
             max_grad_norm: 10.0,
@@ -224,11 +137,10 @@ impl AgentConfig {
         positive("adam_epsilon", self.adam_epsilon as f64)?;
         positive("max_grad_norm", self.max_grad_norm as f64)?;
         let non_negative = |value: f32| value.is_finite() && value >= 0.0;
-        if !non_negative(self.beta) || !non_negative(self.vae_beta) {
-            return Err(format!(
-                "beta = {} / vae_beta = {} cannot work: accepted 0 or more",
-                self.beta, self.vae_beta
-            ));
+        for (key, value) in [("beta", self.beta), ("ib_beta", self.ib_beta), ("vae_beta", self.vae_beta)] {
+            if !non_negative(value) {
+                return Err(format!("{key} = {value} cannot work: accepted 0 or more"));
+            }
         }
         if !(0.0..=1.0).contains(&self.gamma) || !(0.0..=1.0).contains(&self.curl_momentum) {
             return Err(format!(
@@ -252,20 +164,6 @@ impl AgentConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn method_names_round_trip_and_unknown_ones_list_the_accepted() {
-        for method in Method::ALL {
-            assert_eq!(Method::parse(method.name()), Ok(method));
-        }
-        let error = Method::parse("sac").unwrap_err();
-        assert!(
-            error.starts_with(
-                "unknown method 'sac' (accepted: pi-goal, dqn, vae, rad, curl, ib, pi-goal-shared"
-            ),
-            "{error}"
-        );
-    }
 
     #[test]
     fn epsilon_falls_linearly_to_its_final_value_over_the_exploration_fraction() {

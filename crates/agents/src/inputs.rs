@@ -20,8 +20,11 @@ use crate::networks::{Gaussian, GaussianEncoder};
 pub struct Inputs {
     /// The distinct rows, in the order of their first occurrence.
     distinct: Tensor<2>,
-    /// For each row of the batch, its distinct row; `None` where every row is distinct, so
-    /// that `distinct` is the batch itself.
+    /// The distinct rows' values, for [`Inputs::concat`].
+    distinct_values: Vec<f32>,
+    /// For each row of the batch, its distinct row.
+    ids: Vec<usize>,
+    /// `ids` as a tensor; `None` where every row is distinct, so that `distinct` is the batch.
     rows: Option<Tensor<1, Int>>,
 }
 
@@ -33,34 +36,46 @@ impl Inputs {
             "{} values are not rows of {cols}",
             values.len()
         );
-        let (first_rows, rows) = distinct_rows(values, cols);
+        let (first_rows, ids) = distinct_rows(values, cols);
         let batch = values.len() / cols;
-        if first_rows.len() == batch {
-            let distinct = Tensor::from_data(TensorData::new(values.to_vec(), [batch, cols]), device);
-            return Self { distinct, rows: None };
-        }
-        let distinct_values: Vec<f32> =
-            first_rows.iter().flat_map(|&row| &values[row * cols..][..cols]).copied().collect();
-        Self {
-            distinct: Tensor::from_data(TensorData::new(distinct_values, [first_rows.len(), cols]), device),
-            rows: Some(Tensor::from_data(TensorData::new(rows, [batch]), device)),
-        }
+        let distinct_values: Vec<f32> = if first_rows.len() == batch {
+            values.to_vec()
+        } else {
+            first_rows.iter().flat_map(|&row| &values[row * cols..][..cols]).copied().collect()
+        };
+        let distinct =
+            Tensor::from_data(TensorData::new(distinct_values.clone(), [first_rows.len(), cols]), device);
+        let rows = (first_rows.len() < batch).then(|| {
+            let ids: Vec<i64> = ids.iter().map(|&id| id as i64).collect();
+            Tensor::from_data(TensorData::new(ids, [batch]), device)
+        });
+        Self { distinct, distinct_values, ids, rows }
     }
 
     /// `pixels` (`u8`, `cols` per row) as network input in [0, 1].
     pub fn from_pixels(pixels: &[u8], cols: usize, device: &Device) -> Self {
-        let values: Vec<f32> = pixels.iter().map(|&p| p as f32 / 255.0).collect();
-        Self::new(&values, cols, device)
+        Self::new(&pixels_to_floats(pixels), cols, device)
+    }
+
+    /// The rows of `first`, then those of `second`, each distinct row stored once.
+    pub fn concat(first: &Inputs, second: &Inputs) -> Self {
+        let values: Vec<f32> = [first, second].iter().flat_map(|inputs| inputs.batch_values()).collect();
+        Self::new(&values, first.cols(), &first.distinct.device())
     }
 
     /// How many rows the batch has.
     pub fn batch_len(&self) -> usize {
-        self.rows.as_ref().map_or(self.distinct_len(), |rows| rows.dims()[0])
+        self.ids.len()
     }
 
     /// How many distinct rows the batch has.
     pub fn distinct_len(&self) -> usize {
         self.distinct.dims()[0]
+    }
+
+    /// For each row of the batch, the index of its distinct row: rows with equal ids are equal.
+    pub fn row_ids(&self) -> Vec<usize> {
+        self.ids.clone()
     }
 
     /// The whole batch, row by row.
@@ -76,7 +91,17 @@ impl Inputs {
 
     /// The same inputs outside the autodiff graph.
     pub fn detach(&self) -> Self {
-        Self { distinct: self.distinct.clone().detach(), rows: self.rows.clone() }
+        Self { distinct: self.distinct.clone().detach(), ..self.clone() }
+    }
+
+    fn cols(&self) -> usize {
+        self.distinct.dims()[1]
+    }
+
+    /// The batch's values, row by row, on the host.
+    fn batch_values(&self) -> impl Iterator<Item = f32> + '_ {
+        let cols = self.cols();
+        self.ids.iter().flat_map(move |&id| self.distinct_values[id * cols..][..cols].iter().copied())
     }
 
     /// One row of the batch per row of `per_distinct`, which has one per distinct row.
@@ -88,8 +113,13 @@ impl Inputs {
     }
 }
 
+/// Pixels as network input: `u8` scaled to [0, 1].
+pub fn pixels_to_floats(pixels: &[u8]) -> Vec<f32> {
+    pixels.iter().map(|&p| p as f32 / 255.0).collect()
+}
+
 /// The first row of each distinct row of `values` (equal bits), and each row's distinct index.
-fn distinct_rows(values: &[f32], cols: usize) -> (Vec<usize>, Vec<i64>) {
+fn distinct_rows(values: &[f32], cols: usize) -> (Vec<usize>, Vec<usize>) {
     let mut first_rows: Vec<usize> = Vec::new();
     let mut by_hash: HashMap<u64, Vec<usize>> = HashMap::new();
     let mut rows = Vec::with_capacity(values.len() / cols);
@@ -102,7 +132,7 @@ fn distinct_rows(values: &[f32], cols: usize) -> (Vec<usize>, Vec<i64>) {
             candidates.push(first_rows.len() - 1);
             first_rows.len() - 1
         });
-        rows.push(index as i64);
+        rows.push(index);
     }
     (first_rows, rows)
 }

@@ -4,11 +4,12 @@
 //!
 //! - [`networks`]: stochastic encoders κ, φ, ψ, the Q-network, decoders, critics;
 //! - [`losses`]: KL, InfoNCE, Huber and the TD target;
-//! - [`methods`]: one file per method, with only its own losses;
+//! - [`methods`]: one file per method, owning its networks and its round of updates;
 //! - [`replay`]: trajectories stored once, serving the TD loss, Eq. (3) and Eq. (4);
 //! - [`inputs`]: minibatches whose distinct inputs are encoded once;
 //! - [`agent`]: acting and learning on batches of goal-conditioned environments;
 //! - [`config`]: every hyper-parameter with its default and its reason;
+//! - [`numerics`]: one round of each method on fixed inputs, checked against PyTorch;
 //! - [`snapshot`]: an agent's whole state, for checkpoints that resume exactly.
 //!
 //! The agent sees what [`pigoal_envs::ObservationBatch`] carries — observations, goal inputs,
@@ -21,9 +22,11 @@ pub mod inputs;
 pub mod losses;
 pub mod methods;
 pub mod networks;
+pub mod numerics;
 pub mod replay;
 pub mod snapshot;
 
-pub use agent::{Agent, AgentError, AgentNets, UpdateStats};
-pub use config::{AgentConfig, Method};
+pub use agent::{Agent, AgentError, UpdateStats};
+pub use config::AgentConfig;
+pub use methods::Method;
 pub use snapshot::{AgentSnapshot, NamedTensor, SnapshotError};

@@ -1,11 +1,12 @@
 //! The loss terms shared by the methods, each a plain function of tensors.
 //!
 //! - the variational upper bound of an infomin term I(z; x): KL(N(μ, σ) ‖ N(0, I)) [34];
-//! - the InfoNCE lower bound of an infomax term I(a; b) [35], with a bilinear critic;
+//! - the InfoNCE lower bound of an infomax term I(a; b) [35], with a bilinear critic and its
+//!   false negatives masked;
 //! - DQN's temporal-difference loss (Huber) and its target.
 
 use burn::tensor::activation::log_softmax;
-use burn::tensor::{Int, Tensor};
+use burn::tensor::{Bool, Int, Tensor, TensorData};
 
 use crate::networks::{BilinearCritic, Gaussian};
 
@@ -17,13 +18,65 @@ pub fn kl_to_standard_normal(gaussian: &Gaussian) -> Tensor<1> {
     per_dim.sum_dim(1).mean().mul_scalar(0.5)
 }
 
-/// The InfoNCE loss: for each anchor a_i, cross-entropy of picking its own b_i among all b_j of
-/// the batch by the critic's scores. Minimising it maximises the InfoNCE bound
-/// I(a; b) ≥ log B − loss.
-pub fn info_nce(critic: &BilinearCritic, anchors: Tensor<2>, positives: Tensor<2>) -> Tensor<1> {
+/// The candidates of an InfoNCE batch that are positives in disguise: candidate j of anchor
+/// i (j ≠ i) whose anchor input or positive input is the same as pair i's (equal bits, by the
+/// rows' [`crate::inputs::Inputs::row_ids`]).
+///
+/// A minibatch of a few goals repeats its inputs: 32 pairs of 6 goals hold about five copies
+/// of each. Scored as negatives, copies of the anchor's own goal (or of its goal state, or of
+/// a frame's successor) would ask the critic to tell apart what is the same, rewarding
+/// whatever differs between the copies — an augmentation, the sampling noise. Every InfoNCE
+/// of pigoal (Eq. (3), Eq. (4), CURL) masks them out of the softmax, the same way, as
+/// supervised contrastive learning removes same-label candidates.
+pub struct FalseNegatives {
+    /// Row-major [batch × batch], true where candidate j is masked for anchor i.
+    mask: Vec<bool>,
+    batch: usize,
+}
+
+impl FalseNegatives {
+    pub fn new(anchor_ids: &[usize], positive_ids: &[usize]) -> Self {
+        assert_eq!(anchor_ids.len(), positive_ids.len(), "one positive per anchor");
+        let batch = anchor_ids.len();
+        let mut mask = vec![false; batch * batch];
+        for i in 0..batch {
+            for j in 0..batch {
+                mask[i * batch + j] =
+                    i != j && (anchor_ids[i] == anchor_ids[j] || positive_ids[i] == positive_ids[j]);
+            }
+        }
+        Self { mask, batch }
+    }
+
+    fn any(&self) -> bool {
+        self.mask.iter().any(|&m| m)
+    }
+}
+
+/// The score given to masked candidates: exp(−1e9 − max) is 0 in f32, as exp(−∞), without
+/// an infinity in the graph.
+pub const MASKED_SCORE: f32 = -1e9;
+
+/// The InfoNCE loss: for each anchor a_i, cross-entropy of picking its own b_i among the b_j
+/// of the batch that are not false negatives, by the critic's scores. Minimising it maximises
+/// the InfoNCE bound I(a; b) ≥ log B − loss.
+pub fn info_nce(
+    critic: &BilinearCritic,
+    anchors: Tensor<2>,
+    positives: Tensor<2>,
+    false_negatives: &FalseNegatives,
+) -> Tensor<1> {
     let [batch, _] = anchors.dims();
+    assert_eq!(batch, false_negatives.batch, "the mask is of another batch");
     let device = anchors.device();
-    let scores = critic.scores(anchors, positives);
+    let mut scores = critic.scores(anchors, positives);
+    if false_negatives.any() {
+        let mask = Tensor::<2, Bool>::from_data(
+            TensorData::new(false_negatives.mask.clone(), [batch, batch]),
+            &device,
+        );
+        scores = scores.mask_fill(mask, MASKED_SCORE);
+    }
     let own = Tensor::<1, Int>::arange(0..batch as i64, &device).reshape([batch, 1]);
     log_softmax(scores, 1).gather(1, own).mean().neg()
 }
@@ -84,7 +137,36 @@ mod tests {
         let critic = BilinearCritic::new(2, &device());
         let e = std::f64::consts::E;
         let expected = (2.0 * ((e + 2.0).ln() - 1.0) + (2.0 * e + 1.0).ln()) / 3.0;
-        assert!((scalar(info_nce(&critic, anchors, positives)) - expected).abs() < 1e-6);
+        let distinct = FalseNegatives::new(&[0, 1, 2], &[0, 1, 2]);
+        assert!((scalar(info_nce(&critic, anchors, positives, &distinct)) - expected).abs() < 1e-6);
+    }
+
+    #[test]
+    fn info_nce_leaves_copies_of_the_anchors_input_out_of_its_negatives() {
+        // Pairs 0 and 2 share their anchor input: for anchor 0 the candidate b_2 is dropped,
+        // and for anchor 2 the candidate b_0 (scores as in the test above).
+        let anchors = matrix(&[1.0, 0.0, 0.0, 1.0, 1.0, 1.0], 3);
+        let positives = matrix(&[1.0, 0.0, 0.0, 1.0, 0.0, 0.0], 3);
+        let critic = BilinearCritic::new(2, &device());
+        let e = std::f64::consts::E;
+        // Row 0: scores (1, 0, ·) → ln(e + 1) − 1; row 1: (0, 1, 0) → ln(e + 2) − 1;
+        // row 2: (·, 1, 0) → ln(e + 1).
+        let expected = ((e + 1.0).ln() - 1.0 + (e + 2.0).ln() - 1.0 + (e + 1.0).ln()) / 3.0;
+        let copies = FalseNegatives::new(&[0, 1, 0], &[0, 1, 2]);
+        assert!((scalar(info_nce(&critic, anchors, positives, &copies)) - expected).abs() < 1e-6);
+    }
+
+    #[test]
+    fn false_negatives_are_candidates_sharing_the_anchor_or_the_positive_input() {
+        let mask = FalseNegatives::new(&[0, 0, 1, 2], &[5, 6, 7, 7]).mask;
+        #[rustfmt::skip]
+        let expected = [
+            false, true,  false, false,
+            true,  false, false, false,
+            false, false, false, true,
+            false, false, true,  false,
+        ];
+        assert_eq!(mask, expected);
     }
 
     #[test]

@@ -1,19 +1,20 @@
 //! An agent's whole state, so that a run can stop and continue exactly where it was: the
-//! parameters of every network (with the ids that Adam's state is keyed by), each Adam's
-//! state, the replay memory, the generator and the counters.
+//! parameters of every network (with the ids that Adam's state is keyed by), Adam's state,
+//! the replay memory, the generator and the counters.
 //!
 //! A snapshot is plain data (named `f32` tensors and byte strings); the experiment crate
 //! writes it into a checkpoint file. Restoring builds the agent afresh for the same method,
 //! configuration and environment, then overwrites everything that learning changed.
 
-use burn::module::{Module, ModuleMapper, ModuleVisitor, Param, ParamId};
-use burn::tensor::{Bytes, Tensor, TensorData};
+use std::collections::HashMap;
+
+use burn::tensor::Bytes;
 use serde::{Deserialize, Serialize};
 
 use pigoal_envs::EpisodeRng;
 
 use crate::agent::Agent;
-use crate::config::Method;
+use crate::methods::{Method, OwnNetworks, Trained};
 use crate::replay::TrajectoryReplay;
 
 /// One parameter tensor of a network, by its path ("nets.q_network.hidden.weight").
@@ -29,10 +30,10 @@ pub struct NamedTensor {
 /// Everything an [`Agent`] needs to continue learning as if it had never stopped.
 #[derive(Clone, Debug)]
 pub struct AgentSnapshot {
-    /// The parameters of the online networks (`nets.`), the target networks (`target.`) and
-    /// CURL's key encoder (`curl_key.`).
+    /// The parameters of the online Q-learner (`nets.`), its target (`target.`) and the
+    /// method's own networks (`method.`).
     pub tensors: Vec<NamedTensor>,
-    /// burn's serialised state of each optimiser, in the order of the update steps.
+    /// burn's serialised state of the optimiser: one Adam for every network.
     pub optimizers: Vec<Vec<u8>>,
     /// The replay memory, the generator and the counters (postcard).
     pub state: Vec<u8>,
@@ -57,16 +58,12 @@ impl Agent {
     /// The agent's whole state, taken between steps.
     pub fn snapshot(&self) -> AgentSnapshot {
         let mut tensors = Vec::new();
-        self.nets().visit(&mut Collect::new("nets", &mut tensors));
-        self.target.visit(&mut Collect::new("target", &mut tensors));
-        if let Some(key) = &self.curl_key_encoder {
-            key.visit(&mut Collect::new("curl_key", &mut tensors));
+        self.online.save("nets", &mut tensors);
+        Trained::new(self.target.clone()).save("target", &mut tensors);
+        if let Some(own) = self.goal_method.own_networks_ref() {
+            own.save("method", &mut tensors);
         }
-        let optimizers = self
-            .optimizers
-            .iter()
-            .map(|(_, optimizer)| optimizer.into_bytes().expect("an optimiser state serialises").to_vec())
-            .collect();
+        let optimizer = self.optimizer.into_bytes().expect("an optimiser state serialises").to_vec();
         let counters = Counters {
             method: self.method,
             rng: self.rng.clone(),
@@ -76,7 +73,7 @@ impl Agent {
             total_steps: self.total_steps,
         };
         let state = postcard::to_stdvec(&(&counters, &self.replay)).expect("the agent state serialises");
-        AgentSnapshot { tensors, optimizers, state }
+        AgentSnapshot { tensors, optimizers: vec![optimizer], state }
     }
 
     /// Overwrites this freshly built agent with `snapshot`, taken of an agent of the same
@@ -90,30 +87,28 @@ impl Agent {
                 counters.method, self.method
             )));
         }
-        if counters.actions.len() != self.num_envs || snapshot.optimizers.len() != self.optimizers.len() {
+        let [optimizer] = <[Vec<u8>; 1]>::try_from(snapshot.optimizers).map_err(|all| {
+            SnapshotError(format!("the snapshot has {} optimiser states, not 1", all.len()))
+        })?;
+        if counters.actions.len() != self.num_envs {
             return Err(SnapshotError("the snapshot is of an agent of another configuration".into()));
         }
-        let mut tensors: std::collections::HashMap<String, NamedTensor> =
+        let mut tensors: HashMap<String, NamedTensor> =
             snapshot.tensors.into_iter().map(|t| (t.name.clone(), t)).collect();
-        let nets = self.nets.take().expect("the networks are back after each update");
-        self.nets = Some(load(nets, "nets", &mut tensors)?);
-        self.target = load(self.target.clone(), "target", &mut tensors)?;
-        if let Some(key) = self.curl_key_encoder.take() {
-            self.curl_key_encoder = Some(load(key, "curl_key", &mut tensors)?);
+        self.online.load("nets", &mut tensors)?;
+        let mut target = Trained::new(self.target.clone());
+        target.load("target", &mut tensors)?;
+        self.target = target.get().clone();
+        if let Some(own) = self.goal_method.own_networks() {
+            own.load("method", &mut tensors)?;
         }
         if let Some(name) = tensors.keys().next() {
             return Err(SnapshotError(format!("the snapshot has a parameter '{name}' this agent lacks")));
         }
-        self.optimizers = std::mem::take(&mut self.optimizers)
-            .into_iter()
-            .zip(snapshot.optimizers)
-            .map(|((step, optimizer), bytes)| {
-                let restored = optimizer.from_bytes(Bytes::from_bytes_vec(bytes));
-                restored
-                    .map(|optimizer| (step, optimizer))
-                    .map_err(|e| SnapshotError(format!("an optimiser state does not decode: {e}")))
-            })
-            .collect::<Result<_, _>>()?;
+        let fresh = std::mem::replace(&mut self.optimizer, crate::agent::adam(&self.config));
+        self.optimizer = fresh
+            .from_bytes(Bytes::from_bytes_vec(optimizer))
+            .map_err(|e| SnapshotError(format!("the optimiser state does not decode: {e}")))?;
         self.replay = replay;
         self.rng = counters.rng;
         self.actions = counters.actions;
@@ -121,91 +116,5 @@ impl Agent {
         self.updates = counters.updates;
         self.total_steps = counters.total_steps;
         Ok(())
-    }
-}
-
-/// Replaces every parameter of `module` by the snapshot's tensor of the same path, with the
-/// saved id, so that the optimiser state loaded next finds its parameters.
-fn load<M: Module>(
-    module: M,
-    prefix: &str,
-    tensors: &mut std::collections::HashMap<String, NamedTensor>,
-) -> Result<M, SnapshotError> {
-    let mut mapper = Load { path: vec![prefix.to_string()], tensors, error: None };
-    let module = module.map(&mut mapper);
-    match mapper.error {
-        Some(error) => Err(SnapshotError(error)),
-        None => Ok(module),
-    }
-}
-
-struct Collect<'a> {
-    path: Vec<String>,
-    out: &'a mut Vec<NamedTensor>,
-}
-
-impl<'a> Collect<'a> {
-    fn new(prefix: &str, out: &'a mut Vec<NamedTensor>) -> Self {
-        Self { path: vec![prefix.to_string()], out }
-    }
-}
-
-impl ModuleVisitor for Collect<'_> {
-    fn enter_module(&mut self, name: &str, _container_type: &str) {
-        self.path.push(name.to_string());
-    }
-
-    fn exit_module(&mut self, _name: &str, _container_type: &str) {
-        self.path.pop();
-    }
-
-    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-        let value = param.val();
-        self.out.push(NamedTensor {
-            name: self.path.join("."),
-            shape: value.dims().to_vec(),
-            values: value.into_data().try_to_vec::<f32>().expect("parameters are f32"),
-            param_id: param.id.val(),
-        });
-    }
-}
-
-struct Load<'a> {
-    path: Vec<String>,
-    tensors: &'a mut std::collections::HashMap<String, NamedTensor>,
-    error: Option<String>,
-}
-
-impl ModuleMapper for Load<'_> {
-    fn enter_module(&mut self, name: &str, _container_type: &str) {
-        self.path.push(name.to_string());
-    }
-
-    fn exit_module(&mut self, _name: &str, _container_type: &str) {
-        self.path.pop();
-    }
-
-    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
-        let name = self.path.join(".");
-        let expected = param.lazy_shape().to_vec();
-        match self.tensors.remove(&name) {
-            Some(saved) if saved.shape == expected => {
-                let device = param.lazy_device();
-                let tensor = Tensor::from_data(TensorData::new(saved.values, saved.shape), &device);
-                param.transform_for_load(tensor, ParamId::from(saved.param_id))
-            }
-            found => {
-                if self.error.is_none() {
-                    self.error = Some(match found {
-                        Some(saved) => format!(
-                            "parameter '{name}' has shape {:?} in the snapshot, {expected:?} in this agent",
-                            saved.shape
-                        ),
-                        None => format!("the snapshot lacks parameter '{name}'"),
-                    });
-                }
-                param
-            }
-        }
     }
 }

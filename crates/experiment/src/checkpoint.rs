@@ -19,8 +19,9 @@ use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 
 use crate::run_dir::write_atomically;
 
-/// The value of the `format` metadata key.
-pub const FORMAT: &str = "pigoal-checkpoint/1";
+/// The value of the `format` metadata key. Version 2: one Adam for every network, each
+/// method's own networks under `method.` (version 1 had one Adam per update step).
+pub const FORMAT: &str = "pigoal-checkpoint/2";
 /// Checkpoints kept in a run directory; older ones are removed once a newer one is written.
 pub const KEPT: usize = 2;
 
@@ -115,7 +116,10 @@ impl Checkpoint {
         let metadata = header.metadata().clone().unwrap_or_default();
         let field = |key: &str| metadata.get(key).ok_or_else(|| bad(format!("no `{key}` in its metadata")));
         if field("format")? != FORMAT {
-            return Err(bad(format!("format {} is not {FORMAT}", field("format")?)));
+            return Err(bad(format!(
+                "format {} is not {FORMAT} (accepted: {FORMAT} only; resume it with the pigoal that wrote it, or train afresh)",
+                field("format")?
+            )));
         }
         let number = |key: &str| field(key)?.parse::<usize>().map_err(|_| bad(format!("bad `{key}`")));
         let (env_steps, num_optimizers) = (number("env_steps")?, number("optimizers")?);
@@ -218,6 +222,21 @@ mod tests {
         assert_eq!(read.agent.tensors, written.agent.tensors);
         assert_eq!(read.agent.optimizers, written.agent.optimizers);
         assert_eq!((read.agent.state, read.training), (written.agent.state, written.training));
+    }
+
+    #[test]
+    fn a_checkpoint_of_an_earlier_format_is_refused_naming_its_version() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = checkpoint(100).write_into(dir.path()).unwrap();
+        let bytes = fs::read(&path).unwrap();
+        let (at, len) =
+            (bytes.windows(FORMAT.len()).position(|w| w == FORMAT.as_bytes()).unwrap(), FORMAT.len());
+        let mut old = bytes.clone();
+        old[at..at + len].copy_from_slice(b"pigoal-checkpoint/1");
+        fs::write(&path, &old).unwrap();
+        let error = Checkpoint::read(&path).unwrap_err().to_string();
+        assert!(error.contains("format pigoal-checkpoint/1 is not pigoal-checkpoint/2"), "{error}");
+        assert!(!error.contains('\n'), "{error}");
     }
 
     #[test]

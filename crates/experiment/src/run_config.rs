@@ -256,7 +256,7 @@ impl RunConfig {
             )));
         }
         if let Some(pretrain) = &self.pretrain {
-            if !self.method.is_pi_goal() {
+            if !self.method.learns_state_encoder_psi() {
                 return Err(RunConfigError(format!(
                     "pre-training ψ needs a method with ψ, not {} (accepted: pi-goal and its variants)",
                     self.method

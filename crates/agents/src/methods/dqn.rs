@@ -1,22 +1,58 @@
-//! DQN [43], shared by every method: the TD loss trains φ, κ and Q (Algorithm 1, line 9).
+//! DQN [43], which every method extends: the state encoder κ, the goal encoder φ and the
+//! Q-network, trained by the TD loss (Algorithm 1, line 9); and the `dqn` method itself,
+//! whose goal encoder learns from the TD loss alone.
 //!
-//! Q(s, a; g) = Q(z_s, z), z_s from κ (or ψ for the shared-encoder variant) and z from φ. The
-//! target is r + γ (1 − terminal) max_a' Q_target(s', a'; g), or with double DQN the online
-//! network's argmax valued by the target network; Huber loss. Target values use the target
-//! encoders' means.
+//! Q(s, a; g) = Q(z_s, z), z_s from κ (ψ for `pi-goal-shared`) and z from φ. The target is
+//! r + γ (1 − terminal) max_a' Q_target(s', a'; g), or with double DQN the online network's
+//! argmax valued by the target network; Huber loss. Target values use the target encoders'
+//! means.
 
-use burn::tensor::{Int, Tensor};
+use burn::module::Module;
+use burn::tensor::{Device, Int, Tensor};
 
-use crate::agent::AgentNets;
+use pigoal_envs::{EnvSpec, GoalForm};
+
+use super::{BuildContext, GoalMethod, NamedLoss, Round, RoundLosses};
 use crate::inputs::Inputs;
 use crate::losses::{huber, td_target};
-use crate::networks::Gaussian;
+use crate::networks::{Gaussian, GaussianEncoder, QNetwork};
 
-/// Whether the policy's representations are samples z ~ N(μ, σ) or the means μ.
+/// The networks of every method's Q-learner, online and target alike.
+#[derive(Module, Debug)]
+pub struct QNets {
+    /// The policy's state encoder: κ, or ψ itself in `pi-goal-shared`, where Eq. (3) trains
+    /// it too.
+    pub state_encoder: GaussianEncoder,
+    /// φ, the goal encoder.
+    pub goal_encoder_phi: GaussianEncoder,
+    pub q_network: QNetwork,
+}
+
+impl QNets {
+    pub fn new(spec: &EnvSpec, latent_dim: usize, device: &Device) -> Self {
+        Self {
+            state_encoder: GaussianEncoder::new(GoalForm::Image(spec.observation), latent_dim, device),
+            goal_encoder_phi: GaussianEncoder::new(spec.goal, latent_dim, device),
+            q_network: QNetwork::new(latent_dim, spec.num_actions, device),
+        }
+    }
+
+    /// Greedy actions: argmax_a Q(μ_κ(s), μ_φ(g)), one batched forward pass.
+    pub fn greedy_actions(&self, observations: &Inputs, goals: &Inputs) -> Vec<usize> {
+        let z_s = observations.encode(&self.state_encoder).mean;
+        let z = goals.encode(&self.goal_encoder_phi).mean;
+        let actions = self.q_network.forward(z_s, z).argmax(1).into_data();
+        actions.iter::<i64>().map(|a| a as usize).collect()
+    }
+}
+
+/// Whether the policy's goal representation in the TD loss is a sample z ~ N(μ, σ) or the
+/// mean μ. The state representation is always κ's mean: the methods differ in the goal
+/// representation, and noise in z_s would only slow the TD loss.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Sampling {
-    pub state: bool,
-    pub goal: bool,
+pub enum GoalSampling {
+    Mean,
+    Sample,
 }
 
 /// One minibatch of transitions as tensors.
@@ -30,45 +66,63 @@ pub struct Transitions {
     pub terminal: Tensor<1>,
 }
 
-/// The representation a Gaussian gives the policy: a sample with the given noise, or its mean.
-pub fn represent(gaussian: Gaussian, sample: bool, noise: impl FnOnce() -> Tensor<2>) -> Tensor<2> {
-    if sample { gaussian.sample(noise()) } else { gaussian.mean }
-}
-
-/// The TD loss of a minibatch, and the mean Q(s, a) for logging.
-pub fn td_loss(
-    online: &AgentNets,
-    target: &AgentNets,
-    batch: &Transitions,
-    sampling: Sampling,
-    gamma: f32,
-    double_dqn: bool,
-    mut noise: impl FnMut() -> Tensor<2>,
-) -> (Tensor<1>, Tensor<1>) {
-    let z_s = represent(batch.states.encode(online.policy_state_encoder()), sampling.state, &mut noise);
-    let z = represent(batch.goals.encode(&online.goal_encoder_phi), sampling.goal, &mut noise);
-    let q_taken =
-        online.q_network.forward(z_s, z.clone()).gather(1, batch.actions.clone()).squeeze_dim::<1>(1);
+/// The TD loss of `round`'s minibatch with the goal inputs `goals` (the minibatch's own, or
+/// RAD's augmented view), named "td", and the mean Q(s, a) for logging.
+pub fn td_loss(round: &mut Round<'_>, goals: &Inputs, sampling: GoalSampling) -> (NamedLoss, Tensor<1>) {
+    let Round { online, target, batch, config, draws } = round;
+    let z_s = batch.states.encode(&online.state_encoder).mean;
+    let phi = goals.encode(&online.goal_encoder_phi);
+    let z = match sampling {
+        GoalSampling::Mean => phi.mean,
+        GoalSampling::Sample => {
+            let rows = goals.batch_len();
+            phi.sample(draws.normal(rows))
+        }
+    };
+    let q_taken = online.q_network.forward(z_s, z).gather(1, batch.actions.clone()).squeeze_dim::<1>(1);
 
     let next_values = {
-        let goals = batch.goals.detach();
+        let goals = goals.detach();
         let next_states = batch.next_states.detach();
-        let target_q = target.q_network.forward(
-            next_states.encode(target.policy_state_encoder()).mean,
-            goals.encode(&target.goal_encoder_phi).mean,
-        );
-        let values = if double_dqn {
-            let online_q = online.q_network.forward(
-                next_states.encode(online.policy_state_encoder()).mean,
-                goals.encode(&online.goal_encoder_phi).mean,
-            );
+        let mean = |encoder: &GaussianEncoder, inputs: &Inputs| -> Tensor<2> {
+            let Gaussian { mean, .. } = inputs.encode(encoder);
+            mean
+        };
+        let target_q = target
+            .q_network
+            .forward(mean(&target.state_encoder, &next_states), mean(&target.goal_encoder_phi, &goals));
+        let values = if config.double_dqn {
+            let online_q = online
+                .q_network
+                .forward(mean(&online.state_encoder, &next_states), mean(&online.goal_encoder_phi, &goals));
             target_q.gather(1, online_q.argmax(1))
         } else {
             target_q.max_dim(1)
         };
         values.squeeze_dim::<1>(1).detach()
     };
-    let target_values = td_target(batch.rewards.clone(), batch.terminal.clone(), next_values, gamma);
+    let target_values = td_target(batch.rewards.clone(), batch.terminal.clone(), next_values, config.gamma);
     let q_mean = q_taken.clone().detach().mean();
-    (huber(q_taken, target_values), q_mean)
+    (NamedLoss::new("td", huber(q_taken, target_values)), q_mean)
+}
+
+/// DQN: the TD loss on the minibatch as sampled, with φ's mean.
+pub struct Dqn;
+
+impl Dqn {
+    pub fn new(_context: &BuildContext<'_>) -> Self {
+        Dqn
+    }
+}
+
+impl GoalMethod for Dqn {
+    fn loss_names(&self) -> &'static [&'static str] {
+        &["td"]
+    }
+
+    fn round_losses(&self, round: &mut Round<'_>) -> RoundLosses {
+        let goals = round.batch.goals.clone();
+        let (td, q_mean) = td_loss(round, &goals, GoalSampling::Mean);
+        RoundLosses { losses: vec![td], q_mean }
+    }
 }

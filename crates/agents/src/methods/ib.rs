@@ -1,15 +1,72 @@
-//! IB [27]: the information bottleneck on the goal representation alone, with task information
-//! from the sparse reward only: β KL(φ(g) ‖ N(0, I)) beside the TD loss, which trains φ on
-//! sampled z.
+//! IB [27]: an information bottleneck on the goal representation alone, whose task
+//! information comes from the sparse reward only: L_TD(z ~ φ(g)) + β_IB KL(φ(g) ‖ N(0, I)),
+//! the variational bound of I(z; g) [34] beside the TD loss, under one Adam.
+//!
+//! β_IB is IB's own coefficient (`ib_beta`), not PI-Goal's β: PI-Goal's β weighs the infomin
+//! term against an InfoNCE of about log B ≈ 3.5 nats, IB's against a Huber TD loss of 0/1
+//! rewards, about 1e-3. At PI-Goal's 0.01 the KL outweighs the TD loss fifty-fold at the
+//! start, φ collapses to the prior, and the policy ignores its goal (the runs of
+//! `results/object-manipulation-small-seed0/ib.csv`, README "Methods").
 
-use super::NamedLoss;
-use crate::agent::AgentNets;
-use crate::inputs::Inputs;
+use super::dqn::{GoalSampling, td_loss};
+use super::{BuildContext, GoalMethod, NamedLoss, Round, RoundLosses};
 use crate::losses::kl_to_standard_normal;
 
-pub fn goal_infomin(nets: &AgentNets, goals: &Inputs, beta: f32) -> NamedLoss {
-    NamedLoss::new(
-        "goal_infomin",
-        kl_to_standard_normal(&goals.encode(&nets.goal_encoder_phi)).mul_scalar(beta),
-    )
+pub struct Ib;
+
+impl Ib {
+    pub fn new(_context: &BuildContext<'_>) -> Self {
+        Ib
+    }
+}
+
+impl GoalMethod for Ib {
+    fn loss_names(&self) -> &'static [&'static str] {
+        &["td", "goal_infomin"]
+    }
+
+    fn round_losses(&self, round: &mut Round<'_>) -> RoundLosses {
+        let goals = round.batch.goals.clone();
+        let (td, q_mean) = td_loss(round, &goals, GoalSampling::Sample);
+        let phi = goals.encode(&round.online.goal_encoder_phi);
+        // β_IB I(z; g) ≤ β_IB KL(φ(g) ‖ N(0, I)).
+        let infomin = kl_to_standard_normal(&phi).mul_scalar(round.config.ib_beta);
+        RoundLosses { losses: vec![td, NamedLoss::new("goal_infomin", infomin)], q_mean }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use burn::tensor::{Device, Distribution, Tensor};
+    use pigoal_envs::GoalForm;
+
+    use crate::config::AgentConfig;
+    use crate::losses::kl_to_standard_normal;
+    use crate::networks::GaussianEncoder;
+
+    /// The TD loss over the first 2,500 steps of DQN on Object Manipulation `small`
+    /// (`results/object-manipulation-small-seed0/dqn.csv`); it falls below 1e-3 later.
+    const EARLY_TD_LOSS: f32 = 5e-3;
+
+    /// At initialisation β_IB KL(φ(g) ‖ N(0, I)) must be small beside the TD loss, or the
+    /// bottleneck collapses φ before the reward can shape it: PI-Goal's β = 0.01, which IB used,
+    /// made it ten times the TD loss, and φ reached the prior within 2,500 steps.
+    #[test]
+    fn the_default_bottleneck_is_small_beside_the_early_td_loss() {
+        let config = AgentConfig::default();
+        let device = Device::flex();
+        device.seed(0);
+        let phi = GaussianEncoder::new(GoalForm::Vector { dim: 384 }, config.latent_dim, &device);
+        let goals = Tensor::<2>::random([32, 384], Distribution::Normal(0.0, 0.05), &device);
+        let kl = kl_to_standard_normal(&phi.forward(goals)).into_scalar::<f32>();
+        let infomin = config.ib_beta * kl;
+        assert!(
+            infomin <= EARLY_TD_LOSS / 5.0,
+            "β_IB KL = {infomin} (KL {kl}) beside a TD loss of {EARLY_TD_LOSS}"
+        );
+        assert!(
+            config.beta * kl > EARLY_TD_LOSS,
+            "PI-Goal's β would outweigh it: the test measures what it says"
+        );
+    }
 }

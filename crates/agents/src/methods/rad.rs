@@ -1,13 +1,27 @@
-//! RAD [16]: reinforcement learning with augmented data. The goal input of the TD loss is
-//! augmented — random translation for an image goal, random amplitude scaling for a vector
-//! goal (section V-B) — and nothing else changes.
+//! RAD [16]: reinforcement learning with augmented data. The TD loss sees an augmented view
+//! of each goal input — random translation for an image goal, random amplitude scaling for a
+//! vector goal (section V-B, [`crate::augment`]) — online and target alike, and nothing else
+//! changes.
 
-use pigoal_envs::{EpisodeRng, GoalForm};
+use super::dqn::{GoalSampling, td_loss};
+use super::{BuildContext, GoalMethod, Round, RoundLosses};
 
-use crate::augment::augment;
-use crate::config::AgentConfig;
+pub struct Rad;
 
-/// The goal inputs the TD loss sees: one augmented view per transition.
-pub fn td_goal_view(goals: &[f32], form: GoalForm, config: &AgentConfig, rng: &mut EpisodeRng) -> Vec<f32> {
-    augment(goals, form, config.augment_shift, config.augment_amplitude, rng)
+impl Rad {
+    pub fn new(_context: &BuildContext<'_>) -> Self {
+        Rad
+    }
+}
+
+impl GoalMethod for Rad {
+    fn loss_names(&self) -> &'static [&'static str] {
+        &["td"]
+    }
+
+    fn round_losses(&self, round: &mut Round<'_>) -> RoundLosses {
+        let view = round.draws.augmented_goals();
+        let (td, q_mean) = td_loss(round, &view, GoalSampling::Mean);
+        RoundLosses { losses: vec![td], q_mean }
+    }
 }

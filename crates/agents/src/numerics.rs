@@ -1,0 +1,282 @@
+//! One round of updates of each method on fixed inputs, for checking pigoal's losses and
+//! gradients against an independent implementation (`bench/reference/numerics.py`, PyTorch).
+//!
+//! A [`Case`] is a method, a goal form, the initial weights of a freshly seeded agent, one
+//! minibatch (with repeated goals, so that the false-negative masks matter), Eq. (4)'s goal-
+//! state pairs, and every random draw the round makes (noise for the reparameterisation trick,
+//! augmented views), recorded in the order the method draws them. [`Case::run`] computes the
+//! round's losses and the gradient of their sum for every trained parameter. The reference
+//! reads the same weights, inputs and draws from [`Case::inputs`] and must agree.
+
+use burn::module::Module;
+use burn::tensor::{Device, Int, Tensor, TensorData};
+use rand::{RngExt, SeedableRng};
+use rand_distr::StandardNormal;
+
+use pigoal_envs::{EnvSpec, EpisodeRng, GoalForm, ImageShape};
+
+use crate::augment::augment;
+use crate::config::AgentConfig;
+use crate::inputs::Inputs;
+use crate::methods::dqn::{QNets, Transitions};
+use crate::methods::{BuildContext, Draws, Method, OwnNetworks, Round, Trained};
+use crate::snapshot::NamedTensor;
+
+/// Rows of the case's minibatch and of its goal-state pairs.
+pub const BATCH: usize = 8;
+/// The side of the case's square images.
+pub const SIDE: usize = 36;
+/// The dimension of the case's vector goals.
+pub const GOAL_DIM: usize = 24;
+const NUM_ACTIONS: usize = 6;
+const LATENT_DIM: usize = 16;
+/// The minibatch's goals: three distinct ones, repeated.
+const GOAL_IDS: [usize; BATCH] = [0, 1, 2, 0, 1, 2, 0, 0];
+/// The goal-state pairs: goal ids and goal-state ids, with repeats of both.
+const PAIR_GOALS: [usize; BATCH] = [0, 1, 2, 0, 1, 0, 2, 1];
+const PAIR_STATES: [usize; BATCH] = [0, 1, 2, 0, 3, 4, 2, 1];
+
+/// The goal form of a case.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CaseGoal {
+    Image,
+    Vector,
+}
+
+impl CaseGoal {
+    pub const ALL: [CaseGoal; 2] = [CaseGoal::Image, CaseGoal::Vector];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            CaseGoal::Image => "image",
+            CaseGoal::Vector => "vector",
+        }
+    }
+
+    fn form(self) -> GoalForm {
+        match self {
+            CaseGoal::Image => GoalForm::Image(ImageShape::new(SIDE, SIDE)),
+            CaseGoal::Vector => GoalForm::Vector { dim: GOAL_DIM },
+        }
+    }
+}
+
+/// A named array of the case's inputs.
+#[derive(Clone, Debug)]
+pub struct CaseInput {
+    pub name: String,
+    pub shape: Vec<usize>,
+    pub values: Vec<f32>,
+}
+
+/// The outcome of one round: each loss by name, and the gradient of their sum.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    pub losses: Vec<(&'static str, f32)>,
+    pub gradients: Vec<NamedTensor>,
+}
+
+/// One method's round on fixed inputs.
+pub struct Case {
+    pub method: Method,
+    pub goal: CaseGoal,
+    pub config: AgentConfig,
+}
+
+impl Case {
+    pub fn new(method: Method, goal: CaseGoal) -> Self {
+        let config = AgentConfig { latent_dim: LATENT_DIM, batch_size: BATCH, ..AgentConfig::default() };
+        Self { method, goal, config }
+    }
+
+    /// "pi-goal-image", the file stem of the case.
+    pub fn name(&self) -> String {
+        format!("{}-{}", self.method.name(), self.goal.name())
+    }
+
+    /// Runs the round: the initial weights (`nets.`, `method.`), the inputs and draws it read,
+    /// and its outcome.
+    pub fn run(&self) -> (Vec<NamedTensor>, Vec<CaseInput>, Outcome) {
+        let spec = EnvSpec {
+            observation: ImageShape::new(SIDE, SIDE),
+            goal: self.goal.form(),
+            num_actions: NUM_ACTIONS,
+            max_steps: 10,
+        };
+        let base = Device::flex();
+        base.seed(11);
+        let device = base.autodiff();
+        let online = QNets::new(&spec, LATENT_DIM, &device);
+        let context = BuildContext {
+            config: &self.config,
+            spec: Some(&spec),
+            online: Some(&online),
+            device: Some(&device),
+        };
+        let method = self.method.build(&context);
+        let online = Trained::new(online);
+        let target = online.get().valid();
+
+        let mut weights = Vec::new();
+        online.save("nets", &mut weights);
+        if let Some(own) = method.own_networks_ref() {
+            own.save("method", &mut weights);
+        }
+
+        let inputs = MinibatchValues::new(&spec);
+        let batch = inputs.transitions(&device);
+        let mut draws = RecordingDraws {
+            rng: EpisodeRng::seed_from_u64(5),
+            goals: inputs.goals.clone(),
+            pairs: (inputs.pair_goals.clone(), inputs.pair_states.clone()),
+            spec: &spec,
+            config: &self.config,
+            device: &device,
+            recorded: Vec::new(),
+        };
+        let mut round = Round {
+            online: online.get(),
+            target: &target,
+            batch: &batch,
+            config: &self.config,
+            draws: &mut draws,
+        };
+        let losses = method.round_losses(&mut round).losses;
+        let recorded = draws.recorded;
+
+        let total = losses.iter().map(|l| l.value.clone()).reduce(|a, b| a + b).expect("a round has losses");
+        let mut backward = total.backward();
+        let mut gradients = Vec::new();
+        online.gradients("nets", &mut backward, &mut gradients);
+        if let Some(own) = method.own_networks_ref() {
+            own.gradients("method", &mut backward, &mut gradients);
+        }
+        let losses = losses.into_iter().map(|l| (l.name, l.value.into_scalar::<f32>())).collect();
+        let mut case_inputs = inputs.named(&spec);
+        case_inputs.extend(recorded);
+        (weights, case_inputs, Outcome { losses, gradients })
+    }
+}
+
+/// The case's minibatch and goal-state pairs as host values.
+struct MinibatchValues {
+    states: Vec<f32>,
+    next_states: Vec<f32>,
+    goals: Vec<f32>,
+    actions: Vec<i64>,
+    rewards: Vec<f32>,
+    pair_goals: Vec<f32>,
+    pair_states: Vec<f32>,
+}
+
+/// Deterministic values in [0, 1) for input `seed`, of `len` elements.
+fn values(seed: usize, len: usize) -> Vec<f32> {
+    (0..len).map(|i| ((i * 7919 + seed * 104_729 + (i * i) % 31) % 256) as f32 / 255.0).collect()
+}
+
+impl MinibatchValues {
+    fn new(spec: &EnvSpec) -> Self {
+        let (obs, goal) = (spec.observation.len(), spec.goal.len());
+        let goal_row = |id: usize| -> Vec<f32> {
+            match spec.goal {
+                GoalForm::Image(_) => values(1000 + id, goal),
+                // Sentence-vector-like: centred, small.
+                GoalForm::Vector { .. } => values(1000 + id, goal).iter().map(|v| (v - 0.5) * 0.2).collect(),
+            }
+        };
+        // Frames repeat too: pair i's next state is pair i + 1's state for the first half.
+        let states: Vec<f32> = (0..BATCH).flat_map(|i| values(i % 6, obs)).collect();
+        let next_states: Vec<f32> =
+            (0..BATCH).flat_map(|i| values((i + 1) % 6 + if i < 4 { 0 } else { 10 }, obs)).collect();
+        let rewards: Vec<f32> = (0..BATCH).map(|i| if i % 3 == 0 { 1.0 } else { 0.0 }).collect();
+        Self {
+            states,
+            next_states,
+            goals: GOAL_IDS.iter().flat_map(|&g| goal_row(g)).collect(),
+            actions: (0..BATCH as i64).map(|i| (i * 5) % NUM_ACTIONS as i64).collect(),
+            rewards,
+            pair_goals: PAIR_GOALS.iter().flat_map(|&g| goal_row(g)).collect(),
+            pair_states: PAIR_STATES.iter().flat_map(|&s| values(2000 + s, obs)).collect(),
+        }
+    }
+
+    fn transitions(&self, device: &Device) -> Transitions {
+        let vector = |values: &[f32]| Tensor::from_data(TensorData::new(values.to_vec(), [BATCH]), device);
+        let (obs, goal) = (self.states.len() / BATCH, self.goals.len() / BATCH);
+        Transitions {
+            states: Inputs::new(&self.states, obs, device),
+            next_states: Inputs::new(&self.next_states, obs, device),
+            goals: Inputs::new(&self.goals, goal, device),
+            actions: Tensor::<2, Int>::from_data(TensorData::new(self.actions.clone(), [BATCH, 1]), device),
+            rewards: vector(&self.rewards),
+            terminal: vector(&self.rewards),
+        }
+    }
+
+    fn named(&self, spec: &EnvSpec) -> Vec<CaseInput> {
+        let (obs, goal) = (spec.observation.len(), spec.goal.len());
+        let input = |name: &str, cols: usize, values: &[f32]| CaseInput {
+            name: name.to_string(),
+            shape: if cols == 1 { vec![values.len()] } else { vec![values.len() / cols, cols] },
+            values: values.to_vec(),
+        };
+        let actions: Vec<f32> = self.actions.iter().map(|&a| a as f32).collect();
+        vec![
+            input("batch.states", obs, &self.states),
+            input("batch.next_states", obs, &self.next_states),
+            input("batch.goals", goal, &self.goals),
+            input("batch.actions", 1, &actions),
+            input("batch.rewards", 1, &self.rewards),
+            input("batch.terminal", 1, &self.rewards),
+            input("pairs.goals", goal, &self.pair_goals),
+            input("pairs.goal_states", obs, &self.pair_states),
+        ]
+    }
+}
+
+/// Draws from a fixed generator, recorded as `draw.N.normal` / `draw.N.augmented_goals` in
+/// the order they are made.
+struct RecordingDraws<'a> {
+    rng: EpisodeRng,
+    goals: Vec<f32>,
+    pairs: (Vec<f32>, Vec<f32>),
+    spec: &'a EnvSpec,
+    config: &'a AgentConfig,
+    device: &'a Device,
+    recorded: Vec<CaseInput>,
+}
+
+impl RecordingDraws<'_> {
+    fn record(&mut self, kind: &str, cols: usize, values: &[f32]) {
+        let name = format!("draw.{}.{kind}", self.recorded.len());
+        self.recorded.push(CaseInput {
+            name,
+            shape: vec![values.len() / cols, cols],
+            values: values.to_vec(),
+        });
+    }
+}
+
+impl Draws for RecordingDraws<'_> {
+    fn normal(&mut self, rows: usize) -> Tensor<2> {
+        let cols = self.config.latent_dim;
+        let values: Vec<f32> = (0..rows * cols).map(|_| self.rng.sample(StandardNormal)).collect();
+        self.record("normal", cols, &values);
+        Tensor::from_data(TensorData::new(values, [rows, cols]), self.device)
+    }
+
+    fn augmented_goals(&mut self) -> Inputs {
+        let (shift, amplitude) = (self.config.augment_shift, self.config.augment_amplitude);
+        let view = augment(&self.goals, self.spec.goal, shift, amplitude, &mut self.rng);
+        self.record("augmented_goals", self.spec.goal.len(), &view);
+        Inputs::new(&view, self.spec.goal.len(), self.device)
+    }
+
+    fn goal_state_pairs(&mut self) -> Option<(Inputs, Inputs)> {
+        let (goals, states) = &self.pairs;
+        Some((
+            Inputs::new(goals, self.spec.goal.len(), self.device),
+            Inputs::new(states, self.spec.observation.len(), self.device),
+        ))
+    }
+}
