@@ -36,8 +36,9 @@ for b in "${!BINS[@]}"; do
   for method in $METHODS; do
     echo "build $b (${BINS[$b]}), $method"
     for seed in $SEEDS; do
-      awk -F, -v seed="$seed" 'NR == 1 { for (i = 8; i <= NF; i++) name[i] = $i; n = NF; next }
-        $4 != "" { losses = ""; for (i = 8; i <= n; i++) losses = losses " " substr(name[i], 8) "=" $i
+      # metrics.csv: env_steps, episodes, train_success_rate, eval_success_rate, ..., losses/NAME...
+      awk -F, -v seed="$seed" 'NR == 1 { for (i = 1; i <= NF; i++) if ($i ~ /^losses\//) name[i] = substr($i, 8); next }
+        $4 != "" { losses = ""; for (i in name) losses = losses " " name[i] "=" $i
                    print seed, $1, $4, $3, losses }' "$OUT/bin$b-$method-s$seed/metrics.csv"
     done | awk '
       { k = int(($2 + 7) / 1); steps[k] = $2; n[k]++; e[k] += $3; ee[k] += $3 * $3; t[k] += $4

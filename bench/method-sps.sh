@@ -35,7 +35,8 @@ for method in "${methods[@]}"; do
     --log-interval 500 --eval-interval 1000000000 --eval-episodes 8 \
     --out "$work/$method" > "$work/$method.log"
   wall=$(( $(date +%s) - start ))
-  sps=$(awk -F, 'NR > 2 { print $7 }' "$work/$method/metrics.csv" | sed '$d' | sort -g |
+  sps=$(awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) if ($i == "sps") c = i } NR > 2 { print $c }' \
+      "$work/$method/metrics.csv" | sed '$d' | sort -g |
     awk '{ v[NR] = $1 } END { print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2 }')
   printf '%-20s %8.1f %8d\n' "$method" "$sps" "$wall"
 done

@@ -19,7 +19,7 @@ network (pigoal's crates/agents/src/methods/mod.rs says why). The methods:
   dqn      the TD loss, z = μ_φ(g)
   rad      the TD loss on an augmented view of g (shift ±4 px for images, ×U(0.6, 1.4) for
            vectors), online and target alike
-  ib       the TD loss on z ~ φ(g), + β_IB KL(φ(g) ‖ N(0, I)), β_IB = 1e-4
+  ib       the TD loss on z ~ φ(g), + β_IB KL(φ(g) ‖ N(0, I)), β_IB = 3e-6
   vae      the TD loss, + the negative ELBO of g: a Gaussian likelihood summed over g's
            dimensions with the calibrated variance σ² = the batch's mean squared error (held
            fixed), + β_vae KL, β_vae = 1
@@ -87,7 +87,7 @@ class Args:
     exploration_initial, exploration_final, exploration_fraction = 1.0, 0.05, 0.2
     double_dqn = False
     beta = 0.01
-    ib_beta = 1e-4
+    ib_beta = 3e-6
     vae_beta = 1.0
     curl_momentum = 0.05
     augment_shift = 4

@@ -16,10 +16,11 @@ pub struct AgentConfig {
     /// β, the weight of the infomin terms of Eq. (3) and (4) against their InfoNCE terms.
     /// 0.01, the paper's best (Fig. 5) and PI-SAC's.
     pub beta: f32,
-    /// β_IB, the weight of IB's KL(φ(g) ‖ N(0, I)) against the TD loss (methods/ib.rs). The TD
-    /// loss of 0/1 rewards is about 1e-3, a thousandth of an InfoNCE, so PI-Goal's 0.01 would
-    /// collapse φ. 1e-4 puts β_IB KL at init (about 5 nats) below the TD loss; the tuning
-    /// of the study spans it.
+    /// β_IB, the weight of IB's KL(φ(g) ‖ N(0, I)) against the TD loss (methods/ib.rs), set
+    /// so that the infomin term weighs against its partner as PI-Goal's does: β = 0.01 against
+    /// an InfoNCE of about 3.5 is β_IB = 0.01 × 1e-3 / 3.5 ≈ 3e-6 against a TD loss of 0/1
+    /// rewards of about 1e-3. PI-Goal's 0.01 collapsed φ to the prior within 2,500 steps, and
+    /// 1e-4 within 10,000 (README, "The methods"). The tuning of the study spans it.
     pub ib_beta: f32,
     /// β_vae, the weight of the VAE's KL against its summed Gaussian log-likelihood
     /// (methods/vae.rs). 1: the evidence lower bound.
@@ -78,7 +79,7 @@ impl Default for AgentConfig {
         Self {
             latent_dim: 50,
             beta: 0.01,
-            ib_beta: 1e-4,
+            ib_beta: 3e-6,
             vae_beta: 1.0,
             learning_rate: 3e-4,
             adam_epsilon: 1e-8,

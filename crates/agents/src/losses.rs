@@ -128,32 +128,32 @@ mod tests {
         assert!(scalar(kl_to_standard_normal(&standard)).abs() < 1e-7);
     }
 
-    #[test]
-    fn info_nce_on_a_three_by_three_batch() {
-        // Identity critic: scores = a bᵀ = [[1,0,0],[0,1,0],[1,1,0]]; the positives sit on the
-        // diagonal: 1, 1 and 0.
+    /// InfoNCE of three pairs under an identity critic: scores = a bᵀ =
+    /// [[1,0,0],[0,1,0],[1,1,0]], the positives on the diagonal (1, 1 and 0).
+    fn info_nce_of_three_pairs(false_negatives: &FalseNegatives) -> f64 {
         let anchors = matrix(&[1.0, 0.0, 0.0, 1.0, 1.0, 1.0], 3);
         let positives = matrix(&[1.0, 0.0, 0.0, 1.0, 0.0, 0.0], 3);
         let critic = BilinearCritic::new(2, &device());
+        scalar(info_nce(&critic, anchors, positives, false_negatives))
+    }
+
+    #[test]
+    fn info_nce_on_a_three_by_three_batch() {
         let e = std::f64::consts::E;
         let expected = (2.0 * ((e + 2.0).ln() - 1.0) + (2.0 * e + 1.0).ln()) / 3.0;
         let distinct = FalseNegatives::new(&[0, 1, 2], &[0, 1, 2]);
-        assert!((scalar(info_nce(&critic, anchors, positives, &distinct)) - expected).abs() < 1e-6);
+        assert!((info_nce_of_three_pairs(&distinct) - expected).abs() < 1e-6);
     }
 
     #[test]
     fn info_nce_leaves_copies_of_the_anchors_input_out_of_its_negatives() {
         // Pairs 0 and 2 share their anchor input: for anchor 0 the candidate b_2 is dropped,
-        // and for anchor 2 the candidate b_0 (scores as in the test above).
-        let anchors = matrix(&[1.0, 0.0, 0.0, 1.0, 1.0, 1.0], 3);
-        let positives = matrix(&[1.0, 0.0, 0.0, 1.0, 0.0, 0.0], 3);
-        let critic = BilinearCritic::new(2, &device());
+        // and for anchor 2 the candidate b_0. Row 0: scores (1, 0, ·) → ln(e + 1) − 1; row 1:
+        // (0, 1, 0) → ln(e + 2) − 1; row 2: (·, 1, 0) → ln(e + 1).
         let e = std::f64::consts::E;
-        // Row 0: scores (1, 0, ·) → ln(e + 1) − 1; row 1: (0, 1, 0) → ln(e + 2) − 1;
-        // row 2: (·, 1, 0) → ln(e + 1).
         let expected = ((e + 1.0).ln() - 1.0 + (e + 2.0).ln() - 1.0 + (e + 1.0).ln()) / 3.0;
         let copies = FalseNegatives::new(&[0, 1, 0], &[0, 1, 2]);
-        assert!((scalar(info_nce(&critic, anchors, positives, &copies)) - expected).abs() < 1e-6);
+        assert!((info_nce_of_three_pairs(&copies) - expected).abs() < 1e-6);
     }
 
     #[test]

@@ -118,3 +118,28 @@ impl Agent {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::methods::Method;
+    use crate::methods::tests::{filled_agent, parameter};
+
+    /// For every method: an agent restored from a snapshot continues exactly as the one it was
+    /// taken of — its own networks (ψ, critics, decoder, CURL's key encoder) and Adam's state
+    /// included.
+    #[test]
+    fn a_restored_agent_continues_as_the_original_for_every_method() {
+        for &method in Method::ALL {
+            let mut original = filled_agent(method, 0.01);
+            original.update();
+            let snapshot = original.snapshot();
+            let mut restored = filled_agent(method, 0.01);
+            restored.restore(snapshot).unwrap();
+            let (a, b) = (original.update(), restored.update());
+            assert_eq!(a, b, "{method}");
+            for tensor in original.snapshot().tensors {
+                assert_eq!(tensor.values, parameter(&restored, &tensor.name), "{method}: {}", tensor.name);
+            }
+        }
+    }
+}

@@ -101,6 +101,6 @@ fn every_methods_losses_and_gradients_agree_with_pytorch() {
             checked += 1;
         }
     }
-    assert_eq!(checked, 20);
+    assert_eq!(checked, Method::ALL.len() * CaseGoal::ALL.len());
     assert!(failures.is_empty(), "{} disagreements:\n{}", failures.len(), failures.join("\n"));
 }

@@ -35,8 +35,8 @@ pub struct TrainArgs {
     /// Seed of the world; each preset has a fixed default.
     #[arg(long)]
     layout_seed: Option<u64>,
-    /// Method: pi-goal, dqn, vae, rad, curl, ib, pi-goal-shared, pi-goal-mean,
-    /// pi-goal-no-infomin, pi-goal-no-infomax [default: pi-goal].
+    /// Method: pi-goal, one of its baselines (dqn, vae, rad, curl, ib) or variants
+    /// (pi-goal-shared, ...); an unknown name lists them all [default: pi-goal].
     #[arg(long)]
     method: Option<String>,
     /// Seed of the networks, the agent's generator and the training episodes [default: 0].

@@ -4,9 +4,9 @@
 //!
 //! β_IB is IB's own coefficient (`ib_beta`), not PI-Goal's β: PI-Goal's β weighs the infomin
 //! term against an InfoNCE of about log B ≈ 3.5 nats, IB's against a Huber TD loss of 0/1
-//! rewards, about 1e-3. At PI-Goal's 0.01 the KL outweighs the TD loss fifty-fold at the
-//! start, φ collapses to the prior, and the policy ignores its goal (the runs of
-//! `results/object-manipulation-small-seed0/ib.csv`, README "Methods").
+//! rewards, about 1e-3, so the same proportion is β_IB ≈ 3e-6. At PI-Goal's 0.01 the KL
+//! outweighs the TD loss ten-fold at the start, φ collapses to the prior, and the policy
+//! ignores its goal (`results/object-manipulation-small-seed0/ib.csv`; README, "The methods").
 
 use super::dqn::{GoalSampling, td_loss};
 use super::{BuildContext, GoalMethod, NamedLoss, Round, RoundLosses};
