@@ -41,7 +41,7 @@ for b in "${!BINS[@]}"; do
         $4 != "" { losses = ""; for (i in name) losses = losses " " name[i] "=" $i
                    print seed, $1, $4, $3, losses }' "$OUT/bin$b-$method-s$seed/metrics.csv"
     done | awk '
-      { k = int(($2 + 7) / 1); steps[k] = $2; n[k]++; e[k] += $3; ee[k] += $3 * $3; t[k] += $4
+      { k = $2; steps[k] = $2; n[k]++; e[k] += $3; ee[k] += $3 * $3; t[k] += $4
         for (i = 5; i <= NF; i++) { split($i, kv, "="); key = k SUBSEP kv[1]; sum[key] += kv[2]; names[kv[1]] = 1 } }
       END {
         for (k in steps) order[++m] = k
