@@ -5,8 +5,6 @@
 //! one backward pass and one Adam step over all of them (methods/mod.rs says why one).
 
 use burn::module::Module;
-use burn::optim::grad_clipping::GradientClippingConfig;
-use burn::optim::{AdamConfig, ModuleOptimizer};
 use burn::tensor::{Device, Gradients, Int, Tensor, TensorData};
 use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
@@ -21,6 +19,7 @@ use crate::methods::{
     BuildContext, Draws, GoalMethod, Method, NamedLoss, OwnNetworks, Round, RoundLosses, Trained,
 };
 use crate::networks::MIN_IMAGE_SIDE;
+use crate::optimizer::Adam;
 use crate::replay::{GoalStateBatch, TrajectoryReplay, TransitionBatch};
 
 static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -50,7 +49,7 @@ pub struct Agent {
     pub(crate) method: Method,
     pub(crate) config: AgentConfig,
     spec: EnvSpec,
-    base_device: Device,
+    pub(crate) base_device: Device,
     device: Device,
     /// κ, φ and Q, which every method trains by the TD loss.
     pub(crate) online: Trained<QNets>,
@@ -58,7 +57,7 @@ pub struct Agent {
     /// What the method adds: its networks and the losses of its round.
     pub(crate) goal_method: Box<dyn GoalMethod>,
     /// One Adam over every trained network, with per-tensor gradient clipping.
-    pub(crate) optimizer: ModuleOptimizer,
+    pub(crate) optimizer: Adam,
     pub(crate) replay: TrajectoryReplay,
     pub(crate) rng: EpisodeRng,
     pub(crate) actions: Vec<usize>,
@@ -102,7 +101,7 @@ impl Agent {
             (online, goal_method)
         };
         let target = online.valid();
-        let optimizer = adam(&config);
+        let optimizer = Adam::new(&config, 1);
         let replay = TrajectoryReplay::new(
             spec.observation.len(),
             spec.goal,
@@ -287,10 +286,15 @@ impl Agent {
         let total = losses.iter().map(|l| l.value.clone()).reduce(|a, b| a + b).expect("a round has losses");
         let mut gradients: Gradients = total.backward();
         let values = losses.into_iter().map(|l| (l.name, l.value.into_scalar::<f32>())).collect();
-        let learning_rate = self.config.learning_rate;
-        self.online.step(&mut self.optimizer, learning_rate, &mut gradients);
+        let mut parameters = Vec::new();
+        self.online.parameters(&mut gradients, &mut parameters);
+        if let Some(own) = self.goal_method.own_networks_ref() {
+            own.parameters(&mut gradients, &mut parameters);
+        }
+        let mut updated = self.optimizer.step(self.config.learning_rate, parameters).into_iter();
+        self.online.assign(&mut updated);
         if let Some(own) = self.goal_method.own_networks() {
-            own.step(&mut self.optimizer, learning_rate, &mut gradients);
+            own.assign(&mut updated);
         }
         values
     }
@@ -307,14 +311,6 @@ impl Agent {
             terminal: Tensor::from_data(TensorData::new(t.terminal.clone(), [rows]), device),
         }
     }
-}
-
-/// Adam with PyTorch's ε and each parameter tensor's gradient clipped to `max_grad_norm`.
-pub(crate) fn adam(config: &AgentConfig) -> ModuleOptimizer {
-    AdamConfig::new()
-        .with_epsilon(config.adam_epsilon)
-        .with_grad_clipping(Some(GradientClippingConfig::Norm(config.max_grad_norm)))
-        .init()
 }
 
 fn check_image_sizes(spec: &EnvSpec) -> Result<(), AgentError> {

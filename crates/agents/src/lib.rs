@@ -7,6 +7,7 @@
 //! - [`methods`]: one file per method, owning its networks and its round of updates;
 //! - [`replay`]: trajectories stored once, serving the TD loss, Eq. (3) and Eq. (4);
 //! - [`inputs`]: minibatches whose distinct inputs are encoded once;
+//! - [`optimizer`]: Adam over all of an agent's parameters as one flat computation;
 //! - [`agent`]: acting and learning on batches of goal-conditioned environments;
 //! - [`config`]: every hyper-parameter with its default and its reason;
 //! - [`numerics`]: one round of each method on fixed inputs, checked against PyTorch;
@@ -23,6 +24,7 @@ pub mod losses;
 pub mod methods;
 pub mod networks;
 pub mod numerics;
+pub mod optimizer;
 pub mod replay;
 pub mod snapshot;
 

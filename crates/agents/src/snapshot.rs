@@ -1,6 +1,6 @@
 //! An agent's whole state, so that a run can stop and continue exactly where it was: the
-//! parameters of every network (with the ids that Adam's state is keyed by), Adam's state,
-//! the replay memory, the generator and the counters.
+//! parameters of every network, Adam's moments (by the path of their parameter) and step
+//! counts, the replay memory, the generator and the counters.
 //!
 //! A snapshot is plain data (named `f32` tensors and byte strings); the experiment crate
 //! writes it into a checkpoint file. Restoring builds the agent afresh for the same method,
@@ -8,7 +8,6 @@
 
 use std::collections::HashMap;
 
-use burn::tensor::Bytes;
 use serde::{Deserialize, Serialize};
 
 use pigoal_envs::EpisodeRng;
@@ -23,19 +22,16 @@ pub struct NamedTensor {
     pub name: String,
     pub shape: Vec<usize>,
     pub values: Vec<f32>,
-    /// burn's id of the parameter, which the optimiser's state refers to.
-    pub param_id: u64,
 }
 
 /// Everything an [`Agent`] needs to continue learning as if it had never stopped.
 #[derive(Clone, Debug)]
 pub struct AgentSnapshot {
     /// The parameters of the online Q-learner (`nets.`), its target (`target.`) and the
-    /// method's own networks (`method.`).
+    /// method's own networks (`method.`), and Adam's first and second moments of every trained
+    /// parameter (`adam.moment_1.nets.…`, `adam.moment_2.method.…`) once it has stepped.
     pub tensors: Vec<NamedTensor>,
-    /// burn's serialised state of the optimiser: one Adam for every network.
-    pub optimizers: Vec<Vec<u8>>,
-    /// The replay memory, the generator and the counters (postcard).
+    /// The replay memory, the generator, Adam's step counts and the counters (postcard).
     pub state: Vec<u8>,
 }
 
@@ -48,6 +44,8 @@ pub struct SnapshotError(pub String);
 struct Counters {
     method: Method,
     rng: EpisodeRng,
+    /// Adam's steps of each trained parameter tensor; `None` before its first step.
+    adam_steps: Option<Vec<usize>>,
     actions: Vec<usize>,
     env_steps: usize,
     updates: usize,
@@ -57,23 +55,38 @@ struct Counters {
 impl Agent {
     /// The agent's whole state, taken between steps.
     pub fn snapshot(&self) -> AgentSnapshot {
-        let mut tensors = Vec::new();
-        self.online.save("nets", &mut tensors);
-        Trained::new(self.target.clone()).save("target", &mut tensors);
-        if let Some(own) = self.goal_method.own_networks_ref() {
-            own.save("method", &mut tensors);
+        let mut tensors = self.trained_parameters();
+        let adam = self.optimizer.state();
+        if let Some(adam) = adam {
+            let moments = |name: &str, moment: &burn::tensor::Tensor<1>| {
+                let values = moment.clone().into_data().try_to_vec::<f32>().expect("f32 moments");
+                split_like(&tensors, &format!("{MOMENTS}{name}."), &values)
+            };
+            let (first, second) = (moments("moment_1", &adam.moment_1), moments("moment_2", &adam.moment_2));
+            tensors.extend(first.into_iter().chain(second));
         }
-        let optimizer = self.optimizer.into_bytes().expect("an optimiser state serialises").to_vec();
+        Trained::new(self.target.clone()).save("target", &mut tensors);
         let counters = Counters {
             method: self.method,
             rng: self.rng.clone(),
+            adam_steps: adam.map(|a| a.steps.clone()),
             actions: self.actions.clone(),
             env_steps: self.env_steps,
             updates: self.updates,
             total_steps: self.total_steps,
         };
         let state = postcard::to_stdvec(&(&counters, &self.replay)).expect("the agent state serialises");
-        AgentSnapshot { tensors, optimizers: vec![optimizer], state }
+        AgentSnapshot { tensors, state }
+    }
+
+    /// The parameters Adam steps, in its order: the online Q-learner's, then the method's own.
+    fn trained_parameters(&self) -> Vec<NamedTensor> {
+        let mut tensors = Vec::new();
+        self.online.save("nets", &mut tensors);
+        if let Some(own) = self.goal_method.own_networks_ref() {
+            own.save("method", &mut tensors);
+        }
+        tensors
     }
 
     /// Overwrites this freshly built agent with `snapshot`, taken of an agent of the same
@@ -87,9 +100,6 @@ impl Agent {
                 counters.method, self.method
             )));
         }
-        let [optimizer] = <[Vec<u8>; 1]>::try_from(snapshot.optimizers).map_err(|all| {
-            SnapshotError(format!("the snapshot has {} optimiser states, not 1", all.len()))
-        })?;
         if counters.actions.len() != self.num_envs {
             return Err(SnapshotError("the snapshot is of an agent of another configuration".into()));
         }
@@ -102,13 +112,10 @@ impl Agent {
         if let Some(own) = self.goal_method.own_networks() {
             own.load("method", &mut tensors)?;
         }
+        self.restore_adam(counters.adam_steps, &mut tensors)?;
         if let Some(name) = tensors.keys().next() {
             return Err(SnapshotError(format!("the snapshot has a parameter '{name}' this agent lacks")));
         }
-        let fresh = std::mem::replace(&mut self.optimizer, crate::agent::adam(&self.config));
-        self.optimizer = fresh
-            .from_bytes(Bytes::from_bytes_vec(optimizer))
-            .map_err(|e| SnapshotError(format!("the optimiser state does not decode: {e}")))?;
         self.replay = replay;
         self.rng = counters.rng;
         self.actions = counters.actions;
@@ -117,6 +124,62 @@ impl Agent {
         self.total_steps = counters.total_steps;
         Ok(())
     }
+}
+
+impl Agent {
+    /// Loads Adam's moments (removed from `tensors`) and step counts, for the trained
+    /// parameters as restored.
+    fn restore_adam(
+        &mut self,
+        steps: Option<Vec<usize>>,
+        tensors: &mut HashMap<String, NamedTensor>,
+    ) -> Result<(), SnapshotError> {
+        let parameters = self.trained_parameters();
+        let lengths = parameters.iter().map(|t| t.values.len()).collect();
+        let moments = match steps {
+            None => None,
+            Some(steps) => {
+                let mut joined = |moment: &str| -> Result<Vec<f32>, SnapshotError> {
+                    let mut values = Vec::new();
+                    for parameter in &parameters {
+                        let name = format!("{MOMENTS}{moment}.{}", parameter.name);
+                        let saved = tensors
+                            .remove(&name)
+                            .filter(|saved| saved.shape == parameter.shape)
+                            .ok_or_else(|| {
+                                SnapshotError(format!(
+                                    "the snapshot lacks '{name}' of shape {:?}",
+                                    parameter.shape
+                                ))
+                            })?;
+                        values.extend(saved.values);
+                    }
+                    Ok(values)
+                };
+                Some((joined("moment_1")?, joined("moment_2")?, steps))
+            }
+        };
+        self.optimizer.load_state(moments, lengths, &self.base_device.clone()).map_err(|e| SnapshotError(e.0))
+    }
+}
+
+/// The prefix of Adam's moments in a snapshot.
+const MOMENTS: &str = "adam.";
+
+/// `values`, flat in the order of `like`, as one tensor per parameter named `prefix` + its name.
+fn split_like(like: &[NamedTensor], prefix: &str, values: &[f32]) -> Vec<NamedTensor> {
+    let mut offset = 0;
+    like.iter()
+        .map(|parameter| {
+            let length = parameter.values.len();
+            offset += length;
+            NamedTensor {
+                name: format!("{prefix}{}", parameter.name),
+                shape: parameter.shape.clone(),
+                values: values[offset - length..offset].to_vec(),
+            }
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -1,11 +1,11 @@
 //! Checkpoints: everything a run needs to continue exactly, in one safetensors file.
 //!
-//! The networks' parameters are `f32` tensors by path (`nets.q_network.…`, `target.…`,
-//! `curl_key.…`), so the file opens in any safetensors reader. Adam's state (burn's own
-//! serialisation), the agent's replay memory, generator and counters, and the training loop's
-//! state (the environments' generators and running episodes, the recent successes) are `u8`
-//! tensors. The metadata holds the format, the step, the parameter ids and the run's resolved
-//! configuration, which `--resume` compares with its own.
+//! The networks' parameters and Adam's moments are `f32` tensors by path (`nets.q_network.…`,
+//! `target.…`, `method.…`, `adam.moment_1.nets.…`), so the file opens in any safetensors
+//! reader. The agent's replay memory, generator and counters, and the training loop's state
+//! (the environments' generators and running episodes, the recent successes) are `u8`
+//! tensors. The metadata holds the format, the step and the run's resolved configuration,
+//! which `--resume` compares with its own.
 //!
 //! Files are written to a temporary name, synced and renamed, so a checkpoint is either whole
 //! or absent; a truncated or foreign file is refused with its name.
@@ -19,13 +19,12 @@ use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 
 use crate::run_dir::write_atomically;
 
-/// The value of the `format` metadata key. Version 2: one Adam for every network, each
-/// method's own networks under `method.` (version 1 had one Adam per update step).
-pub const FORMAT: &str = "pigoal-checkpoint/2";
+/// The value of the `format` metadata key. Version 3: Adam's moments as tensors by parameter
+/// path (version 2 held burn's serialised optimiser; version 1 had one Adam per update step).
+pub const FORMAT: &str = "pigoal-checkpoint/3";
 /// Checkpoints kept in a run directory; older ones are removed once a newer one is written.
 pub const KEPT: usize = 2;
 
-const OPTIMIZER: &str = "optimizer.";
 const AGENT_STATE: &str = "agent.state";
 const TRAINING_STATE: &str = "training.state";
 
@@ -76,31 +75,21 @@ impl Checkpoint {
                 (t.name.clone(), t.shape.clone(), t.values.iter().flat_map(|v| v.to_le_bytes()).collect())
             })
             .collect();
-        let mut blobs: Vec<(String, &[u8])> = self
-            .agent
-            .optimizers
-            .iter()
-            .enumerate()
-            .map(|(i, bytes)| (format!("{OPTIMIZER}{i}"), bytes.as_slice()))
-            .collect();
-        blobs.push((AGENT_STATE.into(), &self.agent.state));
-        blobs.push((TRAINING_STATE.into(), &self.training));
+        let blobs: [(&str, &[u8]); 2] = [(AGENT_STATE, &self.agent.state), (TRAINING_STATE, &self.training)];
         let invalid = |e: safetensors::SafeTensorError| std::io::Error::other(e.to_string());
         let mut views = Vec::new();
         for (name, shape, bytes) in &floats {
             views.push((name.clone(), TensorView::new(Dtype::F32, shape.clone(), bytes).map_err(invalid)?));
         }
         for (name, bytes) in &blobs {
-            views
-                .push((name.clone(), TensorView::new(Dtype::U8, vec![bytes.len()], bytes).map_err(invalid)?));
+            views.push((
+                name.to_string(),
+                TensorView::new(Dtype::U8, vec![bytes.len()], bytes).map_err(invalid)?,
+            ));
         }
-        let ids: HashMap<&str, u64> =
-            self.agent.tensors.iter().map(|t| (t.name.as_str(), t.param_id)).collect();
         let metadata = HashMap::from([
             ("format".to_string(), FORMAT.to_string()),
             ("env_steps".to_string(), self.env_steps.to_string()),
-            ("optimizers".to_string(), self.agent.optimizers.len().to_string()),
-            ("param_ids".to_string(), serde_json::to_string(&ids).expect("a map serialises")),
             ("config".to_string(), self.config_toml.clone()),
             ("pigoal_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
         ]);
@@ -122,9 +111,7 @@ impl Checkpoint {
             )));
         }
         let number = |key: &str| field(key)?.parse::<usize>().map_err(|_| bad(format!("bad `{key}`")));
-        let (env_steps, num_optimizers) = (number("env_steps")?, number("optimizers")?);
-        let ids: HashMap<String, u64> =
-            serde_json::from_str(field("param_ids")?).map_err(|_| bad("bad `param_ids`".into()))?;
+        let env_steps = number("env_steps")?;
         let config_toml = field("config")?.clone();
         let tensors = SafeTensors::deserialize(&bytes).map_err(corrupt)?;
         let blob = |name: &str| -> Result<Vec<u8>, CheckpointError> {
@@ -133,20 +120,20 @@ impl Checkpoint {
         };
         let mut floats = Vec::new();
         for (name, view) in tensors.tensors() {
-            let Some(&param_id) = ids.get(&name) else { continue };
+            if name == AGENT_STATE || name == TRAINING_STATE {
+                continue;
+            }
             if view.dtype() != Dtype::F32 {
                 return Err(bad(format!("parameter `{name}` is {:?}, not F32", view.dtype())));
             }
             let values =
                 view.data().chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
-            floats.push(NamedTensor { name, shape: view.shape().to_vec(), values, param_id });
+            floats.push(NamedTensor { name, shape: view.shape().to_vec(), values });
         }
-        let optimizers =
-            (0..num_optimizers).map(|i| blob(&format!("{OPTIMIZER}{i}"))).collect::<Result<_, _>>()?;
         Ok(Checkpoint {
             env_steps,
             config_toml,
-            agent: AgentSnapshot { tensors: floats, optimizers, state: blob(AGENT_STATE)? },
+            agent: AgentSnapshot { tensors: floats, state: blob(AGENT_STATE)? },
             training: blob(TRAINING_STATE)?,
         })
     }
@@ -197,9 +184,7 @@ mod tests {
                     name: "nets.q.weight".into(),
                     shape: vec![2, 3],
                     values: vec![0.5, -1.0, 2.0, 3.5, 1e-9, f32::MAX],
-                    param_id: 42,
                 }],
-                optimizers: vec![vec![1, 2, 3], vec![]],
                 state: vec![9; 100],
             },
             training: vec![7, 7],
@@ -220,7 +205,6 @@ mod tests {
         assert_eq!(read.env_steps, 300);
         assert_eq!(read.config_toml, written.config_toml);
         assert_eq!(read.agent.tensors, written.agent.tensors);
-        assert_eq!(read.agent.optimizers, written.agent.optimizers);
         assert_eq!((read.agent.state, read.training), (written.agent.state, written.training));
     }
 
@@ -232,10 +216,10 @@ mod tests {
         let (at, len) =
             (bytes.windows(FORMAT.len()).position(|w| w == FORMAT.as_bytes()).unwrap(), FORMAT.len());
         let mut old = bytes.clone();
-        old[at..at + len].copy_from_slice(b"pigoal-checkpoint/1");
+        old[at..at + len].copy_from_slice(b"pigoal-checkpoint/2");
         fs::write(&path, &old).unwrap();
         let error = Checkpoint::read(&path).unwrap_err().to_string();
-        assert!(error.contains("format pigoal-checkpoint/1 is not pigoal-checkpoint/2"), "{error}");
+        assert!(error.contains("format pigoal-checkpoint/2 is not pigoal-checkpoint/3"), "{error}");
         assert!(!error.contains('\n'), "{error}");
     }
 

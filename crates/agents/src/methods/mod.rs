@@ -31,8 +31,8 @@ pub mod vae;
 
 use std::collections::HashMap;
 
-use burn::module::{Module, ModuleMapper, ModuleVisitor, Param, ParamId};
-use burn::optim::{GradientsParams, ModuleOptimizer};
+use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
+use burn::optim::GradientsParams;
 use burn::tensor::{Device, Gradients, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
@@ -40,6 +40,7 @@ use pigoal_envs::EnvSpec;
 
 use crate::config::AgentConfig;
 use crate::inputs::Inputs;
+use crate::optimizer::FlatParameter;
 use crate::snapshot::{NamedTensor, SnapshotError};
 use dqn::{QNets, Transitions};
 
@@ -236,8 +237,11 @@ impl NamedLoss {
 /// A method's own trained networks (one burn module), stepped in place by the round's Adam
 /// and saved by parameter path in snapshots.
 pub trait OwnNetworks {
-    /// One Adam step of these networks with their gradients from `gradients`.
-    fn step(&mut self, optimizer: &mut ModuleOptimizer, learning_rate: f64, gradients: &mut Gradients);
+    /// Every parameter, flattened, with its gradient taken out of `gradients`, in the order in
+    /// which [`Self::assign`] takes them back.
+    fn parameters(&self, gradients: &mut Gradients, out: &mut Vec<FlatParameter>);
+    /// Replaces every parameter by the next of `values` (flat, as [`Self::parameters`] gave).
+    fn assign(&mut self, values: &mut dyn Iterator<Item = Tensor<1>>);
     /// Every parameter, named `prefix.path`.
     fn save(&self, prefix: &str, out: &mut Vec<NamedTensor>);
     /// Overwrites every parameter with the tensor named `prefix.path`, which it removes.
@@ -268,9 +272,12 @@ impl<M: Module> Trained<M> {
 }
 
 impl<M: Module> OwnNetworks for Trained<M> {
-    fn step(&mut self, optimizer: &mut ModuleOptimizer, learning_rate: f64, gradients: &mut Gradients) {
-        let grads = GradientsParams::from_module(gradients, self.get());
-        self.map(|module| optimizer.step(learning_rate, module, grads));
+    fn parameters(&self, gradients: &mut Gradients, out: &mut Vec<FlatParameter>) {
+        self.get().visit(&mut Flatten { gradients, out });
+    }
+
+    fn assign(&mut self, values: &mut dyn Iterator<Item = Tensor<1>>) {
+        self.map(|module| module.map(&mut Assign { values }));
     }
 
     fn save(&self, prefix: &str, out: &mut Vec<NamedTensor>) {
@@ -295,6 +302,35 @@ impl<M: Module> OwnNetworks for Trained<M> {
     fn gradients(&self, prefix: &str, gradients: &mut Gradients, out: &mut Vec<NamedTensor>) {
         let grads = GradientsParams::from_module(gradients, self.get());
         self.get().visit(&mut Collect { path: vec![prefix.to_string()], out, gradients: Some(&grads) });
+    }
+}
+
+/// Collects every parameter, flat and without autodiff, with its gradient.
+struct Flatten<'a> {
+    gradients: &'a mut Gradients,
+    out: &'a mut Vec<FlatParameter>,
+}
+
+impl ModuleVisitor for Flatten<'_> {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        let value = param.val();
+        let length = value.shape().num_elements();
+        let gradient = value.grad_remove(self.gradients).map(|g| g.reshape([length]));
+        self.out.push(FlatParameter { value: value.inner().reshape([length]), gradient });
+    }
+}
+
+/// Replaces every parameter, in visiting order, by the next flat value, as a trained leaf.
+struct Assign<'a> {
+    values: &'a mut dyn Iterator<Item = Tensor<1>>,
+}
+
+impl ModuleMapper for Assign<'_> {
+    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        let (id, tensor, mapper) = param.consume();
+        let value = self.values.next().expect("one value per parameter");
+        let updated = Tensor::from_inner(value.reshape(tensor.shape())).require_grad();
+        Param::from_mapped_value(id, updated, mapper)
     }
 }
 
@@ -328,13 +364,11 @@ impl ModuleVisitor for Collect<'_> {
             name: self.path.join("."),
             shape,
             values: values.try_to_vec::<f32>().expect("parameters are f32"),
-            param_id: param.id.val(),
         });
     }
 }
 
-/// Replaces each parameter by the saved tensor of the same path, with the saved id, so that
-/// the optimiser state loaded next finds its parameters.
+/// Replaces each parameter by the saved tensor of the same path.
 struct Load<'a> {
     path: Vec<String>,
     tensors: &'a mut HashMap<String, NamedTensor>,
@@ -357,7 +391,8 @@ impl ModuleMapper for Load<'_> {
             Some(saved) if saved.shape == expected => {
                 let device = param.lazy_device();
                 let tensor = Tensor::from_data(TensorData::new(saved.values, saved.shape), &device);
-                param.transform_for_load(tensor, ParamId::from(saved.param_id))
+                let id = param.id;
+                param.transform_for_load(tensor, id)
             }
             found => {
                 if self.error.is_none() {
