@@ -55,17 +55,22 @@ struct Counters {
 impl Agent {
     /// The agent's whole state, taken between steps.
     pub fn snapshot(&self) -> AgentSnapshot {
-        let mut tensors = self.trained_parameters();
-        let adam = self.optimizer.state();
-        if let Some(adam) = adam {
-            let moments = |name: &str, moment: &burn::tensor::Tensor<1>| {
-                let values = moment.clone().into_data().try_to_vec::<f32>().expect("f32 moments");
-                split_like(&tensors, &format!("{MOMENTS}{name}."), &values)
-            };
-            let (first, second) = (moments("moment_1", &adam.moment_1), moments("moment_2", &adam.moment_2));
-            tensors.extend(first.into_iter().chain(second));
+        let mut tensors = Vec::new();
+        self.online.save("nets", &mut tensors);
+        if let Some(own) = self.goal_method.own_networks_ref() {
+            own.save("method", &mut tensors);
         }
         Trained::new(self.target.clone()).save("target", &mut tensors);
+        let adam = self.optimizer.state();
+        if let Some(adam) = adam {
+            let trained = self.trained_parameters();
+            let moments = |name: &str, moment: &burn::tensor::Tensor<1>| {
+                let values = moment.clone().into_data().try_to_vec::<f32>().expect("f32 moments");
+                split_like(&trained, &format!("{MOMENTS}{name}."), &values)
+            };
+            tensors.extend(moments("moment_1", &adam.moment_1));
+            tensors.extend(moments("moment_2", &adam.moment_2));
+        }
         let counters = Counters {
             method: self.method,
             rng: self.rng.clone(),
@@ -82,9 +87,9 @@ impl Agent {
     /// The parameters Adam steps, in its order: the online Q-learner's, then the method's own.
     fn trained_parameters(&self) -> Vec<NamedTensor> {
         let mut tensors = Vec::new();
-        self.online.save("nets", &mut tensors);
+        self.online.save_trained("nets", &mut tensors);
         if let Some(own) = self.goal_method.own_networks_ref() {
-            own.save("method", &mut tensors);
+            own.save_trained("method", &mut tensors);
         }
         tensors
     }

@@ -244,6 +244,8 @@ pub trait OwnNetworks {
     fn assign(&mut self, values: &mut dyn Iterator<Item = Tensor<1>>);
     /// Every parameter, named `prefix.path`.
     fn save(&self, prefix: &str, out: &mut Vec<NamedTensor>);
+    /// The parameters Adam steps (those of [`Self::parameters`]), named `prefix.path`.
+    fn save_trained(&self, prefix: &str, out: &mut Vec<NamedTensor>);
     /// Overwrites every parameter with the tensor named `prefix.path`, which it removes.
     fn load(&mut self, prefix: &str, tensors: &mut HashMap<String, NamedTensor>)
     -> Result<(), SnapshotError>;
@@ -281,7 +283,21 @@ impl<M: Module> OwnNetworks for Trained<M> {
     }
 
     fn save(&self, prefix: &str, out: &mut Vec<NamedTensor>) {
-        self.get().visit(&mut Collect { path: vec![prefix.to_string()], out, gradients: None });
+        self.get().visit(&mut Collect {
+            path: vec![prefix.to_string()],
+            out,
+            gradients: None,
+            trained_only: false,
+        });
+    }
+
+    fn save_trained(&self, prefix: &str, out: &mut Vec<NamedTensor>) {
+        self.get().visit(&mut Collect {
+            path: vec![prefix.to_string()],
+            out,
+            gradients: None,
+            trained_only: true,
+        });
     }
 
     fn load(
@@ -301,11 +317,14 @@ impl<M: Module> OwnNetworks for Trained<M> {
 
     fn gradients(&self, prefix: &str, gradients: &mut Gradients, out: &mut Vec<NamedTensor>) {
         let grads = GradientsParams::from_module(gradients, self.get());
-        self.get().visit(&mut Collect { path: vec![prefix.to_string()], out, gradients: Some(&grads) });
+        let mut collect =
+            Collect { path: vec![prefix.to_string()], out, gradients: Some(&grads), trained_only: false };
+        self.get().visit(&mut collect);
     }
 }
 
-/// Collects every parameter, flat and without autodiff, with its gradient.
+/// Collects every trained parameter (one that requires a gradient: not CURL's key encoder),
+/// flat and without autodiff, with its gradient.
 struct Flatten<'a> {
     gradients: &'a mut Gradients,
     out: &'a mut Vec<FlatParameter>,
@@ -314,19 +333,26 @@ struct Flatten<'a> {
 impl ModuleVisitor for Flatten<'_> {
     fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
         let value = param.val();
+        if !value.is_require_grad() {
+            return;
+        }
         let length = value.shape().num_elements();
         let gradient = value.grad_remove(self.gradients).map(|g| g.reshape([length]));
         self.out.push(FlatParameter { value: value.inner().reshape([length]), gradient });
     }
 }
 
-/// Replaces every parameter, in visiting order, by the next flat value, as a trained leaf.
+/// Replaces every trained parameter, in visiting order, by the next flat value, as a trained
+/// leaf.
 struct Assign<'a> {
     values: &'a mut dyn Iterator<Item = Tensor<1>>,
 }
 
 impl ModuleMapper for Assign<'_> {
     fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        if !param.val().is_require_grad() {
+            return param;
+        }
         let (id, tensor, mapper) = param.consume();
         let value = self.values.next().expect("one value per parameter");
         let updated = Tensor::from_inner(value.reshape(tensor.shape())).require_grad();
@@ -339,6 +365,8 @@ struct Collect<'a> {
     path: Vec<String>,
     out: &'a mut Vec<NamedTensor>,
     gradients: Option<&'a GradientsParams>,
+    /// Only the parameters that require a gradient.
+    trained_only: bool,
 }
 
 impl ModuleVisitor for Collect<'_> {
@@ -352,6 +380,9 @@ impl ModuleVisitor for Collect<'_> {
 
     fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
         let value = param.val();
+        if self.trained_only && !value.is_require_grad() {
+            return;
+        }
         let shape = value.dims().to_vec();
         let values = match self.gradients {
             None => value.into_data(),
