@@ -319,18 +319,21 @@ class PiGoal(nn.Module):
     def round_losses(self, args, online, target, batch, draws):
         losses = self.state_bottleneck(args, online, batch["states"], batch["next_states"], draws)
         pairs = draws.goal_state_pairs()
-        if pairs is not None:
-            # Eq. (4): β KL(φ(g) ‖ N(0, I)) + InfoNCE(z, z_{s_g}), ψ held fixed.
-            goals, goal_states = pairs
-            goal = online.goal_encoder_phi(goals)
-            if self.infomin:
-                losses["goal_infomin"] = args.beta * kl_to_standard_normal(*goal)
-            if self.infomax:
-                z = sample(goal, draws.normal(len(goals)))
-                with torch.no_grad():
-                    z_goal_state = sample(self.psi(online)(goal_states), draws.normal(len(goals)))
-                mask = false_negatives(goals.numpy(), goal_states.numpy())
-                losses["goal_infomax"] = info_nce(self.goal_critic, z, z_goal_state, mask)
+        # Until two commanded goals are reached, stand-in pairs (the minibatch's goals and next
+        # states) weighted 0: φ's critic gets a zero gradient, so that Adam counts its steps
+        # from the first round, as pigoal's does (crates/agents/src/methods/mod.rs).
+        weight = 1.0 if pairs is not None else 0.0
+        goals, goal_states = pairs if pairs is not None else (batch["goals"], batch["next_states"])
+        # Eq. (4): β KL(φ(g) ‖ N(0, I)) + InfoNCE(z, z_{s_g}), ψ held fixed.
+        goal = online.goal_encoder_phi(goals)
+        if self.infomin:
+            losses["goal_infomin"] = weight * args.beta * kl_to_standard_normal(*goal)
+        if self.infomax:
+            z = sample(goal, draws.normal(len(goals)))
+            with torch.no_grad():
+                z_goal_state = sample(self.psi(online)(goal_states), draws.normal(len(goals)))
+            mask = false_negatives(goals.numpy(), goal_states.numpy())
+            losses["goal_infomax"] = weight * info_nce(self.goal_critic, z, z_goal_state, mask)
         td, q_mean = td_loss(args, online, target, batch, batch["goals"], self.variant != "mean", draws)
         return {**td, **losses}, q_mean
 
@@ -397,7 +400,12 @@ class GoalStateBuffer:
         self.size = min(self.size + 1, self.capacity)
 
     def sample(self, rng, batch):
-        index = rng.choice(self.size, min(batch, self.size), replace=False)
+        """`batch` pairs: distinct once the buffer holds that many; before, every pair once and
+        the rest drawn again (pigoal's rule: its seeds' minibatches have equal rows)."""
+        if self.size >= batch:
+            index = rng.choice(self.size, batch, replace=False)
+        else:
+            index = np.concatenate([np.arange(self.size), rng.integers(0, self.size, batch - self.size)])
         return self.goals[index], self.states[index]
 
 

@@ -3,6 +3,11 @@
 //! about the goal space — stores trajectories in its replay memory, samples a minibatch per
 //! round, asks its method ([`crate::methods::GoalMethod`]) for the round's losses, and takes
 //! one backward pass and one Adam step over all of them (methods/mod.rs says why one).
+//!
+//! An agent is a group of S independent seeds trained as one computation (the seed axis of
+//! [`crate::networks`]): each seed has its own environments' batches, replay memory,
+//! generator, minibatches and initial weights, and computes what it would alone; their
+//! networks and Adam are one. A single run is a group of one.
 
 use burn::module::Module;
 use burn::tensor::{Device, Gradients, Int, Tensor, TensorData};
@@ -16,13 +21,12 @@ use crate::config::AgentConfig;
 use crate::inputs::Inputs;
 use crate::methods::dqn::{QNets, Transitions};
 use crate::methods::{
-    BuildContext, Draws, GoalMethod, Method, NamedLoss, OwnNetworks, Round, RoundLosses, Trained,
+    BuildContext, Draws, GoalMethod, GoalStatePairs, Method, NamedLoss, OwnNetworks, Round, RoundLosses,
+    Trained,
 };
-use crate::networks::MIN_IMAGE_SIDE;
+use crate::networks::{Init, MIN_IMAGE_SIDE};
 use crate::optimizer::Adam;
 use crate::replay::{GoalStateBatch, TrajectoryReplay, TransitionBatch};
-
-static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// Errors in setting up an agent for an environment.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -35,6 +39,8 @@ pub enum AgentError {
     Config(String),
     #[error("the agent was built for {expected} environments, the batch has {actual}")]
     NumEnvs { expected: usize, actual: usize },
+    #[error("the agent trains {expected} seeds, {actual} batches were given")]
+    Seeds { expected: usize, actual: usize },
 }
 
 /// The losses of one round of updates, by name, and the mean Q(s, a).
@@ -44,77 +50,87 @@ pub struct UpdateStats {
     pub q_mean: f32,
 }
 
-/// A DQN agent with the goal-representation method `method`.
+/// DQN agents with the goal-representation method `method`, one per seed of a group.
 pub struct Agent {
     pub(crate) method: Method,
     pub(crate) config: AgentConfig,
     spec: EnvSpec,
     pub(crate) base_device: Device,
     device: Device,
-    /// κ, φ and Q, which every method trains by the TD loss.
+    /// κ, φ and Q of every seed, which every method trains by the TD loss.
     pub(crate) online: Trained<QNets>,
     pub(crate) target: QNets,
     /// What the method adds: its networks and the losses of its round.
     pub(crate) goal_method: Box<dyn GoalMethod>,
-    /// One Adam over every trained network, with per-tensor gradient clipping.
+    /// One Adam over every trained network, with per-seed, per-tensor gradient clipping.
     pub(crate) optimizer: Adam,
-    pub(crate) replay: TrajectoryReplay,
-    pub(crate) rng: EpisodeRng,
-    pub(crate) actions: Vec<usize>,
+    /// What each seed has of its own.
+    pub(crate) seeds: Vec<Seed>,
     pub(crate) num_envs: usize,
     pub(crate) env_steps: usize,
     pub(crate) updates: usize,
     pub(crate) total_steps: usize,
+}
+
+/// One seed's own state: its replay memory, its generator, its last actions and the buffers
+/// its minibatches are sampled into.
+pub(crate) struct Seed {
+    pub(crate) replay: TrajectoryReplay,
+    pub(crate) rng: EpisodeRng,
+    pub(crate) actions: Vec<usize>,
     transitions: TransitionBatch,
     goal_states: GoalStateBatch,
 }
 
 impl Agent {
-    /// Builds the agent for environments of `spec`, to train for `total_steps` env steps.
-    /// The networks are initialised from `seed` on `base_device`; every later random choice
-    /// (exploration, replay sampling, noise, augmentation) draws from the agent's own
-    /// generator, seeded from `seed` too.
+    /// Builds the agents of `seeds` for environments of `spec`, to train for `total_steps`
+    /// env steps each. Each seed's networks are initialised from its seed on `base_device`;
+    /// every later random choice (exploration, replay sampling, noise, augmentation) draws from
+    /// the seed's own generator, seeded from its seed too.
     pub fn new(
         method: Method,
         config: AgentConfig,
         spec: EnvSpec,
         base_device: Device,
-        seed: u64,
+        seeds: &[u64],
         total_steps: usize,
     ) -> Result<Self, AgentError> {
         config.validate().map_err(AgentError::Config)?;
         check_image_sizes(&spec)?;
+        if seeds.is_empty() {
+            return Err(AgentError::Seeds { expected: 1, actual: 0 });
+        }
         let device = base_device.clone().autodiff();
-        let (online, goal_method) = {
-            // burn's generator is one per process: seeding and initialising under one lock
-            // keeps the initial weights a function of `seed` when agents are built in parallel.
-            let _guard = INIT_LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
-            base_device.seed(seed);
-            let online = QNets::new(&spec, config.latent_dim, &device);
-            let context = BuildContext {
-                config: &config,
-                spec: Some(&spec),
-                online: Some(&online),
-                device: Some(&device),
-            };
-            let goal_method = method.build(&context);
-            (online, goal_method)
-        };
+        let mut init = Init::new(seeds, &device);
+        let online = QNets::new(&spec, config.latent_dim, &mut init);
+        let mut context =
+            BuildContext { config: &config, spec: Some(&spec), online: Some(&online), init: Some(&mut init) };
+        let goal_method = method.build(&mut context);
         let target = online.valid();
-        let optimizer = Adam::new(&config, 1);
-        let replay = TrajectoryReplay::new(
-            spec.observation.len(),
-            spec.goal,
-            config.num_envs,
-            config.replay_capacity,
-            config.goal_state_capacity,
-        );
-        let mut rng = EpisodeRng::seed_from_u64(seed);
-        rng.set_stream(0x5EED_A6E7);
+        let optimizer = Adam::new(&config, seeds.len());
+        let seeds = seeds
+            .iter()
+            .map(|&seed| {
+                let mut rng = EpisodeRng::seed_from_u64(seed);
+                rng.set_stream(0x5EED_A6E7);
+                Seed {
+                    replay: TrajectoryReplay::new(
+                        spec.observation.len(),
+                        spec.goal,
+                        config.num_envs,
+                        config.replay_capacity,
+                        config.goal_state_capacity,
+                    ),
+                    rng,
+                    actions: vec![0; config.num_envs],
+                    transitions: TransitionBatch::default(),
+                    goal_states: GoalStateBatch::default(),
+                }
+            })
+            .collect();
         Ok(Self {
             method,
             num_envs: config.num_envs,
-            actions: vec![0; config.num_envs],
             config,
             spec,
             base_device,
@@ -123,14 +139,16 @@ impl Agent {
             target,
             goal_method,
             optimizer,
-            replay,
-            rng,
+            seeds,
             env_steps: 0,
             updates: 0,
             total_steps,
-            transitions: TransitionBatch::default(),
-            goal_states: GoalStateBatch::default(),
         })
+    }
+
+    /// How many seeds the agent trains.
+    pub fn num_seeds(&self) -> usize {
+        self.seeds.len()
     }
 
     pub fn method(&self) -> Method {
@@ -151,64 +169,96 @@ impl Agent {
         self.config.exploration_rate(self.env_steps, self.total_steps)
     }
 
-    /// Starts the trajectories of a freshly reset batch.
-    pub fn begin(&mut self, batch: &ObservationBatch) -> Result<(), AgentError> {
-        if batch.num_envs() != self.num_envs {
-            return Err(AgentError::NumEnvs { expected: self.num_envs, actual: batch.num_envs() });
+    fn check_batches(&self, batches: &[&ObservationBatch]) -> Result<(), AgentError> {
+        if batches.len() != self.seeds.len() {
+            return Err(AgentError::Seeds { expected: self.seeds.len(), actual: batches.len() });
         }
-        for env in 0..self.num_envs {
-            self.replay.start_episode(env, batch.observation(env), batch.goal_input(env));
+        match batches.iter().find(|b| b.num_envs() != self.num_envs) {
+            Some(batch) => Err(AgentError::NumEnvs { expected: self.num_envs, actual: batch.num_envs() }),
+            None => Ok(()),
+        }
+    }
+
+    /// Starts the trajectories of freshly reset batches, one per seed.
+    pub fn begin(&mut self, batches: &[&ObservationBatch]) -> Result<(), AgentError> {
+        self.check_batches(batches)?;
+        for (seed, batch) in self.seeds.iter_mut().zip(batches) {
+            for env in 0..self.num_envs {
+                seed.replay.start_episode(env, batch.observation(env), batch.goal_input(env));
+            }
         }
         Ok(())
     }
 
-    /// ε-greedy actions for the batch: one batched forward pass for the greedy ones.
-    pub fn act(&mut self, batch: &ObservationBatch) -> &[usize] {
+    /// ε-greedy actions for each seed's batch: one batched forward pass for the greedy ones.
+    /// Returns each seed's actions.
+    pub fn act(&mut self, batches: &[&ObservationBatch]) -> Vec<&[usize]> {
         let epsilon = self.exploration_rate();
-        let greedy = self.greedy(batch);
-        for (action, greedy) in self.actions.iter_mut().zip(greedy) {
-            *action = if self.rng.random_bool(epsilon) {
-                self.rng.random_range(0..self.spec.num_actions)
-            } else {
-                greedy
-            };
+        let greedy = self.greedy(batches);
+        let num_actions = self.spec.num_actions;
+        for (seed, greedy) in self.seeds.iter_mut().zip(greedy) {
+            for (action, greedy) in seed.actions.iter_mut().zip(greedy) {
+                *action = if seed.rng.random_bool(epsilon) {
+                    seed.rng.random_range(0..num_actions)
+                } else {
+                    greedy
+                };
+            }
         }
-        &self.actions
+        self.seeds.iter().map(|seed| seed.actions.as_slice()).collect()
     }
 
-    /// Greedy actions for a batch (evaluation).
-    pub fn greedy(&self, batch: &ObservationBatch) -> Vec<usize> {
+    /// Each seed's greedy actions for its batch (evaluation): one batched forward pass.
+    pub fn greedy(&self, batches: &[&ObservationBatch]) -> Vec<Vec<usize>> {
         let device = &self.base_device;
-        let observations = Inputs::from_pixels(batch.observations(), self.spec.observation.len(), device);
-        let goals = self.goal_inputs(batch.goal_inputs(), device);
-        self.online.get().valid().greedy_actions(&observations, &goals)
+        let pixels: Vec<u8> = batches.iter().flat_map(|b| b.observations().iter().copied()).collect();
+        let observations = Inputs::from_pixels(&pixels, self.spec.observation.len(), batches.len(), device);
+        let goals = self.goal_inputs(batches.iter().map(|b| b.goal_inputs()), device);
+        let actions = self.online.get().valid().greedy_actions(&observations, &goals);
+        actions.chunks_exact(actions.len() / batches.len()).map(<[usize]>::to_vec).collect()
     }
 
-    /// φ(g) of each goal input of `goals` (one row each): the means and the standard
-    /// deviations, `rows × d_z` each, for plots of the learned goal representations (Fig. 4).
-    pub fn goal_representations(&self, goals: &GoalBatch) -> (Vec<f32>, Vec<f32>) {
-        let goals = self.goal_inputs(goals, &self.base_device);
+    /// φ(g) of seed `seed` for each goal input of `goals` (one row each): the means and the
+    /// standard deviations, `rows × d_z` each, for plots of the learned goal representations
+    /// (Fig. 4).
+    pub fn goal_representations(&self, seed: usize, goals: &GoalBatch) -> (Vec<f32>, Vec<f32>) {
+        let goals = self.goal_inputs(std::iter::repeat_n(goals, self.seeds.len()), &self.base_device);
         let phi = goals.encode(&self.online.get().valid().goal_encoder_phi);
-        let read = |t: Tensor<2>| t.into_data().try_to_vec::<f32>().expect("f32 outputs");
+        let read = |t: Tensor<3>| t.narrow(0, seed, 1).into_data().try_to_vec::<f32>().expect("f32 outputs");
         (read(phi.mean), read(phi.std))
     }
 
-    fn goal_inputs(&self, goals: &GoalBatch, device: &Device) -> Inputs {
-        match goals {
-            GoalBatch::Images(pixels) => Inputs::from_pixels(pixels, self.spec.goal.len(), device),
-            GoalBatch::Vectors(values) => Inputs::new(values, self.spec.goal.len(), device),
+    /// One block of goal inputs per seed.
+    fn goal_inputs<'a>(&self, goals: impl Iterator<Item = &'a GoalBatch> + Clone, device: &Device) -> Inputs {
+        let seeds = goals.clone().count();
+        let cols = self.spec.goal.len();
+        let mut pixels = Vec::new();
+        let mut values = Vec::new();
+        for batch in goals {
+            match batch {
+                GoalBatch::Images(p) => pixels.extend_from_slice(p),
+                GoalBatch::Vectors(v) => values.extend_from_slice(v),
+            }
+        }
+        if values.is_empty() {
+            Inputs::from_pixels(&pixels, cols, seeds, device)
+        } else {
+            Inputs::new(&values, cols, seeds, device)
         }
     }
 
     /// Records the step just taken with the last [`Self::act`] actions, whose results are in
-    /// `batch`, and runs the rounds of updates that are due. Returns the last round's stats.
-    pub fn observe(&mut self, batch: &ObservationBatch) -> Option<UpdateStats> {
-        for env in 0..self.num_envs {
-            let done = batch.done(env);
-            let next = if done { batch.final_observation(env) } else { batch.observation(env) };
-            self.replay.record_step(env, self.actions[env], next, batch.reached(env), done);
-            if done {
-                self.replay.start_episode(env, batch.observation(env), batch.goal_input(env));
+    /// each seed's batch, and runs the rounds of updates that are due. Returns the last
+    /// round's stats, one per seed.
+    pub fn observe(&mut self, batches: &[&ObservationBatch]) -> Option<Vec<UpdateStats>> {
+        for (seed, batch) in self.seeds.iter_mut().zip(batches) {
+            for env in 0..self.num_envs {
+                let done = batch.done(env);
+                let next = if done { batch.final_observation(env) } else { batch.observation(env) };
+                seed.replay.record_step(env, seed.actions[env], next, batch.reached(env), done);
+                if done {
+                    seed.replay.start_episode(env, batch.observation(env), batch.goal_input(env));
+                }
             }
         }
         let before = self.env_steps;
@@ -224,51 +274,41 @@ impl Agent {
         stats
     }
 
-    /// One round of updates on a fresh minibatch: the method's losses, one backward pass of
-    /// their sum, one Adam step of every trained network.
-    pub fn update(&mut self) -> UpdateStats {
-        self.replay.sample(self.config.batch_size, &mut self.rng, &mut self.transitions);
+    /// One round of updates on a fresh minibatch per seed: the method's losses, one backward
+    /// pass of their sum, one Adam step of every trained network. Returns each seed's stats.
+    pub fn update(&mut self) -> Vec<UpdateStats> {
+        for seed in &mut self.seeds {
+            seed.replay.sample(self.config.batch_size, &mut seed.rng, &mut seed.transitions);
+        }
         let batch = self.transition_tensors();
         let RoundLosses { losses, q_mean } = {
-            let Self {
-                online,
-                target,
-                goal_method,
-                config,
-                spec,
-                device,
-                replay,
-                rng,
-                transitions,
-                goal_states,
-                ..
-            } = self;
-            let mut draws = AgentDraws { rng, replay, transitions, goal_states, spec, config, device };
+            let Self { online, target, goal_method, config, spec, device, seeds, .. } = self;
+            let mut draws = AgentDraws { seeds, spec, config, device };
             let mut round = Round { online: online.get(), target, batch: &batch, config, draws: &mut draws };
             goal_method.round_losses(&mut round)
         };
-        let q_mean = q_mean.into_scalar::<f32>();
+        let q_mean = q_mean.into_data().try_to_vec::<f32>().expect("f32 values");
         let losses = self.step(losses);
         self.goal_method.after_step(self.online.get());
         self.updates += 1;
-        UpdateStats { losses, q_mean }
+        losses.into_iter().zip(q_mean).map(|(losses, q_mean)| UpdateStats { losses, q_mean }).collect()
     }
 
     /// One update of ψ (and its critic) by Eq. (3) alone on the adjacent frames `states[i]` →
-    /// `next_states[i]` (`u8` pixels, one row each): pre-training on pre-collected
-    /// trajectories before reinforcement learning (section IV-D). Returns the losses.
+    /// `next_states[i]` (`u8` pixels, one row each), the same for every seed: pre-training on
+    /// pre-collected trajectories before reinforcement learning (section IV-D). Returns each
+    /// seed's losses.
     pub fn pretrain_state_encoder(
         &mut self,
         states: &[u8],
         next_states: &[u8],
-    ) -> Result<Vec<(&'static str, f32)>, AgentError> {
+    ) -> Result<Vec<Vec<(&'static str, f32)>>, AgentError> {
+        let frames = [states, next_states].concat().repeat(self.seeds.len());
         let frames =
-            Inputs::from_pixels(&[states, next_states].concat(), self.spec.observation.len(), &self.device);
+            Inputs::from_pixels(&frames, self.spec.observation.len(), self.seeds.len(), &self.device);
         let losses = {
-            let Self {
-                online, goal_method, config, spec, device, replay, rng, transitions, goal_states, ..
-            } = self;
-            let mut draws = AgentDraws { rng, replay, transitions, goal_states, spec, config, device };
+            let Self { online, goal_method, config, spec, device, seeds, .. } = self;
+            let mut draws = AgentDraws { seeds, spec, config, device };
             goal_method.pretraining_losses(online.get(), &frames, config, &mut draws)
         };
         let losses = losses.ok_or_else(|| {
@@ -280,12 +320,20 @@ impl Agent {
         Ok(self.step(losses))
     }
 
-    /// The sum of `losses`, one backward pass, one Adam step of the Q-learner and of the
-    /// method's own networks. Returns the losses' values.
-    fn step(&mut self, losses: Vec<NamedLoss>) -> Vec<(&'static str, f32)> {
+    /// The sum of `losses` over losses and seeds, one backward pass, one Adam step of the
+    /// Q-learner and of the method's own networks. Returns each seed's logged losses.
+    fn step(&mut self, losses: Vec<NamedLoss>) -> Vec<Vec<(&'static str, f32)>> {
         let total = losses.iter().map(|l| l.value.clone()).reduce(|a, b| a + b).expect("a round has losses");
-        let mut gradients: Gradients = total.backward();
-        let values = losses.into_iter().map(|l| (l.name, l.value.into_scalar::<f32>())).collect();
+        let mut gradients: Gradients = total.sum().backward();
+        let mut values = vec![Vec::with_capacity(losses.len()); self.seeds.len()];
+        for loss in losses {
+            let per_seed = loss.value.into_data().try_to_vec::<f32>().expect("f32 losses");
+            for (seed, value) in per_seed.into_iter().enumerate() {
+                if loss.logged.as_ref().is_none_or(|logged| logged[seed]) {
+                    values[seed].push((loss.name, value));
+                }
+            }
+        }
         let mut parameters = Vec::new();
         self.online.parameters(&mut gradients, &mut parameters);
         if let Some(own) = self.goal_method.own_networks_ref() {
@@ -299,16 +347,22 @@ impl Agent {
         values
     }
 
-    /// The sampled minibatch as tensors, with the goal inputs as stored.
+    /// Every seed's sampled minibatch as tensors, with the goal inputs as stored.
     fn transition_tensors(&self) -> Transitions {
-        let (rows, device, t) = (self.config.batch_size, &self.device, &self.transitions);
+        let (rows, seeds, device) = (self.config.batch_size, self.seeds.len(), &self.device);
+        let joined = |part: fn(&TransitionBatch) -> &[f32]| -> Vec<f32> {
+            self.seeds.iter().flat_map(|seed| part(&seed.transitions).iter().copied()).collect()
+        };
+        let actions: Vec<i64> =
+            self.seeds.iter().flat_map(|seed| seed.transitions.actions.iter().copied()).collect();
+        let (observation, goal) = (self.spec.observation.len(), self.spec.goal.len());
         Transitions {
-            states: Inputs::new(&t.states, self.spec.observation.len(), device),
-            next_states: Inputs::new(&t.next_states, self.spec.observation.len(), device),
-            goals: Inputs::new(&t.goals, self.spec.goal.len(), device),
-            actions: Tensor::<2, Int>::from_data(TensorData::new(t.actions.clone(), [rows, 1]), device),
-            rewards: Tensor::from_data(TensorData::new(t.rewards.clone(), [rows]), device),
-            terminal: Tensor::from_data(TensorData::new(t.terminal.clone(), [rows]), device),
+            states: Inputs::new(&joined(|t| &t.states), observation, seeds, device),
+            next_states: Inputs::new(&joined(|t| &t.next_states), observation, seeds, device),
+            goals: Inputs::new(&joined(|t| &t.goals), goal, seeds, device),
+            actions: Tensor::<3, Int>::from_data(TensorData::new(actions, [seeds, rows, 1]), device),
+            rewards: Tensor::from_data(TensorData::new(joined(|t| &t.rewards), [seeds, rows]), device),
+            terminal: Tensor::from_data(TensorData::new(joined(|t| &t.terminal), [seeds, rows]), device),
         }
     }
 }
@@ -330,45 +384,60 @@ fn check_image_sizes(spec: &EnvSpec) -> Result<(), AgentError> {
     Ok(())
 }
 
-/// A round's random inputs in training: the agent's generator, its replay memory's
-/// goal-state buffer, and the minibatch's goal inputs for augmentation.
+/// A round's random inputs in training: each seed's generator, its replay memory's
+/// goal-state buffer, and its minibatch's goal inputs for augmentation.
 struct AgentDraws<'a> {
-    rng: &'a mut EpisodeRng,
-    replay: &'a TrajectoryReplay,
-    transitions: &'a TransitionBatch,
-    goal_states: &'a mut GoalStateBatch,
+    seeds: &'a mut [Seed],
     spec: &'a EnvSpec,
     config: &'a AgentConfig,
     device: &'a Device,
 }
 
 impl Draws for AgentDraws<'_> {
-    fn normal(&mut self, rows: usize) -> Tensor<2> {
-        standard_normal(self.rng, rows, self.config.latent_dim, self.device)
+    /// ε ~ N(0, I), each seed's from its own generator, so that checkpoints can carry it.
+    fn normal(&mut self, rows: usize) -> Tensor<3> {
+        let cols = self.config.latent_dim;
+        let values: Vec<f32> = self
+            .seeds
+            .iter_mut()
+            .flat_map(|seed| (0..rows * cols).map(|_| seed.rng.sample(StandardNormal)).collect::<Vec<f32>>())
+            .collect();
+        Tensor::from_data(TensorData::new(values, [self.seeds.len(), rows, cols]), self.device)
     }
 
     fn augmented_goals(&mut self) -> Inputs {
         let (shift, amplitude) = (self.config.augment_shift, self.config.augment_amplitude);
-        let view = augment(&self.transitions.goals, self.spec.goal, shift, amplitude, self.rng);
-        Inputs::new(&view, self.spec.goal.len(), self.device)
+        let views: Vec<f32> = self
+            .seeds
+            .iter_mut()
+            .flat_map(|seed| {
+                augment(&seed.transitions.goals, self.spec.goal, shift, amplitude, &mut seed.rng)
+            })
+            .collect();
+        Inputs::new(&views, self.spec.goal.len(), self.seeds.len(), self.device)
     }
 
-    fn goal_state_pairs(&mut self) -> Option<(Inputs, Inputs)> {
-        let buffer = self.replay.goal_state_buffer();
-        if buffer.len() < 2 {
-            return None;
+    fn goal_state_pairs(&mut self) -> GoalStatePairs {
+        let (mut goals, mut goal_states, mut real) = (Vec::new(), Vec::new(), Vec::new());
+        for seed in self.seeds.iter_mut() {
+            let buffer = seed.replay.goal_state_buffer();
+            if buffer.len() >= 2 {
+                buffer.sample(self.config.batch_size, &mut seed.rng, &mut seed.goal_states);
+                goals.extend_from_slice(&seed.goal_states.goals);
+                goal_states.extend_from_slice(&seed.goal_states.goal_states);
+            } else {
+                goals.extend_from_slice(&seed.transitions.goals);
+                goal_states.extend_from_slice(&seed.transitions.next_states);
+            }
+            real.push(buffer.len() >= 2);
         }
-        buffer.sample(self.config.batch_size, self.rng, self.goal_states);
-        let goals = Inputs::new(&self.goal_states.goals, self.spec.goal.len(), self.device);
-        let states = Inputs::new(&self.goal_states.goal_states, self.spec.observation.len(), self.device);
-        Some((goals, states))
+        let seeds = self.seeds.len();
+        GoalStatePairs {
+            goals: Inputs::new(&goals, self.spec.goal.len(), seeds, self.device),
+            goal_states: Inputs::new(&goal_states, self.spec.observation.len(), seeds, self.device),
+            real,
+        }
     }
-}
-
-/// ε ~ N(0, I), drawn from the agent's own generator so that checkpoints can carry it.
-fn standard_normal(rng: &mut EpisodeRng, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
-    let values: Vec<f32> = (0..rows * cols).map(|_| rng.sample(StandardNormal)).collect();
-    Tensor::from_data(TensorData::new(values, [rows, cols]), device)
 }
 
 #[cfg(test)]
@@ -383,7 +452,7 @@ mod tests {
         let spec =
             EnvSpec { observation: shape, goal: GoalForm::Image(shape), num_actions: 6, max_steps: 10 };
         let error =
-            Agent::new(Method::Dqn, AgentConfig::default(), spec, Device::flex(), 0, 100).err().unwrap();
+            Agent::new(Method::Dqn, AgentConfig::default(), spec, Device::flex(), &[0], 100).err().unwrap();
         assert_eq!(
             error.to_string(),
             "observations of 24x24 are too small for the convolutional encoder (accepted: at least 36x36)"
@@ -396,7 +465,7 @@ mod tests {
         let spec =
             EnvSpec { observation: shape, goal: GoalForm::Image(shape), num_actions: 6, max_steps: 10 };
         let mut agent =
-            Agent::new(Method::Curl, AgentConfig::default(), spec, Device::flex(), 0, 100).unwrap();
+            Agent::new(Method::Curl, AgentConfig::default(), spec, Device::flex(), &[0], 100).unwrap();
         let frame = vec![0u8; shape.len()];
         let error = agent.pretrain_state_encoder(&frame, &frame).unwrap_err();
         assert_eq!(

@@ -14,72 +14,94 @@ use burn::tensor::{Device, Int, Tensor, TensorData};
 
 use crate::networks::{Gaussian, GaussianEncoder};
 
-/// A batch of network inputs, one row each, held as its distinct rows and which of them each
-/// row of the batch is.
+/// A batch of network inputs for every seed of a group, the same number of rows each, held
+/// as each seed's distinct rows and which of them each row of its batch is.
 #[derive(Clone, Debug)]
 pub struct Inputs {
-    /// The distinct rows, in the order of their first occurrence.
-    distinct: Tensor<2>,
-    /// The distinct rows' values, for [`Inputs::concat`].
-    distinct_values: Vec<f32>,
-    /// For each row of the batch, its distinct row.
-    ids: Vec<usize>,
-    /// `ids` as a tensor; `None` where every row is distinct, so that `distinct` is the batch.
-    rows: Option<Tensor<1, Int>>,
+    /// Each seed's distinct rows in the order of their first occurrence, [S, U, cols], padded
+    /// to the largest count U with copies of the seed's first row (which no row refers to).
+    distinct: Tensor<3>,
+    /// The distinct rows' values, seed by seed, for [`Inputs::concat`].
+    distinct_values: Vec<Vec<f32>>,
+    /// For each seed and each row of its batch, its distinct row.
+    ids: Vec<Vec<usize>>,
+    /// Each row's place in `distinct` flattened to [S·U, ·]. Gathered even where every row
+    /// is distinct, so that a seed's graph is the same alone as in any group.
+    rows: Tensor<1, Int>,
 }
 
 impl Inputs {
-    /// The batch of `values`, `cols` per row, with rows of equal bits stored once.
-    pub fn new(values: &[f32], cols: usize, device: &Device) -> Self {
+    /// The batch of `values`: `seeds` equal blocks of rows of `cols` values, seed by seed,
+    /// with rows of equal bits stored once per seed.
+    pub fn new(values: &[f32], cols: usize, seeds: usize, device: &Device) -> Self {
         assert!(
-            cols > 0 && values.len().is_multiple_of(cols),
-            "{} values are not rows of {cols}",
+            cols > 0 && seeds > 0 && values.len().is_multiple_of(cols * seeds),
+            "{} values are not {seeds} blocks of rows of {cols}",
             values.len()
         );
-        let (first_rows, ids) = distinct_rows(values, cols);
-        let batch = values.len() / cols;
-        let distinct_values: Vec<f32> = if first_rows.len() == batch {
-            values.to_vec()
-        } else {
-            first_rows.iter().flat_map(|&row| &values[row * cols..][..cols]).copied().collect()
-        };
-        let distinct =
-            Tensor::from_data(TensorData::new(distinct_values.clone(), [first_rows.len(), cols]), device);
-        let rows = (first_rows.len() < batch).then(|| {
-            let ids: Vec<i64> = ids.iter().map(|&id| id as i64).collect();
-            Tensor::from_data(TensorData::new(ids, [batch]), device)
-        });
+        let per_seed = values.len() / seeds;
+        let batch = per_seed / cols;
+        let (distinct_values, ids): (Vec<Vec<f32>>, Vec<Vec<usize>>) = values
+            .chunks_exact(per_seed)
+            .map(|seed_values| {
+                let (first_rows, ids) = distinct_rows(seed_values, cols);
+                let distinct = first_rows.iter().flat_map(|&row| &seed_values[row * cols..][..cols]).copied();
+                (distinct.collect(), ids)
+            })
+            .unzip();
+        let most = distinct_values.iter().map(|v| v.len() / cols).max().unwrap_or(0);
+        let padded: Vec<f32> = distinct_values
+            .iter()
+            .flat_map(|seed| {
+                let padding = (most - seed.len() / cols) * cols;
+                seed.iter().copied().chain(seed[..cols].iter().copied().cycle().take(padding))
+            })
+            .collect();
+        let distinct = Tensor::from_data(TensorData::new(padded, [seeds, most, cols]), device);
+        let flat: Vec<i64> = ids
+            .iter()
+            .enumerate()
+            .flat_map(|(seed, ids)| ids.iter().map(move |&id| (seed * most + id) as i64))
+            .collect();
+        let rows = Tensor::from_data(TensorData::new(flat, [seeds * batch]), device);
         Self { distinct, distinct_values, ids, rows }
     }
 
-    /// `pixels` (`u8`, `cols` per row) as network input in [0, 1].
-    pub fn from_pixels(pixels: &[u8], cols: usize, device: &Device) -> Self {
-        Self::new(&pixels_to_floats(pixels), cols, device)
+    /// `pixels` (`u8`, `cols` per row, `seeds` blocks) as network input in [0, 1].
+    pub fn from_pixels(pixels: &[u8], cols: usize, seeds: usize, device: &Device) -> Self {
+        Self::new(&pixels_to_floats(pixels), cols, seeds, device)
     }
 
-    /// The rows of `first`, then those of `second`, each distinct row stored once.
+    /// Each seed's rows of `first`, then its rows of `second`, each distinct row stored once.
     pub fn concat(first: &Inputs, second: &Inputs) -> Self {
-        let values: Vec<f32> = [first, second].iter().flat_map(|inputs| inputs.batch_values()).collect();
-        Self::new(&values, first.cols(), &first.distinct.device())
+        let values: Vec<f32> = (0..first.seeds())
+            .flat_map(|seed| first.batch_values(seed).chain(second.batch_values(seed)))
+            .collect();
+        Self::new(&values, first.cols(), first.seeds(), &first.distinct.device())
     }
 
-    /// How many rows the batch has.
-    pub fn batch_len(&self) -> usize {
+    pub fn seeds(&self) -> usize {
         self.ids.len()
     }
 
-    /// How many distinct rows the batch has.
+    /// How many rows each seed's batch has.
+    pub fn batch_len(&self) -> usize {
+        self.ids[0].len()
+    }
+
+    /// How many distinct rows the seed with the most has.
     pub fn distinct_len(&self) -> usize {
-        self.distinct.dims()[0]
+        self.distinct.dims()[1]
     }
 
-    /// For each row of the batch, the index of its distinct row: rows with equal ids are equal.
-    pub fn row_ids(&self) -> Vec<usize> {
-        self.ids.clone()
+    /// For each seed and each row of its batch, the index of its distinct row: rows of a seed
+    /// with equal ids are equal.
+    pub fn row_ids(&self) -> &[Vec<usize>] {
+        &self.ids
     }
 
-    /// The whole batch, row by row.
-    pub fn batch(&self) -> Tensor<2> {
+    /// The whole batch, [S, rows, cols].
+    pub fn batch(&self) -> Tensor<3> {
         self.expand(self.distinct.clone())
     }
 
@@ -95,21 +117,21 @@ impl Inputs {
     }
 
     fn cols(&self) -> usize {
-        self.distinct.dims()[1]
+        self.distinct.dims()[2]
     }
 
-    /// The batch's values, row by row, on the host.
-    fn batch_values(&self) -> impl Iterator<Item = f32> + '_ {
+    /// Seed `seed`'s batch values, row by row, on the host.
+    fn batch_values(&self, seed: usize) -> impl Iterator<Item = f32> + '_ {
         let cols = self.cols();
-        self.ids.iter().flat_map(move |&id| self.distinct_values[id * cols..][..cols].iter().copied())
+        let distinct = &self.distinct_values[seed];
+        self.ids[seed].iter().flat_map(move |&id| distinct[id * cols..][..cols].iter().copied())
     }
 
     /// One row of the batch per row of `per_distinct`, which has one per distinct row.
-    fn expand(&self, per_distinct: Tensor<2>) -> Tensor<2> {
-        match &self.rows {
-            Some(rows) => per_distinct.select(0, rows.clone()),
-            None => per_distinct,
-        }
+    fn expand(&self, per_distinct: Tensor<3>) -> Tensor<3> {
+        let [seeds, most, cols] = per_distinct.dims();
+        let flat = per_distinct.reshape([seeds * most, cols]).select(0, self.rows.clone());
+        flat.reshape([seeds, self.batch_len(), cols])
     }
 }
 
@@ -155,45 +177,52 @@ mod tests {
     use pigoal_envs::{GoalForm, ImageShape};
 
     use super::*;
+    use crate::networks::Init;
 
-    fn max_difference(a: Tensor<2>, b: Tensor<2>) -> f32 {
+    fn max_difference(a: Tensor<3>, b: Tensor<3>) -> f32 {
         (a - b).abs().max().into_scalar::<f32>()
     }
 
     #[test]
-    fn rows_with_equal_bits_are_stored_once_in_order_of_first_occurrence() {
+    fn rows_with_equal_bits_are_stored_once_per_seed_in_order_of_first_occurrence() {
         // Row 5 hashes as row 0 does (the hash reads every fourth value) but differs.
         let values = [1.0, 2.0, 3.0, 4.0, 1.0, 2.0, 0.0, -0.0, 3.0, 4.0, 1.0, 5.0];
         let (first_rows, rows) = distinct_rows(&values, 2);
         assert_eq!(first_rows, vec![0, 1, 3, 5]); // 0.0 and -0.0 differ in their bits
         assert_eq!(rows, vec![0, 1, 0, 2, 1, 3]);
         let device = Device::flex();
-        let inputs = Inputs::new(&values, 2, &device);
+        let inputs = Inputs::new(&values, 2, 1, &device);
         assert_eq!((inputs.distinct_len(), inputs.batch_len()), (4, 6));
         assert_eq!(inputs.batch().into_data().try_to_vec::<f32>().unwrap(), values.to_vec());
-        assert_eq!(Inputs::new(&values[..4], 2, &device).distinct_len(), 2);
+        // Two seeds of three rows: the first has two distinct rows, the second three, so that
+        // the first is padded and the second is its batch as it stands.
+        let values = [1.0, 2.0, 1.0, 2.0, 3.0, 4.0, 0.0, -0.0, 3.0, 4.0, 1.0, 5.0];
+        let two = Inputs::new(&values, 2, 2, &device);
+        assert_eq!(two.row_ids(), [vec![0, 0, 1], vec![0, 1, 2]]);
+        assert_eq!((two.distinct_len(), two.batch_len()), (3, 3));
+        assert_eq!(two.batch().into_data().try_to_vec::<f32>().unwrap(), values.to_vec());
+        let concat = Inputs::concat(&two, &two);
+        assert_eq!(concat.row_ids(), [vec![0, 0, 1, 0, 0, 1], vec![0, 1, 2, 0, 1, 2]]);
     }
 
     /// Encoding the distinct rows gives the batch's outputs and the encoder's gradients of
-    /// encoding every row.
+    /// encoding every row, for every seed of a group.
     #[test]
     fn encoding_distinct_rows_gives_the_outputs_and_gradients_of_the_whole_batch() {
         let device = Device::flex().autodiff();
         let shape = ImageShape { height: 40, width: 36 };
-        let encoder = GaussianEncoder::new(GoalForm::Image(shape), 8, &device);
+        let encoder = GaussianEncoder::new(GoalForm::Image(shape), 8, &mut Init::new(&[0, 1], &device));
         let image = |k: usize| (0..shape.len()).map(move |i| ((i * 7919 + k * 104_729) % 256) as f32 / 255.0);
-        let values: Vec<f32> = [0, 1, 0, 0, 2, 1].iter().flat_map(|&k| image(k)).collect();
-        let inputs = Inputs::new(&values, shape.len(), &device);
+        let values: Vec<f32> = [0, 1, 0, 0, 2, 1, 3, 3, 3, 4, 3, 3].iter().flat_map(|&k| image(k)).collect();
+        let inputs = Inputs::new(&values, shape.len(), 2, &device);
         assert_eq!(inputs.distinct_len(), 3);
-
         let ours = inputs.encode(&encoder);
         let whole = encoder.forward(inputs.batch());
         assert!(max_difference(ours.mean.clone(), whole.mean.clone()) < 1e-6);
         assert!(max_difference(ours.std.clone(), whole.std.clone()) < 1e-6);
-
         // A loss that weighs the rows differently, so that each repeat's gradient counts.
         let weights =
-            Tensor::<2>::from_data(TensorData::new((1..=6).map(|w| w as f32).collect(), [6, 1]), &device);
+            Tensor::<3>::from_data(TensorData::new((1..=12).map(|w| w as f32).collect(), [2, 6, 1]), &device);
         let loss = |g: Gaussian| (g.mean * weights.clone()).sum() + g.std.sum();
         let (mut ours, mut whole) = (loss(ours).backward(), loss(whole).backward());
         let grads = |grads: &mut _| burn::optim::GradientsParams::from_module(grads, &encoder);

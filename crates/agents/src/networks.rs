@@ -2,15 +2,26 @@
 //! with the reparameterisation trick), the Q-network, the VAE decoders and the bilinear critic
 //! of the InfoNCE bounds.
 //!
-//! Initialisation is burn's default, which equals PyTorch's: Kaiming-uniform weights and biases
-//! in ±1/√fan_in, so results are comparable with a PyTorch implementation of the same agent.
+//! # A leading seed axis
+//!
+//! Every network holds the networks of S independent agents (seeds) at once: every parameter
+//! has a leading axis of S, and every input and output a leading axis of S, [S, rows, …]. Seed
+//! s's rows meet only seed s's parameters: each layer is one batched matmul over the seed
+//! axis, so a group of seeds costs the tensor operations of one agent, each S times larger.
+//! The update of these small networks at batch 32 is bound by the number of operations, not
+//! by their size (README, "Performance"), so S seeds in one computation run much faster than
+//! S agents one after another. One agent is S = 1.
+//!
+//! Initialisation is PyTorch's and burn's default — weights and biases uniform in
+//! ±1/√fan_in — drawn for each seed from that seed's own generator ([`Init`]), layer by
+//! layer, so that a seed's initial weights are the same whichever group it is trained in.
 
 use burn::module::{Module, Param};
-use burn::nn::conv::{Conv2d, Conv2dConfig};
-use burn::nn::{Linear, LinearConfig};
 use burn::tensor::activation::{relu, softplus};
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use pigoal_envs::{GoalForm, ImageShape};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 /// Hidden width of every MLP layer and of the image features.
 pub const HIDDEN: usize = 256;
@@ -18,59 +29,131 @@ pub const HIDDEN: usize = 256;
 pub const MIN_IMAGE_SIDE: usize = 36;
 /// Floor of σ, so the KL term and the log-density stay finite.
 const MIN_STD: f64 = 1e-4;
+/// The stream of the initialisation generators, apart from every other use of a seed.
+const INIT_STREAM: u64 = 0x1A17_5EED;
 
-/// A batch of diagonal Gaussians N(μ, σ) over R^{d_z}.
+/// The generators of a group's initial weights, one per seed.
+pub struct Init {
+    generators: Vec<ChaCha8Rng>,
+    device: Device,
+}
+
+impl Init {
+    /// One generator per seed of `seeds`, for parameters on `device`.
+    pub fn new(seeds: &[u64], device: &Device) -> Self {
+        assert!(!seeds.is_empty(), "a group has at least one seed");
+        let generators = seeds
+            .iter()
+            .map(|&seed| {
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                rng.set_stream(INIT_STREAM);
+                rng
+            })
+            .collect();
+        Self { generators, device: device.clone() }
+    }
+
+    pub fn seeds(&self) -> usize {
+        self.generators.len()
+    }
+
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    /// [S, shape…] uniform in ±`bound`, each seed's slice from its own generator.
+    fn uniform<const D: usize>(&mut self, shape: [usize; D], bound: f32) -> Param<Tensor<D>> {
+        let per_seed: usize = shape[1..].iter().product();
+        let values: Vec<f32> = self
+            .generators
+            .iter_mut()
+            .flat_map(|rng| (0..per_seed).map(|_| rng.random_range(-bound..bound)).collect::<Vec<_>>())
+            .collect();
+        Param::from_tensor(Tensor::from_data(TensorData::new(values, shape), &self.device))
+    }
+
+    /// The same `matrix` for every seed, [S, rows, cols].
+    fn repeated(&self, matrix: Tensor<2>) -> Param<Tensor<3>> {
+        Param::from_tensor(matrix.unsqueeze_dim::<3>(0).repeat_dim(0, self.seeds()))
+    }
+}
+
+/// A batch of diagonal Gaussians N(μ, σ) over R^{d_z}, [S, rows, d_z] each.
 #[derive(Clone, Debug)]
 pub struct Gaussian {
-    pub mean: Tensor<2>,
-    pub std: Tensor<2>,
+    pub mean: Tensor<3>,
+    pub std: Tensor<3>,
 }
 
 impl Gaussian {
     /// z = μ + σ ⊙ ε with ε ~ N(0, I) given: the reparameterisation trick.
-    pub fn sample(&self, noise: Tensor<2>) -> Tensor<2> {
+    pub fn sample(&self, noise: Tensor<3>) -> Tensor<3> {
         self.mean.clone() + self.std.clone() * noise
     }
 
-    /// The `len` Gaussians from row `start` on.
+    /// Every seed's `len` Gaussians from row `start` on.
     pub fn rows(&self, start: usize, len: usize) -> Gaussian {
         Gaussian {
-            mean: self.mean.clone().narrow(0, start, len),
-            std: self.std.clone().narrow(0, start, len),
+            mean: self.mean.clone().narrow(1, start, len),
+            std: self.std.clone().narrow(1, start, len),
         }
+    }
+}
+
+/// One linear layer per seed: y = x W_s + b_s on seed s's rows. W_s is [in, out] as in burn's
+/// `Linear` (and so in checkpoints).
+#[derive(Module, Debug)]
+pub struct Linear {
+    weight: Param<Tensor<3>>,
+    bias: Param<Tensor<2>>,
+}
+
+impl Linear {
+    pub fn new(inputs: usize, outputs: usize, init: &mut Init) -> Self {
+        let bound = 1.0 / (inputs as f32).sqrt();
+        let seeds = init.seeds();
+        Self {
+            weight: init.uniform([seeds, inputs, outputs], bound),
+            bias: init.uniform([seeds, outputs], bound),
+        }
+    }
+
+    /// `x`: [S, rows, in] → [S, rows, out].
+    pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
+        x.matmul(self.weight.val()) + self.bias.val().unsqueeze_dim(1)
     }
 }
 
 /// The DQN ("Nature") convolutional torso: 32 8×8/4, 64 4×4/2, 64 3×3/1, then a linear layer.
 #[derive(Module, Debug)]
 pub struct ConvTorso {
-    conv1: Conv2d,
-    conv2: Conv2d,
-    conv3: Conv2d,
+    conv1: Conv,
+    conv2: Conv,
+    conv3: Conv,
     linear: Linear,
     height: usize,
     width: usize,
 }
 
 impl ConvTorso {
-    pub fn new(shape: ImageShape, device: &Device) -> Self {
+    pub fn new(shape: ImageShape, init: &mut Init) -> Self {
         let out = |side: usize| ((side - 8) / 4 + 1 - 4) / 2 + 1 - 2;
         Self {
-            conv1: Conv2dConfig::new([1, 32], [8, 8]).with_stride([4, 4]).init(device),
-            conv2: Conv2dConfig::new([32, 64], [4, 4]).with_stride([2, 2]).init(device),
-            conv3: Conv2dConfig::new([64, 64], [3, 3]).init(device),
-            linear: LinearConfig::new(64 * out(shape.height) * out(shape.width), HIDDEN).init(device),
+            conv1: Conv::new([1, 32], 8, 4, init),
+            conv2: Conv::new([32, 64], 4, 2, init),
+            conv3: Conv::new([64, 64], 3, 1, init),
+            linear: Linear::new(64 * out(shape.height) * out(shape.width), HIDDEN, init),
             height: shape.height,
             width: shape.width,
         }
     }
 
-    /// `pixels`: [batch, H·W] in [0, 1].
-    pub fn forward(&self, pixels: Tensor<2>) -> Tensor<2> {
+    /// `pixels`: [S, rows, H·W] in [0, 1].
+    pub fn forward(&self, pixels: Tensor<3>) -> Tensor<3> {
         let input = Plane { height: self.height, width: self.width };
-        let (x, plane) = conv_by_matmul(&self.conv1, pixels, input);
-        let (x, plane) = conv_by_matmul(&self.conv2, relu(x), plane);
-        let (x, _) = conv_by_matmul(&self.conv3, relu(x), plane);
+        let (x, plane) = self.conv1.forward(pixels, input);
+        let (x, plane) = self.conv2.forward(relu(x), plane);
+        let (x, _) = self.conv3.forward(relu(x), plane);
         relu(self.linear.forward(relu(x)))
     }
 }
@@ -82,38 +165,59 @@ struct Plane {
     width: usize,
 }
 
-/// `conv`'s valid (unpadded) convolution of the flat NCHW rows `x`, as im2col and one matmul:
-/// the patches are gathered by a precomputed index, so that the backward pass is one matmul
-/// for the weights and a scatter-add for the input. The same function as `conv.forward`, but
-/// matmul-bound: burn-flex's direct convolutions took 40% of a DQN run's time on these small
-/// images (perf), more than all its matmuls.
-fn conv_by_matmul(conv: &Conv2d, x: Tensor<2>, input: Plane) -> (Tensor<2>, Plane) {
-    let [batch, _] = x.dims();
-    let [out_channels, channels, kh, kw] = conv.weight.dims();
-    let [sy, sx] = conv.stride;
-    let output = Plane { height: (input.height - kh) / sy + 1, width: (input.width - kw) / sx + 1 };
-    let positions = output.height * output.width;
-    let patch = channels * kh * kw;
-    let mut index = Vec::with_capacity(positions * patch);
-    for oy in 0..output.height {
-        for ox in 0..output.width {
-            for c in 0..channels {
-                for ky in 0..kh {
-                    let row = (c * input.height + oy * sy + ky) * input.width + ox * sx;
-                    index.extend((row..row + kw).map(|i| i as i64));
+/// A valid (unpadded) square convolution per seed, weight [S, out, in, k, k] (burn's and
+/// PyTorch's [out, in, k, k] per seed), computed as im2col and one batched matmul: the
+/// patches are gathered by a precomputed index, so that the backward pass is one matmul for
+/// the weights and a scatter-add for the input. burn-flex's direct convolutions took 40% of
+/// a DQN run's time on these small images (perf), more than all its matmuls; this is
+/// matmul-bound.
+#[derive(Module, Debug)]
+pub struct Conv {
+    weight: Param<Tensor<5>>,
+    bias: Param<Tensor<2>>,
+    stride: usize,
+}
+
+impl Conv {
+    fn new([channels, out_channels]: [usize; 2], kernel: usize, stride: usize, init: &mut Init) -> Self {
+        let bound = 1.0 / ((channels * kernel * kernel) as f32).sqrt();
+        let seeds = init.seeds();
+        Self {
+            weight: init.uniform([seeds, out_channels, channels, kernel, kernel], bound),
+            bias: init.uniform([seeds, out_channels], bound),
+            stride,
+        }
+    }
+
+    /// `x`: [S, rows, C·H·W] (NCHW per row) → [S, rows, out·H'·W'].
+    fn forward(&self, x: Tensor<3>, input: Plane) -> (Tensor<3>, Plane) {
+        let [seeds, rows, _] = x.dims();
+        let [_, out_channels, channels, kernel, _] = self.weight.dims();
+        let stride = self.stride;
+        let output = Plane {
+            height: (input.height - kernel) / stride + 1,
+            width: (input.width - kernel) / stride + 1,
+        };
+        let positions = output.height * output.width;
+        let patch = channels * kernel * kernel;
+        let mut index = Vec::with_capacity(positions * patch);
+        for oy in 0..output.height {
+            for ox in 0..output.width {
+                for c in 0..channels {
+                    for ky in 0..kernel {
+                        let row = (c * input.height + oy * stride + ky) * input.width + ox * stride;
+                        index.extend((row..row + kernel).map(|i| i as i64));
+                    }
                 }
             }
         }
+        let index = Tensor::<1, Int>::from_data(TensorData::new(index, [positions * patch]), &x.device());
+        let patches = x.select(2, index).reshape([seeds, rows * positions, patch]);
+        let weight = self.weight.val().reshape([seeds, out_channels, patch]).swap_dims(1, 2);
+        let y = patches.matmul(weight) + self.bias.val().unsqueeze_dim(1);
+        let nchw = y.reshape([seeds * rows, positions, out_channels]).swap_dims(1, 2);
+        (nchw.reshape([seeds, rows, out_channels * positions]), output)
     }
-    let index = Tensor::<1, Int>::from_data(TensorData::new(index, [positions * patch]), &x.device());
-    let patches = x.select(1, index).reshape([batch * positions, patch]);
-    let weight = conv.weight.val().reshape([out_channels, patch]).transpose();
-    let mut y = patches.matmul(weight);
-    if let Some(bias) = &conv.bias {
-        y = y + bias.val().unsqueeze_dim(0);
-    }
-    let nchw = y.reshape([batch, positions, out_channels]).swap_dims(1, 2);
-    (nchw.reshape([batch, out_channels * positions]), output)
 }
 
 /// Two hidden layers for vector inputs (sentence embeddings).
@@ -124,14 +228,11 @@ pub struct MlpTorso {
 }
 
 impl MlpTorso {
-    pub fn new(dim: usize, device: &Device) -> Self {
-        Self {
-            layer1: LinearConfig::new(dim, HIDDEN).init(device),
-            layer2: LinearConfig::new(HIDDEN, HIDDEN).init(device),
-        }
+    pub fn new(dim: usize, init: &mut Init) -> Self {
+        Self { layer1: Linear::new(dim, HIDDEN, init), layer2: Linear::new(HIDDEN, HIDDEN, init) }
     }
 
-    pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+    pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
         relu(self.layer2.forward(relu(self.layer1.forward(x))))
     }
 }
@@ -145,14 +246,14 @@ pub enum Torso {
 }
 
 impl Torso {
-    pub fn new(form: GoalForm, device: &Device) -> Self {
+    pub fn new(form: GoalForm, init: &mut Init) -> Self {
         match form {
-            GoalForm::Image(shape) => Torso::Conv(ConvTorso::new(shape, device)),
-            GoalForm::Vector { dim } => Torso::Mlp(MlpTorso::new(dim, device)),
+            GoalForm::Image(shape) => Torso::Conv(ConvTorso::new(shape, init)),
+            GoalForm::Vector { dim } => Torso::Mlp(MlpTorso::new(dim, init)),
         }
     }
 
-    pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+    pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
         match self {
             Torso::Conv(torso) => torso.forward(x),
             Torso::Mlp(torso) => torso.forward(x),
@@ -169,18 +270,15 @@ pub struct GaussianEncoder {
 }
 
 impl GaussianEncoder {
-    pub fn new(input: GoalForm, latent_dim: usize, device: &Device) -> Self {
-        Self {
-            torso: Torso::new(input, device),
-            head: LinearConfig::new(HIDDEN, 2 * latent_dim).init(device),
-            latent_dim,
-        }
+    pub fn new(input: GoalForm, latent_dim: usize, init: &mut Init) -> Self {
+        Self { torso: Torso::new(input, init), head: Linear::new(HIDDEN, 2 * latent_dim, init), latent_dim }
     }
 
-    pub fn forward(&self, x: Tensor<2>) -> Gaussian {
+    /// `x`: [S, rows, input] → N(μ, σ) of [S, rows, d_z].
+    pub fn forward(&self, x: Tensor<3>) -> Gaussian {
         let out = self.head.forward(self.torso.forward(x));
-        let mean = out.clone().narrow(1, 0, self.latent_dim);
-        let std = softplus(out.narrow(1, self.latent_dim, self.latent_dim), 1.0).add_scalar(MIN_STD);
+        let mean = out.clone().narrow(2, 0, self.latent_dim);
+        let std = softplus(out.narrow(2, self.latent_dim, self.latent_dim), 1.0).add_scalar(MIN_STD);
         Gaussian { mean, std }
     }
 }
@@ -193,15 +291,16 @@ pub struct QNetwork {
 }
 
 impl QNetwork {
-    pub fn new(latent_dim: usize, num_actions: usize, device: &Device) -> Self {
+    pub fn new(latent_dim: usize, num_actions: usize, init: &mut Init) -> Self {
         Self {
-            hidden: LinearConfig::new(2 * latent_dim, HIDDEN).init(device),
-            out: LinearConfig::new(HIDDEN, num_actions).init(device),
+            hidden: Linear::new(2 * latent_dim, HIDDEN, init),
+            out: Linear::new(HIDDEN, num_actions, init),
         }
     }
 
-    pub fn forward(&self, state: Tensor<2>, goal: Tensor<2>) -> Tensor<2> {
-        self.out.forward(relu(self.hidden.forward(Tensor::cat(vec![state, goal], 1))))
+    /// [S, rows, d_z] twice → [S, rows, actions].
+    pub fn forward(&self, state: Tensor<3>, goal: Tensor<3>) -> Tensor<3> {
+        self.out.forward(relu(self.hidden.forward(Tensor::cat(vec![state, goal], 2))))
     }
 }
 
@@ -216,16 +315,16 @@ pub struct Decoder {
 }
 
 impl Decoder {
-    pub fn new(latent_dim: usize, output: GoalForm, device: &Device) -> Self {
+    pub fn new(latent_dim: usize, output: GoalForm, init: &mut Init) -> Self {
         Self {
-            hidden1: LinearConfig::new(latent_dim, HIDDEN).init(device),
-            hidden2: LinearConfig::new(HIDDEN, 2 * HIDDEN).init(device),
-            out: LinearConfig::new(2 * HIDDEN, output.len()).init(device),
+            hidden1: Linear::new(latent_dim, HIDDEN, init),
+            hidden2: Linear::new(HIDDEN, 2 * HIDDEN, init),
+            out: Linear::new(2 * HIDDEN, output.len(), init),
             pixels: matches!(output, GoalForm::Image(_)),
         }
     }
 
-    pub fn forward(&self, z: Tensor<2>) -> Tensor<2> {
+    pub fn forward(&self, z: Tensor<3>) -> Tensor<3> {
         let out = self.out.forward(relu(self.hidden2.forward(relu(self.hidden1.forward(z)))));
         if self.pixels { burn::tensor::activation::sigmoid(out) } else { out }
     }
@@ -234,58 +333,82 @@ impl Decoder {
 /// The bilinear critic f(a, b) = aᵀ W b of CURL, scoring every anchor against every candidate.
 #[derive(Module, Debug)]
 pub struct BilinearCritic {
-    weight: Param<Tensor<2>>,
+    weight: Param<Tensor<3>>,
 }
 
 impl BilinearCritic {
     /// W starts as the identity, so the first scores are plain dot products.
-    pub fn new(latent_dim: usize, device: &Device) -> Self {
-        Self { weight: Param::from_tensor(Tensor::eye(latent_dim, device)) }
+    pub fn new(latent_dim: usize, init: &mut Init) -> Self {
+        Self { weight: init.repeated(Tensor::eye(latent_dim, init.device())) }
     }
 
-    /// Scores [batch, batch]: entry (i, j) = a_iᵀ W b_j.
-    pub fn scores(&self, anchors: Tensor<2>, candidates: Tensor<2>) -> Tensor<2> {
-        anchors.matmul(self.weight.val()).matmul(candidates.transpose())
+    /// Scores [S, batch, batch]: entry (s, i, j) = a_iᵀ W_s b_j of seed s's rows.
+    pub fn scores(&self, anchors: Tensor<3>, candidates: Tensor<3>) -> Tensor<3> {
+        anchors.matmul(self.weight.val()).matmul(candidates.swap_dims(1, 2))
     }
 }
 
 #[cfg(test)]
 mod tests {
+    use burn::nn::conv::Conv2dConfig;
+
     use super::*;
 
-    /// burn's own Conv2d layers, for comparison.
-    fn by_conv2d(torso: &ConvTorso, pixels: Tensor<2>) -> Tensor<2> {
-        let [batch, _] = pixels.dims();
-        let x = pixels.reshape([batch, 1, torso.height, torso.width]);
-        let x = relu(torso.conv1.forward(x));
-        let x = relu(torso.conv2.forward(x));
-        let x = relu(torso.conv3.forward(x));
-        relu(torso.linear.forward(x.flatten::<2>(1, 3)))
+    fn images(seeds: usize, rows: usize, shape: ImageShape, device: &Device) -> Tensor<3> {
+        let len = seeds * rows * shape.len();
+        let values: Vec<f32> = (0..len).map(|i| ((i * 7919) % 256) as f32 / 255.0).collect();
+        Tensor::from_data(TensorData::new(values, [seeds, rows, shape.len()]), device)
     }
 
-    fn max_difference(a: Tensor<2>, b: Tensor<2>) -> f32 {
+    fn max_difference<const D: usize>(a: Tensor<D>, b: Tensor<D>) -> f32 {
         (a - b).abs().max().into_scalar::<f32>()
     }
 
+    /// Seed 7 trained beside seeds 3 and 9 starts from the weights it has alone, and computes
+    /// the same outputs and the same gradients, bit for bit.
     #[test]
-    fn the_torso_by_matmul_equals_burns_conv2d_forward_and_backward() {
+    fn a_seed_in_a_group_computes_what_it_computes_alone() {
         let device = Device::flex().autodiff();
-        // Not square, so that a height mixed up with a width shows.
-        let torso = ConvTorso::new(ImageShape { height: 48, width: 40 }, &device);
-        let values: Vec<f32> = (0..3 * 48 * 40).map(|i| ((i * 7919) % 256) as f32 / 255.0).collect();
-        let pixels = Tensor::<2>::from_data(TensorData::new(values, [3, 48 * 40]), &device);
-        let ours = torso.forward(pixels.clone());
-        let burns = by_conv2d(&torso, pixels);
-        assert!(max_difference(ours.clone(), burns.clone()) < 1e-5);
-
-        let ours = ours.sum().backward();
-        let burns = burns.sum().backward();
-        for (name, weight) in [("conv1", &torso.conv1.weight), ("conv2", &torso.conv2.weight)] {
-            let (a, b) = (weight.grad(&ours).unwrap(), weight.grad(&burns).unwrap());
-            let [o, c, h, w] = a.dims();
-            let difference = max_difference(a.reshape([o, c * h * w]), b.reshape([o, c * h * w]));
-            assert!(difference < 1e-4, "{name}: gradients differ by {difference}");
+        let shape = ImageShape { height: 40, width: 36 };
+        let group = GaussianEncoder::new(GoalForm::Image(shape), 8, &mut Init::new(&[3, 7, 9], &device));
+        let alone = GaussianEncoder::new(GoalForm::Image(shape), 8, &mut Init::new(&[7], &device));
+        let inputs = images(3, 5, shape, &device);
+        let (ours, theirs) = (group.forward(inputs.clone()), alone.forward(inputs.narrow(0, 1, 1)));
+        let bits = |t: Tensor<3>| t.into_data().iter::<f32>().map(f32::to_bits).collect::<Vec<_>>();
+        assert_eq!(bits(ours.mean.clone().narrow(0, 1, 1)), bits(theirs.mean.clone()));
+        assert_eq!(bits(ours.std.clone().narrow(0, 1, 1)), bits(theirs.std.clone()));
+        let (group_grads, alone_grads) =
+            ((ours.mean + ours.std).sum().backward(), (theirs.mean + theirs.std).sum().backward());
+        let Torso::Conv(group_torso) = &group.torso else { unreachable!() };
+        let Torso::Conv(alone_torso) = &alone.torso else { unreachable!() };
+        for (ours, theirs) in [
+            (&group_torso.conv1.weight, &alone_torso.conv1.weight),
+            (&group_torso.conv3.weight, &alone_torso.conv3.weight),
+        ] {
+            let ours = ours.grad(&group_grads).unwrap().narrow(0, 1, 1);
+            let theirs = theirs.grad(&alone_grads).unwrap();
+            let bits = |t: Tensor<5>| t.into_data().iter::<f32>().map(f32::to_bits).collect::<Vec<_>>();
+            assert_eq!(bits(ours), bits(theirs));
         }
-        assert_eq!(torso.conv1.weight.val().dims(), [32, 1, 8, 8], "the parameters keep Conv2d's shapes");
+        let head = |e: &GaussianEncoder, g: &burn::tensor::Gradients| e.head.weight.grad(g).unwrap();
+        assert_eq!(bits(head(&group, &group_grads).narrow(0, 1, 1)), bits(head(&alone, &alone_grads)));
+    }
+
+    #[test]
+    fn the_convolution_by_matmul_equals_burns_conv2d() {
+        let device = Device::flex();
+        // Not square, so that a height mixed up with a width shows; two seeds.
+        let shape = ImageShape { height: 48, width: 40 };
+        let torso = ConvTorso::new(shape, &mut Init::new(&[1, 2], &device));
+        let pixels = images(2, 3, shape, &device);
+        let (ours, _) = torso.conv1.forward(pixels.clone(), Plane { height: 48, width: 40 });
+        let mut conv = Conv2dConfig::new([1, 32], [8, 8]).with_stride([4, 4]).init(&device);
+        conv.weight = Param::from_tensor(torso.conv1.weight.val().narrow(0, 1, 1).squeeze_dim::<4>(0));
+        conv.bias = Some(Param::from_tensor(torso.conv1.bias.val().narrow(0, 1, 1).squeeze_dim::<1>(0)));
+        let burns = conv.forward(pixels.narrow(0, 1, 1).reshape([3, 1, 48, 40]));
+        let [_, _, height, width] = burns.dims();
+        let ours = ours.narrow(0, 1, 1).reshape([3, 32 * height * width]);
+        assert!(max_difference(ours, burns.reshape([3, 32 * height * width])) < 1e-5);
+        assert_eq!(torso.conv1.weight.val().dims(), [2, 32, 1, 8, 8], "a seed's weight keeps Conv2d's shape");
     }
 }

@@ -19,7 +19,8 @@ use crate::augment::augment;
 use crate::config::AgentConfig;
 use crate::inputs::Inputs;
 use crate::methods::dqn::{QNets, Transitions};
-use crate::methods::{BuildContext, Draws, Method, OwnNetworks, Round, Trained};
+use crate::methods::{BuildContext, Draws, GoalStatePairs, Method, OwnNetworks, Round, Trained};
+use crate::networks::Init;
 use crate::snapshot::NamedTensor;
 
 /// Rows of the case's minibatch and of its goal-state pairs.
@@ -103,17 +104,16 @@ impl Case {
             num_actions: NUM_ACTIONS,
             max_steps: 10,
         };
-        let base = Device::flex();
-        base.seed(11);
-        let device = base.autodiff();
-        let online = QNets::new(&spec, LATENT_DIM, &device);
-        let context = BuildContext {
+        let device = Device::flex().autodiff();
+        let mut init = Init::new(&[11], &device);
+        let online = QNets::new(&spec, LATENT_DIM, &mut init);
+        let mut context = BuildContext {
             config: &self.config,
             spec: Some(&spec),
             online: Some(&online),
-            device: Some(&device),
+            init: Some(&mut init),
         };
-        let method = self.method.build(&context);
+        let method = self.method.build(&mut context);
         let online = Trained::new(online);
         let target = online.get().valid();
 
@@ -145,13 +145,17 @@ impl Case {
         let recorded = draws.recorded;
 
         let total = losses.iter().map(|l| l.value.clone()).reduce(|a, b| a + b).expect("a round has losses");
-        let mut backward = total.backward();
+        let mut backward = total.sum().backward();
         let mut gradients = Vec::new();
         online.gradients("nets", &mut backward, &mut gradients);
         if let Some(own) = method.own_networks_ref() {
             own.gradients("method", &mut backward, &mut gradients);
         }
         let losses = losses.into_iter().map(|l| (l.name, l.value.into_scalar::<f32>())).collect();
+        // One seed: the tensors without their seed axis, as PyTorch's parameters are.
+        for tensor in weights.iter_mut().chain(&mut gradients) {
+            tensor.shape.remove(0);
+        }
         let mut case_inputs = inputs.named(&spec);
         case_inputs.extend(recorded);
         (weights, case_inputs, Outcome { losses, gradients })
@@ -201,13 +205,16 @@ impl MinibatchValues {
     }
 
     fn transitions(&self, device: &Device) -> Transitions {
-        let vector = |values: &[f32]| Tensor::from_data(TensorData::new(values.to_vec(), [BATCH]), device);
+        let vector = |values: &[f32]| Tensor::from_data(TensorData::new(values.to_vec(), [1, BATCH]), device);
         let (obs, goal) = (self.states.len() / BATCH, self.goals.len() / BATCH);
         Transitions {
-            states: Inputs::new(&self.states, obs, device),
-            next_states: Inputs::new(&self.next_states, obs, device),
-            goals: Inputs::new(&self.goals, goal, device),
-            actions: Tensor::<2, Int>::from_data(TensorData::new(self.actions.clone(), [BATCH, 1]), device),
+            states: Inputs::new(&self.states, obs, 1, device),
+            next_states: Inputs::new(&self.next_states, obs, 1, device),
+            goals: Inputs::new(&self.goals, goal, 1, device),
+            actions: Tensor::<3, Int>::from_data(
+                TensorData::new(self.actions.clone(), [1, BATCH, 1]),
+                device,
+            ),
             rewards: vector(&self.rewards),
             terminal: vector(&self.rewards),
         }
@@ -258,25 +265,26 @@ impl RecordingDraws<'_> {
 }
 
 impl Draws for RecordingDraws<'_> {
-    fn normal(&mut self, rows: usize) -> Tensor<2> {
+    fn normal(&mut self, rows: usize) -> Tensor<3> {
         let cols = self.config.latent_dim;
         let values: Vec<f32> = (0..rows * cols).map(|_| self.rng.sample(StandardNormal)).collect();
         self.record("normal", cols, &values);
-        Tensor::from_data(TensorData::new(values, [rows, cols]), self.device)
+        Tensor::from_data(TensorData::new(values, [1, rows, cols]), self.device)
     }
 
     fn augmented_goals(&mut self) -> Inputs {
         let (shift, amplitude) = (self.config.augment_shift, self.config.augment_amplitude);
         let view = augment(&self.goals, self.spec.goal, shift, amplitude, &mut self.rng);
         self.record("augmented_goals", self.spec.goal.len(), &view);
-        Inputs::new(&view, self.spec.goal.len(), self.device)
+        Inputs::new(&view, self.spec.goal.len(), 1, self.device)
     }
 
-    fn goal_state_pairs(&mut self) -> Option<(Inputs, Inputs)> {
+    fn goal_state_pairs(&mut self) -> GoalStatePairs {
         let (goals, states) = &self.pairs;
-        Some((
-            Inputs::new(goals, self.spec.goal.len(), self.device),
-            Inputs::new(states, self.spec.observation.len(), self.device),
-        ))
+        GoalStatePairs {
+            goals: Inputs::new(goals, self.spec.goal.len(), 1, self.device),
+            goal_states: Inputs::new(states, self.spec.observation.len(), 1, self.device),
+            real: vec![true],
+        }
     }
 }

@@ -300,11 +300,21 @@ impl GoalStateBuffer {
         self.len() == 0
     }
 
-    /// Samples min(`batch_size`, len) distinct pairs into `out`.
+    /// Samples `batch_size` pairs into `out`: distinct ones while the buffer holds that many;
+    /// before, every stored pair once and the rest drawn again at random. A minibatch always
+    /// has `batch_size` rows, so that the seeds of a group have equal minibatches (the seed
+    /// axis of [`crate::networks`]); the repeats are masked out of each other's negatives
+    /// ([`crate::losses::FalseNegatives`]).
     pub fn sample(&self, batch_size: usize, rng: &mut EpisodeRng, out: &mut GoalStateBatch) {
         out.goals.clear();
         out.goal_states.clear();
-        for i in index::sample(rng, self.len(), batch_size.min(self.len())) {
+        let len = self.len();
+        let indices: Vec<usize> = if len >= batch_size {
+            index::sample(rng, len, batch_size).into_vec()
+        } else {
+            (0..len).chain((len..batch_size).map(|_| rng.random_range(0..len))).collect()
+        };
+        for i in indices {
             self.goals.read_into(i, self.goal_len, &mut out.goals);
             push_pixels(&mut out.goal_states, &self.goal_states[i * self.obs_len..][..self.obs_len]);
         }
@@ -366,7 +376,11 @@ mod tests {
         assert_eq!(replay.goal_state_buffer().len(), 3);
         let mut pairs = GoalStateBatch::default();
         replay.goal_state_buffer().sample(8, &mut EpisodeRng::seed_from_u64(0), &mut pairs);
-        assert_eq!(pairs.goals.len(), 3, "no more pairs than stored, each once");
+        assert_eq!(pairs.goals.len(), 8, "a whole minibatch of pairs");
+        let mut first: Vec<f32> = pairs.goals[..3].to_vec();
+        first.sort_by(f32::total_cmp);
+        first.dedup();
+        assert_eq!(first.len(), 3, "every stored pair once, before any repeat");
         for (goal, state) in pairs.goals.iter().zip(&pairs.goal_states) {
             assert_eq!(decode(*state), 10 * (*goal as u8) + 3, "s_g is the frame where the goal was reached");
         }

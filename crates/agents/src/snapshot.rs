@@ -53,8 +53,9 @@ struct Counters {
 }
 
 impl Agent {
-    /// The agent's whole state, taken between steps.
-    pub fn snapshot(&self) -> AgentSnapshot {
+    /// The whole state of seed `seed`, taken between steps: the snapshot of a group of one,
+    /// whichever group the seed trains in.
+    pub fn snapshot(&self, seed: usize) -> AgentSnapshot {
         let mut tensors = Vec::new();
         self.online.save("nets", &mut tensors);
         if let Some(own) = self.goal_method.own_networks_ref() {
@@ -71,16 +72,19 @@ impl Agent {
             tensors.extend(moments("moment_1", &adam.moment_1));
             tensors.extend(moments("moment_2", &adam.moment_2));
         }
+        let seeds = self.seeds.len();
+        let tensors = tensors.into_iter().map(|t| seed_slice(t, seed, seeds)).collect();
+        let own = &self.seeds[seed];
         let counters = Counters {
             method: self.method,
-            rng: self.rng.clone(),
-            adam_steps: adam.map(|a| a.steps.clone()),
-            actions: self.actions.clone(),
+            rng: own.rng.clone(),
+            adam_steps: adam.map(|a| a.steps.iter().skip(seed).step_by(seeds).copied().collect()),
+            actions: own.actions.clone(),
             env_steps: self.env_steps,
             updates: self.updates,
             total_steps: self.total_steps,
         };
-        let state = postcard::to_stdvec(&(&counters, &self.replay)).expect("the agent state serialises");
+        let state = postcard::to_stdvec(&(&counters, &own.replay)).expect("the agent state serialises");
         AgentSnapshot { tensors, state }
     }
 
@@ -94,22 +98,47 @@ impl Agent {
         tensors
     }
 
-    /// Overwrites this freshly built agent with `snapshot`, taken of an agent of the same
-    /// method, configuration and environment. After an error the agent is not to be used.
-    pub fn restore(&mut self, snapshot: AgentSnapshot) -> Result<(), SnapshotError> {
-        let (counters, replay): (Counters, TrajectoryReplay) = postcard::from_bytes(&snapshot.state)
-            .map_err(|e| SnapshotError(format!("the agent state does not decode: {e}")))?;
-        if counters.method != self.method {
+    /// Overwrites this freshly built group with `snapshots`, one per seed in order, each taken
+    /// of a seed of the same method, configuration and environment at the same step (in this
+    /// group or any other). After an error the agent is not to be used.
+    pub fn restore(&mut self, snapshots: Vec<AgentSnapshot>) -> Result<(), SnapshotError> {
+        if snapshots.len() != self.seeds.len() {
             return Err(SnapshotError(format!(
-                "the snapshot is of a {} agent, not {}",
-                counters.method, self.method
+                "{} snapshots for a group of {} seeds",
+                snapshots.len(),
+                self.seeds.len()
             )));
         }
-        if counters.actions.len() != self.num_envs {
-            return Err(SnapshotError("the snapshot is of an agent of another configuration".into()));
+        let mut counters = Vec::new();
+        let mut per_seed = Vec::new();
+        for (seed, snapshot) in self.seeds.iter_mut().zip(snapshots) {
+            let (saved, replay): (Counters, TrajectoryReplay) = postcard::from_bytes(&snapshot.state)
+                .map_err(|e| SnapshotError(format!("the agent state does not decode: {e}")))?;
+            if saved.method != self.method {
+                return Err(SnapshotError(format!(
+                    "the snapshot is of a {} agent, not {}",
+                    saved.method, self.method
+                )));
+            }
+            if saved.actions.len() != self.num_envs {
+                return Err(SnapshotError("the snapshot is of an agent of another configuration".into()));
+            }
+            seed.replay = replay;
+            seed.rng = saved.rng.clone();
+            seed.actions = saved.actions.clone();
+            counters.push(saved);
+            per_seed.push(snapshot.tensors);
         }
-        let mut tensors: HashMap<String, NamedTensor> =
-            snapshot.tensors.into_iter().map(|t| (t.name.clone(), t)).collect();
+        let first = &counters[0];
+        if let Some(other) =
+            counters.iter().find(|c| (c.env_steps, c.updates) != (first.env_steps, first.updates))
+        {
+            return Err(SnapshotError(format!(
+                "the seeds' snapshots are of different steps ({} and {})",
+                first.env_steps, other.env_steps
+            )));
+        }
+        let mut tensors = stack_seeds(per_seed)?;
         self.online.load("nets", &mut tensors)?;
         let mut target = Trained::new(self.target.clone());
         target.load("target", &mut tensors)?;
@@ -117,33 +146,29 @@ impl Agent {
         if let Some(own) = self.goal_method.own_networks() {
             own.load("method", &mut tensors)?;
         }
-        self.restore_adam(counters.adam_steps, &mut tensors)?;
+        let steps: Option<Vec<Vec<usize>>> = counters.iter().map(|c| c.adam_steps.clone()).collect();
+        self.restore_adam(steps, &mut tensors)?;
         if let Some(name) = tensors.keys().next() {
             return Err(SnapshotError(format!("the snapshot has a parameter '{name}' this agent lacks")));
         }
-        self.replay = replay;
-        self.rng = counters.rng;
-        self.actions = counters.actions;
-        self.env_steps = counters.env_steps;
-        self.updates = counters.updates;
-        self.total_steps = counters.total_steps;
+        self.env_steps = first.env_steps;
+        self.updates = first.updates;
+        self.total_steps = first.total_steps;
         Ok(())
     }
-}
 
-impl Agent {
-    /// Loads Adam's moments (removed from `tensors`) and step counts, for the trained
-    /// parameters as restored.
+    /// Loads Adam's moments (removed from `tensors`) and each seed's step counts, for the
+    /// trained parameters as restored.
     fn restore_adam(
         &mut self,
-        steps: Option<Vec<usize>>,
+        steps: Option<Vec<Vec<usize>>>,
         tensors: &mut HashMap<String, NamedTensor>,
     ) -> Result<(), SnapshotError> {
         let parameters = self.trained_parameters();
         let lengths = parameters.iter().map(|t| t.values.len()).collect();
         let moments = match steps {
             None => None,
-            Some(steps) => {
+            Some(per_seed) => {
                 let mut joined = |moment: &str| -> Result<Vec<f32>, SnapshotError> {
                     let mut values = Vec::new();
                     for parameter in &parameters {
@@ -161,6 +186,9 @@ impl Agent {
                     }
                     Ok(values)
                 };
+                // Segment (tensor, seed) in Adam's order: tensor by tensor, seed by seed.
+                let tensors = per_seed[0].len();
+                let steps = (0..tensors).flat_map(|t| per_seed.iter().map(move |seed| seed[t])).collect();
                 Some((joined("moment_1")?, joined("moment_2")?, steps))
             }
         };
@@ -170,6 +198,51 @@ impl Agent {
 
 /// The prefix of Adam's moments in a snapshot.
 const MOMENTS: &str = "adam.";
+
+/// Seed `seed`'s slice of a group's tensor [S, …]: the tensor of a group of one, without the
+/// seed axis.
+fn seed_slice(tensor: NamedTensor, seed: usize, seeds: usize) -> NamedTensor {
+    let per_seed = tensor.values.len() / seeds;
+    NamedTensor {
+        name: tensor.name,
+        shape: tensor.shape[1..].to_vec(),
+        values: tensor.values[seed * per_seed..][..per_seed].to_vec(),
+    }
+}
+
+/// The seeds' tensors stacked by name along a new leading seed axis.
+fn stack_seeds(per_seed: Vec<Vec<NamedTensor>>) -> Result<HashMap<String, NamedTensor>, SnapshotError> {
+    let seeds = per_seed.len();
+    let mut stacked: HashMap<String, NamedTensor> = HashMap::new();
+    for tensors in per_seed {
+        for tensor in tensors {
+            match stacked.get_mut(&tensor.name) {
+                Some(group) if group.shape[1..] == tensor.shape[..] => {
+                    group.shape[0] += 1;
+                    group.values.extend(tensor.values);
+                }
+                Some(group) => {
+                    return Err(SnapshotError(format!(
+                        "parameter '{}' has shapes {:?} and {:?} in the seeds' snapshots",
+                        tensor.name,
+                        &group.shape[1..],
+                        tensor.shape
+                    )));
+                }
+                None => {
+                    let shape = std::iter::once(1).chain(tensor.shape.iter().copied()).collect();
+                    stacked.insert(tensor.name.clone(), NamedTensor { shape, ..tensor });
+                }
+            }
+        }
+    }
+    match stacked.values().find(|t| t.shape[0] != seeds) {
+        Some(t) => {
+            Err(SnapshotError(format!("parameter '{}' is missing from some seeds' snapshots", t.name)))
+        }
+        None => Ok(stacked),
+    }
+}
 
 /// `values`, flat in the order of `like`, as one tensor per parameter named `prefix` + its name.
 fn split_like(like: &[NamedTensor], prefix: &str, values: &[f32]) -> Vec<NamedTensor> {
@@ -200,12 +273,12 @@ mod tests {
         for &method in Method::ALL {
             let mut original = filled_agent(method, 0.01);
             original.update();
-            let snapshot = original.snapshot();
+            let snapshot = original.snapshot(0);
             let mut restored = filled_agent(method, 0.01);
-            restored.restore(snapshot).unwrap();
+            restored.restore(vec![snapshot]).unwrap();
             let (a, b) = (original.update(), restored.update());
             assert_eq!(a, b, "{method}");
-            for tensor in original.snapshot().tensors {
+            for tensor in original.snapshot(0).tensors {
                 assert_eq!(tensor.values, parameter(&restored, &tensor.name), "{method}: {}", tensor.name);
             }
         }

@@ -76,7 +76,11 @@ fn check(case: &Case, expected: &Expected, failures: &mut Vec<String>) -> f64 {
         let largest = reference.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let scale = largest.max(reference.norm / (gradient.values.len() as f64).sqrt()).max(1e-12);
         compare(format!("{} norm", gradient.name), norm, reference.norm, reference.norm.max(1e-12));
-        compare(format!("{} sum", gradient.name), sum, reference.sum, reference.norm.max(1e-12));
+        // A sum against its own size or the norm, whichever is larger: a sum of many entries of
+        // one sign (a decoder's weights under one reconstruction error) is far larger than the
+        // norm, and its f32 rounding grows with it.
+        let sum_scale = reference.norm.max(reference.sum.abs()).max(1e-12);
+        compare(format!("{} sum", gradient.name), sum, reference.sum, sum_scale);
         let indices = sampled_indices(gradient.values.len(), reference.values.len());
         for (&index, &value) in indices.iter().zip(&reference.values) {
             compare(format!("{}[{index}]", gradient.name), gradient.values[index] as f64, value, scale);

@@ -46,9 +46,11 @@ pub fn episodes_covering(requested: usize, goals: usize) -> usize {
 
 /// Runs at least `episodes` episodes (see [`episodes_covering`]) on the goals of `pool`, each
 /// goal commanded equally often, with starts drawn from `seed` — the same set at every call
-/// with the same arguments — in `num_envs` environments stepped together. The policy is
-/// greedy, but for a random action with probability `epsilon` (drawn from `seed` too; 0 is
-/// purely greedy, 0.05 what DQN's Atari evaluations used).
+/// with the same arguments — in `num_envs` environments stepped together, for every seed of
+/// the agent's group at once. The policy is greedy, but for a random action with probability
+/// `epsilon` (drawn from `seed` too; 0 is purely greedy, 0.05 what DQN's Atari evaluations
+/// used). Returns each seed's evaluation, the same as it would get alone: a seed whose
+/// episodes are done is stepped on with the others, uncounted.
 pub fn evaluate(
     agent: &Agent,
     world: &Arc<GoalMdp>,
@@ -57,7 +59,7 @@ pub fn evaluate(
     num_envs: usize,
     seed: u64,
     epsilon: f64,
-) -> Result<Evaluation, EmptyPoolError> {
+) -> Result<Vec<Evaluation>, EmptyPoolError> {
     let goals = world.goals(pool).to_vec();
     if goals.is_empty() {
         return Err(EmptyPoolError { env: world.name().to_string(), pool });
@@ -69,48 +71,72 @@ pub fn evaluate(
         .map(|env| (env..episodes).step_by(num_envs).map(|k| goals[k % goals.len()]).collect())
         .collect();
     let quota: Vec<usize> = schedules.iter().map(Vec::len).collect();
-    let envs = schedules
-        .into_iter()
-        .map(|goals| TabularEnv::commanding_in_turn(world.clone(), pool, goals))
-        .collect();
-    let mut vec_env = VecEnv::new(envs, seed).expect("environments of one world share a spec");
-    let mut finished = vec![0; num_envs];
-    let mut per_goal: Vec<GoalResult> = goals
-        .iter()
-        .map(|&goal| GoalResult {
-            goal: goal.0,
-            label: world.goal_label(goal).to_string(),
-            episodes: 0,
-            successes: 0,
+    let mut seeds: Vec<SeedEvaluation> = (0..agent.num_seeds())
+        .map(|_| {
+            let envs = schedules
+                .iter()
+                .map(|goals| TabularEnv::commanding_in_turn(world.clone(), pool, goals.clone()))
+                .collect();
+            let mut rng = EpisodeRng::seed_from_u64(seed);
+            rng.set_stream(0x0E5_0E5);
+            SeedEvaluation {
+                vec_env: VecEnv::new(envs, seed).expect("environments of one world share a spec"),
+                finished: vec![0; num_envs],
+                per_goal: goals
+                    .iter()
+                    .map(|&goal| GoalResult {
+                        goal: goal.0,
+                        label: world.goal_label(goal).to_string(),
+                        episodes: 0,
+                        successes: 0,
+                    })
+                    .collect(),
+                rng,
+            }
         })
         .collect();
     let slot = |goal: GoalId| goals.iter().position(|&g| g == goal).expect("a goal of the pool");
-    let mut rng = EpisodeRng::seed_from_u64(seed);
-    rng.set_stream(0x0E5_0E5);
     let num_actions = world.spec().num_actions;
-    while finished.iter().zip(&quota).any(|(done, quota)| done < quota) {
-        let mut actions = agent.greedy(vec_env.batch());
-        if epsilon > 0.0 {
-            for action in &mut actions {
-                if rng.random_bool(epsilon) {
-                    *action = rng.random_range(0..num_actions);
+    let done = |s: &SeedEvaluation| s.finished.iter().zip(&quota).all(|(done, quota)| done >= quota);
+    while !seeds.iter().all(done) {
+        let batches: Vec<_> = seeds.iter().map(|s| s.vec_env.batch()).collect();
+        let all_actions = agent.greedy(&batches);
+        for (evaluation, mut actions) in seeds.iter_mut().zip(all_actions) {
+            if epsilon > 0.0 {
+                for action in &mut actions {
+                    if evaluation.rng.random_bool(epsilon) {
+                        *action = evaluation.rng.random_range(0..num_actions);
+                    }
+                }
+            }
+            evaluation.vec_env.step(&actions);
+            for (env, episode) in evaluation.vec_env.finished_episodes().iter().enumerate() {
+                if let Some(episode) = episode
+                    && evaluation.finished[env] < quota[env]
+                {
+                    evaluation.finished[env] += 1;
+                    let result = &mut evaluation.per_goal[slot(episode.record.goal)];
+                    result.episodes += 1;
+                    result.successes += usize::from(episode.reached);
                 }
             }
         }
-        vec_env.step(&actions);
-        for (env, episode) in vec_env.finished_episodes().iter().enumerate() {
-            if let Some(episode) = episode
-                && finished[env] < quota[env]
-            {
-                finished[env] += 1;
-                let result = &mut per_goal[slot(episode.record.goal)];
-                result.episodes += 1;
-                result.successes += usize::from(episode.reached);
-            }
-        }
     }
-    let successes = per_goal.iter().map(|g| g.successes).sum();
-    Ok(Evaluation { episodes, successes, per_goal })
+    Ok(seeds
+        .into_iter()
+        .map(|s| {
+            let successes = s.per_goal.iter().map(|g| g.successes).sum();
+            Evaluation { episodes, successes, per_goal: s.per_goal }
+        })
+        .collect())
+}
+
+/// One seed's evaluation in progress: its environments, its counts and its ε generator.
+struct SeedEvaluation {
+    vec_env: VecEnv<TabularEnv>,
+    finished: Vec<usize>,
+    per_goal: Vec<GoalResult>,
+    rng: EpisodeRng,
 }
 
 #[cfg(test)]

@@ -13,7 +13,7 @@ use std::time::Instant;
 
 use burn::tensor::Device;
 use pigoal_agents::{Agent, AgentError, Method, SnapshotError};
-use pigoal_envs::{EmptyPoolError, GoalMdp, GoalPool, TabularEnv, VecEnv, VecEnvState};
+use pigoal_envs::{EmptyPoolError, GoalMdp, GoalPool, ObservationBatch, TabularEnv, VecEnv, VecEnvState};
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
@@ -40,6 +40,8 @@ pub enum TrainError {
     Resume(String),
     #[error("{0}")]
     Pretrain(String),
+    #[error("{0}")]
+    Group(String),
     #[error(
         "loss {loss} became {value} at step {step}: training stopped (the last good checkpoint is kept; try a lower learning_rate or max_grad_norm)"
     )]
@@ -52,12 +54,20 @@ impl From<SnapshotError> for TrainError {
     }
 }
 
-/// What a run reports as it goes: metrics rows with their evaluations, and checkpoints due.
+/// What runs report as they go: each seed's metrics rows with their evaluations, and
+/// checkpoints due. `seed` is the run's place in its group (0 for a single run).
 pub trait Observer {
-    /// A metrics row, with the evaluations run for it (train goals first, then held-out).
-    fn row(&mut self, row: &MetricsRow, evaluations: &[(GoalPool, Evaluation)]) -> std::io::Result<()>;
-    /// A checkpoint is due: `training` is between steps, right after the row just reported.
-    fn checkpoint(&mut self, training: &Training) -> std::io::Result<()>;
+    /// A metrics row of seed `seed`, with the evaluations run for it (train goals first, then
+    /// held-out).
+    fn row(
+        &mut self,
+        seed: usize,
+        row: &MetricsRow,
+        evaluations: &[(GoalPool, Evaluation)],
+    ) -> std::io::Result<()>;
+    /// A checkpoint of seed `seed` is due: `training` is between steps, right after the rows
+    /// just reported ([`Training::checkpoint`]).
+    fn checkpoint(&mut self, seed: usize, training: &Training) -> std::io::Result<()>;
     /// The environment steps done so far, after every step (for a progress bar).
     fn progress(&mut self, _env_steps: usize) {}
 }
@@ -112,45 +122,74 @@ impl Clock {
     }
 }
 
-/// A run in progress: the agent, its environments and the loop's counters.
+/// Runs in progress: the agent of their seeds (one computation), and each seed's environments
+/// and counters. A single run is a group of one.
 pub struct Training {
     world: Arc<GoalMdp>,
-    config: RunConfig,
     agent: Agent,
+    runs: Vec<SeedRun>,
+    timings: Clock,
+}
+
+/// One seed's run: its configuration, environments and counters.
+struct SeedRun {
+    config: RunConfig,
     vec_env: VecEnv<TabularEnv>,
     recent: VecDeque<bool>,
     episodes: usize,
     last_checkpoint: usize,
-    timings: Clock,
+    interval: Interval,
 }
 
 impl Training {
     /// A fresh run of `config` on `world` (built from `config.env`).
     pub fn new(world: Arc<GoalMdp>, config: RunConfig, device: Device) -> Result<Self, TrainError> {
-        let num_envs = config.agent.num_envs;
-        let envs = (0..num_envs)
-            .map(|_| TabularEnv::new(world.clone(), GoalPool::Train))
-            .collect::<Result<_, _>>()?;
-        let vec_env = VecEnv::new(envs, config.seed).expect("environments of one world share a spec");
-        let mut agent = Agent::new(
-            config.method,
-            config.agent.clone(),
-            *world.spec(),
-            device,
-            config.seed,
-            config.steps,
-        )?;
-        agent.begin(vec_env.batch())?;
-        Ok(Self {
-            world,
-            config,
-            timings: Clock::new(&agent),
-            agent,
-            vec_env,
-            recent: VecDeque::with_capacity(RECENT_EPISODES),
-            episodes: 0,
-            last_checkpoint: 0,
-        })
+        Self::group(world, vec![config], device)
+    }
+
+    /// Fresh runs of `configs`, which differ in their seed only, trained as one computation
+    /// (the seed axis of pigoal-agents): each seed computes what it would alone.
+    pub fn group(world: Arc<GoalMdp>, configs: Vec<RunConfig>, device: Device) -> Result<Self, TrainError> {
+        let first =
+            configs.first().ok_or_else(|| TrainError::Group("a group needs at least one run".into()))?;
+        for config in &configs[1..] {
+            let same_but_seed = RunConfig { seed: first.seed, ..config.clone() };
+            if let Some(difference) = first.first_difference(&same_but_seed) {
+                return Err(TrainError::Group(format!(
+                    "runs of one group differ in their seed only, seed {} differs in {difference}",
+                    config.seed
+                )));
+            }
+        }
+        if configs.len() > 1 && first.pretrain.is_some() {
+            return Err(TrainError::Group(
+                "pre-training ψ trains one seed at a time (accepted: one seed)".into(),
+            ));
+        }
+        let seeds: Vec<u64> = configs.iter().map(|c| c.seed).collect();
+        let agent =
+            Agent::new(first.method, first.agent.clone(), *world.spec(), device, &seeds, first.steps)?;
+        let runs = configs
+            .into_iter()
+            .map(|config| {
+                let envs = (0..config.agent.num_envs)
+                    .map(|_| TabularEnv::new(world.clone(), GoalPool::Train))
+                    .collect::<Result<_, _>>()?;
+                let vec_env = VecEnv::new(envs, config.seed).expect("environments of one world share a spec");
+                Ok(SeedRun {
+                    interval: Interval::new(config.method, 0),
+                    config,
+                    vec_env,
+                    recent: VecDeque::with_capacity(RECENT_EPISODES),
+                    episodes: 0,
+                    last_checkpoint: 0,
+                })
+            })
+            .collect::<Result<Vec<_>, TrainError>>()?;
+        let mut training = Self { world, timings: Clock::new(&agent), agent, runs };
+        let Self { agent, runs, .. } = &mut training;
+        agent.begin(&runs.iter().map(|run| run.vec_env.batch()).collect::<Vec<_>>())?;
+        Ok(training)
     }
 
     /// Continues the run saved in `checkpoint`, whose configuration must be `config`.
@@ -160,16 +199,44 @@ impl Training {
         device: Device,
         checkpoint: Checkpoint,
     ) -> Result<Self, TrainError> {
-        let mut training = Self::new(world, config, device)?;
-        training.agent.restore(checkpoint.agent)?;
-        let state: LoopState = postcard::from_bytes(&checkpoint.training)
-            .map_err(|e| TrainError::Resume(format!("the training state does not decode: {e}")))?;
-        training.vec_env.restore(state.vec_env).map_err(TrainError::Resume)?;
-        training.recent = state.recent;
-        training.episodes = state.episodes;
-        training.last_checkpoint = state.last_checkpoint;
+        Self::resume_group(world, vec![config], device, vec![checkpoint])
+    }
+
+    /// Continues the runs saved in `checkpoints`, one per configuration of `configs`, all at
+    /// the same step.
+    pub fn resume_group(
+        world: Arc<GoalMdp>,
+        configs: Vec<RunConfig>,
+        device: Device,
+        checkpoints: Vec<Checkpoint>,
+    ) -> Result<Self, TrainError> {
+        let mut training = Self::group(world, configs, device)?;
+        let step = checkpoints.first().map(|c| c.env_steps);
+        if let Some(other) = checkpoints.iter().find(|c| Some(c.env_steps) != step) {
+            return Err(TrainError::Resume(format!(
+                "the group's checkpoints are of different steps ({} and {}): resume its runs one by one",
+                step.unwrap_or(0),
+                other.env_steps
+            )));
+        }
+        let mut states = Vec::new();
+        let mut snapshots = Vec::new();
+        for checkpoint in checkpoints {
+            let state: LoopState = postcard::from_bytes(&checkpoint.training)
+                .map_err(|e| TrainError::Resume(format!("the training state does not decode: {e}")))?;
+            states.push(state);
+            snapshots.push(checkpoint.agent);
+        }
+        training.agent.restore(snapshots)?;
+        for (run, state) in training.runs.iter_mut().zip(states) {
+            run.vec_env.restore(state.vec_env).map_err(TrainError::Resume)?;
+            run.recent = state.recent;
+            run.episodes = state.episodes;
+            run.last_checkpoint = state.last_checkpoint;
+            run.interval = Interval::new(run.config.method, training.agent.env_steps());
+        }
         training.timings = Clock::new(&training.agent);
-        if training.agent.env_steps() != checkpoint.env_steps {
+        if Some(training.agent.env_steps()) != step {
             return Err(TrainError::Resume("the agent and the checkpoint disagree on the step".into()));
         }
         Ok(training)
@@ -177,6 +244,16 @@ impl Training {
 
     pub fn agent(&self) -> &Agent {
         &self.agent
+    }
+
+    /// How many seeds the group trains.
+    pub fn num_seeds(&self) -> usize {
+        self.runs.len()
+    }
+
+    /// The configuration of seed `seed`'s run.
+    pub fn config(&self, seed: usize) -> &RunConfig {
+        &self.runs[seed].config
     }
 
     /// How fast this process has run: since it started or resumed the run.
@@ -194,7 +271,8 @@ impl Training {
     /// the first step: each gradient step of Eq. (3) on `batch_size` adjacent pairs drawn from
     /// the trajectories with a generator of the run's seed.
     pub fn pretrain(&mut self) -> Result<Option<PretrainSummary>, TrainError> {
-        let Some(pretrain) = self.config.pretrain.clone() else { return Ok(None) };
+        let config = &self.runs[0].config;
+        let Some(pretrain) = config.pretrain.clone() else { return Ok(None) };
         let data = Trajectories::read(&pretrain.data).map_err(TrainError::Pretrain)?;
         if data.env != self.world.name()
             || data.layout_seed != self.world.layout_seed()
@@ -211,7 +289,8 @@ impl Training {
                 self.world.spec().observation.len()
             )));
         }
-        let mut rng = pigoal_envs::EpisodeRng::seed_from_u64(self.config.seed);
+        let (seed, batch_size) = (config.seed, config.agent.batch_size);
+        let mut rng = pigoal_envs::EpisodeRng::seed_from_u64(seed);
         rng.set_stream(0x09E7_4A10);
         let (mut states, mut next) = (Vec::new(), Vec::new());
         let mut summary = PretrainSummary {
@@ -223,8 +302,8 @@ impl Training {
         };
         let starts = data.pair_starts();
         for step in 0..pretrain.steps {
-            data.sample_pairs(&starts, self.config.agent.batch_size, &mut rng, &mut states, &mut next);
-            let losses = self.agent.pretrain_state_encoder(&states, &next)?;
+            data.sample_pairs(&starts, batch_size, &mut rng, &mut states, &mut next);
+            let losses = self.agent.pretrain_state_encoder(&states, &next)?.swap_remove(0);
             if let Some((name, value)) = losses.iter().find(|(_, v)| !v.is_finite()) {
                 return Err(TrainError::NonFinite {
                     loss: format!("{name} (pre-training)"),
@@ -246,66 +325,83 @@ impl Training {
     }
 
     pub fn is_finished(&self) -> bool {
-        self.agent.env_steps() >= self.config.steps
+        self.agent.env_steps() >= self.runs[0].config.steps
     }
 
-    /// The run's state now, with its configuration as `config.toml` holds it.
-    pub fn checkpoint(&self) -> Checkpoint {
+    /// Seed `seed`'s run's state now, with its configuration as `config.toml` holds it: the
+    /// checkpoint it would have trained alone.
+    pub fn checkpoint(&self, seed: usize) -> Checkpoint {
+        let run = &self.runs[seed];
         let state = LoopState {
-            vec_env: self.vec_env.state(),
-            recent: self.recent.clone(),
-            episodes: self.episodes,
+            vec_env: run.vec_env.state(),
+            recent: run.recent.clone(),
+            episodes: run.episodes,
             last_checkpoint: self.agent.env_steps(),
         };
         Checkpoint {
             env_steps: self.agent.env_steps(),
-            config_toml: self.config.to_toml(),
-            agent: self.agent.snapshot(),
+            config_toml: run.config.to_toml(),
+            agent: self.agent.snapshot(seed),
             training: postcard::to_stdvec(&state).expect("the loop state serialises"),
         }
     }
 
-    /// Trains until the configured number of steps, reporting to `observer`.
+    /// Trains until the configured number of steps, reporting each seed's rows and
+    /// checkpoints to `observer`.
     pub fn run(&mut self, observer: &mut impl Observer) -> Result<(), TrainError> {
-        let schedule = self.config.schedule.clone();
-        let num_envs = self.config.agent.num_envs;
-        let mut interval = Interval::new(self.config.method, self.agent.env_steps());
+        let schedule = self.runs[0].config.schedule.clone();
+        let (steps, num_envs) = (self.runs[0].config.steps, self.runs[0].config.agent.num_envs);
         let mut last_eval = self.agent.env_steps();
         while !self.is_finished() {
             let before = self.agent.env_steps();
             let acting = Instant::now();
-            let actions = self.agent.act(self.vec_env.batch());
+            let batches: Vec<&ObservationBatch> = self.runs.iter().map(|run| run.vec_env.batch()).collect();
+            let actions: Vec<Vec<usize>> =
+                self.agent.act(&batches).into_iter().map(<[usize]>::to_vec).collect();
             self.timings.acting += acting.elapsed();
             self.timings.act_calls += 1;
-            self.vec_env.step(actions);
-            if let Some(stats) = self.agent.observe(self.vec_env.batch()) {
-                let step = self.agent.env_steps();
-                let q = [("q_mean", stats.q_mean)];
-                if let Some((name, value)) = stats.losses.iter().chain(&q).find(|(_, v)| !v.is_finite()) {
-                    return Err(TrainError::NonFinite { loss: name.to_string(), value: *value, step });
-                }
-                interval.add(&stats.losses, stats.q_mean);
+            for (run, actions) in self.runs.iter_mut().zip(&actions) {
+                run.vec_env.step(actions);
             }
-            for episode in self.vec_env.finished_episodes().iter().flatten() {
-                self.episodes += 1;
-                if self.recent.len() == RECENT_EPISODES {
-                    self.recent.pop_front();
+            let batches: Vec<&ObservationBatch> = self.runs.iter().map(|run| run.vec_env.batch()).collect();
+            if let Some(all) = self.agent.observe(&batches) {
+                let step = self.agent.env_steps();
+                let grouped = self.runs.len() > 1;
+                for (run, stats) in self.runs.iter_mut().zip(all) {
+                    let q = [("q_mean", stats.q_mean)];
+                    if let Some((name, value)) = stats.losses.iter().chain(&q).find(|(_, v)| !v.is_finite()) {
+                        let loss = if grouped {
+                            format!("{name} of seed {}", run.config.seed)
+                        } else {
+                            name.to_string()
+                        };
+                        return Err(TrainError::NonFinite { loss, value: *value, step });
+                    }
+                    run.interval.add(&stats.losses, stats.q_mean);
                 }
-                self.recent.push_back(episode.reached);
+            }
+            for run in &mut self.runs {
+                for episode in run.vec_env.finished_episodes().iter().flatten() {
+                    run.episodes += 1;
+                    if run.recent.len() == RECENT_EPISODES {
+                        run.recent.pop_front();
+                    }
+                    run.recent.push_back(episode.reached);
+                }
             }
             let now = self.agent.env_steps();
             observer.progress(now);
             let (finished, crossed) =
-                (now >= self.config.steps, |every: usize, since: usize| now / every > since / every);
+                (now >= steps, |every: usize, since: usize| now / every > since / every);
             if !(crossed(schedule.log_interval, before) || finished) {
                 continue;
             }
-            let mut evaluations = Vec::new();
+            let mut evaluations = vec![Vec::new(); self.runs.len()];
             if crossed(schedule.eval_interval, last_eval) || finished {
                 last_eval = now;
                 for pool in [GoalPool::Train, GoalPool::HeldOut] {
                     if !self.world.goals(pool).is_empty() {
-                        let evaluation = evaluate(
+                        let results = evaluate(
                             &self.agent,
                             &self.world,
                             pool,
@@ -314,22 +410,31 @@ impl Training {
                             EVAL_SEED,
                             schedule.eval_epsilon,
                         )?;
-                        evaluations.push((pool, evaluation));
+                        for (seed, evaluation) in results.into_iter().enumerate() {
+                            evaluations[seed].push((pool, evaluation));
+                        }
                     }
                 }
             }
-            let rate = |pool| evaluations.iter().find(|(p, _)| *p == pool).map(|(_, e)| e.success_rate());
-            let row = interval.finish(
-                &self.agent,
-                self.episodes,
-                &self.recent,
-                rate(GoalPool::Train),
-                rate(GoalPool::HeldOut),
-            );
-            observer.row(&row, &evaluations)?;
-            if crossed(schedule.checkpoint_interval, self.last_checkpoint) || finished {
-                self.last_checkpoint = now;
-                observer.checkpoint(self)?;
+            let checkpoint_due =
+                crossed(schedule.checkpoint_interval, self.runs[0].last_checkpoint) || finished;
+            for (seed, evaluations) in evaluations.iter().enumerate() {
+                let rate = |pool| evaluations.iter().find(|(p, _)| *p == pool).map(|(_, e)| e.success_rate());
+                let run = &mut self.runs[seed];
+                let row = run.interval.finish(
+                    &self.agent,
+                    run.episodes,
+                    &run.recent,
+                    rate(GoalPool::Train),
+                    rate(GoalPool::HeldOut),
+                );
+                observer.row(seed, &row, evaluations)?;
+            }
+            if checkpoint_due {
+                for seed in 0..self.runs.len() {
+                    self.runs[seed].last_checkpoint = now;
+                    observer.checkpoint(seed, self)?;
+                }
             }
         }
         Ok(())
@@ -344,8 +449,8 @@ pub fn load_agent(
     checkpoint: Checkpoint,
 ) -> Result<Agent, TrainError> {
     let mut agent =
-        Agent::new(config.method, config.agent.clone(), *world.spec(), device, config.seed, config.steps)?;
-    agent.restore(checkpoint.agent)?;
+        Agent::new(config.method, config.agent.clone(), *world.spec(), device, &[config.seed], config.steps)?;
+    agent.restore(vec![checkpoint.agent])?;
     Ok(agent)
 }
 

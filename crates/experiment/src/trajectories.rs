@@ -169,7 +169,8 @@ pub fn collect(
         let actions: Vec<usize> = match policy {
             CollectPolicy::Random => (0..num_envs).map(|_| rng.random_range(0..num_actions)).collect(),
             CollectPolicy::Agent { agent, epsilon, .. } => agent
-                .greedy(vec_env.batch())
+                .greedy(&[vec_env.batch()])
+                .swap_remove(0)
                 .into_iter()
                 .map(|a| if rng.random_bool(*epsilon) { rng.random_range(0..num_actions) } else { a })
                 .collect(),

@@ -18,10 +18,10 @@ use pigoal_experiment::{
 struct Quiet;
 
 impl Observer for Quiet {
-    fn row(&mut self, _: &MetricsRow, _: &[(GoalPool, Evaluation)]) -> std::io::Result<()> {
+    fn row(&mut self, _: usize, _: &MetricsRow, _: &[(GoalPool, Evaluation)]) -> std::io::Result<()> {
         Ok(())
     }
-    fn checkpoint(&mut self, _: &Training) -> std::io::Result<()> {
+    fn checkpoint(&mut self, _: usize, _: &Training) -> std::io::Result<()> {
         Ok(())
     }
 }
@@ -38,7 +38,8 @@ fn greedy_success_after_training(method: Method) -> (f64, f64) {
     let random = analysis::random_policy_success(&world, GoalPool::Train);
     let mut training = Training::new(world.clone(), config, Device::flex()).unwrap();
     training.run(&mut Quiet).unwrap();
-    let evaluation = evaluate(training.agent(), &world, GoalPool::Train, 400, 8, EVAL_SEED, 0.0).unwrap();
+    let evaluation =
+        evaluate(training.agent(), &world, GoalPool::Train, 400, 8, EVAL_SEED, 0.0).unwrap().swap_remove(0);
     (evaluation.success_rate(), random)
 }
 

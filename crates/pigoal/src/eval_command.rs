@@ -67,7 +67,8 @@ pub fn run(args: EvalArgs) -> Result<ExitCode> {
         if world.goals(pool).is_empty() {
             continue;
         }
-        let evaluation = evaluate(&agent, &world, pool, episodes, config.agent.num_envs, EVAL_SEED, epsilon)?;
+        let evaluation = evaluate(&agent, &world, pool, episodes, config.agent.num_envs, EVAL_SEED, epsilon)?
+            .swap_remove(0);
         evaluations.push(EvaluationRecord::new(env_steps, pool, &evaluation));
     }
     println!(

@@ -1,5 +1,7 @@
 //! `pigoal train`: train one agent on one benchmark into a run directory, with metrics,
-//! evaluations and checkpoints; `--resume` continues it from its last checkpoint.
+//! evaluations and checkpoints; `--resume` continues it from its last checkpoint. With
+//! `--seeds`, the runs of several seeds train as one computation, each into its own run
+//! directory, each writing what it would write alone.
 
 use std::fs;
 use std::io::IsTerminal;
@@ -40,12 +42,17 @@ pub struct TrainArgs {
     #[arg(long)]
     method: Option<String>,
     /// Seed of the networks, the agent's generator and the training episodes [default: 0].
-    #[arg(long)]
+    #[arg(long, conflicts_with = "seeds")]
     seed: Option<u64>,
+    /// Seeds to train as one batched computation, one run directory each: `A..B` (B
+    /// excluded) or a list `0,3,7`. Each run is what `--seed` would train alone.
+    #[arg(long, value_name = "A..B|LIST")]
+    seeds: Option<String>,
     /// Environment steps to train for [default: 5000].
     #[arg(long)]
     steps: Option<usize>,
-    /// Run directory [default: runs/ENV-PRESET-METHOD-sSEED].
+    /// Run directory [default: runs/ENV-PRESET-METHOD-sSEED]; with --seeds, the directory
+    /// that holds the runs' directories [default: runs].
     #[arg(long)]
     out: Option<PathBuf>,
     /// Continue the run in the run directory from its last checkpoint (start it if it has
@@ -105,8 +112,51 @@ impl DeviceChoice {
     }
 }
 
+/// The seeds of `--seeds`: `A..B` (B excluded) or a comma-separated list, at least one, none
+/// twice.
+fn parse_seeds(text: &str) -> Result<Vec<u64>> {
+    let bad = || {
+        anyhow::anyhow!(
+            "--seeds {text:?} is not a range A..B or a list of seeds (accepted: e.g. 0..10 or 0,3,7)"
+        )
+    };
+    let seeds: Vec<u64> = match text.split_once("..") {
+        Some((a, b)) => {
+            let (a, b): (u64, u64) =
+                (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
+            (a..b).collect()
+        }
+        None => text.split(',').map(|s| s.trim().parse().map_err(|_| bad())).collect::<Result<_>>()?,
+    };
+    let mut sorted = seeds.clone();
+    sorted.sort_unstable();
+    sorted.dedup();
+    if seeds.is_empty() || sorted.len() != seeds.len() {
+        bail!("--seeds {text:?} names no seed or one seed twice (accepted: distinct seeds, e.g. 0..10)");
+    }
+    Ok(seeds)
+}
+
 impl TrainArgs {
-    fn resolve(&self) -> Result<RunConfig> {
+    /// Each run's configuration and run directory: one, or one per seed of `--seeds`.
+    fn runs(&self) -> Result<Vec<(RunConfig, RunDir)>> {
+        let Some(seeds) = &self.seeds else {
+            let config = self.resolve(self.seed)?;
+            let dir = self.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(config.run_name()));
+            return Ok(vec![(config, RunDir::new(dir))]);
+        };
+        let parent = self.out.clone().unwrap_or_else(|| PathBuf::from("runs"));
+        parse_seeds(seeds)?
+            .into_iter()
+            .map(|seed| {
+                let config = self.resolve(Some(seed))?;
+                let dir = RunDir::new(parent.join(config.run_name()));
+                Ok((config, dir))
+            })
+            .collect()
+    }
+
+    fn resolve(&self, seed: Option<u64>) -> Result<RunConfig> {
         let mut sets = Vec::new();
         for (key, value) in [
             ("schedule.log_interval", self.log_interval),
@@ -123,7 +173,7 @@ impl TrainArgs {
             env: self.env.clone(),
             preset: self.preset.clone(),
             method: self.method.clone(),
-            seed: self.seed,
+            seed,
             steps: self.steps,
             layout_seed: self.layout_seed,
             sets,
@@ -141,82 +191,113 @@ impl TrainArgs {
 }
 
 pub fn run(args: TrainArgs) -> Result<ExitCode> {
-    let config = args.resolve()?;
-    let run_dir =
-        RunDir::new(args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(config.run_name())));
-    let start = prepare(&run_dir, &config, args.resume)?;
-    let Some(checkpoint) = start else {
-        println!("{} is finished: nothing to resume", run_dir.path().display());
+    let runs = args.runs()?;
+    let mut starts = Vec::new();
+    for (config, run_dir) in &runs {
+        starts.push(prepare(run_dir, config, args.resume)?);
+    }
+    if starts.iter().all(Option::is_none) {
+        for (_, run_dir) in &runs {
+            println!("{} is finished: nothing to resume", run_dir.path().display());
+        }
         return Ok(ExitCode::SUCCESS);
-    };
-
+    }
+    let (configs, run_dirs): (Vec<RunConfig>, Vec<RunDir>) = runs.into_iter().unzip();
+    let config = configs[0].clone();
     let world = Arc::new(config.env.build()?);
     let device = args.device.device();
-    let mut training = match checkpoint {
-        Resume::FromCheckpoint(checkpoint) => {
-            Training::resume(world.clone(), config.clone(), device, *checkpoint)?
+    let fresh = starts.iter().all(|s| matches!(s, Some(Resume::Fresh)));
+    let mut training = if fresh {
+        let mut training = Training::group(world.clone(), configs.clone(), device)?;
+        if let Some(summary) = training.pretrain()? {
+            let losses = |l: &[(String, f32)]| {
+                l.iter().map(|(n, v)| format!("{n} {v:.4}")).collect::<Vec<_>>().join(" ")
+            };
+            println!(
+                "pre-trained ψ for {} steps on {} environment steps of trajectories ({}), not counted in the run's steps: {} → {}",
+                summary.steps,
+                summary.data_env_steps,
+                summary.data_policy,
+                losses(&summary.first_losses),
+                losses(&summary.last_losses)
+            );
+            let path = run_dirs[0].path().join("pretrain.json");
+            write_atomically(&path, serde_json::to_string_pretty(&summary)?.as_bytes())?;
         }
-        Resume::Fresh => {
-            let mut training = Training::new(world.clone(), config.clone(), device)?;
-            if let Some(summary) = training.pretrain()? {
-                let losses = |l: &[(String, f32)]| {
-                    l.iter().map(|(n, v)| format!("{n} {v:.4}")).collect::<Vec<_>>().join(" ")
-                };
-                println!(
-                    "pre-trained ψ for {} steps on {} environment steps of trajectories ({}), not counted in the run's steps: {} → {}",
-                    summary.steps,
-                    summary.data_env_steps,
-                    summary.data_policy,
-                    losses(&summary.first_losses),
-                    losses(&summary.last_losses)
-                );
-                let path = run_dir.path().join("pretrain.json");
-                write_atomically(&path, serde_json::to_string_pretty(&summary)?.as_bytes())?;
-            }
-            training
-        }
+        training
+    } else {
+        let checkpoints = starts
+            .into_iter()
+            .zip(&run_dirs)
+            .map(|(start, run_dir)| match start {
+                Some(Resume::FromCheckpoint(checkpoint)) => Ok(*checkpoint),
+                _ => bail!(
+                    "{} is {}, beside runs that resume from a checkpoint: resume the runs of this group one by one (--seed)",
+                    run_dir.path().display(),
+                    if start.is_none() { "finished" } else { "not started" }
+                ),
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Training::resume_group(world.clone(), configs.clone(), device, checkpoints)?
     };
+    let seeds: Vec<String> = configs.iter().map(|c| c.seed.to_string()).collect();
     println!(
-        "training {} on {} / {} (layout seed {}) for {} steps, seed {}{}; random policy success {:.4}; run directory {}",
+        "training {} on {} / {} (layout seed {}) for {} steps, seed{} {}{}; random policy success {:.4}; run director{} {}",
         config.method,
         config.env.name(),
         config.preset,
         config.env.layout_seed(),
         config.steps,
-        config.seed,
+        if seeds.len() > 1 { "s" } else { "" },
+        seeds.join(", "),
         match training.env_steps() {
             0 => String::new(),
             step => format!(", resumed at step {step}"),
         },
         analysis::random_policy_success(&world, GoalPool::Train),
-        run_dir.path().display()
+        if run_dirs.len() > 1 { "ies" } else { "y" },
+        run_dirs.iter().map(|d| d.path().display().to_string()).collect::<Vec<_>>().join(", ")
     );
-    let metrics = fs::OpenOptions::new().append(true).open(run_dir.metrics_path())?;
-    let mut observer = RunObserver {
-        run_dir: &run_dir,
-        metrics: MetricsWriter::appending(std::io::BufWriter::new(metrics), config.method.loss_names()),
-        progress: progress_bar(config.steps, training.env_steps()),
-    };
-    run_dir.write_status(RunState::Running, training.env_steps(), None)?;
+    let mut files = Vec::new();
+    for (run_dir, config) in run_dirs.iter().zip(&configs) {
+        let metrics = fs::OpenOptions::new().append(true).open(run_dir.metrics_path())?;
+        files.push(RunFiles {
+            run_dir,
+            metrics: MetricsWriter::appending(std::io::BufWriter::new(metrics), config.method.loss_names()),
+            label: if run_dirs.len() > 1 { format!("seed {} ", config.seed) } else { String::new() },
+        });
+        run_dir.write_status(RunState::Running, training.env_steps(), None)?;
+    }
+    let mut observer =
+        RunObserver { runs: files, progress: progress_bar(config.steps, training.env_steps()) };
     let result = training.run(&mut observer);
     observer.progress.finish_and_clear();
     match result {
         Ok(()) => {
-            run_dir.write_status(RunState::Finished, training.env_steps(), None)?;
+            for run_dir in &run_dirs {
+                run_dir.write_status(RunState::Finished, training.env_steps(), None)?;
+            }
             let t = training.timings();
             println!(
-                "finished: {} ({:.1} s: {:.1} env steps/s, {:.1} updates/s, action selection {:.2} ms)",
-                run_dir.path().display(),
+                "finished: {} ({:.1} s: {:.1} env steps/s, {:.1} updates/s, action selection {:.2} ms{})",
+                run_dirs.iter().map(|d| d.path().display().to_string()).collect::<Vec<_>>().join(", "),
                 t.seconds,
                 t.env_steps_per_second,
                 t.updates_per_second,
-                t.action_latency_ms
+                t.action_latency_ms,
+                if run_dirs.len() > 1 {
+                    format!("; per seed, {} seeds as one computation", run_dirs.len())
+                } else {
+                    String::new()
+                }
             );
             Ok(ExitCode::SUCCESS)
         }
         Err(error) => {
             let message = error.to_string();
-            run_dir.write_status(RunState::Failed, training.env_steps(), Some(message.clone()))?;
+            for run_dir in &run_dirs {
+                run_dir.write_status(RunState::Failed, training.env_steps(), Some(message.clone()))?;
+            }
             match error {
                 // A run that failed while training, not a bad input: status 1.
                 TrainError::NonFinite { .. } | TrainError::Io(_) => {
@@ -293,23 +374,37 @@ fn progress_bar(steps: usize, done: usize) -> ProgressBar {
     bar
 }
 
-/// Writes the run's files as training reports.
-struct RunObserver<'a> {
+/// One run's files, written as training reports.
+struct RunFiles<'a> {
     run_dir: &'a RunDir,
     metrics: MetricsWriter<std::io::BufWriter<fs::File>>,
+    /// "seed S " in a group, so that the plain lines tell the runs apart.
+    label: String,
+}
+
+/// Writes each run's files as training reports, with one progress bar for the group.
+struct RunObserver<'a> {
+    runs: Vec<RunFiles<'a>>,
     progress: ProgressBar,
 }
 
 impl Observer for RunObserver<'_> {
-    fn row(&mut self, row: &MetricsRow, evaluations: &[(GoalPool, Evaluation)]) -> std::io::Result<()> {
-        self.metrics.write(row)?;
+    fn row(
+        &mut self,
+        seed: usize,
+        row: &MetricsRow,
+        evaluations: &[(GoalPool, Evaluation)],
+    ) -> std::io::Result<()> {
+        let run = &mut self.runs[seed];
+        run.metrics.write(row)?;
         for (pool, evaluation) in evaluations {
-            self.run_dir.append_evaluation(&EvaluationRecord::new(row.env_steps, *pool, evaluation))?;
+            run.run_dir.append_evaluation(&EvaluationRecord::new(row.env_steps, *pool, evaluation))?;
         }
         let rate = |label: &str, r: Option<f64>| r.map_or(String::new(), |r| format!(" {label} {r:.3}"));
         let losses: Vec<String> = row.losses.iter().map(|(n, v)| format!("{n} {v:.4}")).collect();
         let line = format!(
-            "steps {:>8} episodes {:>6} train {:.3}{}{} ε {:.3} sps {:.0} | {}",
+            "{}steps {:>8} episodes {:>6} train {:.3}{}{} ε {:.3} sps {:.0} | {}",
+            run.label,
             row.env_steps,
             row.episodes,
             row.train_success_rate,
@@ -328,9 +423,10 @@ impl Observer for RunObserver<'_> {
         Ok(())
     }
 
-    fn checkpoint(&mut self, training: &Training) -> std::io::Result<()> {
-        training.checkpoint().write_into(&self.run_dir.checkpoints_dir())?;
-        self.run_dir.write_status(RunState::Running, training.env_steps(), None)
+    fn checkpoint(&mut self, seed: usize, training: &Training) -> std::io::Result<()> {
+        let run_dir = self.runs[seed].run_dir;
+        training.checkpoint(seed).write_into(&run_dir.checkpoints_dir())?;
+        run_dir.write_status(RunState::Running, training.env_steps(), None)
     }
 
     fn progress(&mut self, env_steps: usize) {

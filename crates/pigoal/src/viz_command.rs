@@ -57,7 +57,7 @@ pub fn run(command: VizCommand) -> Result<ExitCode> {
         GoalInputs::Images(pixels) => GoalBatch::Images(pixels.clone()),
         GoalInputs::Vectors(values) => GoalBatch::Vectors(values.clone()),
     };
-    let (means, stds) = agent.goal_representations(&batch);
+    let (means, stds) = agent.goal_representations(0, &batch);
     let d_z = config.agent.latent_dim;
     let groups = group_by_distance(&analysis::goal_distances(&world), args.groups);
     // Samples z = μ + σ ε with ε from a fixed seed: the same figure every time.

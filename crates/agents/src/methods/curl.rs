@@ -31,11 +31,11 @@ pub struct Curl {
 }
 
 impl Curl {
-    pub fn new(context: &BuildContext<'_>) -> Self {
+    pub fn new(context: &mut BuildContext<'_>) -> Self {
         let d_z = context.config.latent_dim;
         // φ_key starts as a copy of φ, outside the autodiff graph.
-        let nets = context.networks(|_, online, device| CurlNets {
-            critic: BilinearCritic::new(d_z, device),
+        let nets = context.networks(|_, online, init| CurlNets {
+            critic: BilinearCritic::new(d_z, init),
             key_encoder: online.goal_encoder_phi.valid(),
         });
         Self { nets, momentum: context.config.curl_momentum }
@@ -53,7 +53,7 @@ impl GoalMethod for Curl {
         let queries = query_view.encode(&round.online.goal_encoder_phi).mean;
         let keys = key_view.encode(&nets.key_encoder).mean.detach();
         let goal_ids = round.batch.goals.row_ids();
-        let false_negatives = FalseNegatives::new(&goal_ids, &goal_ids);
+        let false_negatives = FalseNegatives::new(goal_ids, goal_ids);
         let contrastive =
             NamedLoss::new("curl_infonce", info_nce(&nets.critic, queries, keys, &false_negatives));
         let goals = round.batch.goals.clone();
@@ -113,19 +113,18 @@ mod tests {
     use pigoal_envs::GoalForm;
 
     use super::*;
+    use crate::networks::Init;
 
     #[test]
     fn the_momentum_update_moves_the_key_encoder_part_way_to_the_query() {
         let device = Device::flex();
-        device.seed(1);
-        let query = GaussianEncoder::new(GoalForm::Vector { dim: 3 }, 2, &device);
-        device.seed(2);
-        let key = GaussianEncoder::new(GoalForm::Vector { dim: 3 }, 2, &device);
-        let input = Tensor::<2>::from_data(TensorData::new(vec![0.5f32, -1.0, 2.0], [1, 3]), &device);
+        let query = GaussianEncoder::new(GoalForm::Vector { dim: 3 }, 2, &mut Init::new(&[1], &device));
+        let key = GaussianEncoder::new(GoalForm::Vector { dim: 3 }, 2, &mut Init::new(&[2], &device));
+        let input = Tensor::<3>::from_data(TensorData::new(vec![0.5f32, -1.0, 2.0], [1, 1, 3]), &device);
         let (q, k) = (query.forward(input.clone()).mean, key.forward(input.clone()).mean);
         let same = momentum_update(key.clone(), &query, 1.0).forward(input.clone()).mean;
         let unchanged = momentum_update(key, &query, 0.0).forward(input).mean;
-        let close = |a: Tensor<2>, b: Tensor<2>| (a - b).abs().max().into_scalar::<f32>() < 1e-6;
+        let close = |a: Tensor<3>, b: Tensor<3>| (a - b).abs().max().into_scalar::<f32>() < 1e-6;
         assert!(close(same, q.clone()));
         assert!(close(unchanged, k.clone()));
         assert!(!close(q, k));

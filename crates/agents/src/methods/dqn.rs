@@ -8,14 +8,14 @@
 //! means.
 
 use burn::module::Module;
-use burn::tensor::{Device, Int, Tensor};
+use burn::tensor::{Int, Tensor};
 
 use pigoal_envs::{EnvSpec, GoalForm};
 
 use super::{BuildContext, GoalMethod, NamedLoss, Round, RoundLosses};
 use crate::inputs::Inputs;
-use crate::losses::{huber, td_target};
-use crate::networks::{Gaussian, GaussianEncoder, QNetwork};
+use crate::losses::{huber, per_seed_mean, td_target};
+use crate::networks::{Gaussian, GaussianEncoder, Init, QNetwork};
 
 /// The networks of every method's Q-learner, online and target alike.
 #[derive(Module, Debug)]
@@ -29,19 +29,20 @@ pub struct QNets {
 }
 
 impl QNets {
-    pub fn new(spec: &EnvSpec, latent_dim: usize, device: &Device) -> Self {
+    pub fn new(spec: &EnvSpec, latent_dim: usize, init: &mut Init) -> Self {
         Self {
-            state_encoder: GaussianEncoder::new(GoalForm::Image(spec.observation), latent_dim, device),
-            goal_encoder_phi: GaussianEncoder::new(spec.goal, latent_dim, device),
-            q_network: QNetwork::new(latent_dim, spec.num_actions, device),
+            state_encoder: GaussianEncoder::new(GoalForm::Image(spec.observation), latent_dim, init),
+            goal_encoder_phi: GaussianEncoder::new(spec.goal, latent_dim, init),
+            q_network: QNetwork::new(latent_dim, spec.num_actions, init),
         }
     }
 
-    /// Greedy actions: argmax_a Q(μ_κ(s), μ_φ(g)), one batched forward pass.
+    /// Greedy actions: argmax_a Q(μ_κ(s), μ_φ(g)), one batched forward pass; seed by seed,
+    /// row by row.
     pub fn greedy_actions(&self, observations: &Inputs, goals: &Inputs) -> Vec<usize> {
         let z_s = observations.encode(&self.state_encoder).mean;
         let z = goals.encode(&self.goal_encoder_phi).mean;
-        let actions = self.q_network.forward(z_s, z).argmax(1).into_data();
+        let actions = self.q_network.forward(z_s, z).argmax(2).into_data();
         actions.iter::<i64>().map(|a| a as usize).collect()
     }
 }
@@ -55,19 +56,20 @@ pub enum GoalSampling {
     Sample,
 }
 
-/// One minibatch of transitions as tensors.
+/// One minibatch of transitions per seed as tensors: actions [S, rows, 1], rewards and
+/// terminal flags [S, rows].
 #[derive(Clone)]
 pub struct Transitions {
     pub states: Inputs,
     pub next_states: Inputs,
     pub goals: Inputs,
-    pub actions: Tensor<2, Int>,
-    pub rewards: Tensor<1>,
-    pub terminal: Tensor<1>,
+    pub actions: Tensor<3, Int>,
+    pub rewards: Tensor<2>,
+    pub terminal: Tensor<2>,
 }
 
 /// The TD loss of `round`'s minibatch with the goal inputs `goals` (the minibatch's own, or
-/// RAD's augmented view), named "td", and the mean Q(s, a) for logging.
+/// RAD's augmented view), named "td", and each seed's mean Q(s, a) for logging.
 pub fn td_loss(round: &mut Round<'_>, goals: &Inputs, sampling: GoalSampling) -> (NamedLoss, Tensor<1>) {
     let Round { online, target, batch, config, draws } = round;
     let z_s = batch.states.encode(&online.state_encoder).mean;
@@ -79,12 +81,12 @@ pub fn td_loss(round: &mut Round<'_>, goals: &Inputs, sampling: GoalSampling) ->
             phi.sample(draws.normal(rows))
         }
     };
-    let q_taken = online.q_network.forward(z_s, z).gather(1, batch.actions.clone()).squeeze_dim::<1>(1);
+    let q_taken = online.q_network.forward(z_s, z).gather(2, batch.actions.clone()).squeeze_dim::<2>(2);
 
     let next_values = {
         let goals = goals.detach();
         let next_states = batch.next_states.detach();
-        let mean = |encoder: &GaussianEncoder, inputs: &Inputs| -> Tensor<2> {
+        let mean = |encoder: &GaussianEncoder, inputs: &Inputs| -> Tensor<3> {
             let Gaussian { mean, .. } = inputs.encode(encoder);
             mean
         };
@@ -95,14 +97,14 @@ pub fn td_loss(round: &mut Round<'_>, goals: &Inputs, sampling: GoalSampling) ->
             let online_q = online
                 .q_network
                 .forward(mean(&online.state_encoder, &next_states), mean(&online.goal_encoder_phi, &goals));
-            target_q.gather(1, online_q.argmax(1))
+            target_q.gather(2, online_q.argmax(2))
         } else {
-            target_q.max_dim(1)
+            target_q.max_dim(2)
         };
-        values.squeeze_dim::<1>(1).detach()
+        values.squeeze_dim::<2>(2).detach()
     };
     let target_values = td_target(batch.rewards.clone(), batch.terminal.clone(), next_values, config.gamma);
-    let q_mean = q_taken.clone().detach().mean();
+    let q_mean = per_seed_mean(q_taken.clone().detach());
     (NamedLoss::new("td", huber(q_taken, target_values)), q_mean)
 }
 
@@ -110,7 +112,7 @@ pub fn td_loss(round: &mut Round<'_>, goals: &Inputs, sampling: GoalSampling) ->
 pub struct Dqn;
 
 impl Dqn {
-    pub fn new(_context: &BuildContext<'_>) -> Self {
+    pub fn new(_context: &mut BuildContext<'_>) -> Self {
         Dqn
     }
 }

@@ -15,7 +15,7 @@ use crate::losses::kl_to_standard_normal;
 pub struct Ib;
 
 impl Ib {
-    pub fn new(_context: &BuildContext<'_>) -> Self {
+    pub fn new(_context: &mut BuildContext<'_>) -> Self {
         Ib
     }
 }
@@ -38,6 +38,8 @@ impl GoalMethod for Ib {
 #[cfg(test)]
 mod tests {
     use burn::tensor::{Device, Distribution, Tensor};
+
+    use crate::networks::Init;
     use pigoal_envs::GoalForm;
 
     use crate::config::AgentConfig;
@@ -56,8 +58,12 @@ mod tests {
         let config = AgentConfig::default();
         let device = Device::flex();
         device.seed(0);
-        let phi = GaussianEncoder::new(GoalForm::Vector { dim: 384 }, config.latent_dim, &device);
-        let goals = Tensor::<2>::random([32, 384], Distribution::Normal(0.0, 0.05), &device);
+        let phi = GaussianEncoder::new(
+            GoalForm::Vector { dim: 384 },
+            config.latent_dim,
+            &mut Init::new(&[0], &device),
+        );
+        let goals = Tensor::<3>::random([1, 32, 384], Distribution::Normal(0.0, 0.05), &device);
         let kl = kl_to_standard_normal(&phi.forward(goals)).into_scalar::<f32>();
         let infomin = config.ib_beta * kl;
         assert!(

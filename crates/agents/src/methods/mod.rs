@@ -33,13 +33,14 @@ use std::collections::HashMap;
 
 use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
 use burn::optim::GradientsParams;
-use burn::tensor::{Device, Gradients, Tensor, TensorData};
+use burn::tensor::{Gradients, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
 use pigoal_envs::EnvSpec;
 
 use crate::config::AgentConfig;
 use crate::inputs::Inputs;
+use crate::networks::Init;
 use crate::optimizer::FlatParameter;
 use crate::snapshot::{NamedTensor, SnapshotError};
 use dqn::{QNets, Transitions};
@@ -64,7 +65,7 @@ macro_rules! methods {
             }
 
             /// The method's own part of an agent: its networks and its round of losses.
-            pub fn build(self, context: &BuildContext<'_>) -> Box<dyn GoalMethod> {
+            pub fn build(self, context: &mut BuildContext<'_>) -> Box<dyn GoalMethod> {
                 match self {
                     $(Method::$variant => Box::new($build(context)),)+
                 }
@@ -107,12 +108,12 @@ impl Method {
 
     /// The names of the losses the method logs, in order.
     pub fn loss_names(self) -> &'static [&'static str] {
-        self.build(&BuildContext::probe()).loss_names()
+        self.build(&mut BuildContext::probe()).loss_names()
     }
 
     /// Whether the method learns ψ by Eq. (3), which `--pretrain-psi` can pre-train.
     pub fn learns_state_encoder_psi(self) -> bool {
-        self.build(&BuildContext::probe()).learns_state_encoder_psi()
+        self.build(&mut BuildContext::probe()).learns_state_encoder_psi()
     }
 }
 
@@ -122,32 +123,34 @@ impl std::fmt::Display for Method {
     }
 }
 
-/// What a method's constructor may read: the environment's spec, the configuration, and the
-/// Q-learner's online networks (on the device of the trained networks). Without a spec and
-/// networks ([`BuildContext::probe`]) a method builds no networks: only its loss names are
-/// asked for.
+/// What a method's constructor may read: the environment's spec, the configuration, the
+/// Q-learner's online networks, and the generators of the group's initial weights (on the
+/// device of the trained networks). Without a spec and networks ([`BuildContext::probe`]) a
+/// method builds no networks: only its loss names are asked for.
 pub struct BuildContext<'a> {
     pub config: &'a AgentConfig,
     pub spec: Option<&'a EnvSpec>,
     pub online: Option<&'a QNets>,
-    /// The device of the trained networks (autodiff).
-    pub device: Option<&'a Device>,
+    pub init: Option<&'a mut Init>,
 }
 
 static PROBE_CONFIG: std::sync::LazyLock<AgentConfig> = std::sync::LazyLock::new(AgentConfig::default);
 
 impl BuildContext<'static> {
     fn probe() -> Self {
-        Self { config: &PROBE_CONFIG, spec: None, online: None, device: None }
+        Self { config: &PROBE_CONFIG, spec: None, online: None, init: None }
     }
 }
 
 impl BuildContext<'_> {
-    /// Builds the method's networks with `build` (spec, online Q-learner, device), where this
-    /// context can.
-    pub fn networks<M: Module>(&self, build: impl FnOnce(&EnvSpec, &QNets, &Device) -> M) -> Trained<M> {
-        match (self.spec, self.online, self.device) {
-            (Some(spec), Some(online), Some(device)) => Trained(Some(build(spec, online, device))),
+    /// Builds the method's networks with `build` (spec, online Q-learner, initialisation),
+    /// where this context can.
+    pub fn networks<M: Module>(
+        &mut self,
+        build: impl FnOnce(&EnvSpec, &QNets, &mut Init) -> M,
+    ) -> Trained<M> {
+        match (self.spec, self.online, self.init.as_deref_mut()) {
+            (Some(spec), Some(online), Some(init)) => Trained(Some(build(spec, online, init))),
             _ => Trained(None),
         }
     }
@@ -203,7 +206,7 @@ pub struct Round<'a> {
     pub draws: &'a mut dyn Draws,
 }
 
-/// A round's losses and the mean Q(s, a) of its minibatch, for logging.
+/// A round's losses and each seed's mean Q(s, a) of its minibatch, [S], for logging.
 pub struct RoundLosses {
     pub losses: Vec<NamedLoss>,
     pub q_mean: Tensor<1>,
@@ -213,24 +216,56 @@ pub struct RoundLosses {
 /// recorded values in the check against the PyTorch reference. Methods draw in the order in
 /// which their losses read, and the reference draws in the same order.
 pub trait Draws {
-    /// ε ~ N(0, I), `rows × d_z`, for one reparameterised sample.
-    fn normal(&mut self, rows: usize) -> Tensor<2>;
+    /// ε ~ N(0, I), [S, `rows`, d_z], for one reparameterised sample per seed.
+    fn normal(&mut self, rows: usize) -> Tensor<3>;
     /// A fresh augmented view of the minibatch's goal inputs (section V-B's augmentations).
     fn augmented_goals(&mut self) -> Inputs;
-    /// A minibatch of Eq. (4)'s (g, s_g) pairs from the goal-state buffer: the goal inputs and
-    /// their goal states; `None` until two commanded goals have been reached.
-    fn goal_state_pairs(&mut self) -> Option<(Inputs, Inputs)>;
+    /// A minibatch of Eq. (4)'s (g, s_g) pairs per seed from its goal-state buffer.
+    fn goal_state_pairs(&mut self) -> GoalStatePairs;
 }
 
-/// A named scalar loss; the agent sums them, and logs each by name.
+/// Eq. (4)'s (g, s_g) pairs of every seed: the goal inputs and their goal states.
+///
+/// A seed has pairs once two of its commanded goals have been reached. Until then it gets
+/// stand-in pairs (its minibatch's goals and next states) whose losses are weighted 0, so that
+/// its Eq. (4) networks get a zero gradient, the same whether the seed trains alone or in a
+/// group beside seeds that have pairs: Adam then steps every parameter of every seed in every
+/// round (a zero gradient leaves a parameter where it is).
+pub struct GoalStatePairs {
+    pub goals: Inputs,
+    pub goal_states: Inputs,
+    /// For each seed, whether its pairs are real.
+    pub real: Vec<bool>,
+}
+
+impl GoalStatePairs {
+    /// Each seed's `loss` [S] where its pairs are real, 0 where they stand in. Weighed
+    /// whether or not any pair stands in, so that a seed's graph — and the order in which its
+    /// gradients add up — is the same alone as in any group.
+    pub fn weigh(&self, loss: Tensor<1>) -> Tensor<1> {
+        let weights: Vec<f32> = self.real.iter().map(|&r| f32::from(u8::from(r))).collect();
+        let seeds = weights.len();
+        loss.clone() * Tensor::from_data(TensorData::new(weights, [seeds]), &loss.device())
+    }
+}
+
+/// A named loss, one value per seed ([S]); the agent sums them, and logs each by name.
 pub struct NamedLoss {
     pub name: &'static str,
     pub value: Tensor<1>,
+    /// The seeds for which the loss is logged; `None`: all. Eq. (4)'s losses are not logged
+    /// for seeds whose pairs stand in.
+    pub logged: Option<Vec<bool>>,
 }
 
 impl NamedLoss {
     pub fn new(name: &'static str, value: Tensor<1>) -> Self {
-        Self { name, value }
+        Self { name, value, logged: None }
+    }
+
+    /// The loss, logged only for the seeds of `pairs` whose pairs are real.
+    pub fn of_pairs(name: &'static str, value: Tensor<1>, pairs: &GoalStatePairs) -> Self {
+        Self { name, value: pairs.weigh(value), logged: Some(pairs.real.clone()) }
     }
 }
 
@@ -443,13 +478,13 @@ impl ModuleMapper for Load<'_> {
 
 #[cfg(test)]
 pub(crate) mod tests {
-    use burn::tensor::Int;
+    use burn::tensor::{Device, Int};
     use pigoal_envs::{EpisodeRng, GoalForm, GoalInput, ImageShape};
     use rand::{RngExt, SeedableRng};
     use rand_distr::StandardNormal;
 
     use super::*;
-    use crate::agent::Agent;
+    use crate::agent::{Agent, UpdateStats};
 
     const BATCH: usize = 8;
     const D_Z: usize = 8;
@@ -465,6 +500,7 @@ pub(crate) mod tests {
         pub spec: EnvSpec,
         pub config: AgentConfig,
         pub device: Device,
+        init: std::cell::RefCell<Init>,
         pub online: QNets,
         pub target: QNets,
         pub batch: Transitions,
@@ -487,46 +523,48 @@ pub(crate) mod tests {
             let spec =
                 EnvSpec { observation: shape, goal: GoalForm::Image(shape), num_actions: 6, max_steps: 10 };
             let config = AgentConfig { latent_dim: D_Z, batch_size: BATCH, ..AgentConfig::default() };
-            let device = Device::flex();
-            device.seed(0);
-            let device = device.autodiff();
-            let online = QNets::new(&spec, D_Z, &device);
+            let device = Device::flex().autodiff();
+            let mut init = Init::new(&[0], &device);
+            let online = QNets::new(&spec, D_Z, &mut init);
             let target = online.valid();
             let goal_values: Vec<f32> = goal_ids.iter().flat_map(|&g| pixels(1000 + g)).collect();
             let states: Vec<f32> = (0..BATCH).flat_map(pixels).collect();
             let next_states: Vec<f32> = (1..=BATCH).flat_map(pixels).collect();
             let cols = shape.len();
-            let vector = |values: Vec<f32>| Tensor::from_data(TensorData::new(values, [BATCH]), &device);
+            let vector = |values: Vec<f32>| Tensor::from_data(TensorData::new(values, [1, BATCH]), &device);
             let rewards = vector((0..BATCH).map(|i| if i % 4 == 0 { 1.0 } else { 0.0 }).collect());
             let batch = Transitions {
-                states: Inputs::new(&states, cols, &device),
-                next_states: Inputs::new(&next_states, cols, &device),
-                goals: Inputs::new(&goal_values, cols, &device),
-                actions: Tensor::<2, Int>::from_data(
-                    TensorData::new((0..BATCH as i64).map(|a| a % 6).collect::<Vec<_>>(), [BATCH, 1]),
+                states: Inputs::new(&states, cols, 1, &device),
+                next_states: Inputs::new(&next_states, cols, 1, &device),
+                goals: Inputs::new(&goal_values, cols, 1, &device),
+                actions: Tensor::<3, Int>::from_data(
+                    TensorData::new((0..BATCH as i64).map(|a| a % 6).collect::<Vec<_>>(), [1, BATCH, 1]),
                     &device,
                 ),
                 terminal: rewards.clone(),
                 rewards,
             };
-            Self { spec, config, device, online, target, batch, goal_values }
+            let init = std::cell::RefCell::new(init);
+            Self { spec, config, device, init, online, target, batch, goal_values }
         }
 
-        fn context(&self) -> BuildContext<'_> {
-            BuildContext {
+        fn build<M>(&self, build: impl FnOnce(&mut BuildContext<'_>) -> M) -> M {
+            let mut init = self.init.borrow_mut();
+            let mut context = BuildContext {
                 config: &self.config,
                 spec: Some(&self.spec),
                 online: Some(&self.online),
-                device: Some(&self.device),
-            }
+                init: Some(&mut init),
+            };
+            build(&mut context)
         }
 
         pub fn pi_goal(&self, variant: pi_goal::Variant) -> pi_goal::PiGoal {
-            pi_goal::PiGoal::new(&self.context(), variant)
+            self.build(|context| pi_goal::PiGoal::new(context, variant))
         }
 
         pub fn curl(&self) -> curl::Curl {
-            curl::Curl::new(&self.context())
+            self.build(curl::Curl::new)
         }
 
         /// A fixed source of noise and views; Eq. (4)'s pairs are the minibatch's goals with
@@ -541,7 +579,7 @@ pub(crate) mod tests {
         }
 
         pub fn inputs(&self, rows: &[Vec<f32>]) -> Inputs {
-            Inputs::new(&rows.concat(), self.spec.observation.len(), &self.device)
+            Inputs::new(&rows.concat(), self.spec.observation.len(), 1, &self.device)
         }
 
         pub fn round_losses(&self, method: &dyn GoalMethod) -> Vec<NamedLoss> {
@@ -563,19 +601,23 @@ pub(crate) mod tests {
     }
 
     impl Draws for FixtureDraws<'_> {
-        fn normal(&mut self, rows: usize) -> Tensor<2> {
+        fn normal(&mut self, rows: usize) -> Tensor<3> {
             let values: Vec<f32> = (0..rows * D_Z).map(|_| self.rng.sample(StandardNormal)).collect();
-            Tensor::from_data(TensorData::new(values, [rows, D_Z]), &self.fixture.device)
+            Tensor::from_data(TensorData::new(values, [1, rows, D_Z]), &self.fixture.device)
         }
 
         fn augmented_goals(&mut self) -> Inputs {
             let f = self.fixture;
             let view = crate::augment::augment(&f.goal_values, f.spec.goal, 4, (0.6, 1.4), &mut self.rng);
-            Inputs::new(&view, f.spec.goal.len(), &f.device)
+            Inputs::new(&view, f.spec.goal.len(), 1, &f.device)
         }
 
-        fn goal_state_pairs(&mut self) -> Option<(Inputs, Inputs)> {
-            Some((self.fixture.batch.goals.clone(), self.fixture.batch.next_states.clone()))
+        fn goal_state_pairs(&mut self) -> GoalStatePairs {
+            GoalStatePairs {
+                goals: self.fixture.batch.goals.clone(),
+                goal_states: self.fixture.batch.next_states.clone(),
+                real: vec![true],
+            }
         }
     }
 
@@ -583,7 +625,7 @@ pub(crate) mod tests {
     /// Q-learner, and the method's own networks by their field names ("psi" for ψ).
     pub fn trained_by<M: Module>(online: &QNets, own: &Trained<M>, losses: Vec<NamedLoss>) -> Vec<String> {
         let total = losses.into_iter().map(|l| l.value).reduce(|a, b| a + b).expect("losses");
-        let mut gradients = total.backward();
+        let mut gradients = total.sum().backward();
         let mut named = Vec::new();
         Trained::new(online.clone()).gradients("q", &mut gradients, &mut named);
         own.gradients("m", &mut gradients, &mut named);
@@ -611,14 +653,34 @@ pub(crate) mod tests {
         let spec =
             EnvSpec { observation: shape, goal: GoalForm::Image(shape), num_actions: 6, max_steps: 10 };
         let config = AgentConfig { beta, batch_size: BATCH, num_envs: 1, ..AgentConfig::default() };
-        let mut agent = Agent::new(method, config, spec, Device::flex(), 3, 1000).unwrap();
+        group_agent(method, beta, &[3])
+    }
+
+    /// A group of `seeds`; the replay memory of seed 3 holds what [`filled_agent`]'s does, the
+    /// others' hold other frames, with fewer goals and more distinct frames.
+    pub fn group_agent(method: Method, beta: f32, seeds: &[u64]) -> Agent {
+        let shape = ImageShape::new(SIDE, SIDE);
+        let spec =
+            EnvSpec { observation: shape, goal: GoalForm::Image(shape), num_actions: 6, max_steps: 10 };
+        let config = AgentConfig { beta, batch_size: BATCH, num_envs: 1, ..AgentConfig::default() };
+        let mut agent = Agent::new(method, config, spec, Device::flex(), seeds, 1000).unwrap();
         let frame = |seed: usize| -> Vec<u8> { pixels(seed).iter().map(|&p| (p * 255.0) as u8).collect() };
-        for episode in 0..6 {
-            let goal = frame(2000 + episode % 3);
-            agent.replay.start_episode(0, &frame(episode * 10), GoalInput::Image(&goal));
-            for step in 1..=4 {
-                let reached = step == 4;
-                agent.replay.record_step(0, step % 6, &frame(episode * 10 + step), reached, reached);
+        for (seed, state) in seeds.iter().zip(&mut agent.seeds) {
+            let (frames, goals, length) =
+                if *seed == 3 { (0, 3, 4) } else { (5000 + *seed as usize * 100, 2, 7) };
+            for episode in 0..6 {
+                let goal = frame(2000 + frames + episode % goals);
+                state.replay.start_episode(0, &frame(frames + episode * 10), GoalInput::Image(&goal));
+                for step in 1..=length {
+                    let reached = step == length;
+                    state.replay.record_step(
+                        0,
+                        step % 6,
+                        &frame(frames + episode * 10 + step),
+                        reached,
+                        reached,
+                    );
+                }
             }
         }
         agent
@@ -627,7 +689,7 @@ pub(crate) mod tests {
     /// The value of the parameter `name` of the agent, from its snapshot.
     pub fn parameter(agent: &Agent, name: &str) -> Vec<f32> {
         agent
-            .snapshot()
+            .snapshot(0)
             .tensors
             .into_iter()
             .find(|t| t.name == name)
@@ -649,13 +711,35 @@ pub(crate) mod tests {
         );
     }
 
+    /// Seed 3 trained beside seeds 5 and 7 — whose minibatches have more distinct frames and
+    /// fewer distinct goals — logs the same losses and ends with the same parameters and Adam
+    /// state as seed 3 trained alone, bit for bit, for every method.
+    #[test]
+    fn a_seed_in_a_group_trains_as_it_trains_alone() {
+        for &method in Method::ALL {
+            let (mut alone, mut group) =
+                (group_agent(method, 0.01, &[3]), group_agent(method, 0.01, &[5, 3, 7]));
+            for round in 0..3 {
+                let (alone_stats, group_stats) = (alone.update(), group.update());
+                assert_eq!(alone_stats[0], group_stats[1], "{method}, round {round}");
+            }
+            let (a, g) = (alone.snapshot(0), group.snapshot(1));
+            for (a, g) in a.tensors.iter().zip(&g.tensors) {
+                assert_eq!(a.name, g.name);
+                let bits = |t: &NamedTensor| t.values.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert!(bits(a) == bits(g), "{method}: {} differs", a.name);
+            }
+            assert_eq!(a.state, g.state, "{method}: the generator, replay or counters differ");
+        }
+    }
+
     /// Every method's round runs on a filled replay memory, logs the losses it names, in
     /// order, and steps every network once.
     #[test]
     fn every_method_logs_the_losses_it_names() {
         for &method in Method::ALL {
             let mut agent = filled_agent(method, 0.01);
-            let stats = agent.update();
+            let [stats] = <[UpdateStats; 1]>::try_from(agent.update()).expect("one seed");
             let names: Vec<&str> = stats.losses.iter().map(|(name, _)| *name).collect();
             assert_eq!(names, method.loss_names(), "{method}");
             assert!(stats.losses.iter().all(|(_, v)| v.is_finite()), "{method}: {:?}", stats.losses);

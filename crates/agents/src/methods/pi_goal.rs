@@ -15,7 +15,9 @@
 use burn::module::Module;
 
 use super::dqn::{GoalSampling, QNets, td_loss};
-use super::{BuildContext, Draws, GoalMethod, NamedLoss, OwnNetworks, Round, RoundLosses, Trained};
+use super::{
+    BuildContext, Draws, GoalMethod, GoalStatePairs, NamedLoss, OwnNetworks, Round, RoundLosses, Trained,
+};
 use crate::config::AgentConfig;
 use crate::inputs::Inputs;
 use crate::losses::{FalseNegatives, info_nce, kl_to_standard_normal};
@@ -62,13 +64,13 @@ struct Terms {
 }
 
 impl PiGoal {
-    pub fn new(context: &BuildContext<'_>, variant: Variant) -> Self {
+    pub fn new(context: &mut BuildContext<'_>, variant: Variant) -> Self {
         let d_z = context.config.latent_dim;
-        let nets = context.networks(|spec, _, device| PiGoalNets {
+        let nets = context.networks(|spec, _, init| PiGoalNets {
             state_encoder_psi: (variant != Variant::SharedStateEncoder)
-                .then(|| GaussianEncoder::new(GoalForm::Image(spec.observation), d_z, device)),
-            state_critic: BilinearCritic::new(d_z, device),
-            goal_critic: BilinearCritic::new(d_z, device),
+                .then(|| GaussianEncoder::new(GoalForm::Image(spec.observation), d_z, init)),
+            state_critic: BilinearCritic::new(d_z, init),
+            goal_critic: BilinearCritic::new(d_z, init),
         });
         Self { variant, nets }
     }
@@ -104,8 +106,9 @@ impl PiGoal {
         if terms.infomax {
             let z_s = current.sample(draws.normal(pairs));
             let z_next = encoded.rows(pairs, pairs).sample(draws.normal(pairs));
-            let ids = frames.row_ids();
-            let false_negatives = FalseNegatives::new(&ids[..pairs], &ids[pairs..]);
+            let (current_ids, next_ids): (Vec<Vec<usize>>, Vec<Vec<usize>>) =
+                frames.row_ids().iter().map(|ids| (ids[..pairs].to_vec(), ids[pairs..].to_vec())).unzip();
+            let false_negatives = FalseNegatives::new(&current_ids, &next_ids);
             // Eq. (3), state infomax: −I(z_s; z_{s+}) ≤ InfoNCE(z_s, z_{s+}) − log B.
             let infomax = info_nce(&self.nets.get().state_critic, z_s, z_next, &false_negatives);
             losses.push(NamedLoss::new("state_infomax", infomax));
@@ -117,25 +120,26 @@ impl PiGoal {
     fn goal_bottleneck(
         &self,
         online: &QNets,
-        goals: &Inputs,
-        goal_states: &Inputs,
+        pairs: &GoalStatePairs,
         terms: Terms,
         draws: &mut dyn Draws,
     ) -> Vec<NamedLoss> {
-        let pairs = goals.batch_len();
+        let GoalStatePairs { goals, goal_states, .. } = pairs;
+        let rows = goals.batch_len();
         let goal = goals.encode(&online.goal_encoder_phi);
         let mut losses = Vec::new();
         if let Some(beta) = terms.infomin {
             // Eq. (4), goal infomin: β I(z; g) ≤ β KL(φ(g) ‖ N(0, I)).
-            losses.push(NamedLoss::new("goal_infomin", kl_to_standard_normal(&goal).mul_scalar(beta)));
+            let infomin = kl_to_standard_normal(&goal).mul_scalar(beta);
+            losses.push(NamedLoss::of_pairs("goal_infomin", infomin, pairs));
         }
         if terms.infomax {
-            let z = goal.sample(draws.normal(pairs));
-            let z_goal_state = goal_states.encode(self.psi(online)).sample(draws.normal(pairs)).detach();
-            let false_negatives = FalseNegatives::new(&goals.row_ids(), &goal_states.row_ids());
+            let z = goal.sample(draws.normal(rows));
+            let z_goal_state = goal_states.encode(self.psi(online)).sample(draws.normal(rows)).detach();
+            let false_negatives = FalseNegatives::new(goals.row_ids(), goal_states.row_ids());
             // Eq. (4), goal infomax: −I(z; z_{s_g}) ≤ InfoNCE(z, z_{s_g}) − log B.
             let infomax = info_nce(&self.nets.get().goal_critic, z, z_goal_state, &false_negatives);
-            losses.push(NamedLoss::new("goal_infomax", infomax));
+            losses.push(NamedLoss::of_pairs("goal_infomax", infomax, pairs));
         }
         losses
     }
@@ -159,9 +163,8 @@ impl GoalMethod for PiGoal {
         // Line 5: ψ via Eq. (3).
         let mut losses = self.state_bottleneck(round.online, &frames, terms, round.draws);
         // Lines 6–8: φ via Eq. (4), once goal states of commanded goals have been reached.
-        if let Some((goals, goal_states)) = round.draws.goal_state_pairs() {
-            losses.extend(self.goal_bottleneck(round.online, &goals, &goal_states, terms, round.draws));
-        }
+        let pairs = round.draws.goal_state_pairs();
+        losses.extend(self.goal_bottleneck(round.online, &pairs, terms, round.draws));
         // Line 9: φ, π and κ by DQN, on z ~ φ(g) (its mean for the "mean" variant).
         let sampling = if self.variant == Variant::Mean { GoalSampling::Mean } else { GoalSampling::Sample };
         let goals = round.batch.goals.clone();
@@ -226,7 +229,7 @@ mod tests {
         let mut draws = fixture.draws();
         let psi = method.nets.get().state_encoder_psi.as_ref().unwrap();
         let current = fixture.inputs(states).encode(psi);
-        let no_repeats = FalseNegatives::new(&[0, 1, 2, 3], &[0, 1, 2, 3]);
+        let no_repeats = FalseNegatives::new(&[vec![0, 1, 2, 3]], &[vec![0, 1, 2, 3]]);
         let expected = [
             kl_to_standard_normal(&current).mul_scalar(0.01),
             info_nce(
@@ -246,14 +249,9 @@ mod tests {
     fn eq4_trains_only_phi_and_its_critic_with_psi_held_fixed() {
         let fixture = Fixture::new();
         let method = fixture.pi_goal(Variant::Full);
-        let (goals, goal_states) = fixture.draws().goal_state_pairs().unwrap();
-        let losses = method.goal_bottleneck(
-            &fixture.online,
-            &goals,
-            &goal_states,
-            method.terms(0.01),
-            &mut fixture.draws(),
-        );
+        let pairs = fixture.draws().goal_state_pairs();
+        let losses =
+            method.goal_bottleneck(&fixture.online, &pairs, method.terms(0.01), &mut fixture.draws());
         assert_eq!(trained_by(&fixture.online, &method.nets, losses), ["phi", "goal_critic"]);
     }
 

@@ -9,7 +9,7 @@ use super::{BuildContext, GoalMethod, Round, RoundLosses};
 pub struct Rad;
 
 impl Rad {
-    pub fn new(_context: &BuildContext<'_>) -> Self {
+    pub fn new(_context: &mut BuildContext<'_>) -> Self {
         Rad
     }
 }

@@ -17,7 +17,7 @@ use burn::tensor::Tensor;
 
 use super::dqn::{GoalSampling, td_loss};
 use super::{BuildContext, GoalMethod, NamedLoss, OwnNetworks, Round, RoundLosses, Trained};
-use crate::losses::kl_to_standard_normal;
+use crate::losses::{kl_to_standard_normal, per_seed_mean};
 use crate::networks::{Decoder, Gaussian};
 
 /// The floor of the decoder's variance σ², so that a perfect reconstruction stays finite.
@@ -33,30 +33,30 @@ pub struct Vae {
 }
 
 impl Vae {
-    pub fn new(context: &BuildContext<'_>) -> Self {
+    pub fn new(context: &mut BuildContext<'_>) -> Self {
         let d_z = context.config.latent_dim;
         Self {
-            nets: context
-                .networks(|spec, _, device| VaeNets { decoder: Decoder::new(d_z, spec.goal, device) }),
+            nets: context.networks(|spec, _, init| VaeNets { decoder: Decoder::new(d_z, spec.goal, init) }),
         }
     }
 }
 
 /// The two terms of the negative ELBO of a minibatch: the Gaussian negative log-likelihood of
-/// `goals` under `reconstructed` with the calibrated variance, summed over dimensions and
-/// averaged over the batch; and β_vae KL(posterior ‖ N(0, I)).
+/// `goals` under `reconstructed` with the calibrated variance (each seed's own), summed over
+/// dimensions and averaged over the batch; and β_vae KL(posterior ‖ N(0, I)).
 pub fn negative_elbo(
-    reconstructed: Tensor<2>,
-    goals: Tensor<2>,
+    reconstructed: Tensor<3>,
+    goals: Tensor<3>,
     posterior: &Gaussian,
     vae_beta: f32,
 ) -> [NamedLoss; 2] {
-    let [_, dims] = goals.dims();
+    let [_, _, dims] = goals.dims();
     let squared_error = (reconstructed - goals).powi_scalar(2);
-    let variance = squared_error.clone().mean().detach().clamp_min(MIN_VARIANCE);
+    let per_row = squared_error.sum_dim(2).squeeze_dim::<2>(2);
+    // Each seed's mean over its rows and dimensions: the mean of its rows' sums, over dims.
+    let variance = per_seed_mean(per_row.clone()).div_scalar(dims as f32).detach().clamp_min(MIN_VARIANCE);
     let log_normaliser = variance.clone().mul_scalar(2.0 * std::f32::consts::PI).log().mul_scalar(0.5);
-    let nll =
-        (squared_error.sum_dim(1).mean() / variance.mul_scalar(2.0)) + log_normaliser.mul_scalar(dims as f32);
+    let nll = (per_seed_mean(per_row) / variance.mul_scalar(2.0)) + log_normaliser.mul_scalar(dims as f32);
     [
         NamedLoss::new("reconstruction", nll),
         NamedLoss::new("vae_kl", kl_to_standard_normal(posterior).mul_scalar(vae_beta)),
@@ -95,9 +95,10 @@ mod tests {
 
     use super::*;
 
-    fn matrix(values: Vec<f32>, cols: usize) -> Tensor<2> {
+    /// One seed's rows.
+    fn matrix(values: Vec<f32>, cols: usize) -> Tensor<3> {
         let rows = values.len() / cols;
-        Tensor::from_data(TensorData::new(values, [rows, cols]), &Device::flex())
+        Tensor::from_data(TensorData::new(values, [1, rows, cols]), &Device::flex())
     }
 
     fn total(terms: [NamedLoss; 2]) -> f32 {
