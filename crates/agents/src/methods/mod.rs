@@ -649,10 +649,6 @@ pub(crate) mod tests {
     /// An agent of `method` with β = `beta`, its replay memory holding trajectories that
     /// reached their goals, ready for [`Agent::update`].
     pub fn filled_agent(method: Method, beta: f32) -> Agent {
-        let shape = ImageShape::new(SIDE, SIDE);
-        let spec =
-            EnvSpec { observation: shape, goal: GoalForm::Image(shape), num_actions: 6, max_steps: 10 };
-        let config = AgentConfig { beta, batch_size: BATCH, num_envs: 1, ..AgentConfig::default() };
         group_agent(method, beta, &[3])
     }
 
