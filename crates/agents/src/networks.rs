@@ -191,7 +191,7 @@ impl Conv {
 
     /// `x`: [S, rows, C·H·W] (NCHW per row) → [S, rows, out·H'·W'].
     fn forward(&self, x: Tensor<3>, input: Plane) -> (Tensor<3>, Plane) {
-        let [seeds, rows, _] = x.dims();
+        let [seeds, rows, input_len] = x.dims();
         let [_, out_channels, channels, kernel, _] = self.weight.dims();
         let stride = self.stride;
         let output = Plane {
@@ -212,7 +212,10 @@ impl Conv {
             }
         }
         let index = Tensor::<1, Int>::from_data(TensorData::new(index, [positions * patch]), &x.device());
-        let patches = x.select(2, index).reshape([seeds, rows * positions, patch]);
+        // A 2-D select: burn-flex gathers along the last axis of a 2-D tensor by rows, but of a
+        // 3-D one element by element, with index arithmetic per element (4× slower in all).
+        let patches =
+            x.reshape([seeds * rows, input_len]).select(1, index).reshape([seeds, rows * positions, patch]);
         let weight = self.weight.val().reshape([seeds, out_channels, patch]).swap_dims(1, 2);
         let y = patches.matmul(weight) + self.bias.val().unsqueeze_dim(1);
         let nchw = y.reshape([seeds * rows, positions, out_channels]).swap_dims(1, 2);

@@ -3,18 +3,17 @@
 //! burn's `ModuleOptimizer` steps parameter tensors one by one: about 13 tensor operations
 //! for Adam and 7 for its norm clipping, per tensor. An agent's networks are small (a few
 //! thousand to a few hundred thousand values per tensor) at batch 32, so an update spent more
-//! time issuing those operations than computing them (README, "Performance"). This Adam
-//! concatenates all parameters and gradients into one vector each and steps them in about 20
-//! operations in all, whatever the number of tensors.
+//! time issuing those operations than computing them (README, "Performance"). This Adam clips
+//! each tensor's gradient in five operations, for every seed of a group at once, then
+//! concatenates all parameters and gradients into one vector each and steps them in about a
+//! dozen operations in all, whatever the number of tensors.
 //!
 //! It computes what burn's Adam with `GradientClippingConfig::Norm` computes, operation for
 //! operation: each *segment* (one parameter tensor; one seed's slice of it when seeds are
 //! batched) has its gradient clipped to `max_norm` by its own L2 norm, its own step count and
-//! bias correction, and is left untouched in a round where it received no gradient. The only
-//! difference is the order in which a segment's squared gradients are summed for its norm,
-//! which changes the clipping factor in its last bits when clipping is active.
+//! bias correction, and is left untouched in a round where it received no gradient.
 
-use burn::tensor::{Bool, Device, IndexingUpdateOp, Int, Tensor, TensorData};
+use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
 
 use crate::config::AgentConfig;
 
@@ -114,12 +113,15 @@ impl Adam {
         let (values, gradients): (Vec<_>, Vec<_>) = parameters
             .into_iter()
             .map(|p| {
-                let gradient = p.gradient.unwrap_or_else(|| p.value.zeros_like());
+                let gradient = match p.gradient {
+                    Some(gradient) => self.clip(gradient),
+                    None => p.value.zeros_like(),
+                };
                 (p.value, gradient)
             })
             .unzip();
         let value = Tensor::cat(values, 0);
-        let gradient = self.clip(Tensor::cat(gradients, 0), &state);
+        let gradient = Tensor::cat(gradients, 0);
         let (updated, state) = self.adam(learning_rate, value, gradient, state, &active);
         self.state = Some(state);
         let mut offset = 0;
@@ -132,17 +134,17 @@ impl Adam {
             .collect()
     }
 
-    /// Each segment's gradient scaled to a norm of at most `max_norm` (burn's `clip_by_norm`).
-    fn clip(&self, gradient: Tensor<1>, state: &AdamState) -> Tensor<1> {
-        let segment_of = &state.segment_of;
-        let squares = Tensor::<1>::zeros([state.steps.len()], &gradient.device()).select_assign(
-            0,
-            segment_of.clone(),
-            gradient.clone().square(),
-            IndexingUpdateOp::Add,
-        );
-        let coefficient = (self.max_norm / squares.sqrt().add_scalar(f32::MIN_POSITIVE)).clamp_max(1.0);
-        gradient * coefficient.select(0, segment_of.clone())
+    /// One tensor's gradient (flat, its segments one after another), each segment scaled to a
+    /// norm of at most `max_norm` (burn's `clip_by_norm`): five operations per tensor, whatever
+    /// the number of seeds. A gather of per-segment factors over the whole flat vector would be
+    /// one operation for all tensors, but burn-flex gathers a 1-D tensor element by element with
+    /// index arithmetic, which took longer than all of Adam's arithmetic.
+    fn clip(&self, gradient: Tensor<1>) -> Tensor<1> {
+        let [length] = gradient.dims();
+        let segments = gradient.reshape([self.segments_per_tensor, length / self.segments_per_tensor]);
+        let norm = segments.clone().square().sum_dim(1).sqrt();
+        let coefficient = (self.max_norm / norm.add_scalar(f32::MIN_POSITIVE)).clamp_max(1.0);
+        (segments * coefficient).reshape([length])
     }
 
     /// burn's `AdaptiveMomentum::transform` and `Adam::step`, on every segment at once.
@@ -177,13 +179,17 @@ impl Adam {
                 (correction_2 / (1.0 - self.beta_1.powi(t)), self.epsilon * correction_2)
             })
             .unzip();
-        let per_value = |factors: Vec<f32>| {
-            let segments = factors.len();
-            Tensor::<1>::from_data(TensorData::new(factors, [segments]), &value.device())
-                .select(0, state.segment_of.clone())
+        let delta = if state.steps.iter().all(|&t| t == state.steps[0]) {
+            // Every segment at the same step: every round, once each has had a gradient.
+            moment_1.clone().mul_scalar(combined[0]).div(moment_2.clone().sqrt().add_scalar(epsilon[0]))
+        } else {
+            let per_value = |factors: Vec<f32>| {
+                let segments = factors.len();
+                Tensor::<1>::from_data(TensorData::new(factors, [segments]), &value.device())
+                    .select(0, state.segment_of.clone())
+            };
+            (moment_1.clone() * per_value(combined)).div(moment_2.clone().sqrt() + per_value(epsilon))
         };
-        let delta =
-            (moment_1.clone() * per_value(combined)).div(moment_2.clone().sqrt() + per_value(epsilon));
         let mut updated = value.clone() - delta.mul_scalar(learning_rate);
         if active.iter().all(|&a| a) {
             (state.moment_1, state.moment_2) = (moment_1, moment_2);
