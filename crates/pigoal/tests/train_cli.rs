@@ -226,6 +226,9 @@ fn bad_train_input_gets_one_line_and_status_2() {
         (vec!["train", "--steps", "0"], "steps = 0 cannot work"),
         (vec!["train", "--config", "missing.toml"], "cannot read config missing.toml"),
         (vec!["train", "--device", "tpu"], "accepted: flex"),
+        (vec!["train", "--seeds", "3..3"], "--seeds \"3..3\" names no seed or one seed twice"),
+        (vec!["train", "--seeds", "1,x"], "is not a range A..B or a list of seeds (accepted: e.g. 0..10"),
+        (vec!["train", "--seeds", "1,2", "--seed", "3"], "cannot be used with"),
     ] {
         let output = pigoal(&args, dir.path());
         let stderr = String::from_utf8_lossy(&output.stderr);
