@@ -154,7 +154,11 @@ fn a_task_cancelled_mid_run_resumes_from_its_checkpoint_when_resubmitted() {
     let job = submitted(&pigoal(&sweep_args("killed", "0", "3000"), dir.path()));
     let run = dir.path().join("killed/runs/object-manipulation-tiny-dqn-s0");
     let start = Instant::now();
-    while !run.join("checkpoints").read_dir().is_ok_and(|mut d| d.next().is_some()) {
+    // A whole checkpoint, not the `.partial` file of one being written.
+    let written = |entry: std::io::Result<std::fs::DirEntry>| {
+        entry.is_ok_and(|e| e.file_name().to_string_lossy().ends_with(".safetensors"))
+    };
+    while !run.join("checkpoints").read_dir().is_ok_and(|mut d| d.any(written)) {
         assert!(start.elapsed() < Duration::from_secs(240), "no checkpoint after 240 s");
         std::thread::sleep(Duration::from_millis(200));
     }
