@@ -191,8 +191,8 @@ impl Agent {
     }
 
     /// ε-greedy actions for each seed's batch: one batched forward pass for the greedy ones.
-    /// Returns each seed's actions.
-    pub fn act(&mut self, batches: &[&ObservationBatch]) -> Vec<&[usize]> {
+    /// Each seed's actions are then [`Self::actions`].
+    pub fn act(&mut self, batches: &[&ObservationBatch]) {
         let epsilon = self.exploration_rate();
         let greedy = self.greedy(batches);
         let num_actions = self.spec.num_actions;
@@ -205,7 +205,11 @@ impl Agent {
                 };
             }
         }
-        self.seeds.iter().map(|seed| seed.actions.as_slice()).collect()
+    }
+
+    /// Seed `seed`'s actions of the last [`Self::act`].
+    pub fn actions(&self, seed: usize) -> &[usize] {
+        &self.seeds[seed].actions
     }
 
     /// Each seed's greedy actions for its batch (evaluation): one batched forward pass.

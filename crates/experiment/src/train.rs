@@ -356,12 +356,11 @@ impl Training {
             let before = self.agent.env_steps();
             let acting = Instant::now();
             let batches: Vec<&ObservationBatch> = self.runs.iter().map(|run| run.vec_env.batch()).collect();
-            let actions: Vec<Vec<usize>> =
-                self.agent.act(&batches).into_iter().map(<[usize]>::to_vec).collect();
+            self.agent.act(&batches);
             self.timings.acting += acting.elapsed();
             self.timings.act_calls += 1;
-            for (run, actions) in self.runs.iter_mut().zip(&actions) {
-                run.vec_env.step(actions);
+            for (seed, run) in self.runs.iter_mut().enumerate() {
+                run.vec_env.step(self.agent.actions(seed));
             }
             let batches: Vec<&ObservationBatch> = self.runs.iter().map(|run| run.vec_env.batch()).collect();
             if let Some(all) = self.agent.observe(&batches) {
