@@ -113,50 +113,59 @@ impl AgentConfig {
 
     /// Checks the values that cannot work; the error names the key and the accepted range.
     pub fn validate(&self) -> Result<(), String> {
-        let positive = |key: &str, value: f64| {
-            if value > 0.0 {
+        let sized = |key: &str, value: usize, min: usize, max: usize| {
+            if (min..=max).contains(&value) {
                 Ok(())
             } else {
-                Err(format!("{key} = {value} cannot work: accepted more than 0"))
+                Err(format!("{key} = {value} cannot work: accepted {min} to {max}"))
             }
         };
-        let at_least = |key: &str, value: usize, min: usize| {
-            if value >= min {
+        sized("latent_dim", self.latent_dim, 1, 4096)?;
+        sized("batch_size", self.batch_size, 2, 65_536)?;
+        sized("num_envs", self.num_envs, 1, 4096)?;
+        sized("replay_capacity", self.replay_capacity, 2 * self.batch_size.max(self.num_envs), 100_000_000)?;
+        sized("goal_state_capacity", self.goal_state_capacity, 2, 10_000_000)?;
+        sized("train_frequency", self.train_frequency, 1, 1_000_000)?;
+        sized("target_update_interval", self.target_update_interval, 1, 100_000_000)?;
+        sized("augment_shift", self.augment_shift, 0, 64)?;
+        // 1e30 and 1e-12 as a user writes them, 0.05 and 1000 as they are.
+        let show = |v: f64| {
+            if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
+                format!("{v:e}")
+            } else {
+                v.to_string()
+            }
+        };
+        let within = |key: &str, value: f64, low: f64, high: f64, low_open: bool| {
+            let above_low = if low_open { value > low } else { value >= low };
+            if value.is_finite() && above_low && value <= high {
                 Ok(())
             } else {
-                Err(format!("{key} = {value} cannot work: accepted {min} or more"))
+                let (low, high) = (show(low), show(high));
+                let from = if low_open { format!("more than {low}, up to") } else { format!("{low} to") };
+                Err(format!("{key} = {} cannot work: accepted {from} {high}", show(value)))
             }
         };
-        at_least("latent_dim", self.latent_dim, 1)?;
-        at_least("batch_size", self.batch_size, 2)?;
-        at_least("replay_capacity", self.replay_capacity, 2 * self.batch_size.max(self.num_envs))?;
-        at_least("goal_state_capacity", self.goal_state_capacity, 2)?;
-        at_least("train_frequency", self.train_frequency, 1)?;
-        at_least("target_update_interval", self.target_update_interval, 1)?;
-        at_least("num_envs", self.num_envs, 1)?;
-        positive("learning_rate", self.learning_rate)?;
-        positive("adam_epsilon", self.adam_epsilon as f64)?;
-        positive("max_grad_norm", self.max_grad_norm as f64)?;
-        let non_negative = |value: f32| value.is_finite() && value >= 0.0;
+        within("learning_rate", self.learning_rate, 0.0, 1.0, true)?;
+        within("adam_epsilon", self.adam_epsilon as f64, 1e-12, 1.0, false)?;
+        within("max_grad_norm", self.max_grad_norm as f64, 0.0, 1e6, true)?;
         for (key, value) in [("beta", self.beta), ("ib_beta", self.ib_beta), ("vae_beta", self.vae_beta)] {
-            if !non_negative(value) {
-                return Err(format!("{key} = {value} cannot work: accepted 0 or more"));
-            }
+            within(key, value as f64, 0.0, 1e6, false)?;
         }
-        if !(0.0..=1.0).contains(&self.gamma) || !(0.0..=1.0).contains(&self.curl_momentum) {
-            return Err(format!(
-                "gamma = {} / curl_momentum = {} cannot work: accepted 0 to 1",
-                self.gamma, self.curl_momentum
-            ));
-        }
+        within("gamma", self.gamma as f64, 0.0, 1.0, false)?;
+        within("curl_momentum", self.curl_momentum as f64, 0.0, 1.0, false)?;
         for (key, value) in [
             ("exploration_initial", self.exploration_initial),
             ("exploration_final", self.exploration_final),
             ("exploration_fraction", self.exploration_fraction),
         ] {
-            if !(0.0..=1.0).contains(&value) {
-                return Err(format!("{key} = {value} cannot work: accepted 0 to 1"));
-            }
+            within(key, value, 0.0, 1.0, false)?;
+        }
+        let (low, high) = self.augment_amplitude;
+        if !(low.is_finite() && high.is_finite() && 0.0 < low && low <= high && high <= 100.0) {
+            return Err(format!(
+                "augment_amplitude = [{low}, {high}] cannot work: accepted [LOW, HIGH] with 0 < LOW <= HIGH <= 100"
+            ));
         }
         Ok(())
     }

@@ -39,6 +39,22 @@ impl GoalRows {
         }
     }
 
+    /// Rows stored, given `len` values a row; `None` when the store is not whole rows.
+    fn rows(&self, len: usize) -> Option<usize> {
+        let values = match self {
+            GoalRows::Pixels(rows) => rows.len(),
+            GoalRows::Floats(rows) => rows.len(),
+        };
+        (len > 0 && values % len == 0).then_some(values / len)
+    }
+
+    fn same_form(&self, other: &GoalRows) -> bool {
+        matches!(
+            (self, other),
+            (GoalRows::Pixels(_), GoalRows::Pixels(_)) | (GoalRows::Floats(_), GoalRows::Floats(_))
+        )
+    }
+
     /// Appends row `row` as network input: pixels scaled to [0, 1], vectors as they are.
     fn read_into(&self, row: usize, len: usize, out: &mut Vec<f32>) {
         match self {
@@ -147,6 +163,42 @@ impl TrajectoryReplay {
             cursors: vec![None; num_envs],
             goal_state_buffer: GoalStateBuffer::new(obs_len, goal, goal_state_capacity),
         }
+    }
+
+    /// Checks that this memory, decoded from a checkpoint, is one that `fresh` (built for the
+    /// run) could have become: the same sizes, and every index within what is stored. A
+    /// checkpoint that passes its checksums but was built inconsistently is refused here,
+    /// rather than failing later at an index.
+    pub fn check_against(&self, fresh: &TrajectoryReplay) -> Result<(), String> {
+        let sizes =
+            |r: &TrajectoryReplay| (r.obs_len, r.goal_len, r.capacity, r.episode_capacity, r.cursors.len());
+        if sizes(self) != sizes(fresh) || !self.episode_goals.same_form(&fresh.episode_goals) {
+            return Err("its replay memory has other sizes than this run's configuration makes".into());
+        }
+        let bad = |what: &str| Err(format!("its replay memory is inconsistent ({what})"));
+        let frames = self.slots.len();
+        if self.frames.len() != frames * self.obs_len
+            || frames as u64 != self.frames_written.min(self.capacity as u64)
+        {
+            return bad("frames");
+        }
+        let episodes = self.episodes_written.min(self.episode_capacity as u64) as usize;
+        if self.episode_goals.rows(self.goal_len) != Some(episodes) {
+            return bad("episode goals");
+        }
+        let slot_ok = |s: &Slot| {
+            (s.episode as usize) < episodes.max(1)
+                && s.stamp < self.frames_written
+                && (s.action == NO_ACTION || (s.next as usize) < frames)
+        };
+        if !self.slots.iter().all(slot_ok) {
+            return bad("a frame's link");
+        }
+        let cursor_ok = |c: &Cursor| (c.slot as usize) < frames && (c.episode as usize) < episodes;
+        if !self.cursors.iter().flatten().all(cursor_ok) {
+            return bad("a running trajectory");
+        }
+        self.goal_state_buffer.check_against(&fresh.goal_state_buffer)
     }
 
     /// Begins environment `env`'s trajectory with its first observation and goal input.
@@ -274,6 +326,19 @@ impl GoalStateBuffer {
             goal_states: Vec::new(),
             written: 0,
         }
+    }
+
+    fn check_against(&self, fresh: &GoalStateBuffer) -> Result<(), String> {
+        let sizes = |b: &GoalStateBuffer| (b.obs_len, b.goal_len, b.capacity);
+        let len = self.len();
+        if sizes(self) != sizes(fresh)
+            || !self.goals.same_form(&fresh.goals)
+            || self.goals.rows(self.goal_len) != Some(len)
+            || self.goal_states.len() != len * self.obs_len
+        {
+            return Err("its goal-state buffer is inconsistent".into());
+        }
+        Ok(())
     }
 
     fn push_from(&mut self, episode_goals: &GoalRows, row: usize, goal_state: &[u8]) {

@@ -9,8 +9,14 @@
 //!
 //! Files are written to a temporary name, synced and renamed, so a checkpoint is either whole
 //! or absent; a truncated or foreign file is refused with its name.
+//!
+//! Every tensor's bytes carry a CRC-32 in the metadata (`checksums`, a JSON object by tensor
+//! name), and the metadata itself one more (`metadata_checksum`, over the format, step and
+//! configuration). Per tensor rather than whole-file, so that a refusal names the part that is
+//! damaged (a weight, the replay memory, the loop's state); CRC-32 because the threat is a
+//! flipped bit or a bad disk, not an adversary, and it checks a checkpoint at memory speed.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::fs;
 use std::path::{Path, PathBuf};
 
@@ -19,9 +25,11 @@ use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 
 use crate::run_dir::write_atomically;
 
-/// The value of the `format` metadata key. Version 3: Adam's moments as tensors by parameter
-/// path (version 2 held burn's serialised optimiser; version 1 had one Adam per update step).
-pub const FORMAT: &str = "pigoal-checkpoint/3";
+/// The value of the `format` metadata key. Version 3 put Adam's moments as tensors by
+/// parameter path (version 2 held burn's serialised optimiser; version 1 had one Adam per
+/// update step).
+/// Version 4 added the checksums; version 3 had none.
+pub const FORMAT: &str = "pigoal-checkpoint/4";
 /// Checkpoints kept in a run directory; older ones are removed once a newer one is written.
 pub const KEPT: usize = 2;
 
@@ -87,11 +95,16 @@ impl Checkpoint {
                 TensorView::new(Dtype::U8, vec![bytes.len()], bytes).map_err(invalid)?,
             ));
         }
+        let checksums: BTreeMap<String, u32> =
+            views.iter().map(|(name, view)| (name.clone(), crc32fast::hash(view.data()))).collect();
+        let env_steps = self.env_steps.to_string();
         let metadata = HashMap::from([
             ("format".to_string(), FORMAT.to_string()),
-            ("env_steps".to_string(), self.env_steps.to_string()),
+            ("metadata_checksum".to_string(), metadata_checksum(&env_steps, &self.config_toml).to_string()),
+            ("env_steps".to_string(), env_steps),
             ("config".to_string(), self.config_toml.clone()),
             ("pigoal_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+            ("checksums".to_string(), serde_json::to_string(&checksums).map_err(std::io::Error::other)?),
         ]);
         safetensors::serialize(views, Some(metadata)).map_err(invalid)
     }
@@ -110,10 +123,28 @@ impl Checkpoint {
                 field("format")?
             )));
         }
+        let damaged = |what: String| bad(format!("{what} does not match its checksum: the file is damaged"));
+        if field("metadata_checksum")?
+            != &metadata_checksum(field("env_steps")?, field("config")?).to_string()
+        {
+            return Err(damaged("its metadata (step and configuration)".to_string()));
+        }
         let number = |key: &str| field(key)?.parse::<usize>().map_err(|_| bad(format!("bad `{key}`")));
         let env_steps = number("env_steps")?;
         let config_toml = field("config")?.clone();
         let tensors = SafeTensors::deserialize(&bytes).map_err(corrupt)?;
+        let checksums: BTreeMap<String, u32> = serde_json::from_str(field("checksums")?)
+            .map_err(|e| bad(format!("its `checksums` cannot be read ({e})")))?;
+        for (name, view) in tensors.tensors() {
+            match checksums.get(&name) {
+                Some(&sum) if sum == crc32fast::hash(view.data()) => {}
+                Some(_) => return Err(damaged(format!("tensor `{name}`"))),
+                None => return Err(bad(format!("tensor `{name}` has no checksum"))),
+            }
+        }
+        if let Some(missing) = checksums.keys().find(|name| tensors.tensor(name).is_err()) {
+            return Err(bad(format!("tensor `{missing}` is missing")));
+        }
         let blob = |name: &str| -> Result<Vec<u8>, CheckpointError> {
             let view = tensors.tensor(name).map_err(|_| bad(format!("no tensor `{name}`")))?;
             Ok(view.data().to_vec())
@@ -146,6 +177,14 @@ impl Checkpoint {
             .is_ok_and(|saved| saved.first_difference(config).is_none())
     }
 
+    /// The checkpoint files in `dir`, newest first: `--resume` tries them in this order.
+    pub fn newest_first(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
+        if !dir.exists() {
+            return Ok(Vec::new());
+        }
+        Ok(list(dir)?.into_iter().rev().map(|(_, path)| path).collect())
+    }
+
     /// The newest checkpoint file in `dir`, if any.
     pub fn latest(dir: &Path) -> std::io::Result<Option<PathBuf>> {
         if !dir.exists() {
@@ -153,6 +192,17 @@ impl Checkpoint {
         }
         Ok(list(dir)?.pop().map(|(_, path)| path))
     }
+}
+
+/// The CRC-32 of the metadata a resume trusts: the step and the configuration.
+fn metadata_checksum(env_steps: &str, config_toml: &str) -> u32 {
+    let mut hasher = crc32fast::Hasher::new();
+    hasher.update(FORMAT.as_bytes());
+    hasher.update(&[0]);
+    hasher.update(env_steps.as_bytes());
+    hasher.update(&[0]);
+    hasher.update(config_toml.as_bytes());
+    hasher.finalize()
 }
 
 /// The checkpoint files of `dir` with their steps, oldest first.
@@ -216,11 +266,34 @@ mod tests {
         let (at, len) =
             (bytes.windows(FORMAT.len()).position(|w| w == FORMAT.as_bytes()).unwrap(), FORMAT.len());
         let mut old = bytes.clone();
-        old[at..at + len].copy_from_slice(b"pigoal-checkpoint/2");
+        old[at..at + len].copy_from_slice(b"pigoal-checkpoint/3");
         fs::write(&path, &old).unwrap();
         let error = Checkpoint::read(&path).unwrap_err().to_string();
-        assert!(error.contains("format pigoal-checkpoint/2 is not pigoal-checkpoint/3"), "{error}");
+        assert!(error.contains("format pigoal-checkpoint/3 is not pigoal-checkpoint/4"), "{error}");
         assert!(!error.contains('\n'), "{error}");
+    }
+
+    #[test]
+    fn a_flipped_byte_anywhere_in_a_checkpoint_is_refused_naming_what_is_damaged() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = checkpoint(100).write_into(dir.path()).unwrap();
+        let bytes = fs::read(&path).unwrap();
+        let at = |needle: &[u8]| bytes.windows(needle.len()).position(|w| w == needle).unwrap();
+        let weight = f32::MAX.to_le_bytes();
+        let cases = [
+            (at(&weight), "tensor `nets.q.weight` does not match its checksum"),
+            (at(&[9; 100]) + 50, "tensor `agent.state` does not match its checksum"),
+            (at(&[7, 7]) + 1, "tensor `training.state` does not match its checksum"),
+            (at(b"seed = 1") + 7, "its metadata (step and configuration) does not match its checksum"),
+        ];
+        for (offset, expected) in cases {
+            let mut damaged = bytes.clone();
+            damaged[offset] ^= 0x04;
+            fs::write(&path, &damaged).unwrap();
+            let error = Checkpoint::read(&path).unwrap_err().to_string();
+            assert!(error.starts_with(&format!("checkpoint {}: ", path.display())), "{error}");
+            assert!(error.contains(expected), "byte {offset}: {error}");
+        }
     }
 
     #[test]

@@ -100,6 +100,27 @@ impl Default for Schedule {
     }
 }
 
+/// The most environment steps a run may take: a billion, beyond any study of the paper's.
+pub const MAX_STEPS: usize = 1_000_000_000;
+/// The most evaluation episodes per evaluation: each runs at every evaluation.
+pub const MAX_EVAL_EPISODES: usize = 100_000;
+
+impl Schedule {
+    /// The steps at which a run of `steps` steps over `num_envs` environments writes a
+    /// metrics row, each with whether an evaluation runs there: a row at the first step past
+    /// each multiple of `log_interval` and at the last step; an evaluation at the rows past a
+    /// multiple of `eval_interval` and at the last. What the training loop writes, so that
+    /// `--resume` can check a run's files against it.
+    pub fn rows(&self, steps: usize, num_envs: usize) -> Vec<(usize, bool)> {
+        let crossed = |every: usize, now: usize| now / every > (now - num_envs) / every;
+        (1..=steps / num_envs)
+            .map(|k| k * num_envs)
+            .filter(|&now| crossed(self.log_interval, now) || now == steps)
+            .map(|now| (now, crossed(self.eval_interval, now) || now == steps))
+            .collect()
+    }
+}
+
 /// A configuration that cannot be used; one line naming the file or flag, the key or value,
 /// and what is accepted.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -249,6 +270,22 @@ impl RunConfig {
                 return Err(RunConfigError(format!("{key} = 0 cannot work (accepted 1 or more)")));
             }
         }
+        let num_envs = self.agent.num_envs;
+        if !self.steps.is_multiple_of(num_envs) {
+            return Err(RunConfigError(format!(
+                "steps = {} is not a multiple of agent.num_envs = {num_envs}: every step steps all environments (accepted: e.g. {})",
+                self.steps,
+                self.steps.div_ceil(num_envs) * num_envs
+            )));
+        }
+        for (key, value, most) in [
+            ("steps", self.steps, MAX_STEPS),
+            ("schedule.eval_episodes", self.schedule.eval_episodes, MAX_EVAL_EPISODES),
+        ] {
+            if value > most {
+                return Err(RunConfigError(format!("{key} = {value} is too large (accepted 1 to {most})")));
+            }
+        }
         if !(0.0..=1.0).contains(&self.schedule.eval_epsilon) {
             return Err(RunConfigError(format!(
                 "schedule.eval_epsilon = {} cannot work (accepted 0 to 1)",
@@ -379,8 +416,16 @@ mod tests {
     }
 
     #[test]
+    fn rows_fall_at_the_first_step_past_each_interval_and_at_the_last() {
+        let schedule = Schedule { log_interval: 300, eval_interval: 600, ..Schedule::default() };
+        // 8 environments: steps 8, 16, …; 304 is the first past 300, 600 itself is a multiple.
+        assert_eq!(schedule.rows(1000, 8), [(304, false), (600, true), (904, false), (1000, true)]);
+        assert_eq!(schedule.rows(16, 8), [(16, true)]);
+    }
+
+    #[test]
     fn defaults_then_file_then_flags_then_sets() {
-        let file = "method = \"dqn\"\nseed = 3\nsteps = 900\n[agent]\nbeta = 0.5\ngamma = 0.9\n[env]\ngoals = 8\n[schedule]\neval_episodes = 16\n";
+        let file = "method = \"dqn\"\nseed = 3\nsteps = 904\n[agent]\nbeta = 0.5\ngamma = 0.9\n[env]\ngoals = 8\n[schedule]\neval_episodes = 16\n";
         let choices = Choices {
             seed: Some(7),
             sets: vec!["agent.gamma=0.95".into(), "max_steps=12".into(), "log_interval=300".into()],
@@ -388,7 +433,7 @@ mod tests {
         };
         let config = resolve(file, &choices).unwrap();
         assert_eq!(config.method, Method::Dqn);
-        assert_eq!((config.seed, config.steps), (7, 900));
+        assert_eq!((config.seed, config.steps), (7, 904));
         assert_eq!((config.agent.beta, config.agent.gamma), (0.5, 0.95));
         assert_eq!(config.schedule, Schedule { eval_episodes: 16, log_interval: 300, ..Schedule::default() });
         let EnvConfig::ObjectManipulation(env) = &config.env else { panic!("the default benchmark") };

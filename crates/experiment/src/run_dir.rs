@@ -8,7 +8,12 @@
 //!   evaluations.jsonl  one line per evaluation: success overall and per goal
 //!   checkpoints/       the newest two checkpoints
 //!   status.json        running / finished / failed, with the step and the error
+//!   lock               the PID and host of the process writing the run, while it runs
 //! ```
+//!
+//! One process writes a run at a time: [`RunDir::lock`] takes an advisory `flock` on `lock`
+//! that the kernel drops when the process ends, however it ends, so a killed run never leaves
+//! a stale lock behind and its retry starts at once.
 
 use std::fs;
 use std::io::Write;
@@ -25,6 +30,35 @@ pub struct RunDir {
     path: PathBuf,
 }
 
+/// The one-writer lock of a run directory, held while this value lives.
+#[derive(Debug)]
+pub struct RunLock {
+    _file: fs::File,
+}
+
+/// Why a run directory could not be locked.
+#[derive(Debug, thiserror::Error)]
+pub enum LockError {
+    #[error(
+        "{dir} is being written by {holder} (lock file {lock}): wait for it to end or stop it; on a network filesystem that does not honour locks, make sure one job alone writes each run directory"
+    )]
+    Held { dir: PathBuf, lock: PathBuf, holder: String },
+    #[error(
+        "cannot lock {lock}: {source} (on a network filesystem without lock support, run where locks work, e.g. a local disk)"
+    )]
+    Io { lock: PathBuf, source: std::io::Error },
+}
+
+/// This machine's name, for the lock's record.
+fn host_name() -> String {
+    fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .map(|h| h.trim().to_string())
+        .filter(|h| !h.is_empty())
+        .unwrap_or_else(|| "an unknown host".to_string())
+}
+
 /// Where a run stands, as its `status.json` says.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -32,6 +66,8 @@ pub enum RunState {
     Running,
     Finished,
     Failed,
+    /// Stopped by SIGINT or SIGTERM after writing a checkpoint: `--resume` continues it.
+    Interrupted,
 }
 
 /// The contents of `status.json`.
@@ -153,6 +189,41 @@ impl RunDir {
         self.path.join("status.json")
     }
 
+    pub fn lock_path(&self) -> PathBuf {
+        self.path.join("lock")
+    }
+
+    /// Takes the run directory's lock (creating the directory if need be), or says which process
+    /// holds it. The lock file names this process's PID and host while it writes.
+    pub fn lock(&self) -> Result<RunLock, LockError> {
+        let lock = self.lock_path();
+        let io = |source| LockError::Io { lock: lock.clone(), source };
+        fs::create_dir_all(&self.path).map_err(io)?;
+        let mut file = fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&lock)
+            .map_err(io)?;
+        match file.try_lock() {
+            Ok(()) => {
+                file.set_len(0).map_err(io)?;
+                writeln!(file, "pid {} on {}", std::process::id(), host_name()).map_err(io)?;
+                Ok(RunLock { _file: file })
+            }
+            Err(fs::TryLockError::WouldBlock) => {
+                let holder = fs::read_to_string(&lock).unwrap_or_default();
+                let holder = match holder.trim() {
+                    "" => "another process".to_string(),
+                    said => format!("pigoal {said}"),
+                };
+                Err(LockError::Held { dir: self.path.clone(), lock, holder })
+            }
+            Err(fs::TryLockError::Error(source)) => Err(io(source)),
+        }
+    }
+
     /// The log a sweep captures of the run's output.
     pub fn log_path(&self) -> PathBuf {
         self.path.join("train.log")
@@ -181,10 +252,15 @@ impl RunDir {
 
     /// Records that the run's `pigoal train` ended with `exit_code` (`None`: by a signal): a
     /// status the process could not write itself (it crashed, or failed before it began) is
-    /// written here; a finished run is left alone.
+    /// written here; a finished or interrupted run (it said so itself) is left alone. A run whose lock another process holds is that process's to record, and is left alone.
     pub fn record_exit(&self, exit_code: Option<i32>, reason: &str) -> std::io::Result<()> {
+        let _lock = match self.lock() {
+            Ok(lock) => lock,
+            Err(LockError::Held { .. }) => return Ok(()),
+            Err(LockError::Io { source, .. }) => return Err(source),
+        };
         let earlier = self.read_status();
-        if earlier.as_ref().is_some_and(|s| s.state == RunState::Finished) {
+        if earlier.as_ref().is_some_and(|s| matches!(s.state, RunState::Finished | RunState::Interrupted)) {
             return Ok(());
         }
         let (env_steps, error) = match earlier {
@@ -225,39 +301,178 @@ impl RunDir {
         file.flush()
     }
 
+    /// The environment steps this run has trained and the wall-clock seconds they took, from
+    /// `metrics.csv` (each interval's steps over its steps per second, evaluation included);
+    /// `None` before its first row.
+    pub fn measured_speed(&self) -> Option<(f64, f64)> {
+        let table = crate::MetricsTable::parse(&fs::read_to_string(self.metrics_path()).ok()?).ok()?;
+        let (steps, sps) = (table.column("env_steps")?, table.column("sps")?);
+        let (mut trained, mut seconds, mut previous) = (0.0, 0.0, 0.0);
+        for (step, speed) in steps.into_iter().zip(sps) {
+            let (Some(step), Some(speed)) = (step, speed) else { continue };
+            if step > previous && speed > 0.0 && speed.is_finite() {
+                trained += step - previous;
+                seconds += (step - previous) / speed;
+            }
+            previous = step;
+        }
+        (seconds > 0.0).then_some((trained, seconds))
+    }
+
+    /// Checks that `metrics.csv` and `evaluations.jsonl` hold exactly the rows the run wrote
+    /// up to its checkpoint at `env_steps`, as `rows` ([`crate::Schedule::rows`]) says: a
+    /// missing, extra or unreadable row is refused, naming the file and the row. What comes
+    /// after the checkpoint, a last row cut off by a crash included, is left to
+    /// [`Self::truncate_after`].
+    pub fn check_files_until(&self, env_steps: usize, rows: &[(usize, bool)]) -> Result<(), String> {
+        let metrics = self.metrics_path();
+        let text =
+            fs::read_to_string(&metrics).map_err(|e| format!("cannot read {}: {e}", metrics.display()))?;
+        let mut lines = text.lines();
+        let cells = lines.next().map_or(0, |header| header.split(',').count());
+        let found: Vec<usize> = metrics_steps(lines, cells)
+            .map_err(|line| format!("{} line {line} is damaged", metrics.display()))?
+            .into_iter()
+            .filter(|&step| step <= env_steps)
+            .collect();
+        let expected: Vec<usize> = rows.iter().map(|&(step, _)| step).filter(|&s| s <= env_steps).collect();
+        compare_steps(&metrics, "row", &found, &expected, env_steps)?;
+        let evaluations = self.evaluations_path();
+        let records = match fs::read_to_string(&evaluations) {
+            Ok(text) => evaluation_records(&text)
+                .map_err(|line| format!("{} line {line} is damaged", evaluations.display()))?,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+            Err(e) => return Err(format!("cannot read {}: {e}", evaluations.display())),
+        };
+        let mut found: Vec<(usize, usize)> = Vec::new();
+        for record in records.iter().filter(|r| r.env_steps <= env_steps) {
+            match found.last_mut() {
+                Some((step, count)) if *step == record.env_steps => *count += 1,
+                _ => found.push((record.env_steps, 1)),
+            }
+        }
+        if let Some((step, count)) = found.iter().find(|(_, count)| *count != found[0].1) {
+            return Err(format!(
+                "{} holds {count} evaluations at step {step}, {} at step {}: it was edited or damaged",
+                evaluations.display(),
+                found[0].1,
+                found[0].0
+            ));
+        }
+        let found: Vec<usize> = found.into_iter().map(|(step, _)| step).collect();
+        let expected: Vec<usize> =
+            rows.iter().filter(|&&(step, eval)| eval && step <= env_steps).map(|&(step, _)| step).collect();
+        compare_steps(&evaluations, "evaluation", &found, &expected, env_steps)
+    }
+
     /// Drops the metrics rows and evaluations after `env_steps` (written after the checkpoint
-    /// a resumed run continues from), each file rewritten atomically.
+    /// a resumed run continues from), and a last row cut off by a crash, each file rewritten
+    /// atomically.
     pub fn truncate_after(&self, env_steps: usize) -> std::io::Result<()> {
         if let Ok(text) = fs::read_to_string(self.metrics_path()) {
             let mut lines = text.lines();
-            let mut kept: Vec<&str> = lines.next().into_iter().collect();
-            kept.extend(lines.filter(|line| {
-                line.split(',').next().and_then(|s| s.parse::<usize>().ok()).is_some_and(|s| s <= env_steps)
-            }));
+            let header = lines.next().unwrap_or_default();
+            let cells = header.split(',').count();
+            let mut kept = vec![header];
+            kept.extend(lines.filter(|line| metrics_step(line, cells).is_some_and(|step| step <= env_steps)));
             write_atomically(&self.metrics_path(), (kept.join("\n") + "\n").as_bytes())?;
         }
-        let evaluations: Vec<String> = self
-            .read_evaluations()?
-            .iter()
-            .filter(|r| r.env_steps <= env_steps)
-            .map(|r| serde_json::to_string(r).expect("a record serialises") + "\n")
+        let text = match fs::read_to_string(self.evaluations_path()) {
+            Ok(text) => text,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
+            Err(e) => return Err(e),
+        };
+        let kept: String = text
+            .lines()
+            .filter(|line| {
+                serde_json::from_str::<EvaluationRecord>(line).is_ok_and(|r| r.env_steps <= env_steps)
+            })
+            .map(|line| format!("{line}\n"))
             .collect();
-        write_atomically(&self.evaluations_path(), evaluations.concat().as_bytes())
+        write_atomically(&self.evaluations_path(), kept.as_bytes())
     }
 }
 
+/// The step of a whole metrics row of `cells` cells, all numbers or empty; `None` for a row
+/// that is not one (cut off, or damaged).
+fn metrics_step(line: &str, cells: usize) -> Option<usize> {
+    let values: Vec<&str> = line.split(',').collect();
+    let numbers = values.iter().all(|v| v.is_empty() || v.parse::<f64>().is_ok());
+    (values.len() == cells && numbers).then(|| values[0].parse().ok()).flatten()
+}
+
+/// The steps of the metrics rows; a damaged row is an error (its line number) unless it is the
+/// last line, which a crash may have cut off.
+fn metrics_steps<'a>(lines: impl Iterator<Item = &'a str>, cells: usize) -> Result<Vec<usize>, usize> {
+    let lines: Vec<&str> = lines.collect();
+    let mut steps = Vec::new();
+    for (index, line) in lines.iter().enumerate() {
+        match metrics_step(line, cells) {
+            Some(step) => steps.push(step),
+            None if index + 1 == lines.len() => {}
+            None => return Err(index + 2),
+        }
+    }
+    Ok(steps)
+}
+
+/// The records of `evaluations.jsonl`; a damaged line is an error (its number) unless it is
+/// the last.
+fn evaluation_records(text: &str) -> Result<Vec<EvaluationRecord>, usize> {
+    let lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
+    let mut records = Vec::new();
+    for (index, line) in lines.iter().enumerate() {
+        match serde_json::from_str(line) {
+            Ok(record) => records.push(record),
+            Err(_) if index + 1 == lines.len() => {}
+            Err(_) => return Err(index + 1),
+        }
+    }
+    Ok(records)
+}
+
+/// Refuses `found` steps of `file` that are not the `expected` ones, naming the first
+/// difference.
+fn compare_steps(
+    file: &Path,
+    what: &str,
+    found: &[usize],
+    expected: &[usize],
+    env_steps: usize,
+) -> Result<(), String> {
+    if found == expected {
+        return Ok(());
+    }
+    let at = found.iter().zip(expected).position(|(a, b)| a != b).unwrap_or(found.len().min(expected.len()));
+    let show = |steps: &[usize]| steps.get(at).map_or("none".to_string(), |s| format!("step {s}"));
+    Err(format!(
+        "{} does not hold the {what}s of the run up to its checkpoint at step {env_steps}: its {what} {} is at {}, expected {} ({} found, {} expected); it was edited, damaged or deleted (restore it, or train afresh into another --out)",
+        file.display(),
+        at + 1,
+        show(found),
+        show(expected),
+        found.len(),
+        expected.len()
+    ))
+}
+
 /// Writes `bytes` to `path` through a temporary file, synced, renamed, and the directory
-/// synced: after a crash the file holds the old bytes or the new ones, never a part.
+/// synced: after a crash the file holds the old bytes or the new ones, never a part. A failed
+/// write (a full disk) removes its temporary file and names `path` in its error.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let mut partial = path.as_os_str().to_owned();
     partial.push(".partial");
     let partial = PathBuf::from(partial);
-    {
+    let written = (|| {
         let mut file = fs::File::create(&partial)?;
         file.write_all(bytes)?;
         file.sync_all()?;
+        fs::rename(&partial, path)
+    })();
+    if let Err(error) = written {
+        let _ = fs::remove_file(&partial);
+        return Err(std::io::Error::new(error.kind(), format!("cannot write {}: {error}", path.display())));
     }
-    fs::rename(&partial, path)?;
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
     fs::File::open(dir)?.sync_all()
 }

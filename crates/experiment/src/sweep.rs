@@ -6,6 +6,7 @@
 //! read the same files, and every run is `pigoal train --config RUN/config.toml --out RUN
 //! --resume`, so running a sweep again skips finished runs and resumes interrupted ones.
 
+use std::collections::BTreeMap;
 use std::fs;
 use std::path::{Path, PathBuf};
 
@@ -122,6 +123,10 @@ pub fn standing(status: Option<&Status>, slurm: SlurmView) -> Standing {
             let why = error.as_deref().unwrap_or("no reason recorded");
             Standing::Failed(format!("{code}at step {env_steps}: {why}{slurm_said}"))
         }
+        Some(Status { state: RunState::Interrupted, error, .. }) => {
+            let why = error.as_deref().unwrap_or("interrupted");
+            Standing::Failed(format!("{why}; it resumes from its checkpoint{slurm_said}"))
+        }
         Some(Status { env_steps, .. }) => match slurm {
             SlurmView::Unknown => Standing::Running,
             SlurmView::Known(_) => Standing::Failed(format!(
@@ -135,19 +140,38 @@ pub fn standing(status: Option<&Status>, slurm: SlurmView) -> Standing {
 
 const MANIFEST_HEADER: &str = "index\trun\tenv\tpreset\tmethod\tseed\tgrid";
 
-/// Parses seeds: `0..10` (10 excluded), `0..=9`, `3`, or a list `1,4,9`.
+/// The most seeds one `--seeds` may name: each is a run.
+pub const MAX_SEEDS: u64 = 10_000;
+
+/// Parses seeds: `0..10` (10 excluded), `0..=9`, `3`, or a list `1,4,9`; at least one, at most
+/// [`MAX_SEEDS`], none twice.
 pub fn parse_seeds(text: &str) -> Result<Vec<u64>, String> {
     let bad = || format!("--seeds '{text}' cannot be read (accepted: 0..10, 0..=9, 3, or 1,4,9)");
     let number = |s: &str| s.trim().parse::<u64>().map_err(|_| bad());
+    let range = |a: u64, end: u64| {
+        if end.saturating_sub(a) > MAX_SEEDS {
+            Err(format!("--seeds '{text}' names {} seeds (accepted: at most {MAX_SEEDS})", end - a))
+        } else {
+            Ok((a..end).collect::<Vec<u64>>())
+        }
+    };
     let seeds: Vec<u64> = if let Some((a, b)) = text.split_once("..=") {
-        (number(a)?..=number(b)?).collect()
+        range(number(a)?, number(b)?.checked_add(1).ok_or_else(bad)?)?
     } else if let Some((a, b)) = text.split_once("..") {
-        (number(a)?..number(b)?).collect()
+        range(number(a)?, number(b)?)?
     } else {
         text.split(',').map(number).collect::<Result<_, _>>()?
     };
     if seeds.is_empty() {
         return Err(bad());
+    }
+    if seeds.len() as u64 > MAX_SEEDS {
+        return Err(format!("--seeds '{text}' names {} seeds (accepted: at most {MAX_SEEDS})", seeds.len()));
+    }
+    let mut sorted = seeds.clone();
+    sorted.sort_unstable();
+    if let Some(twice) = sorted.windows(2).find(|w| w[0] == w[1]) {
+        return Err(format!("--seeds '{text}' names seed {} twice (accepted: distinct seeds)", twice[0]));
     }
     Ok(seeds)
 }
@@ -242,8 +266,18 @@ impl SweepDir {
     }
 
     /// Writes the manifest and each run's config.toml, or checks that they are the ones there
-    /// (a sweep run again). A sweep directory of another sweep is refused, untouched.
+    /// (a sweep run again): a sweep directory of another sweep, or of this one with another
+    /// setting (`--steps`, `--set`, a config file), is refused untouched, naming the first
+    /// difference. A run given twice is refused before anything is written.
     pub fn prepare(&self, runs: &[PlannedRun], configs: &[RunConfig]) -> Result<(), String> {
+        let mut names: Vec<&str> = runs.iter().map(|r| r.name.as_str()).collect();
+        names.sort_unstable();
+        if let Some(twice) = names.windows(2).find(|w| w[0] == w[1]) {
+            return Err(format!(
+                "run {} is in this sweep twice (a seed, benchmark, preset, method or grid value given twice)",
+                twice[0]
+            ));
+        }
         let manifest = manifest_text(runs);
         match fs::read_to_string(self.manifest_path()) {
             Ok(existing) if existing != manifest => {
@@ -270,7 +304,15 @@ impl SweepDir {
         for (run, config) in runs.iter().zip(configs) {
             let run_dir = self.run_dir(run);
             if run_dir.config_path().exists() {
-                continue; // written by an earlier call, and checked by `pigoal train --resume`
+                let saved = run_dir.read_config().map_err(|e| e.to_string())?;
+                if let Some(difference) = saved.first_difference(config) {
+                    return Err(format!(
+                        "{} holds this sweep with other settings: run {}'s {difference} here (accepted: the sweep's own flags, or another --out)",
+                        self.path.display(),
+                        run.name
+                    ));
+                }
+                continue;
             }
             fs::create_dir_all(run_dir.path())
                 .map_err(|e| format!("cannot create {}: {e}", run_dir.path().display()))?;
@@ -318,10 +360,87 @@ impl SweepDir {
     pub fn progress(&self, run: &PlannedRun) -> RunProgress {
         match self.run_dir(run).read_status().map(|s| s.state) {
             None => RunProgress::Pending,
-            Some(RunState::Running) => RunProgress::Started,
+            Some(RunState::Running | RunState::Interrupted) => RunProgress::Started,
             Some(RunState::Finished) => RunProgress::Finished,
             Some(RunState::Failed) => RunProgress::Failed,
         }
+    }
+}
+
+/// Environment steps per second that runs have measured, by benchmark, preset and method:
+/// what `pigoal sweep --dry-run` estimates a sweep's time from.
+#[derive(Clone, Debug, Default)]
+pub struct MeasuredSpeeds {
+    /// (env, preset, method) → (environment steps, seconds) summed over the runs measured.
+    measured: BTreeMap<(String, String, String), (f64, f64)>,
+}
+
+impl MeasuredSpeeds {
+    /// Reads a table of `env<TAB>preset<TAB>method<TAB>env_steps_per_second` lines (`#` starts
+    /// a comment), as `bench/measure-speeds.sh` writes it.
+    pub fn parse_table(text: &str) -> Result<Self, String> {
+        let mut speeds = Self::default();
+        for (number, line) in text.lines().enumerate() {
+            let line = line.trim();
+            if line.is_empty() || line.starts_with('#') {
+                continue;
+            }
+            let bad =
+                || format!("line {}: '{line}' is not env, preset, method, steps per second", number + 1);
+            let cells: Vec<&str> = line.split('\t').collect();
+            let [env, preset, method, sps] = cells[..] else { return Err(bad()) };
+            let sps: f64 = sps.parse().map_err(|_| bad())?;
+            if !(sps.is_finite() && sps > 0.0) {
+                return Err(bad());
+            }
+            speeds.add(env, preset, method, sps, 1.0);
+        }
+        Ok(speeds)
+    }
+
+    /// Adds `steps` trained in `seconds` by a run of `env`, `preset` and `method`.
+    pub fn add(&mut self, env: &str, preset: &str, method: &str, steps: f64, seconds: f64) {
+        let entry = self.measured.entry((env.into(), preset.into(), method.into())).or_default();
+        entry.0 += steps;
+        entry.1 += seconds;
+    }
+
+    /// Adds what every run directory under `dir` (itself included, two levels down at most:
+    /// a run, a sweep's `runs/` or a sweep) has measured; returns how many runs added speeds.
+    pub fn add_runs_under(&mut self, dir: &Path) -> usize {
+        let run_dir = RunDir::new(dir);
+        if let (Ok(config), Some((steps, seconds))) = (run_dir.read_config(), run_dir.measured_speed()) {
+            self.add(config.env.name(), &config.preset, config.method.name(), steps, seconds);
+            return 1;
+        }
+        let mut found = 0;
+        for depth_one in [dir.to_path_buf(), dir.join("runs")] {
+            let Ok(entries) = fs::read_dir(&depth_one) else { continue };
+            for entry in entries.flatten() {
+                let run_dir = RunDir::new(entry.path());
+                if let (Ok(config), Some((steps, seconds))) =
+                    (run_dir.read_config(), run_dir.measured_speed())
+                {
+                    self.add(config.env.name(), &config.preset, config.method.name(), steps, seconds);
+                    found += 1;
+                }
+            }
+        }
+        found
+    }
+
+    /// Environment steps per second of `run`'s benchmark, preset and method, where measured.
+    pub fn of(&self, run: &PlannedRun) -> Option<f64> {
+        let key = (run.env.clone(), run.preset.clone(), run.method.clone());
+        self.measured.get(&key).map(|(steps, seconds)| steps / seconds)
+    }
+
+    /// Adds the speeds of `other` that this one has no measurement of.
+    pub fn or(mut self, other: &MeasuredSpeeds) -> Self {
+        for (key, value) in &other.measured {
+            self.measured.entry(key.clone()).or_insert(*value);
+        }
+        self
     }
 }
 
@@ -386,6 +505,12 @@ mod tests {
         assert_eq!(parse_seeds("1,4,9").unwrap(), [1, 4, 9]);
         assert!(parse_seeds("a..b").unwrap_err().starts_with("--seeds 'a..b' cannot be read"));
         assert!(parse_seeds("3..3").is_err());
+        assert!(parse_seeds("1,1").unwrap_err().contains("names seed 1 twice"));
+        assert!(
+            parse_seeds("0..100000000")
+                .unwrap_err()
+                .contains("names 100000000 seeds (accepted: at most 10000)")
+        );
         assert_eq!(parse_grid("beta=0,0.01").unwrap(), ("beta".to_string(), vec!["0".into(), "0.01".into()]));
         assert!(parse_grid("beta").is_err());
     }

@@ -46,7 +46,20 @@ pub enum TrainError {
         "loss {loss} became {value} at step {step}: training stopped (the last good checkpoint is kept; try a lower learning_rate or max_grad_norm)"
     )]
     NonFinite { loss: String, value: f32, step: usize },
+    #[error(
+        "loss {loss} reached {value} at step {step}, beyond {DIVERGENCE_BOUND:e}: training diverged and stopped (the last good checkpoint is kept; try a lower learning_rate or max_grad_norm)"
+    )]
+    Diverged { loss: String, value: f32, step: usize },
+    /// The observer asked the run to stop (a signal): it is between steps, at `step`.
+    #[error("interrupted at step {step}")]
+    Interrupted { step: usize },
 }
+
+/// The largest magnitude a loss or the mean Q value may reach before a run counts as diverged.
+/// Rewards are 0 or 1, so |Q| ≤ 1/(1−γ) (100 at γ = 0.99) and every loss of the ten methods
+/// stays within a few thousand (the VAE's summed reconstruction of a 64×64 image at most);
+/// 10⁶ is far beyond both, and far below where f32 overflows.
+pub const DIVERGENCE_BOUND: f32 = 1e6;
 
 impl From<SnapshotError> for TrainError {
     fn from(error: SnapshotError) -> Self {
@@ -70,6 +83,11 @@ pub trait Observer {
     fn checkpoint(&mut self, seed: usize, training: &Training) -> std::io::Result<()>;
     /// The environment steps done so far, after every step (for a progress bar).
     fn progress(&mut self, _env_steps: usize) {}
+    /// Whether the run should stop now (a signal came): asked between steps, after any rows
+    /// and checkpoints due; the run then ends with [`TrainError::Interrupted`].
+    fn stop_requested(&self) -> bool {
+        false
+    }
 }
 
 /// What pre-training ψ did, for the run's record: the environment steps the data cost are
@@ -90,6 +108,11 @@ struct LoopState {
     recent: VecDeque<bool>,
     episodes: usize,
     last_checkpoint: usize,
+    /// The step of the last evaluation.
+    last_eval: usize,
+    /// The logging interval's sums so far: a checkpoint between rows (a signal's) resumes
+    /// to the rows it would have written.
+    interval: IntervalSums,
 }
 
 /// Wall-clock rates of a process's part of a run, evaluations and checkpoints included.
@@ -129,6 +152,8 @@ pub struct Training {
     agent: Agent,
     runs: Vec<SeedRun>,
     timings: Clock,
+    /// The step of the last evaluation (all seeds evaluate together).
+    last_eval: usize,
 }
 
 /// One seed's run: its configuration, environments and counters.
@@ -186,7 +211,7 @@ impl Training {
                 })
             })
             .collect::<Result<Vec<_>, TrainError>>()?;
-        let mut training = Self { world, timings: Clock::new(&agent), agent, runs };
+        let mut training = Self { world, timings: Clock::new(&agent), agent, runs, last_eval: 0 };
         let Self { agent, runs, .. } = &mut training;
         agent.begin(&runs.iter().map(|run| run.vec_env.batch()).collect::<Vec<_>>())?;
         Ok(training)
@@ -234,6 +259,13 @@ impl Training {
             run.episodes = state.episodes;
             run.last_checkpoint = state.last_checkpoint;
             run.interval = Interval::new(run.config.method, training.agent.env_steps());
+            if state.interval.sums.len() != run.interval.sums.len()
+                || state.last_eval > training.agent.env_steps()
+            {
+                return Err(TrainError::Resume("the training state is inconsistent".into()));
+            }
+            run.interval.sums_from(state.interval);
+            training.last_eval = state.last_eval;
         }
         training.timings = Clock::new(&training.agent);
         if Some(training.agent.env_steps()) != step {
@@ -336,7 +368,9 @@ impl Training {
             vec_env: run.vec_env.state(),
             recent: run.recent.clone(),
             episodes: run.episodes,
-            last_checkpoint: self.agent.env_steps(),
+            last_checkpoint: run.last_checkpoint,
+            last_eval: self.last_eval,
+            interval: run.interval.sums(),
         };
         Checkpoint {
             env_steps: self.agent.env_steps(),
@@ -351,7 +385,6 @@ impl Training {
     pub fn run(&mut self, observer: &mut impl Observer) -> Result<(), TrainError> {
         let schedule = self.runs[0].config.schedule.clone();
         let (steps, num_envs) = (self.runs[0].config.steps, self.runs[0].config.agent.num_envs);
-        let mut last_eval = self.agent.env_steps();
         while !self.is_finished() {
             let before = self.agent.env_steps();
             let acting = Instant::now();
@@ -368,13 +401,19 @@ impl Training {
                 let grouped = self.runs.len() > 1;
                 for (run, stats) in self.runs.iter_mut().zip(all) {
                     let q = [("q_mean", stats.q_mean)];
-                    if let Some((name, value)) = stats.losses.iter().chain(&q).find(|(_, v)| !v.is_finite()) {
+                    let out_of_bounds = |(_, v): &&(&str, f32)| !v.is_finite() || v.abs() > DIVERGENCE_BOUND;
+                    if let Some((name, value)) = stats.losses.iter().chain(&q).find(out_of_bounds) {
                         let loss = if grouped {
                             format!("{name} of seed {}", run.config.seed)
                         } else {
                             name.to_string()
                         };
-                        return Err(TrainError::NonFinite { loss, value: *value, step });
+                        let (value, step) = (*value, step);
+                        return Err(if value.is_finite() {
+                            TrainError::Diverged { loss, value, step }
+                        } else {
+                            TrainError::NonFinite { loss, value, step }
+                        });
                     }
                     run.interval.add(&stats.losses, stats.q_mean);
                 }
@@ -393,11 +432,14 @@ impl Training {
             let (finished, crossed) =
                 (now >= steps, |every: usize, since: usize| now / every > since / every);
             if !(crossed(schedule.log_interval, before) || finished) {
+                if observer.stop_requested() {
+                    return Err(TrainError::Interrupted { step: now });
+                }
                 continue;
             }
             let mut evaluations = vec![Vec::new(); self.runs.len()];
-            if crossed(schedule.eval_interval, last_eval) || finished {
-                last_eval = now;
+            if crossed(schedule.eval_interval, self.last_eval) || finished {
+                self.last_eval = now;
                 for pool in [GoalPool::Train, GoalPool::HeldOut] {
                     if !self.world.goals(pool).is_empty() {
                         let results = evaluate(
@@ -435,6 +477,9 @@ impl Training {
                     observer.checkpoint(seed, self)?;
                 }
             }
+            if observer.stop_requested() && !self.is_finished() {
+                return Err(TrainError::Interrupted { step: now });
+            }
         }
         Ok(())
     }
@@ -464,7 +509,30 @@ struct Interval {
     start_steps: usize,
 }
 
+/// What a checkpoint keeps of a logging interval: its sums, not its clock.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+struct IntervalSums {
+    sums: Vec<f64>,
+    counts: Vec<usize>,
+    q_sum: f64,
+    updates: usize,
+}
+
 impl Interval {
+    fn sums(&self) -> IntervalSums {
+        IntervalSums {
+            sums: self.sums.clone(),
+            counts: self.counts.clone(),
+            q_sum: self.q_sum,
+            updates: self.updates,
+        }
+    }
+
+    fn sums_from(&mut self, saved: IntervalSums) {
+        (self.sums, self.counts, self.q_sum, self.updates) =
+            (saved.sums, saved.counts, saved.q_sum, saved.updates);
+    }
+
     fn new(method: Method, start_steps: usize) -> Self {
         let loss_names = method.loss_names();
         Self {

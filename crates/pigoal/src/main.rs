@@ -11,6 +11,7 @@ mod eval_command;
 mod report_command;
 mod saved_run;
 mod sweep_command;
+mod sweep_progress;
 mod train_command;
 mod viz_command;
 
@@ -54,6 +55,16 @@ enum Command {
 }
 
 const USER_ERROR: u8 = 2;
+/// A failure of the machine rather than of the input: a full disk, a quota, a read-only
+/// filesystem.
+const IO_FAILURE: u8 = 1;
+
+fn is_io_failure(error: &anyhow::Error) -> bool {
+    use std::io::ErrorKind::*;
+    error.chain().filter_map(|e| e.downcast_ref::<std::io::Error>()).any(|e| {
+        matches!(e.kind(), StorageFull | QuotaExceeded | FileTooLarge | ReadOnlyFilesystem | WriteZero)
+    })
+}
 
 fn main() -> ExitCode {
     quit_quietly_on_closed_pipe();
@@ -87,7 +98,7 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(error) => {
             eprintln!("error: {error:#}");
-            ExitCode::from(USER_ERROR)
+            ExitCode::from(if is_io_failure(&error) { IO_FAILURE } else { USER_ERROR })
         }
     }
 }
@@ -115,7 +126,14 @@ fn configure_candle_threads() {
 /// Clap's error as one line: its first line, then the accepted values or where to find them.
 fn one_line(error: &clap::Error) -> String {
     let rendered = error.render().to_string();
-    let first = rendered.lines().next().unwrap_or("error: invalid command line");
+    let missing = match (error.kind(), error.get(ContextKind::InvalidArg)) {
+        (ErrorKind::MissingRequiredArgument, Some(ContextValue::Strings(args))) => {
+            Some(format!("error: missing {}", args.join(", ")))
+        }
+        _ => None,
+    };
+    let first =
+        missing.as_deref().unwrap_or(rendered.lines().next().unwrap_or("error: invalid command line"));
     let values = |kind| match error.get(kind) {
         Some(ContextValue::Strings(values)) => Some(values.join(", ")),
         Some(ContextValue::String(value)) => Some(value.clone()),

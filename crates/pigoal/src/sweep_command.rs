@@ -9,12 +9,16 @@ use std::process::{Command, ExitCode, Stdio};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use crate::sweep_progress::SweepProgress;
+
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use pigoal_experiment::slurm::{self, JobArray, SlurmOptions, Submission, TaskState};
 use pigoal_experiment::sweep::{
-    PlannedRun, RunProgress, SlurmView, Standing, SweepDir, SweepSpec, parse_grid, parse_seeds, standing,
+    MeasuredSpeeds, PlannedRun, RunProgress, SlurmView, Standing, SweepDir, SweepSpec, parse_grid,
+    parse_seeds, standing,
 };
+use pigoal_experiment::{RunConfig, RunDir};
 
 use crate::train_command::DeviceChoice;
 
@@ -47,15 +51,19 @@ pub struct SweepArgs {
     /// Override a configuration key of every run (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
-    /// Runs at a time, each its own process.
-    #[arg(long, default_value_t = 1)]
+    /// Runs at a time, each its own process with cores / jobs threads [default: the cores].
+    #[arg(long, default_value_t = cores())]
     jobs: usize,
     /// The sweep directory: manifest.tsv and runs/NAME/ for each run.
     #[arg(long)]
     out: Option<PathBuf>,
-    /// List what would run, and run nothing.
+    /// List what would run and estimate its machine-hours from measured speeds; run nothing.
     #[arg(long)]
     dry_run: bool,
+    /// --dry-run: also take speeds from the runs under DIR (a run, or a sweep such as a short
+    /// pilot), before the table shipped with pigoal (repeatable).
+    #[arg(long, value_name = "DIR", requires = "dry_run")]
+    speeds_from: Vec<PathBuf>,
     /// Where the networks run.
     #[arg(long, value_enum, default_value_t = DeviceChoice::Flex)]
     device: DeviceChoice,
@@ -185,52 +193,46 @@ pub fn run(args: SweepArgs) -> Result<ExitCode> {
         return submit_to_slurm(&args, &sweep, &runs, &options);
     }
     if args.dry_run {
-        println!("{} runs in {}:", runs.len(), out.display());
-        for run in &runs {
-            let action = match sweep.progress(run) {
-                RunProgress::Finished => "skip (finished)",
-                RunProgress::Started | RunProgress::Failed => "resume",
-                RunProgress::Pending => "start",
-            };
-            println!("  {action:<16} {}", run.name);
-        }
-        return Ok(ExitCode::SUCCESS);
+        return dry_run(&args, &sweep, &runs, &configs);
     }
     sweep.prepare(&runs, &configs).map_err(|e| anyhow!(e))?;
+    // One launcher per sweep directory: a second would start the runs the first is running.
+    let _lock = RunDir::new(sweep.path()).lock()?;
     let todo: Vec<&PlannedRun> =
         runs.iter().filter(|run| sweep.progress(run) != RunProgress::Finished).collect();
+    let threads = threads_per_run(args.jobs);
     println!(
-        "sweep {}: {} runs, {} finished already, {} to run, {} at a time",
+        "sweep {}: {} runs, {} finished already, {} to run, {} at a time with {}",
         out.display(),
         runs.len(),
         runs.len() - todo.len(),
         todo.len(),
-        args.jobs
+        args.jobs,
+        threads.map_or("RAYON_NUM_THREADS threads each".to_string(), |t| format!("{t} threads each"))
     );
     let exe = std::env::current_exe()?;
     let next = AtomicUsize::new(0);
-    let done = AtomicUsize::new(0);
+    let progress = SweepProgress::new(todo.len(), args.jobs);
     let failures = Mutex::new(Vec::new());
     std::thread::scope(|scope| {
         for _ in 0..args.jobs.min(todo.len()) {
             scope.spawn(|| {
                 while let Some(run) = todo.get(next.fetch_add(1, Ordering::SeqCst)) {
-                    let outcome = run_one(&exe, &sweep, run, args.device);
-                    let count = done.fetch_add(1, Ordering::SeqCst) + 1;
-                    match outcome {
-                        Ok(()) => println!("[{count}/{}] finished {}", todo.len(), run.name),
-                        Err(reason) => {
-                            println!("[{count}/{}] FAILED {}: {reason}", todo.len(), run.name);
-                            failures
-                                .lock()
-                                .unwrap_or_else(|p| p.into_inner())
-                                .push((run.name.clone(), reason));
-                        }
+                    let started = progress.started(&run.name);
+                    let outcome = run_one(&exe, &sweep, run, args.device, threads);
+                    progress.ended(
+                        &run.name,
+                        started,
+                        outcome.as_ref().map(|_| ()).map_err(|f| f.reason.as_str()),
+                    );
+                    if let Err(reason) = outcome {
+                        failures.lock().unwrap_or_else(|p| p.into_inner()).push((run.name.clone(), reason));
                     }
                 }
             });
         }
     });
+    progress.finish();
     let failures = failures.into_inner().unwrap_or_else(|p| p.into_inner());
     if failures.is_empty() {
         println!("all {} runs finished; `pigoal report {}` tabulates them", runs.len(), out.display());
@@ -241,6 +243,83 @@ pub fn run(args: SweepArgs) -> Result<ExitCode> {
         println!("  {name}: {reason}");
     }
     Ok(ExitCode::FAILURE)
+}
+
+/// The speeds measured on a 2-core Xeon by `bench/measure-speeds.sh`, one thread per run.
+const SHIPPED_SPEEDS: &str = include_str!("measured_speeds.tsv");
+
+/// `--dry-run`: what each run would do and how long it should take, from the speeds this
+/// sweep's own runs, any `--speeds-from` runs and the shipped table have measured.
+fn dry_run(
+    args: &SweepArgs,
+    sweep: &SweepDir,
+    runs: &[PlannedRun],
+    configs: &[RunConfig],
+) -> Result<ExitCode> {
+    let mut speeds = MeasuredSpeeds::default();
+    let mut measured_runs = speeds.add_runs_under(sweep.path());
+    for dir in &args.speeds_from {
+        let found = speeds.add_runs_under(dir);
+        if found == 0 {
+            bail!(
+                "--speeds-from {}: no run there has written metrics yet (accepted: a run or sweep directory)",
+                dir.display()
+            );
+        }
+        measured_runs += found;
+    }
+    let shipped =
+        MeasuredSpeeds::parse_table(SHIPPED_SPEEDS).map_err(|e| anyhow!("measured_speeds.tsv {e}"))?;
+    let speeds = speeds.or(&shipped);
+    println!("{} runs in {}:", runs.len(), sweep.path().display());
+    let (mut seconds, mut unmeasured) = (0.0, Vec::new());
+    for (run, config) in runs.iter().zip(configs) {
+        let (action, done) = match (sweep.progress(run), sweep.run_dir(run).read_status()) {
+            (RunProgress::Finished, _) => ("skip (finished)", config.steps),
+            (RunProgress::Started | RunProgress::Failed, status) => {
+                ("resume", status.map_or(0, |s| s.env_steps.min(config.steps)))
+            }
+            (RunProgress::Pending, _) => ("start", 0),
+        };
+        let left = config.steps - done;
+        let time = match speeds.of(run) {
+            _ if left == 0 => String::new(),
+            Some(sps) => {
+                seconds += left as f64 / sps;
+                format!("{left} steps, ~{}", duration(left as f64 / sps))
+            }
+            None => {
+                unmeasured.push(run.name.as_str());
+                format!("{left} steps, no measured speed")
+            }
+        };
+        println!("  {action:<16} {:<48} {time}", run.name);
+    }
+    let jobs = args.jobs.min(runs.len()).max(1);
+    println!(
+        "estimate: {:.2} run-hours, so about {} of wall clock at --jobs {} ({:.2} machine-hours); speeds from {measured_runs} runs measured here and the table shipped with pigoal (2-core Xeon, one thread per run)",
+        seconds / 3600.0,
+        duration(seconds / jobs as f64),
+        args.jobs,
+        seconds / jobs as f64 / 3600.0
+    );
+    if !unmeasured.is_empty() {
+        println!(
+            "{} runs have no measured speed and are not in the estimate (first: {}); a short pilot sweep (--steps 2000 --seeds 0) measures them for --speeds-from",
+            unmeasured.len(),
+            unmeasured[0]
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Seconds as `42s`, `13m`, or `2.5h`.
+pub(crate) fn duration(seconds: f64) -> String {
+    match seconds {
+        s if s < 90.0 => format!("{s:.0}s"),
+        s if s < 5400.0 => format!("{:.0}m", s / 60.0),
+        s => format!("{:.1}h", s / 3600.0),
+    }
 }
 
 /// Submits the runs that are neither finished nor queued or running as one job array, after
@@ -377,7 +456,7 @@ fn task(sweep: &SweepDir, index: usize, device: DeviceChoice) -> Result<ExitCode
         );
     };
     let exe = std::env::current_exe()?;
-    match run_one(&exe, sweep, run, device) {
+    match run_one(&exe, sweep, run, device, None) {
         Ok(()) => {
             println!("finished {}", run.name);
             Ok(ExitCode::SUCCESS)
@@ -387,6 +466,22 @@ fn task(sweep: &SweepDir, index: usize, device: DeviceChoice) -> Result<ExitCode
             Ok(ExitCode::from(failure.exit_code.and_then(|c| u8::try_from(c).ok()).unwrap_or(1)))
         }
     }
+}
+
+/// The threads each of `jobs` runs at a time gets: the cores shared out, at least one
+/// (`bench/sweep-threads.sh` measured one thread per run 5% faster than two at --jobs 2 on 2
+/// cores);
+/// `None` where RAYON_NUM_THREADS is set, which the runs then inherit.
+fn threads_per_run(jobs: usize) -> Option<usize> {
+    if std::env::var_os("RAYON_NUM_THREADS").is_some() {
+        return None;
+    }
+    Some((cores() / jobs).max(1))
+}
+
+/// The cores this process may use.
+fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
 /// How a run's `pigoal train` failed.
@@ -404,7 +499,13 @@ impl std::fmt::Display for Failure {
 
 /// Runs (or resumes) one run as its own process, its output appended to its train.log; a
 /// failure is recorded in the run's status.json with the exit status. Both launchers run this.
-fn run_one(exe: &Path, sweep: &SweepDir, run: &PlannedRun, device: DeviceChoice) -> Result<(), Failure> {
+fn run_one(
+    exe: &Path,
+    sweep: &SweepDir,
+    run: &PlannedRun,
+    device: DeviceChoice,
+    threads: Option<usize>,
+) -> Result<(), Failure> {
     let run_dir = sweep.run_dir(run);
     let failure = |reason: String| Failure { exit_code: None, reason };
     let log_path = run_dir.log_path();
@@ -414,7 +515,11 @@ fn run_one(exe: &Path, sweep: &SweepDir, run: &PlannedRun, device: DeviceChoice)
         .open(&log_path)
         .map_err(|e| failure(format!("cannot open {}: {e}", log_path.display())))?;
     let log_err = log.try_clone().map_err(|e| failure(e.to_string()))?;
-    let status = Command::new(exe)
+    let mut train = Command::new(exe);
+    if let Some(threads) = threads {
+        train.env("RAYON_NUM_THREADS", threads.to_string());
+    }
+    let status = train
         .arg("train")
         .arg("--config")
         .arg(run_dir.config_path())

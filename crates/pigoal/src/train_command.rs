@@ -8,17 +8,19 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use anyhow::{Context, Result, bail};
 use burn::tensor::Device;
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
-use pigoal_envs::{GoalPool, analysis};
+use pigoal_envs::{GoalMdp, GoalPool, analysis};
 use pigoal_experiment::run_dir::{EvaluationRecord, Provenance, unix_now, write_atomically};
 use pigoal_experiment::{
     Checkpoint, Choices, Evaluation, MetricsRow, MetricsWriter, Observer, RunConfig, RunDir, RunState,
     TrainError, Training,
 };
+use signal_hook::consts::{SIGINT, SIGTERM};
 
 /// The git commit pigoal was built from (build.rs), "unknown" outside a git checkout.
 pub const GIT_COMMIT: &str = env!("PIGOAL_GIT_COMMIT");
@@ -112,31 +114,6 @@ impl DeviceChoice {
     }
 }
 
-/// The seeds of `--seeds`: `A..B` (B excluded) or a comma-separated list, at least one, none
-/// twice.
-fn parse_seeds(text: &str) -> Result<Vec<u64>> {
-    let bad = || {
-        anyhow::anyhow!(
-            "--seeds {text:?} is not a range A..B or a list of seeds (accepted: e.g. 0..10 or 0,3,7)"
-        )
-    };
-    let seeds: Vec<u64> = match text.split_once("..") {
-        Some((a, b)) => {
-            let (a, b): (u64, u64) =
-                (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
-            (a..b).collect()
-        }
-        None => text.split(',').map(|s| s.trim().parse().map_err(|_| bad())).collect::<Result<_>>()?,
-    };
-    let mut sorted = seeds.clone();
-    sorted.sort_unstable();
-    sorted.dedup();
-    if seeds.is_empty() || sorted.len() != seeds.len() {
-        bail!("--seeds {text:?} names no seed or one seed twice (accepted: distinct seeds, e.g. 0..10)");
-    }
-    Ok(seeds)
-}
-
 impl TrainArgs {
     /// Each run's configuration and run directory: one, or one per seed of `--seeds`.
     fn runs(&self) -> Result<Vec<(RunConfig, RunDir)>> {
@@ -146,7 +123,8 @@ impl TrainArgs {
             return Ok(vec![(config, RunDir::new(dir))]);
         };
         let parent = self.out.clone().unwrap_or_else(|| PathBuf::from("runs"));
-        parse_seeds(seeds)?
+        pigoal_experiment::sweep::parse_seeds(seeds)
+            .map_err(anyhow::Error::msg)?
             .into_iter()
             .map(|seed| {
                 let config = self.resolve(Some(seed))?;
@@ -192,54 +170,23 @@ impl TrainArgs {
 
 pub fn run(args: TrainArgs) -> Result<ExitCode> {
     let runs = args.runs()?;
-    let mut starts = Vec::new();
-    for (config, run_dir) in &runs {
-        starts.push(prepare(run_dir, config, args.resume)?);
-    }
-    if starts.iter().all(Option::is_none) {
-        for (_, run_dir) in &runs {
-            println!("{} is finished: nothing to resume", run_dir.path().display());
+    let mut claimed = Claimed::default();
+    let started = claimed.claim(&runs).and_then(|()| start(&args, &runs));
+    let (mut training, world) = match started {
+        Ok(Some(started)) => started,
+        Ok(None) => {
+            for (_, run_dir) in &runs {
+                println!("{} is finished: nothing to resume", run_dir.path().display());
+            }
+            return Ok(ExitCode::SUCCESS);
         }
-        return Ok(ExitCode::SUCCESS);
-    }
+        Err(error) => {
+            claimed.abandon();
+            return Err(error);
+        }
+    };
     let (configs, run_dirs): (Vec<RunConfig>, Vec<RunDir>) = runs.into_iter().unzip();
     let config = configs[0].clone();
-    let world = Arc::new(config.env.build()?);
-    let device = args.device.device();
-    let fresh = starts.iter().all(|s| matches!(s, Some(Resume::Fresh)));
-    let mut training = if fresh {
-        let mut training = Training::group(world.clone(), configs.clone(), device)?;
-        if let Some(summary) = training.pretrain()? {
-            let losses = |l: &[(String, f32)]| {
-                l.iter().map(|(n, v)| format!("{n} {v:.4}")).collect::<Vec<_>>().join(" ")
-            };
-            println!(
-                "pre-trained ψ for {} steps on {} environment steps of trajectories ({}), not counted in the run's steps: {} → {}",
-                summary.steps,
-                summary.data_env_steps,
-                summary.data_policy,
-                losses(&summary.first_losses),
-                losses(&summary.last_losses)
-            );
-            let path = run_dirs[0].path().join("pretrain.json");
-            write_atomically(&path, serde_json::to_string_pretty(&summary)?.as_bytes())?;
-        }
-        training
-    } else {
-        let checkpoints = starts
-            .into_iter()
-            .zip(&run_dirs)
-            .map(|(start, run_dir)| match start {
-                Some(Resume::FromCheckpoint(checkpoint)) => Ok(*checkpoint),
-                _ => bail!(
-                    "{} is {}, beside runs that resume from a checkpoint: resume the runs of this group one by one (--seed)",
-                    run_dir.path().display(),
-                    if start.is_none() { "finished" } else { "not started" }
-                ),
-            })
-            .collect::<Result<Vec<_>>>()?;
-        Training::resume_group(world.clone(), configs.clone(), device, checkpoints)?
-    };
     let seeds: Vec<String> = configs.iter().map(|c| c.seed.to_string()).collect();
     println!(
         "training {} on {} / {} (layout seed {}) for {} steps, seed{} {}{}; random policy success {:.4}; run director{} {}",
@@ -268,8 +215,9 @@ pub fn run(args: TrainArgs) -> Result<ExitCode> {
         });
         run_dir.write_status(RunState::Running, training.env_steps(), None)?;
     }
+    let stop = StopSignals::catch()?;
     let mut observer =
-        RunObserver { runs: files, progress: progress_bar(config.steps, training.env_steps()) };
+        RunObserver { runs: files, progress: progress_bar(config.steps, training.env_steps()), stop: &stop };
     let result = training.run(&mut observer);
     observer.progress.finish_and_clear();
     match result {
@@ -293,6 +241,19 @@ pub fn run(args: TrainArgs) -> Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
+        Err(TrainError::Interrupted { step }) => {
+            let signal = stop.caught();
+            let message = format!(
+                "interrupted at step {step} by {}; `pigoal train --resume` continues it",
+                if signal == SIGINT { "SIGINT" } else { "SIGTERM" }
+            );
+            for (seed, run_dir) in run_dirs.iter().enumerate() {
+                training.checkpoint(seed).write_into(&run_dir.checkpoints_dir())?;
+                run_dir.write_status(RunState::Interrupted, step, Some(message.clone()))?;
+            }
+            eprintln!("{message}");
+            Ok(ExitCode::from(128 + signal as u8))
+        }
         Err(error) => {
             let message = error.to_string();
             for run_dir in &run_dirs {
@@ -300,7 +261,7 @@ pub fn run(args: TrainArgs) -> Result<ExitCode> {
             }
             match error {
                 // A run that failed while training, not a bad input: status 1.
-                TrainError::NonFinite { .. } | TrainError::Io(_) => {
+                TrainError::NonFinite { .. } | TrainError::Diverged { .. } | TrainError::Io(_) => {
                     eprintln!("error: {message}");
                     Ok(ExitCode::FAILURE)
                 }
@@ -310,41 +271,151 @@ pub fn run(args: TrainArgs) -> Result<ExitCode> {
     }
 }
 
+/// The run directories this process holds the locks of, and which of them it made.
+#[derive(Default)]
+struct Claimed {
+    locks: Vec<pigoal_experiment::run_dir::RunLock>,
+    made: Vec<PathBuf>,
+}
+
+impl Claimed {
+    /// Locks every run directory (making those that do not exist), or says who holds one.
+    fn claim(&mut self, runs: &[(RunConfig, RunDir)]) -> Result<()> {
+        for (_, run_dir) in runs {
+            if !run_dir.path().exists() {
+                self.made.push(run_dir.path().to_path_buf());
+            }
+            self.locks.push(run_dir.lock()?);
+        }
+        Ok(())
+    }
+
+    /// Undoes a start that failed before writing anything: the directories made for it go
+    /// (they hold only their lock file), so the corrected command starts cleanly.
+    fn abandon(self) {
+        drop(self.locks);
+        for dir in &self.made {
+            let _ = fs::remove_file(RunDir::new(dir).lock_path());
+            let _ = fs::remove_dir(dir);
+        }
+    }
+}
+
+/// Checks every run directory against the request, builds the training (afresh, pre-training
+/// ψ where asked, or from the runs' checkpoints), and only then writes the runs' files: a
+/// start that fails on any input leaves nothing behind. `None` when every run is finished.
+fn start(args: &TrainArgs, runs: &[(RunConfig, RunDir)]) -> Result<Option<(Training, Arc<GoalMdp>)>> {
+    let mut starts = Vec::new();
+    for (config, run_dir) in runs {
+        starts.push(check(run_dir, config, args.resume)?);
+    }
+    if starts.iter().all(Option::is_none) {
+        return Ok(None);
+    }
+    let configs: Vec<RunConfig> = runs.iter().map(|(config, _)| config.clone()).collect();
+    let world = Arc::new(configs[0].env.build()?);
+    let device = args.device.device();
+    if starts.iter().all(|s| matches!(s, Some(Resume::Fresh))) {
+        let mut training = Training::group(world.clone(), configs, device)?;
+        let summary = training.pretrain()?;
+        for (config, run_dir) in runs {
+            write_fresh(run_dir, config)?;
+        }
+        if let Some(summary) = summary {
+            let losses = |l: &[(String, f32)]| {
+                l.iter().map(|(n, v)| format!("{n} {v:.4}")).collect::<Vec<_>>().join(" ")
+            };
+            println!(
+                "pre-trained ψ for {} steps on {} environment steps of trajectories ({}), not counted in the run's steps: {} → {}",
+                summary.steps,
+                summary.data_env_steps,
+                summary.data_policy,
+                losses(&summary.first_losses),
+                losses(&summary.last_losses)
+            );
+            let path = runs[0].1.path().join("pretrain.json");
+            write_atomically(&path, serde_json::to_string_pretty(&summary)?.as_bytes())?;
+        }
+        return Ok(Some((training, world)));
+    }
+    let mut checkpoints = Vec::new();
+    for (start, (_, run_dir)) in starts.into_iter().zip(runs) {
+        match start {
+            Some(Resume::FromCheckpoint(checkpoint)) => checkpoints.push(*checkpoint),
+            _ => bail!(
+                "{} is {}, beside runs that resume from a checkpoint: resume the runs of this group one by one (--seed)",
+                run_dir.path().display(),
+                if start.is_none() { "finished" } else { "not started" }
+            ),
+        }
+    }
+    let steps: Vec<usize> = checkpoints.iter().map(|c| c.env_steps).collect();
+    for ((config, run_dir), &step) in runs.iter().zip(&steps) {
+        run_dir
+            .check_files_until(step, &config.schedule.rows(config.steps, config.agent.num_envs))
+            .map_err(anyhow::Error::msg)?;
+    }
+    let training = Training::resume_group(world.clone(), configs, device, checkpoints)?;
+    for ((_, run_dir), step) in runs.iter().zip(steps) {
+        run_dir.truncate_after(step)?;
+    }
+    Ok(Some((training, world)))
+}
+
 /// How a run starts: afresh, or from a checkpoint.
 enum Resume {
     Fresh,
     FromCheckpoint(Box<Checkpoint>),
 }
 
-/// Checks the run directory against the request and prepares its files; `None` for a
-/// finished run asked to resume. Nothing already written is lost on a refusal.
-fn prepare(run_dir: &RunDir, config: &RunConfig, resume: bool) -> Result<Option<Resume>> {
+/// Checks the run directory against the request, writing nothing: how the run starts, or
+/// `None` for a finished run asked to resume. A damaged newest checkpoint gives way to the
+/// older one kept, with a warning.
+fn check(run_dir: &RunDir, config: &RunConfig, resume: bool) -> Result<Option<Resume>> {
     let dir = run_dir.path();
-    let exists = run_dir.config_path().exists();
-    if exists && !resume {
+    if !run_dir.config_path().exists() {
+        return Ok(Some(Resume::Fresh));
+    }
+    if !resume {
         bail!("{} holds a run already: add --resume to continue it, or choose another --out", dir.display());
     }
-    if exists {
-        let saved = run_dir.read_config()?;
-        if let Some(difference) = saved.first_difference(config) {
-            bail!(
-                "{} belongs to a different config: its {difference} here (accepted: the run's own config, or another --out)",
-                dir.display(),
-            );
-        }
-        if run_dir.read_status().is_some_and(|s| s.state == RunState::Finished) {
-            return Ok(None);
-        }
-        if let Some(path) = Checkpoint::latest(&run_dir.checkpoints_dir())? {
-            let checkpoint = Checkpoint::read(&path)?;
-            if !checkpoint.is_of(config) {
-                bail!("checkpoint {} belongs to a different config than {}", path.display(), dir.display());
+    let saved = run_dir.read_config()?;
+    if let Some(difference) = saved.first_difference(config) {
+        bail!(
+            "{} belongs to a different config: its {difference} here (accepted: the run's own config, or another --out)",
+            dir.display(),
+        );
+    }
+    if run_dir.read_status().is_some_and(|s| s.state == RunState::Finished) {
+        return Ok(None);
+    }
+    let mut refused = Vec::new();
+    for path in Checkpoint::newest_first(&run_dir.checkpoints_dir())? {
+        match Checkpoint::read(&path) {
+            Ok(checkpoint) if !checkpoint.is_of(config) => {
+                bail!("checkpoint {} belongs to a different config than {}", path.display(), dir.display())
             }
-            run_dir.truncate_after(checkpoint.env_steps)?;
-            return Ok(Some(Resume::FromCheckpoint(Box::new(checkpoint))));
+            Ok(checkpoint) => {
+                for error in &refused {
+                    eprintln!("warning: {error}; resuming from the older {} instead", path.display());
+                }
+                return Ok(Some(Resume::FromCheckpoint(Box::new(checkpoint))));
+            }
+            Err(error) => refused.push(error),
         }
     }
-    fs::create_dir_all(dir).with_context(|| format!("cannot create run directory {}", dir.display()))?;
+    if let Some(error) = refused.first() {
+        bail!(
+            "no checkpoint of {} can be resumed: {error}{} (move the run aside and train afresh)",
+            dir.display(),
+            if refused.len() > 1 { ", and the older one too" } else { "" }
+        );
+    }
+    Ok(Some(Resume::Fresh))
+}
+
+/// The files of a run that starts afresh (its directory exists and is locked).
+fn write_fresh(run_dir: &RunDir, config: &RunConfig) -> Result<()> {
     write_atomically(&run_dir.config_path(), config.to_toml().as_bytes())
         .with_context(|| format!("cannot write {}", run_dir.config_path().display()))?;
     let provenance = Provenance {
@@ -357,7 +428,7 @@ fn prepare(run_dir: &RunDir, config: &RunConfig, resume: bool) -> Result<Option<
     let header = pigoal_experiment::metrics_header(config.method.loss_names()) + "\n";
     write_atomically(&run_dir.metrics_path(), header.as_bytes())?;
     write_atomically(&run_dir.evaluations_path(), b"")?;
-    Ok(Some(Resume::Fresh))
+    Ok(())
 }
 
 /// A bar on a terminal; hidden elsewhere (CI, Slurm), where each metrics row is a plain line.
@@ -382,10 +453,36 @@ struct RunFiles<'a> {
     label: String,
 }
 
+/// SIGINT and SIGTERM, caught so that the run stops between steps with a checkpoint; a
+/// second one ends the process at once, as it would without pigoal's handler.
+struct StopSignals {
+    /// The number of the signal caught; 0 before any.
+    caught: Arc<AtomicUsize>,
+}
+
+impl StopSignals {
+    fn catch() -> Result<Self> {
+        let caught = Arc::new(AtomicUsize::new(0));
+        let once = Arc::new(AtomicBool::new(false));
+        for signal in [SIGINT, SIGTERM] {
+            // Registered first, so it sees `once` as it was before this signal set it.
+            signal_hook::flag::register_conditional_default(signal, once.clone())?;
+            signal_hook::flag::register(signal, once.clone())?;
+            signal_hook::flag::register_usize(signal, caught.clone(), signal as usize)?;
+        }
+        Ok(Self { caught })
+    }
+
+    fn caught(&self) -> i32 {
+        self.caught.load(Ordering::SeqCst) as i32
+    }
+}
+
 /// Writes each run's files as training reports, with one progress bar for the group.
 struct RunObserver<'a> {
     runs: Vec<RunFiles<'a>>,
     progress: ProgressBar,
+    stop: &'a StopSignals,
 }
 
 impl Observer for RunObserver<'_> {
@@ -431,5 +528,9 @@ impl Observer for RunObserver<'_> {
 
     fn progress(&mut self, env_steps: usize) {
         self.progress.set_position(env_steps as u64);
+    }
+
+    fn stop_requested(&self) -> bool {
+        self.stop.caught() != 0
     }
 }

@@ -29,8 +29,8 @@ pub struct GoalsArgs {
     /// The checkpoint [default: the run's newest].
     #[arg(long, value_name = "FILE.safetensors")]
     checkpoint: Option<PathBuf>,
-    /// Samples of each goal's Gaussian to draw.
-    #[arg(long, default_value_t = 6)]
+    /// Samples of each goal's Gaussian to draw (at most 1000).
+    #[arg(long, default_value_t = 6, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=1000))]
     samples: usize,
     /// Colour groups of goals with close goal states.
     #[arg(long, default_value_t = 6)]

@@ -8,14 +8,14 @@ fn pigoal(args: &[&str], dir: &std::path::Path) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_pigoal")).args(args).current_dir(dir).output().expect("pigoal runs")
 }
 
-const SWEEP: [&str; 21] = [
+const SWEEP: [&str; 23] = [
     "sweep",
     "--methods",
     "dqn",
     "--seeds",
     "0..2",
     "--grid",
-    "learning_rate=0.001,1e30",
+    "learning_rate=0.001,1",
     "--steps",
     "400",
     "--set",
@@ -30,6 +30,8 @@ const SWEEP: [&str; 21] = [
     "sweep",
     "--set",
     "max_steps=12",
+    "--set",
+    "max_grad_norm=1000000",
 ];
 
 #[test]
@@ -37,16 +39,17 @@ fn a_sweep_isolates_failures_and_skips_finished_runs_when_run_again() {
     let dir = tempfile::tempdir().unwrap();
     let output = pigoal(&SWEEP, dir.path());
     let stdout = String::from_utf8_lossy(&output.stdout);
-    // A learning rate of 1e30 makes the TD loss NaN: those two runs fail, the others finish.
+    // A learning rate of 1 without clipping makes the TD loss diverge: those two runs fail,
+    // the others finish.
     assert_eq!(output.status.code(), Some(1), "{stdout}");
     assert!(stdout.contains("4 runs, 0 finished already, 4 to run, 2 at a time"), "{stdout}");
     assert_eq!(stdout.matches("FAILED").count(), 2, "{stdout}");
-    assert!(stdout.contains("loss td became NaN"), "the failure quotes the run's log: {stdout}");
+    assert!(stdout.contains("training diverged"), "the failure quotes the run's log: {stdout}");
     let runs = dir.path().join("sweep/runs");
     let good = runs.join("object-manipulation-tiny-dqn-learning_rate=0.001-s1");
     let status = std::fs::read_to_string(good.join("status.json")).unwrap();
     assert!(status.contains("\"finished\""), "{status}");
-    let bad = runs.join("object-manipulation-tiny-dqn-learning_rate=1e30-s0");
+    let bad = runs.join("object-manipulation-tiny-dqn-learning_rate=1-s0");
     assert!(std::fs::read_to_string(bad.join("status.json")).unwrap().contains("\"failed\""));
     let manifest = std::fs::read_to_string(dir.path().join("sweep/manifest.tsv")).unwrap();
     assert_eq!(manifest.lines().count(), 5, "{manifest}");
@@ -56,9 +59,9 @@ fn a_sweep_isolates_failures_and_skips_finished_runs_when_run_again() {
     let table = String::from_utf8_lossy(&status.stdout);
     assert_eq!(status.status.code(), Some(0), "{table}");
     assert!(table.trim_end().ends_with("4 runs: 2 finished, 2 failed"), "{table}");
-    let failed = table.lines().find(|l| l.contains("learning_rate=1e30-s0")).unwrap();
+    let failed = table.lines().find(|l| l.contains("learning_rate=1-s0")).unwrap();
     assert!(failed.contains("failed") && failed.contains("exit 1, at step"), "{failed}");
-    assert!(failed.contains("loss td became NaN"), "{failed}");
+    assert!(failed.contains("training diverged"), "{failed}");
 
     let dry = pigoal(&[&SWEEP[..], &["--dry-run"]].concat(), dir.path());
     let listed = String::from_utf8_lossy(&dry.stdout);

@@ -178,7 +178,7 @@ fn a_run_killed_with_sigkill_and_resumed_writes_the_metrics_of_an_uninterrupted_
 }
 
 #[test]
-fn a_truncated_checkpoint_is_refused_on_resume_and_nothing_is_lost() {
+fn truncated_checkpoints_are_refused_on_resume_and_nothing_is_lost() {
     let dir = tempfile::tempdir().unwrap();
     let args = [
         "train",
@@ -201,19 +201,35 @@ fn a_truncated_checkpoint_is_refused_on_resume_and_nothing_is_lost() {
     ];
     assert!(pigoal(&args, dir.path()).status.success());
     let run = dir.path().join("run");
-    // As if the run had been killed after its last checkpoint, which was then cut short.
+    // As if the run had been killed after its last checkpoint, and then both checkpoints kept
+    // had been cut short.
     std::fs::write(run.join("status.json"), "{}").unwrap();
-    let checkpoint = run.join("checkpoints/step-000000000400.safetensors");
-    let bytes = std::fs::read(&checkpoint).unwrap();
-    std::fs::write(&checkpoint, &bytes[..bytes.len() / 2]).unwrap();
+    let checkpoint = |step: &str| run.join(format!("checkpoints/step-000000000{step}.safetensors"));
+    let bytes = std::fs::read(checkpoint("400")).unwrap();
+    let older = std::fs::read(checkpoint("200")).unwrap();
+    std::fs::write(checkpoint("400"), &bytes[..bytes.len() / 2]).unwrap();
+    std::fs::write(checkpoint("200"), &older[..10]).unwrap();
     let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
     let output = pigoal(&[&args[..], &["--resume"]].concat(), dir.path());
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(2), "{stderr}");
     assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("no checkpoint of run can be resumed"), "{stderr}");
     assert!(stderr.contains("step-000000000400.safetensors: corrupt or truncated"), "{stderr}");
+    assert!(stderr.contains("and the older one too"), "{stderr}");
     assert_eq!(std::fs::read_to_string(run.join("metrics.csv")).unwrap(), metrics);
-    assert_eq!(std::fs::read(&checkpoint).unwrap().len(), bytes.len() / 2);
+    assert_eq!(std::fs::read(checkpoint("400")).unwrap().len(), bytes.len() / 2);
+
+    // With the older one whole again, the run resumes from it and says why.
+    std::fs::write(checkpoint("200"), &older).unwrap();
+    let output = pigoal(&[&args[..], &["--resume"]].concat(), dir.path());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("resuming from the older run/checkpoints/step-000000000200.safetensors"),
+        "{stderr}"
+    );
+    assert_eq!(std::fs::read_to_string(run.join("metrics.csv")).unwrap().lines().count(), 3);
 }
 
 #[test]
@@ -226,8 +242,12 @@ fn bad_train_input_gets_one_line_and_status_2() {
         (vec!["train", "--steps", "0"], "steps = 0 cannot work"),
         (vec!["train", "--config", "missing.toml"], "cannot read config missing.toml"),
         (vec!["train", "--device", "tpu"], "accepted: flex"),
-        (vec!["train", "--seeds", "3..3"], "--seeds \"3..3\" names no seed or one seed twice"),
-        (vec!["train", "--seeds", "1,x"], "is not a range A..B or a list of seeds (accepted: e.g. 0..10"),
+        (vec!["train", "--seeds", "3..3"], "--seeds '3..3' cannot be read (accepted: 0..10"),
+        (vec!["train", "--seeds", "1,1"], "--seeds '1,1' names seed 1 twice"),
+        (
+            vec!["train", "--seeds", "1,x"],
+            "--seeds '1,x' cannot be read (accepted: 0..10, 0..=9, 3, or 1,4,9)",
+        ),
         (vec!["train", "--seeds", "1,2", "--seed", "3"], "cannot be used with"),
     ] {
         let output = pigoal(&args, dir.path());

@@ -85,23 +85,37 @@ pub fn load(sweep: &SweepDir, metric: Metric) -> Result<Vec<RunResult>, String> 
         .map(|run| {
             let run_dir = sweep.run_dir(&run);
             let progress = sweep.progress(&run);
-            let curve = match std::fs::read_to_string(run_dir.metrics_path()) {
-                Ok(text) => {
-                    let table = MetricsTable::parse(&text)
-                        .map_err(|e| format!("{}: {e}", run_dir.metrics_path().display()))?;
-                    let steps = table.column("env_steps").unwrap_or_default();
-                    let values = table.column(metric.column()).unwrap_or_default();
-                    steps
-                        .iter()
-                        .zip(values)
-                        .filter_map(|(step, value)| Some((step.as_ref()?.round() as usize, value?)))
-                        .collect()
-                }
-                Err(_) => Vec::new(),
+            let path = run_dir.metrics_path();
+            let curve = match std::fs::read_to_string(&path) {
+                Ok(text) => curve(&text, metric).map_err(|e| format!("{}: {e}", path.display()))?,
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+                Err(e) => return Err(format!("{}: cannot be read ({e})", path.display())),
             };
             Ok(RunResult { run, progress, curve })
         })
         .collect()
+}
+
+/// The (step, success rate) rows of a metrics file that have `metric`: a file that does not
+/// parse, lacks the columns, or holds a rate outside [0, 1] is refused, naming the row.
+fn curve(text: &str, metric: Metric) -> Result<Vec<(usize, f64)>, String> {
+    let table = MetricsTable::parse(text)?;
+    let column = |name: &str| table.column(name).ok_or_else(|| format!("no column {name}"));
+    let (steps, values) = (column("env_steps")?, column(metric.column())?);
+    let mut curve = Vec::new();
+    for (row, (step, value)) in steps.into_iter().zip(values).enumerate() {
+        let line = row + 2;
+        let step = step.filter(|s| s.is_finite() && *s >= 0.0 && s.fract() == 0.0);
+        let step = step.ok_or_else(|| format!("line {line}: env_steps is not a step"))?;
+        match value {
+            Some(rate) if (0.0..=1.0).contains(&rate) => curve.push((step as usize, rate)),
+            Some(rate) => {
+                return Err(format!("line {line}: {} = {rate} is not a rate in [0, 1]", metric.column()));
+            }
+            None => {}
+        }
+    }
+    Ok(curve)
 }
 
 /// The distinct values of `key` over `results`, in first-seen order.
@@ -114,4 +128,28 @@ pub fn distinct<T: PartialEq + Clone>(results: &[RunResult], key: impl Fn(&RunRe
         }
     }
     seen
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const HEADER: &str = "env_steps,episodes,train_success_rate,eval_success_rate,held_out_success_rate,epsilon,q_mean,sps,losses/td";
+
+    #[test]
+    fn a_curve_reads_its_rates_and_refuses_a_damaged_file_naming_the_row() {
+        let good =
+            format!("{HEADER}\n1000,5,0.2,,,0.5,0.1,900.0,NaN\n2000,9,0.4,0.25,,0.05,0.2,880.0,0.01\n");
+        assert_eq!(curve(&good, Metric::Eval).unwrap(), [(2000, 0.25)]);
+        assert_eq!(curve(&good, Metric::Train).unwrap(), [(1000, 0.2), (2000, 0.4)]);
+        let rate = |value: &str| format!("{HEADER}\n1000,5,0.2,{value},,0.5,0.1,900.0,0.1\n");
+        for bad in ["7.5", "NaN", "-0.1"] {
+            let error = curve(&rate(bad), Metric::Eval).unwrap_err();
+            assert!(error.starts_with("line 2: eval_success_rate = "), "{bad}: {error}");
+            assert!(error.ends_with("is not a rate in [0, 1]"), "{bad}: {error}");
+        }
+        assert!(curve("\u{1}\u{2}garbage", Metric::Eval).is_err());
+        assert!(curve(&format!("{HEADER}\n1000,5\n"), Metric::Eval).unwrap_err().contains("line 2"));
+        assert_eq!(curve("env_steps\n1000\n", Metric::Eval).unwrap_err(), "no column eval_success_rate");
+    }
 }

@@ -192,6 +192,14 @@ impl ApartmentConfig {
             return Ok(PRODUCTS[..self.objects].to_vec());
         }
         let names = read_lines(&self.goal_texts)?;
+        let mut seen = std::collections::BTreeSet::new();
+        if let Some(twice) = names.iter().find(|name| !seen.insert(name.as_str())) {
+            return Err(ConfigError::invalid(
+                "goal_texts",
+                &self.goal_texts,
+                format!("it names '{twice}' twice (accepted: distinct product names, one per line)"),
+            ));
+        }
         if names.len() < self.objects {
             return Err(ConfigError::invalid(
                 "goal_texts",
