@@ -190,11 +190,19 @@ mod tests {
         let bad = |config: AgentConfig| config.validate().unwrap_err();
         assert_eq!(
             bad(AgentConfig { batch_size: 1, ..Default::default() }),
-            "batch_size = 1 cannot work: accepted 2 or more"
+            "batch_size = 1 cannot work: accepted 2 to 65536"
         );
         assert_eq!(
             bad(AgentConfig { learning_rate: 0.0, ..Default::default() }),
-            "learning_rate = 0 cannot work: accepted more than 0"
+            "learning_rate = 0 cannot work: accepted more than 0, up to 1"
+        );
+        assert_eq!(
+            bad(AgentConfig { learning_rate: f64::INFINITY, ..Default::default() }),
+            "learning_rate = inf cannot work: accepted more than 0, up to 1"
+        );
+        assert_eq!(
+            bad(AgentConfig { adam_epsilon: 1e-20, ..Default::default() }),
+            format!("adam_epsilon = {:e} cannot work: accepted 1e-12 to 1", 1e-20_f32 as f64)
         );
         assert!(bad(AgentConfig { gamma: 1.5, ..Default::default() }).starts_with("gamma = 1.5"));
         assert!(bad(AgentConfig { beta: -1.0, ..Default::default() }).starts_with("beta = -1"));

@@ -452,6 +452,31 @@ mod tests {
     }
 
     #[test]
+    fn a_memory_that_decodes_but_is_inconsistent_is_refused_before_it_is_sampled() {
+        let fresh = TrajectoryReplay::new(1, GoalForm::Vector { dim: 1 }, 2, 7, 16);
+        let roomy = TrajectoryReplay::new(1, GoalForm::Vector { dim: 1 }, 2, 1000, 16);
+        assert_eq!(filled(1000).check_against(&roomy), Ok(()));
+        assert!(filled(7).check_against(&fresh).is_ok(), "a wrapped ring is consistent");
+        let mut link = filled(7);
+        link.slots[2].next = 500;
+        assert_eq!(
+            link.check_against(&fresh).unwrap_err(),
+            "its replay memory is inconsistent (a frame's link)"
+        );
+        let mut frames = filled(7);
+        frames.frames.pop();
+        assert!(frames.check_against(&fresh).unwrap_err().contains("(frames)"));
+        let mut cursor = filled(7);
+        cursor.cursors[0] = Some(Cursor { slot: 99, stamp: 0, episode: 0 });
+        assert!(cursor.check_against(&fresh).unwrap_err().contains("a running trajectory"));
+        let mut buffer = filled(7);
+        buffer.goal_state_buffer.written = 50;
+        assert_eq!(buffer.check_against(&fresh).unwrap_err(), "its goal-state buffer is inconsistent");
+        let other = TrajectoryReplay::new(1, GoalForm::Vector { dim: 1 }, 2, 8, 16);
+        assert!(filled(7).check_against(&other).unwrap_err().contains("other sizes"));
+    }
+
+    #[test]
     fn overwritten_frames_are_never_sampled_as_next_states() {
         // 7 frames of ring for 27 written: most links are stale.
         let replay = filled(7);

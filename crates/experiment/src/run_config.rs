@@ -105,6 +105,14 @@ pub const MAX_STEPS: usize = 1_000_000_000;
 /// The most evaluation episodes per evaluation: each runs at every evaluation.
 pub const MAX_EVAL_EPISODES: usize = 100_000;
 
+/// This machine's physical memory, where it can be read (Linux).
+fn physical_memory() -> Option<usize> {
+    let meminfo = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = meminfo.lines().find(|l| l.starts_with("MemTotal:"))?;
+    let kib: usize = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
 impl Schedule {
     /// The steps at which a run of `steps` steps over `num_envs` environments writes a
     /// metrics row, each with whether an evaluation runs there: a row at the first step past
@@ -286,6 +294,20 @@ impl RunConfig {
                 return Err(RunConfigError(format!("{key} = {value} is too large (accepted 1 to {most})")));
             }
         }
+        let needed = self.replay_bytes();
+        if let Some(total) = physical_memory()
+            && 2 * needed > total
+        {
+            let gib = |bytes: usize| bytes as f64 / (1u64 << 30) as f64;
+            let per_frame = needed / self.agent.replay_capacity.min(self.steps + num_envs).max(1);
+            return Err(RunConfigError(format!(
+                "agent.replay_capacity = {} needs about {:.1} GiB for the replay memory and as much again to checkpoint it, more than this machine's {:.1} GiB (accepted here: at most about {} frames)",
+                self.agent.replay_capacity,
+                gib(needed),
+                gib(total),
+                total / 2 / per_frame.max(1)
+            )));
+        }
         if !(0.0..=1.0).contains(&self.schedule.eval_epsilon) {
             return Err(RunConfigError(format!(
                 "schedule.eval_epsilon = {} cannot work (accepted 0 to 1)",
@@ -304,6 +326,23 @@ impl RunConfig {
             }
         }
         Ok(())
+    }
+
+    /// About how many bytes the replay memory reaches: the frames the run can store (its
+    /// capacity, or all its steps if fewer) with their links, an episode's goal per two frames,
+    /// and the goal-state pairs.
+    pub fn replay_bytes(&self) -> usize {
+        let spec = self.env.spec();
+        let goal = match spec.goal {
+            pigoal_envs::GoalForm::Image(shape) => shape.len(),
+            pigoal_envs::GoalForm::Vector { dim } => 4 * dim,
+        };
+        let frames = self.agent.replay_capacity.min(self.steps + self.agent.num_envs);
+        let pairs = self.agent.goal_state_capacity.min(self.steps);
+        let frame = spec.observation.len() + 32;
+        frames
+            .saturating_mul(frame + goal / 2)
+            .saturating_add(pairs.saturating_mul(spec.observation.len() + goal))
     }
 
     /// The resolved configuration as the TOML of a run's `config.toml`.

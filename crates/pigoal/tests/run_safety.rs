@@ -367,6 +367,10 @@ fn values_that_cannot_work_are_refused_at_parse_time_naming_the_range() {
         ),
         (vec!["viz", "goals", "--run", "r", "--samples", "100000000"], "100000000"),
         (vec!["sweep", "status"], "missing <DIR>"),
+        (
+            vec!["train", "--set", "replay_capacity=90000000", "--steps", "100000000"],
+            "agent.replay_capacity = 90000000 needs about",
+        ),
     ] {
         let output = pigoal(&args, dir.path());
         assert_refused(&output, expected);

@@ -67,6 +67,9 @@ fn a_sweep_isolates_failures_and_skips_finished_runs_when_run_again() {
     let listed = String::from_utf8_lossy(&dry.stdout);
     assert_eq!(listed.matches("skip (finished)").count(), 2, "{listed}");
     assert_eq!(listed.matches("resume").count(), 2, "{listed}");
+    // The estimate comes from the speeds this sweep's own runs measured.
+    assert!(listed.contains("estimate: ") && listed.contains("speeds from 4 runs measured here"), "{listed}");
+    assert!(!listed.contains("no measured speed"), "{listed}");
 
     let log = std::fs::read_to_string(good.join("train.log")).unwrap();
     let again = pigoal(&SWEEP, dir.path());
