@@ -493,9 +493,16 @@ impl Observer for RunObserver<'_> {
         evaluations: &[(GoalPool, Evaluation)],
     ) -> std::io::Result<()> {
         let run = &mut self.runs[seed];
-        run.metrics.write(row)?;
+        let naming = |path: PathBuf| {
+            move |e: std::io::Error| {
+                std::io::Error::new(e.kind(), format!("cannot write {}: {e}", path.display()))
+            }
+        };
+        run.metrics.write(row).map_err(naming(run.run_dir.metrics_path()))?;
         for (pool, evaluation) in evaluations {
-            run.run_dir.append_evaluation(&EvaluationRecord::new(row.env_steps, *pool, evaluation))?;
+            run.run_dir
+                .append_evaluation(&EvaluationRecord::new(row.env_steps, *pool, evaluation))
+                .map_err(naming(run.run_dir.evaluations_path()))?;
         }
         let rate = |label: &str, r: Option<f64>| r.map_or(String::new(), |r| format!(" {label} {r:.3}"));
         let losses: Vec<String> = row.losses.iter().map(|(n, v)| format!("{n} {v:.4}")).collect();
