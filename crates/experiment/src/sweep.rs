@@ -124,7 +124,8 @@ pub fn standing(status: Option<&Status>, slurm: SlurmView) -> Standing {
             Standing::Failed(format!("{code}at step {env_steps}: {why}{slurm_said}"))
         }
         Some(Status { state: RunState::Interrupted, error, .. }) => {
-            let why = error.as_deref().unwrap_or("interrupted");
+            // "interrupted at step N by SIGTERM", without the status's advice to resume.
+            let why = error.as_deref().and_then(|e| e.split(';').next()).unwrap_or("interrupted");
             Standing::Failed(format!("{why}; it resumes from its checkpoint{slurm_said}"))
         }
         Some(Status { env_steps, .. }) => match slurm {

@@ -3,46 +3,16 @@
 //! starts, signals, and a run killed at random moments many times.
 
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-fn pigoal(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pigoal")).args(args).current_dir(dir).output().expect("pigoal runs")
-}
+mod common;
 
-/// A short DQN run on small images: a few seconds, with checkpoints every 800 steps.
+use common::{metrics_without_sps, pigoal, short_dqn_run, spawn};
+
+/// The short run of [`short_dqn_run`], with a checkpoint every 800 steps.
 fn train_args(out: &str, steps: &str) -> Vec<String> {
-    train_args_checkpointing(out, steps, "800")
-}
-
-fn train_args_checkpointing(out: &str, steps: &str, checkpoint_interval: &str) -> Vec<String> {
-    [
-        "train",
-        "--method",
-        "dqn",
-        "--steps",
-        steps,
-        "--log-interval",
-        "400",
-        "--checkpoint-interval",
-        checkpoint_interval,
-        "--eval-interval",
-        "800",
-        "--eval-episodes",
-        "8",
-        "--out",
-        out,
-        "--set",
-        "learning_starts=200",
-        "--set",
-        "max_steps=12",
-        "--set",
-        "image_height=36",
-        "--set",
-        "image_width=36",
-    ]
-    .map(str::to_string)
-    .to_vec()
+    short_dqn_run(out, steps, "800")
 }
 
 fn run(args: &[String], dir: &Path) -> Output {
@@ -51,18 +21,6 @@ fn run(args: &[String], dir: &Path) -> Output {
 
 fn with(args: &[String], more: &[&str]) -> Vec<String> {
     [args, &more.iter().map(|s| s.to_string()).collect::<Vec<_>>()].concat()
-}
-
-/// Every column of metrics.csv but SPS (the 8th): what an interruption must not change.
-fn metrics_without_sps(run: &Path) -> Vec<String> {
-    let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
-    metrics
-        .lines()
-        .map(|line| {
-            let columns: Vec<&str> = line.split(',').collect();
-            [&columns[..7], &columns[8..]].concat().join(",")
-        })
-        .collect()
 }
 
 fn stderr(output: &Output) -> String {
@@ -77,6 +35,13 @@ fn assert_refused(output: &Output, expected: &str) {
     assert!(stderr.contains(expected), "'{stderr}' lacks '{expected}'");
 }
 
+/// Kills `child` with SIGKILL once `path` exists.
+fn kill_once_written(mut child: Child, path: &Path) {
+    wait_for(path);
+    child.kill().unwrap();
+    child.wait().unwrap();
+}
+
 fn wait_for(path: &Path) {
     let started = Instant::now();
     while !path.exists() {
@@ -89,12 +54,7 @@ fn wait_for(path: &Path) {
 fn a_second_writer_is_refused_naming_the_holder_and_a_sweep_refuses_duplicates() {
     let dir = tempfile::tempdir().unwrap();
     let args = train_args("run", "40000");
-    let mut first = Command::new(env!("CARGO_BIN_EXE_pigoal"))
-        .args(&args)
-        .current_dir(dir.path())
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut first = spawn(&args, dir.path());
     wait_for(&dir.path().join("run/metrics.csv"));
     let second = run(&with(&args, &["--resume"]), dir.path());
     assert_refused(&second, &format!("run is being written by pigoal pid {} on ", first.id()));
@@ -122,16 +82,8 @@ fn a_damaged_newest_checkpoint_gives_way_to_the_older_and_the_run_ends_as_if_unt
     assert!(whole.status.success(), "{}", stderr(&whole));
     // A run stopped after its checkpoint at 1600, whose newest checkpoint then had a bit flipped.
     let args = train_args("damaged", "2400");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_pigoal"))
-        .args(&args)
-        .current_dir(dir.path())
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
     let newest = dir.path().join("damaged/checkpoints/step-000000001600.safetensors");
-    wait_for(&newest);
-    child.kill().unwrap();
-    child.wait().unwrap();
+    kill_once_written(spawn(&args, dir.path()), &newest);
     let mut bytes = std::fs::read(&newest).unwrap();
     let middle = bytes.len() / 2;
     bytes[middle] ^= 0x10;
@@ -158,15 +110,10 @@ fn resume_checks_the_result_files_repairs_a_cut_off_row_and_refuses_missing_ones
     assert!(whole.status.success(), "{}", stderr(&whole));
     // Stopped after the checkpoint at 800, in the middle of writing a later row.
     let args = train_args("run", "1600");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_pigoal"))
-        .args(&args)
-        .current_dir(dir.path())
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
-    wait_for(&dir.path().join("run/checkpoints/step-000000000800.safetensors"));
-    child.kill().unwrap();
-    child.wait().unwrap();
+    kill_once_written(
+        spawn(&args, dir.path()),
+        &dir.path().join("run/checkpoints/step-000000000800.safetensors"),
+    );
     let run_dir = dir.path().join("run");
     let metrics = std::fs::read_to_string(run_dir.join("metrics.csv")).unwrap();
     let rows: Vec<&str> = metrics.lines().take(3).collect(); // the header, 400 and 800
@@ -298,18 +245,12 @@ fn a_run_killed_at_random_moments_many_times_ends_with_the_uninterrupted_metrics
     let whole = run(&train_args("whole", steps), dir.path());
     assert!(whole.status.success(), "{}", stderr(&whole));
     // A checkpoint at every row, so that kills land inside checkpoint writes too.
-    let mut args = train_args_checkpointing("killed", steps, "400");
+    let mut args = short_dqn_run("killed", steps, "400");
     args.push("--resume".into());
     let mut state = 0x9E37_79B9_u64;
     let mut kills = 0;
     for _ in 0..40 {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_pigoal"))
-            .args(&args)
-            .current_dir(dir.path())
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
+        let mut child = spawn(&args, dir.path());
         state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         let wait = Duration::from_millis(50 + (state >> 33) % 900);
         let started = Instant::now();

@@ -106,7 +106,7 @@ fn a_sweep_runs_as_a_job_array_and_a_failed_task_is_resubmitted_alone() {
     let dir = tempfile::tempdir().unwrap();
     // Held, so that one run's config can be broken before any task starts.
     let args =
-        [sweep_args("array", "0..4", "300"), vec!["--max-parallel", "4", "--sbatch-arg=--hold"]].concat();
+        [sweep_args("array", "0..4", "304"), vec!["--max-parallel", "4", "--sbatch-arg=--hold"]].concat();
     let job = submitted(&pigoal(&args, dir.path()));
     let script = std::fs::read_to_string(dir.path().join("array/sweep.sbatch")).unwrap();
     assert!(script.contains("#SBATCH --array=0-3%4\n") && script.contains("#SBATCH --hold\n"), "{script}");
@@ -115,7 +115,7 @@ fn a_sweep_runs_as_a_job_array_and_a_failed_task_is_resubmitted_alone() {
 
     let broken = dir.path().join("array/runs/object-manipulation-tiny-dqn-s2/config.toml");
     let config = std::fs::read_to_string(&broken).unwrap();
-    std::fs::write(&broken, config.replace("steps = 300", "steps = \"many\"")).unwrap();
+    std::fs::write(&broken, config.replace("steps = 304", "steps = \"many\"")).unwrap();
     slurm("scontrol", &["release", &job]);
     let table = status_after(&job, dir.path(), "array");
     assert!(table.contains("4 runs: 3 finished, 1 failed"), "{table}");
@@ -165,7 +165,9 @@ fn a_task_cancelled_mid_run_resumes_from_its_checkpoint_when_resubmitted() {
     slurm("scancel", &[&job]);
     let table = status_after(&job, dir.path(), "killed");
     let stopped = line_of(&table, "dqn-s0");
-    assert!(stopped.contains("failed") && stopped.contains("stopped at step"), "{table}");
+    // Slurm's SIGTERM: the run wrote a checkpoint and said so before it ended.
+    assert!(stopped.contains("failed") && stopped.contains("interrupted at step"), "{table}");
+    assert!(stopped.contains("by SIGTERM; it resumes from its checkpoint"), "{stopped}");
     assert!(stopped.contains("Slurm: CANCELLED"), "{stopped}");
 
     let retry = submitted(&pigoal(

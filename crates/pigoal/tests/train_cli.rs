@@ -1,12 +1,11 @@
 //! `pigoal train`, run as a user runs it: a short run writes its run directory; a run killed
 //! with SIGKILL and resumed writes the same metrics as one never interrupted.
 
-use std::path::Path;
 use std::process::Command;
 
-fn pigoal(args: &[&str], dir: &std::path::Path) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_pigoal")).args(args).current_dir(dir).output().expect("pigoal runs")
-}
+mod common;
+
+use common::{metrics_without_sps, pigoal, short_dqn_run};
 
 #[test]
 fn a_short_run_writes_its_resolved_config_and_one_metrics_row_per_interval() {
@@ -103,50 +102,11 @@ fn a_short_run_writes_its_resolved_config_and_one_metrics_row_per_interval() {
     assert_eq!(std::fs::read_to_string(run.join("metrics.csv")).unwrap(), metrics);
 }
 
-/// Every column of metrics.csv but SPS (the 8th).
-fn metrics_without_sps(run: &Path) -> Vec<String> {
-    let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
-    metrics
-        .lines()
-        .map(|line| {
-            let columns: Vec<&str> = line.split(',').collect();
-            [&columns[..7], &columns[8..]].concat().join(",")
-        })
-        .collect()
-}
-
 #[test]
 fn a_run_killed_with_sigkill_and_resumed_writes_the_metrics_of_an_uninterrupted_run() {
     let dir = tempfile::tempdir().unwrap();
-    let args = |out: &str| {
-        [
-            "train",
-            "--method",
-            "dqn",
-            "--steps",
-            "3200",
-            "--log-interval",
-            "400",
-            "--checkpoint-interval",
-            "800",
-            "--eval-interval",
-            "800",
-            "--eval-episodes",
-            "8",
-            "--out",
-            out,
-            "--set",
-            "learning_starts=200",
-            "--set",
-            "max_steps=12",
-            "--set",
-            "image_height=36",
-            "--set",
-            "image_width=36",
-        ]
-        .map(str::to_string)
-    };
-    let whole = pigoal(&args("whole").each_ref().map(String::as_str), dir.path());
+    let args = |out: &str| short_dqn_run(out, "3200", "800");
+    let whole = pigoal(&args("whole").iter().map(String::as_str).collect::<Vec<_>>(), dir.path());
     assert!(whole.status.success(), "{}", String::from_utf8_lossy(&whole.stderr));
 
     let mut child = Command::new(env!("CARGO_BIN_EXE_pigoal"))

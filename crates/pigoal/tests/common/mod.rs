@@ -1,0 +1,66 @@
+//! What the command-line tests share: running pigoal, a short DQN run, and the metrics that
+//! an interruption must leave as they are.
+
+#![allow(dead_code)] // each test file uses its own part
+
+use std::path::Path;
+use std::process::{Child, Command, Output, Stdio};
+
+pub fn pigoal(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pigoal")).args(args).current_dir(dir).output().expect("pigoal runs")
+}
+
+/// `pigoal ARGS` in `dir`, left running, its output discarded.
+pub fn spawn(args: &[String], dir: &Path) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_pigoal"))
+        .args(args)
+        .current_dir(dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("pigoal starts")
+}
+
+/// A short DQN run on 36×36 images: rows every 400 steps, evaluations every 800, a
+/// checkpoint every `checkpoint_interval`; a few seconds.
+pub fn short_dqn_run(out: &str, steps: &str, checkpoint_interval: &str) -> Vec<String> {
+    [
+        "train",
+        "--method",
+        "dqn",
+        "--steps",
+        steps,
+        "--log-interval",
+        "400",
+        "--checkpoint-interval",
+        checkpoint_interval,
+        "--eval-interval",
+        "800",
+        "--eval-episodes",
+        "8",
+        "--out",
+        out,
+        "--set",
+        "learning_starts=200",
+        "--set",
+        "max_steps=12",
+        "--set",
+        "image_height=36",
+        "--set",
+        "image_width=36",
+    ]
+    .map(str::to_string)
+    .to_vec()
+}
+
+/// Every column of metrics.csv but SPS (the 8th): what an interruption must not change.
+pub fn metrics_without_sps(run: &Path) -> Vec<String> {
+    let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    metrics
+        .lines()
+        .map(|line| {
+            let columns: Vec<&str> = line.split(',').collect();
+            [&columns[..7], &columns[8..]].concat().join(",")
+        })
+        .collect()
+}
