@@ -409,25 +409,24 @@ impl MeasuredSpeeds {
     /// Adds what every run directory under `dir` (itself included, two levels down at most:
     /// a run, a sweep's `runs/` or a sweep) has measured; returns how many runs added speeds.
     pub fn add_runs_under(&mut self, dir: &Path) -> usize {
-        let run_dir = RunDir::new(dir);
-        if let (Ok(config), Some((steps, seconds))) = (run_dir.read_config(), run_dir.measured_speed()) {
-            self.add(config.env.name(), &config.preset, config.method.name(), steps, seconds);
+        if self.add_run(&RunDir::new(dir)) {
             return 1;
         }
-        let mut found = 0;
-        for depth_one in [dir.to_path_buf(), dir.join("runs")] {
-            let Ok(entries) = fs::read_dir(&depth_one) else { continue };
-            for entry in entries.flatten() {
-                let run_dir = RunDir::new(entry.path());
-                if let (Ok(config), Some((steps, seconds))) =
-                    (run_dir.read_config(), run_dir.measured_speed())
-                {
-                    self.add(config.env.name(), &config.preset, config.method.name(), steps, seconds);
-                    found += 1;
-                }
-            }
-        }
-        found
+        [dir.to_path_buf(), dir.join("runs")]
+            .iter()
+            .filter_map(|parent| fs::read_dir(parent).ok())
+            .flat_map(|entries| entries.flatten())
+            .filter(|entry| self.add_run(&RunDir::new(entry.path())))
+            .count()
+    }
+
+    /// Adds what `run_dir` has measured, if it is a run that has written metrics.
+    fn add_run(&mut self, run_dir: &RunDir) -> bool {
+        let (Ok(config), Some((steps, seconds))) = (run_dir.read_config(), run_dir.measured_speed()) else {
+            return false;
+        };
+        self.add(config.env.name(), &config.preset, config.method.name(), steps, seconds);
+        true
     }
 
     /// Environment steps per second of `run`'s benchmark, preset and method, where measured.

@@ -259,12 +259,12 @@ impl Training {
             run.episodes = state.episodes;
             run.last_checkpoint = state.last_checkpoint;
             run.interval = Interval::new(run.config.method, training.agent.env_steps());
-            if state.interval.sums.len() != run.interval.sums.len()
+            if state.interval.sums.len() != run.interval.sums.sums.len()
                 || state.last_eval > training.agent.env_steps()
             {
                 return Err(TrainError::Resume("the training state is inconsistent".into()));
             }
-            run.interval.sums_from(state.interval);
+            run.interval.sums = state.interval;
             training.last_eval = state.last_eval;
         }
         training.timings = Clock::new(&training.agent);
@@ -370,7 +370,7 @@ impl Training {
             episodes: run.episodes,
             last_checkpoint: run.last_checkpoint,
             last_eval: self.last_eval,
-            interval: run.interval.sums(),
+            interval: run.interval.sums.clone(),
         };
         Checkpoint {
             env_steps: self.agent.env_steps(),
@@ -408,7 +408,7 @@ impl Training {
                         } else {
                             name.to_string()
                         };
-                        let (value, step) = (*value, step);
+                        let value = *value;
                         return Err(if value.is_finite() {
                             TrainError::Diverged { loss, value, step }
                         } else {
@@ -498,18 +498,16 @@ pub fn load_agent(
     Ok(agent)
 }
 
-/// Sums of the losses over the updates of one logging interval.
+/// One logging interval: its sums, and the clock of its steps per second.
 struct Interval {
     loss_names: &'static [&'static str],
-    sums: Vec<f64>,
-    counts: Vec<usize>,
-    q_sum: f64,
-    updates: usize,
+    sums: IntervalSums,
     started: Instant,
     start_steps: usize,
 }
 
-/// What a checkpoint keeps of a logging interval: its sums, not its clock.
+/// Sums of the losses over the updates of one logging interval: what a checkpoint keeps of
+/// it, so that a checkpoint between rows (a signal's) resumes to the rows it would have written.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 struct IntervalSums {
     sums: Vec<f64>,
@@ -519,42 +517,26 @@ struct IntervalSums {
 }
 
 impl Interval {
-    fn sums(&self) -> IntervalSums {
-        IntervalSums {
-            sums: self.sums.clone(),
-            counts: self.counts.clone(),
-            q_sum: self.q_sum,
-            updates: self.updates,
-        }
-    }
-
-    fn sums_from(&mut self, saved: IntervalSums) {
-        (self.sums, self.counts, self.q_sum, self.updates) =
-            (saved.sums, saved.counts, saved.q_sum, saved.updates);
-    }
-
     fn new(method: Method, start_steps: usize) -> Self {
         let loss_names = method.loss_names();
-        Self {
-            loss_names,
+        let sums = IntervalSums {
             sums: vec![0.0; loss_names.len()],
             counts: vec![0; loss_names.len()],
-            q_sum: 0.0,
-            updates: 0,
-            started: Instant::now(),
-            start_steps,
-        }
+            ..IntervalSums::default()
+        };
+        Self { loss_names, sums, started: Instant::now(), start_steps }
     }
 
     fn add(&mut self, losses: &[(&'static str, f32)], q_mean: f32) {
+        let sums = &mut self.sums;
         for (name, value) in losses {
             if let Some(i) = self.loss_names.iter().position(|n| n == name) {
-                self.sums[i] += *value as f64;
-                self.counts[i] += 1;
+                sums.sums[i] += *value as f64;
+                sums.counts[i] += 1;
             }
         }
-        self.q_sum += q_mean as f64;
-        self.updates += 1;
+        sums.q_sum += q_mean as f64;
+        sums.updates += 1;
     }
 
     fn finish(
@@ -577,9 +559,9 @@ impl Interval {
                 .loss_names
                 .iter()
                 .enumerate()
-                .map(|(i, name)| (*name, self.sums[i] / self.counts[i] as f64))
+                .map(|(i, name)| (*name, self.sums.sums[i] / self.sums.counts[i] as f64))
                 .collect(),
-            q_mean: self.q_sum / self.updates as f64,
+            q_mean: self.sums.q_sum / self.sums.updates as f64,
             sps: (agent.env_steps() - self.start_steps) as f64 / elapsed,
         };
         *self = Self::new(agent.method(), agent.env_steps());
