@@ -20,9 +20,12 @@ use std::process::ExitCode;
 use clap::error::{ContextKind, ContextValue, ErrorKind};
 use clap::{CommandFactory, Parser, Subcommand};
 
+/// `pigoal --version`: the version and the git commit of the build, as provenance.json has them.
+const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (commit ", env!("PIGOAL_GIT_COMMIT"), ")");
+
 /// Sample-efficient goal-conditioned reinforcement learning with PI-Goal.
 #[derive(Parser)]
-#[command(name = "pigoal", version, about)]
+#[command(name = "pigoal", version = VERSION, about)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -9,8 +9,8 @@
 //! agent could not tell some goal states from non-goal states.) Six actions turn the object
 //! by ±1 step about the pitch, yaw and roll axes.
 //!
-//! Each goal is a distinct pose; its input is the object at that pose in the goal's own
-//! scene ([`scene`]). The goal holds exactly at that orientation; starts are uniform over the
+//! Each goal is a pose; its input is the object at that pose in the goal's own scene
+//! ([`scene`]). The goals' poses are distinct unless `images_per_pose` gives each several. The goal holds exactly at that orientation; starts are uniform over the
 //! other orientations.
 
 mod geometry;
@@ -31,6 +31,10 @@ use scene::Scene;
 
 pub const NAME: &str = "object-manipulation";
 
+fn one_image_per_pose() -> usize {
+    1
+}
+
 /// The six actions, in action-index order.
 pub const ACTION_NAMES: [&str; 6] = ["pitch+", "pitch-", "yaw+", "yaw-", "roll+", "roll-"];
 
@@ -44,8 +48,13 @@ pub struct ObjectManipulationConfig {
     pub pitch_steps: usize,
     /// Roll steps around the full circle (K); 1 means no roll.
     pub roll_steps: usize,
-    /// Number of goal poses, all distinct.
+    /// Number of goals: goal images, each in a scene of its own.
     pub goals: usize,
+    /// Goals that show each goal pose: the goals are `goals / images_per_pose` distinct poses,
+    /// goal g showing pose g mod that many, so that several goal inputs share one goal state
+    /// (the paper's explanation of PI-Goal's gains). 1, in every preset: a pose per goal.
+    #[serde(default = "one_image_per_pose")]
+    pub images_per_pose: usize,
     /// How many of the goals are held out: never commanded in training, only in evaluation.
     pub held_out_goals: usize,
     /// Episode length limit T.
@@ -68,6 +77,7 @@ impl ObjectManipulationConfig {
             pitch_steps: 6,
             roll_steps: 12,
             goals: 500,
+            images_per_pose: 1,
             held_out_goals: 0,
             max_steps: 100,
             image_height: 48,
@@ -124,15 +134,19 @@ impl ObjectManipulationConfig {
         check_range("image_width", self.image_width, 8, 512)?;
         check_range("max_steps", self.max_steps, 1, 1_000_000)?;
         let states = self.num_states();
-        if self.goals == 0 || self.goals >= states {
-            return Err(ConfigError::invalid(
-                "goals",
-                self.goals,
+        check_range("images_per_pose", self.images_per_pose, 1, 10_000)?;
+        let per_pose = self.images_per_pose;
+        if self.goals == 0 || !self.goals.is_multiple_of(per_pose) || self.goals / per_pose >= states {
+            let most = (states - 1) * per_pose;
+            let accepted = if per_pose == 1 {
+                format!("accepted 1 to {most} (fewer than the {states} states, so every goal has a start)")
+            } else {
                 format!(
-                    "accepted 1 to {} (fewer than the {states} states, so every goal has a start)",
-                    states - 1
-                ),
-            ));
+                    "accepted multiples of images_per_pose = {per_pose} up to {most} (fewer goal \
+                     poses than the {states} states, so every goal has a start)"
+                )
+            };
+            return Err(ConfigError::invalid("goals", self.goals, accepted));
         }
         if self.held_out_goals >= self.goals {
             return Err(ConfigError::invalid(
@@ -163,8 +177,9 @@ impl ObjectManipulationConfig {
         }
 
         let mut layout_rng = EpisodeRng::seed_from_u64(self.layout_seed);
-        let goal_poses: Vec<usize> =
-            rand::seq::index::sample(&mut layout_rng, poses.count(), self.goals).into_vec();
+        let distinct_poses = self.goals / self.images_per_pose;
+        let drawn = rand::seq::index::sample(&mut layout_rng, poses.count(), distinct_poses).into_vec();
+        let goal_poses: Vec<usize> = (0..self.goals).map(|goal| drawn[goal % distinct_poses]).collect();
         let mut goal_images = vec![0; self.goals * shape.len()];
         for (goal, (&pose, image)) in
             goal_poses.iter().zip(goal_images.chunks_exact_mut(shape.len())).enumerate()
@@ -190,7 +205,9 @@ impl ObjectManipulationConfig {
                 .map(|(goal, &pose)| format!("{} in scene {goal}", poses.label(pose)))
                 .collect(),
             state_labels: (0..poses.count()).map(|s| poses.label(s)).collect(),
-            // The goal poses are in random order already, so the last ones are a random split.
+            // The goal poses are in random order already, so the last ones are a random split
+            // (of goal inputs: with several images per pose, a held-out goal's pose is another
+            // goal's too).
             held_out: (self.goals - self.held_out_goals..self.goals).map(|g| GoalId(g as u32)).collect(),
         };
         Ok(GoalMdp::new(parts).expect("object manipulation builds a well-formed world"))
@@ -317,6 +334,32 @@ mod tests {
     }
 
     #[test]
+    fn several_images_per_pose_share_goal_states_in_scenes_of_their_own() {
+        let one = preset("small").build().unwrap();
+        let world =
+            ObjectManipulationConfig { goals: 96, images_per_pose: 4, ..preset("small") }.build().unwrap();
+        let stats = analysis::goal_states(&world);
+        assert_eq!((world.num_goals(), stats.max, stats.goals_sharing), (96, 1, 96));
+        for goal in world.all_goals() {
+            let pose = GoalId(goal.0 % 24);
+            assert_eq!(
+                world.goal_states(goal),
+                one.goal_states(pose),
+                "goal {goal:?} shows the preset's pose"
+            );
+            if goal.0 >= 24 {
+                assert_ne!(
+                    world.goal_input(goal),
+                    world.goal_input(pose),
+                    "goal {goal:?} has a scene of its own"
+                );
+            } else {
+                assert_eq!(world.goal_input(goal), one.goal_input(goal), "one image per pose is the preset");
+            }
+        }
+    }
+
+    #[test]
     fn the_layout_seed_decides_the_world_and_nothing_else_does() {
         let base = preset("tiny");
         let a = base.build().unwrap();
@@ -365,6 +408,10 @@ mod tests {
         assert_eq!(
             error(ObjectManipulationConfig { goals: 32, ..tiny.clone() }),
             "goals = 32 cannot work: accepted 1 to 31 (fewer than the 32 states, so every goal has a start)"
+        );
+        assert_eq!(
+            error(ObjectManipulationConfig { goals: 30, images_per_pose: 4, ..tiny.clone() }),
+            "goals = 30 cannot work: accepted multiples of images_per_pose = 4 up to 124 (fewer goal poses than the 32 states, so every goal has a start)"
         );
         assert_eq!(
             error(ObjectManipulationConfig { held_out_goals: 8, ..tiny.clone() }),
