@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # Builds the study's pinned pigoal, the commit in study/COMMIT, into study/bin/pigoal: every run
-# of the study comes from this one build (PLAN.md), whatever main has become since. The
-# source is a git worktree under target/; it shares target/ with the main checkout, so only
-# pigoal's own crates compile (a few minutes), not its dependencies.
+# of the study comes from this one build (PLAN.md), whatever main has become since. The source
+# is a git worktree under target/, built into a target folder of its own (target/study; a first
+# build takes as long as a cold build, about 15 minutes on 2 cores). It cannot share the main
+# checkout's: cargo names the workspace crates' artifacts without their path, so the two
+# checkouts would overwrite each other's artifacts and take them for fresh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 commit=$(tr -d '[:space:]' < study/COMMIT)
@@ -12,11 +14,9 @@ if [ -d "$src" ]; then
 else
   git worktree add --quiet --detach "$src" "$commit"
 fi
-(cd "$src" && CARGO_TARGET_DIR="$OLDPWD/target" cargo build --release --quiet -p pigoal)
+(cd "$src" && CARGO_TARGET_DIR="$OLDPWD/target/study" cargo build --release --quiet -p pigoal)
 mkdir -p study/bin
-cp target/release/pigoal study/bin/pigoal
-# The main checkout's next build puts its own binary back in place of the one just copied.
-rm target/release/pigoal
+cp target/study/release/pigoal study/bin/pigoal
 version=$(study/bin/pigoal --version)
 case $version in
   *"(commit $commit)"*) echo "study/bin/pigoal: $version" ;;

@@ -7,6 +7,11 @@
 //! mean of the middle half of all scores pooled (`scipy.stats.trim_mean(x, 0.25)`); the
 //! bootstrap resamples runs with replacement within each task, so every task keeps its weight,
 //! and the interval is the percentiles of the resampled IQMs (`numpy.percentile`, linear).
+//!
+//! The probability of improvement P(X > Y) is rliable's too: per task, the Mann–Whitney
+//! statistic over every pair of an X run and a Y run (a tie counts one half) divided by the
+//! number of pairs, averaged over tasks; its bootstrap resamples X's and Y's runs independently
+//! within each task.
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -68,6 +73,54 @@ pub fn stratified_bootstrap_iqm(
     Interval { low: percentile(&statistics, tail), high: percentile(&statistics, 1.0 - tail) }
 }
 
+/// P(X > Y) on one task: the share of pairs (x, y) with x > y, a tie counting one half.
+pub fn probability_of_improvement(x: &[f64], y: &[f64]) -> f64 {
+    let wins: f64 = x
+        .iter()
+        .flat_map(|a| {
+            y.iter().map(move |b| match a.total_cmp(b) {
+                std::cmp::Ordering::Greater => 1.0,
+                std::cmp::Ordering::Equal => 0.5,
+                std::cmp::Ordering::Less => 0.0,
+            })
+        })
+        .sum();
+    wins / (x.len() * y.len()) as f64
+}
+
+/// One task's runs of the two methods compared: (X's scores, Y's scores).
+pub type TaskPair = (Vec<f64>, Vec<f64>);
+
+/// P(X > Y) averaged over tasks.
+pub fn average_probability_of_improvement(tasks: &[TaskPair]) -> f64 {
+    tasks.iter().map(|(x, y)| probability_of_improvement(x, y)).sum::<f64>() / tasks.len() as f64
+}
+
+/// The `confidence` interval of [`average_probability_of_improvement`] by `replicates`
+/// stratified bootstrap replicates drawn from `seed`: X's and Y's runs are resampled with
+/// replacement, independently, within each task.
+pub fn stratified_bootstrap_improvement(
+    tasks: &[TaskPair],
+    replicates: usize,
+    confidence: f64,
+    seed: u64,
+) -> Interval {
+    assert!(tasks.iter().all(|(x, y)| !x.is_empty() && !y.is_empty()), "every task needs runs of both");
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut resample = |runs: &[f64]| -> Vec<f64> {
+        (0..runs.len()).map(|_| runs[rng.random_range(0..runs.len())]).collect()
+    };
+    let mut statistics: Vec<f64> = (0..replicates)
+        .map(|_| {
+            let resampled: Vec<TaskPair> = tasks.iter().map(|(x, y)| (resample(x), resample(y))).collect();
+            average_probability_of_improvement(&resampled)
+        })
+        .collect();
+    statistics.sort_by(f64::total_cmp);
+    let tail = (1.0 - confidence) / 2.0;
+    Interval { low: percentile(&statistics, tail), high: percentile(&statistics, 1.0 - tail) }
+}
+
 /// The `q`-quantile (0..=1) of sorted `values`, interpolating linearly between ranks.
 fn percentile(sorted: &[f64], q: f64) -> f64 {
     let rank = q * (sorted.len() - 1) as f64;
@@ -98,6 +151,23 @@ mod tests {
         // n = 3: nothing is cut.
         assert!((interquartile_mean(&[1.0, 2.0, 6.0]) - 3.0).abs() < 1e-12);
         assert_eq!(pooled_iqm(&[vec![1.0, 2.0], vec![3.0, 4.0]]), 2.5);
+    }
+
+    #[test]
+    fn probability_of_improvement_counts_pairs_and_ties_by_half() {
+        // Pairs of [3, 1] against [2, 1]: 3>2, 3>1, 1<2, 1=1 → (1 + 1 + 0 + 0.5) / 4.
+        assert_eq!(probability_of_improvement(&[3.0, 1.0], &[2.0, 1.0]), 0.625);
+        assert_eq!(probability_of_improvement(&[0.5], &[0.5]), 0.5);
+        let tasks = [(vec![1.0], vec![0.0]), (vec![0.0, 0.0], vec![1.0])];
+        assert_eq!(average_probability_of_improvement(&tasks), 0.5);
+        // Separated samples: every replicate is 1, so is the interval.
+        let separated = [(vec![0.8, 0.9, 0.7], vec![0.1, 0.2, 0.3])];
+        let interval = stratified_bootstrap_improvement(&separated, 2_000, 0.95, 7);
+        assert_eq!((interval.low, interval.high), (1.0, 1.0));
+        // Two identical samples: the interval straddles one half.
+        let same = [(vec![0.1, 0.5, 0.9, 0.3], vec![0.1, 0.5, 0.9, 0.3])];
+        let interval = stratified_bootstrap_improvement(&same, 2_000, 0.95, 7);
+        assert!(interval.low < 0.5 && interval.high > 0.5, "{interval:?}");
     }
 
     #[test]

@@ -1,4 +1,5 @@
-//! `pigoal report`: Table I, the IQM with its interval, and the figures of a sweep.
+//! `pigoal report`: Table I, the IQM with its interval, the probability of improvement, and the
+//! figures of one or more sweeps.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -10,8 +11,9 @@ use pigoal_report::{Metric, ReportOptions, write_report};
 
 #[derive(Args)]
 pub struct ReportArgs {
-    /// The sweep directory (of `pigoal sweep`).
-    sweep: PathBuf,
+    /// The sweep directories (of `pigoal sweep`), reported together.
+    #[arg(required = true, value_name = "SWEEP")]
+    sweeps: Vec<PathBuf>,
     /// Environment steps of the tables, comma-separated [default: each run's last evaluation].
     #[arg(long, value_delimiter = ',')]
     steps: Vec<usize>,
@@ -19,17 +21,21 @@ pub struct ReportArgs {
     /// or held-out (greedy, held-out goals).
     #[arg(long, default_value = "eval")]
     metric: String,
-    /// Where report.md and the figures go [default: SWEEP/report].
+    /// Where report.md and the figures go [default: SWEEP/report; needed with several sweeps].
     #[arg(long)]
     out: Option<PathBuf>,
 }
 
 pub fn run(args: ReportArgs) -> Result<ExitCode> {
     let metric = Metric::parse(&args.metric).map_err(|e| anyhow!(e))?;
-    let out = args.out.unwrap_or_else(|| args.sweep.join("report"));
-    let sweep = SweepDir::new(&args.sweep);
+    let out = match (args.out, args.sweeps.as_slice()) {
+        (Some(out), _) => out,
+        (None, [sweep]) => sweep.join("report"),
+        (None, _) => return Err(anyhow!("a report of {} sweeps needs --out DIR", args.sweeps.len())),
+    };
+    let sweeps: Vec<SweepDir> = args.sweeps.iter().map(SweepDir::new).collect();
     let written =
-        write_report(&sweep, &ReportOptions { steps: args.steps, metric, out }).map_err(|e| anyhow!(e))?;
+        write_report(&sweeps, &ReportOptions { steps: args.steps, metric, out }).map_err(|e| anyhow!(e))?;
     println!("wrote {} and {} figures beside it", written.report.display(), written.figures.len());
     Ok(ExitCode::SUCCESS)
 }

@@ -11,6 +11,16 @@ fn pigoal(args: &[&str], dir: &Path) -> std::process::Output {
     output
 }
 
+/// Runs pigoal expecting a user error: exit status 2 and one line, which it returns.
+fn pigoal_fails(args: &[&str], dir: &Path) -> String {
+    let output =
+        Command::new(env!("CARGO_BIN_EXE_pigoal")).args(args).current_dir(dir).output().expect("pigoal runs");
+    let stderr = String::from_utf8_lossy(&output.stderr).trim_end().to_string();
+    assert_eq!(output.status.code(), Some(2), "{args:?}: {stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    stderr
+}
+
 const SHORT: [&str; 14] = [
     "--steps",
     "400",
@@ -74,6 +84,9 @@ fn a_report_tabulates_and_plots_a_sweep_and_marks_a_missing_seed() {
         "![object-manipulation / tiny](curves-object-manipulation-tiny.png)",
         "## Ablations (Fig. 6)",
         "5 finished, 1 started",
+        "Every run came from the build of commit `",
+        "| method X | P(pi-goal > X) | 95% CI | tasks |",
+        "| pi-goal-mean | ",
     ] {
         assert!(report.contains(expected), "report.md lacks '{expected}':\n{report}");
     }
@@ -93,6 +106,25 @@ fn a_report_tabulates_and_plots_a_sweep_and_marks_a_missing_seed() {
     assert!(report.contains("## Success against β (Fig. 5)"), "{report}");
     assert!(report.contains("| ib beta=0.1 | "), "{report}");
     assert!(png_size(&dir.path().join("b/report/beta-object-manipulation-tiny-ib.png")).0 >= 520);
+
+    // Two sweeps together, one run of them from another build: the report says so.
+    let provenance = dir.path().join("b/runs/object-manipulation-tiny-ib-beta=0-s0/provenance.json");
+    let text = std::fs::read_to_string(&provenance).unwrap();
+    let commit = text.split("\"git_commit\"").nth(1).unwrap().split('"').nth(1).unwrap().to_string();
+    std::fs::write(&provenance, text.replace(&commit, "0ther")).unwrap();
+    let refused = pigoal_fails(&["report", "s", "b"], dir.path());
+    assert_eq!(refused, "error: a report of 2 sweeps needs --out DIR");
+    pigoal(&["report", "s", "b", "--out", "both"], dir.path());
+    let report = std::fs::read_to_string(dir.path().join("both/report.md")).unwrap();
+    for expected in [
+        "# pigoal report: 2 sweeps",
+        "from the 8 runs of `s`, `b`",
+        "**Warning: these runs come from 2 different builds**: ",
+        "(7 runs), `0ther` (1 run)",
+        "| ib beta=0.1 | ",
+    ] {
+        assert!(report.contains(expected), "report.md lacks '{expected}':\n{report}");
+    }
 }
 
 #[test]

@@ -31,18 +31,25 @@ pub struct Written {
     pub figures: Vec<PathBuf>,
 }
 
-/// Writes the report of the sweep in `sweep` into `options.out`.
-pub fn write_report(sweep: &SweepDir, options: &ReportOptions) -> Result<Written, String> {
-    let results = results::load(sweep, options.metric)?;
-    if results.is_empty() {
-        return Err(format!("{} lists no runs", sweep.manifest_path().display()));
+/// The method the probability-of-improvement table compares every other method against.
+const REFERENCE_METHOD: &str = "pi-goal";
+
+/// Writes the report of the runs of `sweeps`, taken together, into `options.out`.
+pub fn write_report(sweeps: &[SweepDir], options: &ReportOptions) -> Result<Written, String> {
+    let mut results = Vec::new();
+    for sweep in sweeps {
+        let runs = results::load(sweep, options.metric)?;
+        if runs.is_empty() {
+            return Err(format!("{} lists no runs", sweep.manifest_path().display()));
+        }
+        results.extend(runs);
     }
     fs::create_dir_all(&options.out).map_err(|e| format!("cannot create {}: {e}", options.out.display()))?;
     let io = |e: std::io::Error| e.to_string();
     let methods = distinct(&results, RunResult::method);
     let colour_of = |method: &str| colour(methods.iter().position(|m| m == method).unwrap_or(0));
     let mut figures = Vec::new();
-    let mut md = header(sweep, &results, options);
+    let mut md = header(sweeps, &results, options);
 
     let steps: Vec<Option<usize>> =
         if options.steps.is_empty() { vec![None] } else { options.steps.iter().map(|&s| Some(s)).collect() };
@@ -55,6 +62,11 @@ pub fn write_report(sweep: &SweepDir, options: &ReportOptions) -> Result<Written
             "Interquartile mean over every run of every task, with its 95% stratified-bootstrap confidence interval ({BOOTSTRAP_REPLICATES} replicates):\n\n{}\n",
             table.iqm_markdown()
         ));
+        if let Some(improvement) = table.improvement_markdown(REFERENCE_METHOD) {
+            md.push_str(&format!(
+                "Probability of improvement, as rliable computes it: the chance that a run of {REFERENCE_METHOD} beats a run of X on the same task, averaged over tasks, with its 95% stratified-bootstrap interval:\n\n{improvement}\n"
+            ));
+        }
         if !table.missing.is_empty() {
             md.push_str("Runs without a value here (counted in the seeds above, not in the means):\n\n");
             for (name, why) in &table.missing {
@@ -95,24 +107,50 @@ pub fn write_report(sweep: &SweepDir, options: &ReportOptions) -> Result<Written
     Ok(Written { report, figures })
 }
 
-fn header(sweep: &SweepDir, results: &[RunResult], options: &ReportOptions) -> String {
+fn header(sweeps: &[SweepDir], results: &[RunResult], options: &ReportOptions) -> String {
     let count = |p: RunProgress| results.iter().filter(|r| r.progress == p).count();
+    let names: Vec<String> = sweeps.iter().map(|s| format!("`{}`", s.path().display())).collect();
+    let title = match sweeps {
+        [sweep] => sweep.path().display().to_string(),
+        _ => format!("{} sweeps", sweeps.len()),
+    };
     format!(
         "# pigoal report: {}\n\n\
-         Made by pigoal {} from the {} runs of `{}`: {} finished, {} started (running or interrupted), {} failed, {} not started.\n\n\
+         Made by pigoal {} from the {} runs of {}: {} finished, {} started (running or interrupted), {} failed, {} not started.\n\n\
+         {}\
          Success rate: the {}. Cells give the mean ± sample standard deviation over seeds; \
          per column the best mean is **bold** and the second <u>underlined</u>. \
          A cell whose runs did not all reach the step says how many seeds it holds.\n\n",
-        sweep.path().display(),
+        title,
         env!("CARGO_PKG_VERSION"),
         results.len(),
-        sweep.manifest_path().display(),
+        names.join(", "),
         count(RunProgress::Finished),
         count(RunProgress::Started),
         count(RunProgress::Failed),
         count(RunProgress::Pending),
+        builds(results),
         options.metric.describe(),
     )
+}
+
+/// The build the runs came from, or a warning where they came from several.
+fn builds(results: &[RunResult]) -> String {
+    match results::commits(results).as_slice() {
+        [] => String::new(),
+        [(commit, _)] => format!("Every run came from the build of commit `{commit}`.\n\n"),
+        several => {
+            let list: Vec<String> = several
+                .iter()
+                .map(|(c, n)| format!("`{c}` ({n} run{})", if *n == 1 { "" } else { "s" }))
+                .collect();
+            format!(
+                "**Warning: these runs come from {} different builds**: {}. Runs of different commits are comparable only where the commits between them leave the numerics alone.\n\n",
+                several.len(),
+                list.join(", ")
+            )
+        }
+    }
 }
 
 /// Fig. 5: where the grid varies β, the final success per β value, per task and method.

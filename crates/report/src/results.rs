@@ -3,6 +3,7 @@
 //! run's grid values), seeds as replicates.
 
 use pigoal_experiment::MetricsTable;
+use pigoal_experiment::run_dir::Provenance;
 use pigoal_experiment::sweep::{PlannedRun, RunProgress, SweepDir};
 
 /// Which success rate a report is about.
@@ -50,6 +51,9 @@ pub struct RunResult {
     pub progress: RunProgress,
     /// (env steps, success rate) at every row that has the metric.
     pub curve: Vec<(usize, f64)>,
+    /// The git commit of the build that made the run (`provenance.json`); `None` before it
+    /// started.
+    pub commit: Option<String>,
 }
 
 impl RunResult {
@@ -91,7 +95,11 @@ pub fn load(sweep: &SweepDir, metric: Metric) -> Result<Vec<RunResult>, String> 
                 Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
                 Err(e) => return Err(format!("{}: cannot be read ({e})", path.display())),
             };
-            Ok(RunResult { run, progress, curve })
+            let commit = std::fs::read_to_string(run_dir.provenance_path())
+                .ok()
+                .and_then(|text| serde_json::from_str::<Provenance>(&text).ok())
+                .map(|provenance| provenance.git_commit);
+            Ok(RunResult { run, progress, curve, commit })
         })
         .collect()
 }
@@ -116,6 +124,21 @@ fn curve(text: &str, metric: Metric) -> Result<Vec<(usize, f64)>, String> {
         }
     }
     Ok(curve)
+}
+
+/// The builds the runs of `results` came from: each commit with its number of runs, the most
+/// frequent first.
+pub fn commits(results: &[RunResult]) -> Vec<(String, usize)> {
+    let mut counts: Vec<(String, usize)> = distinct(results, |r| r.commit.clone())
+        .into_iter()
+        .flatten()
+        .map(|commit| {
+            let runs = results.iter().filter(|r| r.commit.as_ref() == Some(&commit)).count();
+            (commit, runs)
+        })
+        .collect();
+    counts.sort_by(|a, b| b.1.cmp(&a.1).then_with(|| a.0.cmp(&b.0)));
+    counts
 }
 
 /// The distinct values of `key` over `results`, in first-seen order.

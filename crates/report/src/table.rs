@@ -1,11 +1,15 @@
 //! The paper's Table I in Markdown: success rate at chosen step counts for every method and
 //! task, mean ± standard deviation over seeds, the best in bold and the second underlined;
-//! and the interquartile mean over all tasks with its 95% stratified-bootstrap interval.
+//! the interquartile mean over all tasks with its 95% stratified-bootstrap interval; and the
+//! probability that one method improves on each other one, with its interval.
 //!
 //! A cell whose runs have not all reached the step says how many seeds it holds, and the
 //! missing runs are listed under the table: nothing is dropped silently.
 
-use pigoal_experiment::statistics::{mean_and_std, pooled_iqm, stratified_bootstrap_iqm};
+use pigoal_experiment::statistics::{
+    TaskPair, average_probability_of_improvement, mean_and_std, pooled_iqm, stratified_bootstrap_improvement,
+    stratified_bootstrap_iqm,
+};
 
 use crate::results::{RunResult, distinct};
 
@@ -140,6 +144,34 @@ impl StepTable {
     }
 }
 
+impl StepTable {
+    /// Per other method: P(`reference` > method) averaged over the tasks where both have
+    /// values, with its 95% interval; `None` where `reference` is not in the table.
+    pub fn improvement_markdown(&self, reference: &str) -> Option<String> {
+        let r = self.methods.iter().position(|m| m == reference)?;
+        let mut out = format!("| method X | P({reference} > X) | 95% CI | tasks |\n|---|---|---|---|\n");
+        for (m, method) in self.methods.iter().enumerate().filter(|(m, _)| *m != r) {
+            let tasks: Vec<TaskPair> = (0..self.tasks.len())
+                .map(|t| (self.cells[r][t].values.clone(), self.cells[m][t].values.clone()))
+                .filter(|(x, y)| !x.is_empty() && !y.is_empty())
+                .collect();
+            if tasks.is_empty() {
+                out.push_str(&format!("| {method} | — | — | 0 |\n"));
+                continue;
+            }
+            let p = average_probability_of_improvement(&tasks);
+            let ci = stratified_bootstrap_improvement(&tasks, BOOTSTRAP_REPLICATES, 0.95, BOOTSTRAP_SEED);
+            out.push_str(&format!(
+                "| {method} | {p:.3} | [{:.3}, {:.3}] | {} |\n",
+                ci.low,
+                ci.high,
+                tasks.len()
+            ));
+        }
+        Some(out)
+    }
+}
+
 fn describe_missing(run: &RunResult, step: Option<usize>) -> String {
     let reached = run
         .curve
@@ -173,6 +205,7 @@ mod tests {
                 RunProgress::Started
             },
             curve: curve.to_vec(),
+            commit: None,
         }
     }
 
@@ -198,5 +231,10 @@ mod tests {
         );
         let iqm = table.iqm_markdown();
         assert!(iqm.contains("| pi-goal | 0.900 | [0.900, 0.900] | 1/2 |"), "{iqm}");
+        // pi-goal's one value beats both of dqn's and both of vae's.
+        let improvement = table.improvement_markdown("pi-goal").unwrap();
+        assert!(improvement.contains("| dqn | 1.000 | [1.000, 1.000] | 1 |"), "{improvement}");
+        assert!(improvement.contains("| vae | 1.000 | [1.000, 1.000] | 1 |"), "{improvement}");
+        assert_eq!(table.improvement_markdown("rad"), None);
     }
 }
