@@ -60,7 +60,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "python"))
-from pigoal_env import GoalMdp, PigoalEnv, VecEnv  # noqa: E402
+from pigoal_env import GoalMdp, PigoalEnv, PigoalVectorEnv  # noqa: E402
 
 HIDDEN = 256
 MIN_STD = 1e-4
@@ -425,12 +425,14 @@ def evaluate(online, mdp, episodes, num_envs, seed=0x00E7A15E):
     successes = 0
     for i in range(num_envs):
         schedule = [int(goals[k % len(goals)]) for k in range(i, episodes, num_envs)]
-        env = PigoalEnv(mdp, "train", seed, i, goals_in_turn=schedule)
-        for _ in schedule:
-            obs, _ = env.reset()
+        env = PigoalEnv(mdp, "train", stream=i, goals_in_turn=schedule)
+        for episode in range(len(schedule)):
+            obs, _ = env.reset(seed=seed if episode == 0 else None)
             while True:
+                # The environment's arrays are batches of one already: (1, H, W) images.
+                goal = obs["goal"] if goal_pixels else obs["goal"][None]
                 with torch.no_grad():
-                    q = online(as_input(obs["observation"][None], True), as_input(obs["goal"][None], goal_pixels))
+                    q = online(as_input(obs["observation"], True), as_input(goal, goal_pixels))
                 obs, _, terminated, truncated, _ = env.step(int(q.argmax(1)))
                 if terminated or truncated:
                     successes += int(terminated)
@@ -484,7 +486,7 @@ def main():
     torch.manual_seed(cli.seed)
     rng = np.random.default_rng(cli.seed)
     mdp = GoalMdp(cli.export)
-    envs = VecEnv(mdp, args.num_envs, cli.seed)
+    envs = PigoalVectorEnv(mdp, args.num_envs)
     obs_shape, goal_shape = mdp.observations.shape[1:], mdp.goal_inputs.shape[1:]
     goal_pixels = mdp.goal_inputs.dtype == np.uint8
     online = QNets(obs_shape, goal_shape, mdp.num_actions, args.latent_dim)
@@ -497,7 +499,11 @@ def main():
         if cli.method.startswith("pi-goal") else None
     replay = Replay(args.replay_capacity, obs_shape, goal_shape, mdp.goal_inputs.dtype)
 
-    observations, goals = envs.observations()
+    def unbatched_channels(obs):
+        """(N, H, W) frames and the goals as the replay stores them, from the env's (N, 1, H, W)."""
+        return obs["observation"][:, 0], obs["goal"][:, 0] if goal_pixels else obs["goal"]
+
+    observations, goals = unbatched_channels(envs.reset(seed=cli.seed)[0])
     recent, episodes, updates, env_steps = deque(maxlen=100), 0, 0, 0
     act_seconds, started, interval_start, interval_steps = 0.0, time.perf_counter(), time.perf_counter(), 0
     while env_steps < cli.steps:
@@ -509,9 +515,10 @@ def main():
         act_seconds += time.perf_counter() - tic
         explore = rng.random(args.num_envs) < epsilon
         actions = np.where(explore, rng.integers(0, mdp.num_actions, args.num_envs), greedy)
-        next_observations, next_goals, rewards, terminated, truncated, info = envs.step(actions)
+        next_obs, rewards, terminated, truncated, info = envs.step(actions)
+        next_observations, next_goals = unbatched_channels(next_obs)
         for i in range(args.num_envs):
-            final = info["final_observation"][i]
+            final = info["final_obs"][i]["observation"][0] if info.get("_final_obs", [False] * args.num_envs)[i] else None
             replay.add(observations[i], final if final is not None else next_observations[i], goals[i], actions[i], rewards[i])
             if goal_states is not None and terminated[i]:
                 goal_states.add(goals[i], final)

@@ -1,83 +1,83 @@
-"""Gymnasium-style environments over a ``pigoal env export`` file.
+"""pigoal's worlds as Gymnasium environments: ``PigoalEnv`` (a ``gymnasium.Env``) and
+``PigoalVectorEnv`` (a ``gymnasium.vector.VectorEnv``), over a ``pigoal env export`` file.
 
-The semantics are pigoal's own: the agent sees its observation (a grey image) and the goal
-input of the commanded goal, and is told only whether that goal is reached now (reward 1,
+The semantics are pigoal's: the agent sees its observation (a grey image) and the goal input
+of the commanded goal, and is told only whether that goal is reached now (reward 1,
 terminated). It never gets goal ids: ``info`` carries nothing about the goal.
+
+Episodes draw from ChaCha8 stream ``stream`` of the reset seed, as environment ``stream`` of a
+pigoal ``VecEnv`` seeded with that seed does, so the same seed and actions give pigoal's own
+observations and rewards, bit for bit.
 """
 
-import json
-
+import gymnasium
 import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
 
+from .mdp import GoalMdp
 from .rng import ChaCha8
 
-FORMAT = "pigoal-mdp/1"
+
+def _goal_space(mdp):
+    """Image goals as the observation is; vector goals in [-1, 1] where every component lies
+    there (unit-norm sentence embeddings, as pigoal's text goals), unbounded otherwise."""
+    goals = mdp.goal_inputs
+    if goals.dtype == np.uint8:
+        return spaces.Box(0, 255, (1, *goals.shape[1:]), np.uint8)
+    bound = 1.0 if len(goals) and np.abs(goals).max() <= 1.0 else np.inf
+    return spaces.Box(-bound, bound, goals.shape[1:], np.float32)
 
 
-class GoalMdp:
-    """The arrays of an export: observations, transitions, goal inputs and goal states."""
-
-    def __init__(self, path):
-        with np.load(path) as data:
-            arrays = {name: data[name] for name in data.files}
-        self.metadata = json.loads(bytes(arrays["metadata"]).decode("utf-8"))
-        if self.metadata.get("format") != FORMAT:
-            raise ValueError(f"{path}: format {self.metadata.get('format')!r} is not {FORMAT!r}")
-        self.observations = arrays["observations"]
-        self.transitions = arrays["transitions"].astype(np.int64)
-        self.goal_inputs = arrays["goal_inputs"]
-        offsets = arrays["goal_state_offsets"].astype(np.int64)
-        states = arrays["goal_states"].astype(np.int64)
-        self._goal_states = [frozenset(states[offsets[g]:offsets[g + 1]].tolist()) for g in range(len(offsets) - 1)]
-        self.train_goals = arrays["train_goals"].astype(np.int64)
-        self.held_out_goals = arrays["held_out_goals"].astype(np.int64)
-        self.max_steps = int(arrays["max_steps"])
-        self.layout_seed = int(arrays["layout_seed"])
-        self.num_states, self.num_actions = self.transitions.shape
-
-    def goal_holds(self, goal, state):
-        return state in self._goal_states[goal]
-
-    def pool(self, name):
-        goals = {"train": self.train_goals, "held-out": self.held_out_goals}.get(name)
-        if goals is None:
-            raise ValueError(f"unknown goal pool {name!r} (accepted: train, held-out)")
-        if len(goals) == 0:
-            raise ValueError(f"{self.metadata['env']} has no {name} goals")
-        return goals
-
-
-class PigoalEnv:
+class PigoalEnv(gymnasium.Env):
     """One environment: ``reset()`` commands a goal of the pool, ``step(a)`` moves.
 
-    Episodes draw from ChaCha8 stream ``stream`` of ``seed``, as environment ``stream`` of a
-    pigoal ``VecEnv`` seeded with ``seed`` does, so the same seed and actions give pigoal's
-    observations and rewards. ``goals_in_turn`` commands those goals in order instead, as
-    pigoal's evaluation does.
+    Observations are ``{"observation": uint8 (1, H, W), "goal": the goal input}``: an image
+    goal is uint8 (1, H, W) like the observation, a text goal its float32 embedding. Every
+    observation is a fresh array, so changing one in place changes nothing else.
+
+    ``reset(seed=s)`` restarts the episode generator from ``s``; ``reset()`` continues it, and
+    an environment never seeded draws its seed at random, as Gymnasium asks. ``goals_in_turn``
+    commands those goals in order, cycling, instead of drawing them: pigoal's evaluation.
     """
 
-    def __init__(self, mdp, pool="train", seed=0, stream=0, goals_in_turn=None):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, mdp, pool="train", stream=0, goals_in_turn=None, render_mode=None):
         self.mdp = mdp if isinstance(mdp, GoalMdp) else GoalMdp(mdp)
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']} or None")
+        self.render_mode = render_mode
         self._goals = self.mdp.pool(pool)
-        # Evaluation: these goals commanded in this order, cycling; only starts are drawn.
         self._in_turn = None if goals_in_turn is None else [int(g) for g in goals_in_turn]
+        self._stream = int(stream)
+        self._rng = None
         self._episodes = 0
-        self._stream = stream
-        self._rng = ChaCha8(seed, stream)
         self._goal = None
         self._state = None
         self._steps = 0
-        self.action_space_n = self.mdp.num_actions
-        self.observation_shape = self.mdp.observations.shape[1:]
-        self.goal_shape = self.mdp.goal_inputs.shape[1:]
+        height, width = self.mdp.observations.shape[1:]
+        self.observation_space = spaces.Dict(
+            {"observation": spaces.Box(0, 255, (1, height, width), np.uint8), "goal": _goal_space(self.mdp)}
+        )
+        self.action_space = spaces.Discrete(self.mdp.num_actions)
 
     def _observation(self):
-        return {"observation": self.mdp.observations[self._state], "goal": self.mdp.goal_inputs[self._goal]}
+        goal = self.mdp.goal_inputs[self._goal]
+        return {
+            "observation": self.mdp.observations[self._state][None].copy(),
+            "goal": goal[None].copy() if goal.dtype == np.uint8 else goal.copy(),
+        }
 
-    def reset(self, *, seed=None):
-        """Starts an episode; ``seed`` restarts the generator (stream kept)."""
+    def reset(self, *, seed=None, options=None):
+        if options:
+            raise ValueError(f"unknown reset options {sorted(options)} (PigoalEnv accepts none)")
+        super().reset(seed=seed)
         if seed is not None:
             self._rng = ChaCha8(seed, self._stream)
+        elif self._rng is None:
+            self._rng = ChaCha8(int(self.np_random.integers(2**63)), self._stream)
         if self._in_turn is None:
             self._goal = int(self._goals[self._rng.below(len(self._goals))])
         else:
@@ -93,39 +93,64 @@ class PigoalEnv:
     def step(self, action):
         if self._state is None:
             raise RuntimeError("call reset() before step()")
-        if not 0 <= action < self.mdp.num_actions:
-            raise ValueError(f"action {action} out of range 0..{self.mdp.num_actions}")
-        self._state = int(self.mdp.transitions[self._state, action])
+        if not self.action_space.contains(action):
+            raise ValueError(f"action {action!r} is not in {self.action_space}")
+        self._state = int(self.mdp.transitions[self._state, int(action)])
         self._steps += 1
         reached = self.mdp.goal_holds(self._goal, self._state)
         truncated = not reached and self._steps >= self.mdp.max_steps
-        return self._observation(), float(reached), reached, truncated, {}
+        observation = self._observation()
+        if reached or truncated:
+            self._state = None
+        return observation, float(reached), reached, truncated, {}
+
+    def render(self):
+        """The last observation as an RGB image, (H, W, 3) uint8."""
+        if self.render_mode != "rgb_array" or self._state is None:
+            return None
+        return np.repeat(self.mdp.observations[self._state][..., None], 3, axis=2)
 
 
-class VecEnv:
-    """N environments in lock step with automatic reset, as pigoal's ``VecEnv``: after a step
-    that ended an episode, slot i holds the next episode's first observation, and
-    ``info["final_observation"]`` the last one of the finished episode."""
+class PigoalVectorEnv(VectorEnv):
+    """``num_envs`` environments in lock step, as pigoal's ``VecEnv``: environment i draws
+    from stream i of one seed, and resets in the step that ends its episode
+    (``AutoresetMode.SAME_STEP``: ``infos["final_obs"][i]`` holds the ended episode's last
+    observation where ``infos["_final_obs"][i]``).
 
-    def __init__(self, mdp, num_envs, seed=0, pool="train"):
+    ``reset(seed=s)`` seeds every environment with ``s`` (each on its own stream), which is
+    what makes the episodes pigoal's; a list gives each its own seed.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
+
+    def __init__(self, mdp, num_envs, pool="train"):
         mdp = mdp if isinstance(mdp, GoalMdp) else GoalMdp(mdp)
-        self.envs = [PigoalEnv(mdp, pool, seed, stream) for stream in range(num_envs)]
-        self._last = [env.reset()[0] for env in self.envs]
+        self.envs = [PigoalEnv(mdp, pool, stream) for stream in range(num_envs)]
+        self.num_envs = num_envs
+        self.single_observation_space = self.envs[0].observation_space
+        self.single_action_space = self.envs[0].action_space
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
 
-    def observations(self):
-        return np.stack([o["observation"] for o in self._last]), np.stack([o["goal"] for o in self._last])
+    def _stack(self, observations):
+        return {key: np.stack([o[key] for o in observations]) for key in ("observation", "goal")}
+
+    def reset(self, *, seed=None, options=None):
+        seeds = seed if isinstance(seed, (list, tuple)) else [seed] * self.num_envs
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"{len(seeds)} seeds for {self.num_envs} environments")
+        observations = [env.reset(seed=s, options=options)[0] for env, s in zip(self.envs, seeds)]
+        return self._stack(observations), {}
 
     def step(self, actions):
-        rewards, terminated, truncated, finals = [], [], [], []
+        observations, rewards, terminated, truncated, infos = [], [], [], [], {}
         for i, (env, action) in enumerate(zip(self.envs, actions)):
-            obs, reward, term, trunc, _ = env.step(int(action))
-            finals.append(obs["observation"] if term or trunc else None)
+            observation, reward, term, trunc, _ = env.step(int(action))
             if term or trunc:
-                obs, _ = env.reset()
-            self._last[i] = obs
+                infos = self._add_info(infos, {"final_obs": observation}, i)
+                observation, _ = env.reset()
+            observations.append(observation)
             rewards.append(reward)
             terminated.append(term)
             truncated.append(trunc)
-        observations, goals = self.observations()
-        info = {"final_observation": finals}
-        return observations, goals, np.array(rewards), np.array(terminated), np.array(truncated), info
+        return self._stack(observations), np.array(rewards), np.array(terminated), np.array(truncated), infos

@@ -1,17 +1,21 @@
-"""The Python environments: pigoal's generator bit for bit, and pigoal's episode semantics.
-Plain unittest and numpy: ``python3 -m unittest discover -s python/tests``."""
+"""The Python environments: pigoal's generator bit for bit, pigoal's episode semantics in
+Gymnasium's API, and worlds written by ``write_mdp``. Plain unittest, numpy and gymnasium:
+``python3 -m unittest discover -s python/tests``."""
 
 import json
 import os
 import sys
 import tempfile
 import unittest
+import warnings
 
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from pigoal_env import ChaCha8, GoalMdp, PigoalEnv, VecEnv  # noqa: E402
+import gymnasium  # noqa: E402
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+from pigoal_env import WORLDS, ChaCha8, GoalMdp, PigoalEnv, PigoalVectorEnv, write_mdp  # noqa: E402
 
 
 class ChaCha8MatchesRandChacha(unittest.TestCase):
@@ -31,22 +35,19 @@ class ChaCha8MatchesRandChacha(unittest.TestCase):
             rng.below(0)
 
 
-def corridor(path, length=6, goal_states=((5,), (0,)), max_steps=8):
-    """A corridor: action 0 right, 1 left; observations are 1×1 images of the state index."""
-    offsets = np.cumsum([0] + [len(g) for g in goal_states]).astype(np.uint64)
-    metadata = {"format": "pigoal-mdp/1", "env": "corridor", "goal_labels": ["right end", "left end"]}
-    np.savez(
+def corridor(path, length=6, goal_states=((5,), (0,)), max_steps=8, **kwargs):
+    """A corridor written by write_mdp: action 0 right, 1 left; observations are 1×1 images of
+    the state index; goal 0 is the right end, goal 1 the left."""
+    write_mdp(
         path,
         observations=np.arange(length, dtype=np.uint8).reshape(length, 1, 1),
-        transitions=np.array([[min(s + 1, length - 1), max(s - 1, 0)] for s in range(length)], dtype=np.uint32),
+        transitions=[[min(s + 1, length - 1), max(s - 1, 0)] for s in range(length)],
         goal_inputs=np.array([[1.0], [-1.0]], dtype=np.float32),
-        goal_state_offsets=offsets,
-        goal_states=np.array([s for g in goal_states for s in g], dtype=np.uint32),
-        train_goals=np.array([0, 1], dtype=np.uint32),
-        held_out_goals=np.array([], dtype=np.uint32),
-        max_steps=np.uint64(max_steps),
-        layout_seed=np.uint64(0),
-        metadata=np.frombuffer(json.dumps(metadata).encode(), dtype=np.uint8),
+        goal_states=goal_states,
+        max_steps=max_steps,
+        goal_labels=["right end", "left end"],
+        name="corridor",
+        **kwargs,
     )
 
 
@@ -60,48 +61,148 @@ class EpisodeSemantics(unittest.TestCase):
         self.dir.cleanup()
 
     def test_reward_only_when_the_commanded_goal_is_reached_and_no_goal_ids(self):
-        env = PigoalEnv(self.path, seed=3)
+        env = PigoalEnv(self.path)
+        env.reset(seed=3)
         for _ in range(20):
             obs, info = env.reset()
             self.assertEqual(info, {})
             goal_state = 5 if obs["goal"][0] > 0 else 0
-            self.assertNotEqual(int(obs["observation"][0, 0]), goal_state, "starts are not goal states")
+            self.assertNotEqual(int(obs["observation"][0, 0, 0]), goal_state, "starts are not goal states")
             action = 0 if goal_state == 5 else 1
             while True:
                 obs, reward, terminated, truncated, info = env.step(action)
                 self.assertEqual(info, {})
-                at = int(obs["observation"][0, 0])
+                at = int(obs["observation"][0, 0, 0])
                 self.assertEqual(reward, 1.0 if at == goal_state else 0.0)
                 self.assertEqual(terminated, at == goal_state)
                 if terminated or truncated:
                     break
             self.assertTrue(terminated)
+            with self.assertRaisesRegex(RuntimeError, "call reset"):
+                env.step(0)
 
     def test_truncation_after_t_steps_is_not_success(self):
-        env = PigoalEnv(self.path, seed=1)
-        obs, _ = env.reset()
+        env = PigoalEnv(self.path)
+        obs, _ = env.reset(seed=1)
         away = 1 if obs["goal"][0] > 0 else 0
         for step in range(1, 9):
             obs, reward, terminated, truncated, _ = env.step(away)
             self.assertEqual((reward, terminated), (0.0, False))
             self.assertEqual(truncated, step == 8)
 
-    def test_vectorised_environments_reset_and_keep_the_final_observation(self):
-        envs = VecEnv(self.path, num_envs=3, seed=11)
+    def test_gymnasium_checks_pass_and_the_spaces_hold_every_observation(self):
+        env = PigoalEnv(self.path)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            check_env(env)
+        obs, _ = env.reset(seed=0)
+        self.assertEqual(obs["observation"].shape, (1, 1, 1), "a channel axis, as (C, H, W)")
+        self.assertTrue(env.observation_space.contains(obs))
+        self.assertEqual(env.observation_space["goal"], gymnasium.spaces.Box(-1.0, 1.0, (1,), np.float32))
+        self.assertEqual(env.action_space, gymnasium.spaces.Discrete(2))
+
+    def test_seeds_follow_gymnasium_none_is_random_and_a_seed_repeats(self):
+        def starts(env, seed):
+            first = env.reset(seed=seed)[0]
+            return [first] + [env.reset()[0] for _ in range(30)]
+
+        def key(observations):
+            return [(int(o["observation"][0, 0, 0]), float(o["goal"][0])) for o in observations]
+
+        self.assertEqual(key(starts(PigoalEnv(self.path), 5)), key(starts(PigoalEnv(self.path), 5)))
+        unseeded = {tuple(key(starts(PigoalEnv(self.path), None))) for _ in range(4)}
+        self.assertGreater(len(unseeded), 1, "unseeded environments draw their own seeds")
+
+    def test_observations_are_copies_and_options_are_checked(self):
+        env = PigoalEnv(self.path)
+        obs, _ = env.reset(seed=2)
+        before = int(obs["observation"][0, 0, 0])
+        obs["observation"][...] = 99
+        obs["goal"][...] = 7.0
+        self.assertEqual(int(env.mdp.observations[before][0, 0]), before)
+        self.assertIn(float(env.mdp.goal_inputs[0][0]), (1.0,))
+        env.reset(options={})
+        with self.assertRaisesRegex(ValueError, r"unknown reset options \['goal'\]"):
+            env.reset(options={"goal": 0})
+
+    def test_vectorised_environments_reset_in_the_same_step_and_keep_the_final_observation(self):
+        envs = PigoalVectorEnv(self.path, num_envs=3)
+        self.assertIsInstance(envs, gymnasium.vector.VectorEnv)
+        obs, _ = envs.reset(seed=11)
+        self.assertEqual(obs["observation"].shape, (3, 1, 1, 1))
+        ended = 0
         for _ in range(40):
-            _, _, rewards, terminated, truncated, info = envs.step([0, 1, 0])
+            obs, rewards, terminated, truncated, info = envs.step(np.array([0, 1, 0]))
+            self.assertTrue(envs.observation_space.contains(obs))
             for i in range(3):
+                done = terminated[i] or truncated[i]
+                self.assertEqual(bool(info.get("_final_obs", np.zeros(3, bool))[i]), done)
                 if terminated[i]:
+                    ended += 1
                     self.assertEqual(rewards[i], 1.0)
-                    self.assertIn(int(info["final_observation"][i][0, 0]), (0, 5))
-                if not (terminated[i] or truncated[i]):
-                    self.assertIsNone(info["final_observation"][i])
+                    self.assertIn(int(info["final_obs"][i]["observation"][0, 0, 0]), (0, 5))
+        self.assertGreater(ended, 0)
 
     def test_a_foreign_file_is_refused(self):
         bad = os.path.join(self.dir.name, "bad.npz")
         np.savez(bad, metadata=np.frombuffer(b'{"format": "other"}', dtype=np.uint8))
         with self.assertRaisesRegex(ValueError, "is not 'pigoal-mdp/1'"):
             GoalMdp(bad)
+
+
+class WritingAWorld(unittest.TestCase):
+    def setUp(self):
+        self.dir = tempfile.TemporaryDirectory()
+        self.path = os.path.join(self.dir.name, "world.npz")
+
+    def tearDown(self):
+        self.dir.cleanup()
+
+    def test_a_written_world_reads_back_as_written(self):
+        corridor(self.path, goal_states=((4, 5), (0,)), held_out_goals=[1])
+        mdp = GoalMdp(self.path)
+        self.assertEqual((mdp.num_states, mdp.num_actions, mdp.max_steps), (6, 2, 8))
+        self.assertEqual((list(mdp.train_goals), list(mdp.held_out_goals)), ([0], [1]))
+        self.assertTrue(mdp.goal_holds(0, 4) and mdp.goal_holds(0, 5) and not mdp.goal_holds(0, 3))
+        self.assertEqual(mdp.metadata["goal_labels"], ["right end", "left end"])
+        self.assertEqual(int(mdp.transitions[5, 0]), 5)
+
+    def test_what_cannot_work_is_refused_naming_the_argument(self):
+        cases = [
+            (dict(goal_states=((5,),)), r"goal_states: 1 lists for 2 goals"),
+            (dict(goal_states=((6,), (0,))), r"goal_states\[0\]: \[6\] must be a non-empty list of states in 0..5"),
+            (dict(goal_states=((), (0,))), r"goal_states\[0\]"),
+            (dict(goal_states=(range(6), (0,))), r"goal_states\[0\]: the goal holds in every state"),
+            (dict(max_steps=0), r"max_steps: 0, not at least 1"),
+            (dict(held_out_goals=[0, 1]), r"held_out_goals: every goal is held out"),
+            (dict(held_out_goals=[2]), r"held_out_goals: \[2\] must be goals in 0..1"),
+        ]
+        for kwargs, message in cases:
+            with self.subTest(kwargs=kwargs), self.assertRaisesRegex(ValueError, message):
+                corridor(self.path, **kwargs)
+        with self.assertRaisesRegex(ValueError, r"transitions: next states must lie in 0..1"):
+            write_mdp(self.path, np.zeros((2, 1, 1), np.uint8), [[0], [2]], np.zeros((1, 1), np.float32), [[0]], 5)
+        with self.assertRaisesRegex(ValueError, r"observations: float64 \(2, 1, 1\), not uint8"):
+            write_mdp(self.path, np.zeros((2, 1, 1)), [[0], [1]], np.zeros((1, 1), np.float32), [[0]], 5)
+        with self.assertRaisesRegex(ValueError, r"goal_inputs: int64 \(1, 1\), not uint8 \[G, H, W\] or float32"):
+            write_mdp(self.path, np.zeros((2, 1, 1), np.uint8), [[0], [1]], np.zeros((1, 1), np.int64), [[0]], 5)
+        self.assertFalse(os.path.exists(self.path), "nothing is written for a world that cannot work")
+
+
+class RegisteredIds(unittest.TestCase):
+    def test_every_benchmark_and_preset_has_an_id_with_a_world_digest(self):
+        for name in ("ObjectManipulation", "ObjectSearch", "EmbodiedQA"):
+            for preset in ("paper", "small", "tiny"):
+                env_id = f"pigoal/{name}-{preset}-v0"
+                self.assertIn(env_id, gymnasium.registry)
+                self.assertRegex(WORLDS[env_id], "^[0-9a-f]{64}$")
+
+    def test_an_export_of_another_world_is_refused(self):
+        with tempfile.TemporaryDirectory() as dir:
+            path = os.path.join(dir, "corridor.npz")
+            corridor(path)
+            with self.assertRaisesRegex(ValueError, "holds corridor / file, not object-search / small"):
+                gymnasium.make("pigoal/ObjectSearch-small-v0", path=path)
 
 
 if __name__ == "__main__":

@@ -1,8 +1,10 @@
-//! `pigoal env export` and `python/pigoal_env`: for the same seed and actions, the Python
-//! environments give exactly pigoal's observations, goal inputs, rewards and episode ends.
+//! `pigoal env export` and `python/pigoal_env`: for the same seed and actions, the Gymnasium
+//! environments give exactly pigoal's observations, goal inputs, rewards and episode ends; and
+//! every registered id passes Gymnasium's own `check_env` on the world its version names.
 //!
-//! Needs python3 with numpy (`$PIGOAL_PYTHON` names another interpreter). Without numpy the
-//! test says SKIPPED and passes, unless `PIGOAL_REQUIRE_PYTHON` is set, as CI sets it.
+//! Needs python3 with numpy and gymnasium (`$PIGOAL_PYTHON` names another interpreter).
+//! Without them the tests say SKIPPED and pass, unless `PIGOAL_REQUIRE_PYTHON` is set, as CI
+//! sets it.
 
 use std::process::Command;
 use std::sync::Arc;
@@ -25,45 +27,102 @@ fn action(t: usize, env: usize) -> usize {
 const SCRIPT: &str = r#"
 import sys
 sys.path.insert(0, sys.argv[1])
-from pigoal_env import VecEnv
+import numpy as np
+from pigoal_env import PigoalVectorEnv
 def fnv(data):
     h = 0xcbf29ce484222325
     for b in data:
         h = ((h ^ b) * 0x100000001b3) & 0xFFFFFFFFFFFFFFFF
     return h
 steps, n, seed = int(sys.argv[3]), int(sys.argv[4]), int(sys.argv[5])
-envs = VecEnv(sys.argv[2], n, seed)
+envs = PigoalVectorEnv(sys.argv[2], n)
+envs.reset(seed=seed)
 for t in range(steps):
-    actions = [(t * 7 + e * 3 + t // 5) % 6 for e in range(n)]
-    obs, goals, rewards, terminated, truncated, _ = envs.step(actions)
+    actions = np.array([(t * 7 + e * 3 + t // 5) % 6 for e in range(n)])
+    obs, rewards, terminated, truncated, _ = envs.step(actions)
     for e in range(n):
-        print(fnv(obs[e].tobytes()), fnv(goals[e].tobytes()), int(rewards[e]), int(terminated[e]), int(truncated[e]))
+        print(fnv(obs["observation"][e].tobytes()), fnv(obs["goal"][e].tobytes()), int(rewards[e]),
+              int(terminated[e]), int(truncated[e]))
+"#;
+
+/// The interpreter, if it has numpy and gymnasium; `None` (the test skips) unless CI requires it.
+fn python_with_gymnasium() -> Option<String> {
+    let python = std::env::var("PIGOAL_PYTHON").unwrap_or_else(|_| "python3".into());
+    let ready = Command::new(&python)
+        .args(["-c", "import numpy, gymnasium"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if ready {
+        return Some(python);
+    }
+    assert!(
+        std::env::var_os("PIGOAL_REQUIRE_PYTHON").is_none(),
+        "{python} with numpy and gymnasium is required"
+    );
+    println!("SKIPPED: {python} cannot import numpy and gymnasium (python3 -m pip install numpy gymnasium)");
+    None
+}
+
+fn export(env: &str, preset: &str, out: &std::path::Path) {
+    let output = Command::new(env!("CARGO_BIN_EXE_pigoal"))
+        .args(["env", "export", "--env", env, "--preset", preset, "--out"])
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+}
+
+const PACKAGE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../python");
+
+const CHECK: &str = r#"
+import sys, warnings
+sys.path.insert(0, sys.argv[1])
+import gymnasium
+from gymnasium.utils.env_checker import check_env
+import pigoal_env
+env = gymnasium.make(sys.argv[2], path=sys.argv[3])
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")
+    check_env(env.unwrapped)
+print(env.observation_space)
 "#;
 
 #[test]
-fn python_environments_over_an_export_repeat_pigoal_step_for_step() {
-    let python = std::env::var("PIGOAL_PYTHON").unwrap_or_else(|_| "python3".into());
-    let has_numpy =
-        Command::new(&python).args(["-c", "import numpy"]).output().is_ok_and(|o| o.status.success());
-    if !has_numpy {
-        assert!(std::env::var_os("PIGOAL_REQUIRE_PYTHON").is_none(), "{python} with numpy is required");
-        println!("SKIPPED: {python} cannot import numpy (python3 -m pip install numpy)");
-        return;
+fn every_registered_id_passes_gymnasiums_check_on_the_world_its_version_names() {
+    let Some(python) = python_with_gymnasium() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    for (name, env) in [
+        ("ObjectManipulation", "object-manipulation"),
+        ("ObjectSearch", "object-search"),
+        ("EmbodiedQA", "embodied-qa"),
+    ] {
+        for preset in ["paper", "small", "tiny"] {
+            let path = dir.path().join(format!("{env}-{preset}.npz"));
+            export(env, preset, &path);
+            let id = format!("pigoal/{name}-{preset}-v0");
+            let output = Command::new(&python).args(["-c", CHECK, PACKAGE, &id]).arg(&path).output().unwrap();
+            assert!(
+                output.status.success(),
+                "{id}: {} (a changed world needs a new version in python/pigoal_env/registration.py)",
+                String::from_utf8_lossy(&output.stderr)
+            );
+            let spaces = String::from_utf8_lossy(&output.stdout);
+            assert!(spaces.contains("'observation': Box(0, 255, (1, "), "{id}: {spaces}");
+        }
     }
+}
+
+#[test]
+fn python_environments_over_an_export_repeat_pigoal_step_for_step() {
+    let Some(python) = python_with_gymnasium() else { return };
     let dir = tempfile::tempdir().unwrap();
     for (env, preset) in [("object-manipulation", "tiny"), ("object-search", "tiny")] {
-        let export = dir.path().join(format!("{env}.npz"));
-        let output = Command::new(env!("CARGO_BIN_EXE_pigoal"))
-            .args(["env", "export", "--env", env, "--preset", preset, "--out"])
-            .arg(&export)
-            .output()
-            .unwrap();
-        assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+        let export_path = dir.path().join(format!("{env}.npz"));
+        export(env, preset, &export_path);
 
-        let package = concat!(env!("CARGO_MANIFEST_DIR"), "/../../python");
         let output = Command::new(&python)
-            .args(["-c", SCRIPT, package])
-            .arg(&export)
+            .args(["-c", SCRIPT, PACKAGE])
+            .arg(&export_path)
             .args([STEPS.to_string(), NUM_ENVS.to_string(), SEED.to_string()])
             .output()
             .unwrap();
