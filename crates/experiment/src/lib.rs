@@ -18,6 +18,7 @@ pub mod run_dir;
 pub mod slurm;
 pub mod statistics;
 pub mod sweep;
+pub mod tensorboard;
 mod train;
 pub mod trajectories;
 

@@ -9,6 +9,7 @@
 //!   checkpoints/       the newest two checkpoints
 //!   status.json        running / finished / failed, with the step and the error
 //!   lock               the PID and host of the process writing the run, while it runs
+//!   events.out.tfevents.*  the metrics rows for TensorBoard, one file per process (tensorboard.rs)
 //! ```
 //!
 //! One process writes a run at a time: [`RunDir::lock`] takes an advisory `flock` on `lock`

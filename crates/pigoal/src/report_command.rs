@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use anyhow::{Result, anyhow};
 use clap::Args;
 use pigoal_experiment::sweep::SweepDir;
-use pigoal_report::{Metric, ReportOptions, write_report};
+use pigoal_report::{Format, Metric, ReportOptions, write_report};
 
 #[derive(Args)]
 pub struct ReportArgs {
@@ -24,6 +24,10 @@ pub struct ReportArgs {
     /// Where report.md and the figures go [default: SWEEP/report; needed with several sweeps].
     #[arg(long)]
     out: Option<PathBuf>,
+    /// What to write, comma-separated: md (report.md and figures), csv (results.csv, tidy: run,
+    /// benchmark, method, seed, step, metric, value), latex (table1.tex, Table I as a tabular).
+    #[arg(long, value_delimiter = ',', default_value = "md")]
+    format: Vec<String>,
 }
 
 pub fn run(args: ReportArgs) -> Result<ExitCode> {
@@ -33,9 +37,20 @@ pub fn run(args: ReportArgs) -> Result<ExitCode> {
         (None, [sweep]) => sweep.join("report"),
         (None, _) => return Err(anyhow!("a report of {} sweeps needs --out DIR", args.sweeps.len())),
     };
+    let formats = args
+        .format
+        .iter()
+        .map(|f| Format::parse(f))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| anyhow!(e))?;
     let sweeps: Vec<SweepDir> = args.sweeps.iter().map(SweepDir::new).collect();
-    let written =
-        write_report(&sweeps, &ReportOptions { steps: args.steps, metric, out }).map_err(|e| anyhow!(e))?;
-    println!("wrote {} and {} figures beside it", written.report.display(), written.figures.len());
+    let options = ReportOptions { steps: args.steps, metric, out, formats };
+    let written = write_report(&sweeps, &options).map_err(|e| anyhow!(e))?;
+    if let Some(report) = &written.report {
+        println!("wrote {} and {} figures beside it", report.display(), written.figures.len());
+    }
+    for table in &written.tables {
+        println!("wrote {}", table.display());
+    }
     Ok(ExitCode::SUCCESS)
 }

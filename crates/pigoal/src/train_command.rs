@@ -16,6 +16,7 @@ use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use pigoal_envs::{GoalMdp, GoalPool, analysis};
 use pigoal_experiment::run_dir::{EvaluationRecord, Provenance, unix_now, write_atomically};
+use pigoal_experiment::tensorboard::{EventWriter, row_scalars};
 use pigoal_experiment::{
     Checkpoint, Choices, Evaluation, MetricsRow, MetricsWriter, Observer, RunConfig, RunDir, RunState,
     TrainError, Training,
@@ -208,9 +209,16 @@ pub fn run(args: TrainArgs) -> Result<ExitCode> {
     let mut files = Vec::new();
     for (run_dir, config) in run_dirs.iter().zip(&configs) {
         let metrics = fs::OpenOptions::new().append(true).open(run_dir.metrics_path())?;
+        let events = EventWriter::create(run_dir.path(), training.env_steps()).map_err(|e| {
+            std::io::Error::new(
+                e.kind(),
+                format!("cannot write a TensorBoard file in {}: {e}", run_dir.path().display()),
+            )
+        })?;
         files.push(RunFiles {
             run_dir,
             metrics: MetricsWriter::appending(std::io::BufWriter::new(metrics), config.method.loss_names()),
+            events,
             label: if run_dirs.len() > 1 { format!("seed {} ", config.seed) } else { String::new() },
         });
         run_dir.write_status(RunState::Running, training.env_steps(), None)?;
@@ -449,6 +457,8 @@ fn progress_bar(steps: usize, done: usize) -> ProgressBar {
 struct RunFiles<'a> {
     run_dir: &'a RunDir,
     metrics: MetricsWriter<std::io::BufWriter<fs::File>>,
+    /// TensorBoard's view of the same rows.
+    events: EventWriter,
     /// "seed S " in a group, so that the plain lines tell the runs apart.
     label: String,
 }
@@ -499,6 +509,9 @@ impl Observer for RunObserver<'_> {
             }
         };
         run.metrics.write(row).map_err(naming(run.run_dir.metrics_path()))?;
+        run.events
+            .scalars(row.env_steps, &row_scalars(row))
+            .map_err(naming(run.events.path().to_path_buf()))?;
         for (pool, evaluation) in evaluations {
             run.run_dir
                 .append_evaluation(&EvaluationRecord::new(row.env_steps, *pool, evaluation))

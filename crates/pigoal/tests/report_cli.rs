@@ -107,6 +107,29 @@ fn a_report_tabulates_and_plots_a_sweep_and_marks_a_missing_seed() {
     assert!(report.contains("| ib beta=0.1 | "), "{report}");
     assert!(png_size(&dir.path().join("b/report/beta-object-manipulation-tiny-ib.png")).0 >= 520);
 
+    // The tidy CSV and the LaTeX table, beside report.md.
+    let output = pigoal(&["report", "s", "--steps", "400", "--format", "md,csv,latex"], dir.path());
+    let printed = String::from_utf8_lossy(&output.stdout);
+    assert!(printed.contains("wrote s/report/results.csv") && printed.contains("wrote s/report/table1.tex"));
+    let csv = std::fs::read_to_string(dir.path().join("s/report/results.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("run,benchmark,method,seed,step,metric,value"));
+    assert!(
+        csv.contains(
+            "\nobject-manipulation-tiny-dqn-s0,object-manipulation/tiny,dqn,0,400,eval_success_rate,"
+        ),
+        "{csv}"
+    );
+    assert!(csv.contains(",train_success_rate,"), "every metric is in the tidy file");
+    assert!(lines.all(|line| line.split(',').count() == 7), "{csv}");
+    let latex = std::fs::read_to_string(dir.path().join("s/report/table1.tex")).unwrap();
+    assert!(latex.contains("\\begin{tabular}{lc}") && latex.contains("\\textbf{"), "{latex}");
+    assert!(latex.contains("dqn & ") && latex.contains("(1/2)"), "{latex}");
+    assert_eq!(
+        pigoal_fails(&["report", "s", "--format", "md,pdf"], dir.path()),
+        "error: unknown format 'pdf' (accepted: md, csv, latex)"
+    );
+
     // Two sweeps together, one run of them from another build: the report says so.
     let provenance = dir.path().join("b/runs/object-manipulation-tiny-ib-beta=0-s0/provenance.json");
     let text = std::fs::read_to_string(&provenance).unwrap();

@@ -2,14 +2,17 @@
 //! best in bold, second underlined) with the interquartile mean and its stratified-bootstrap
 //! interval as rliable computes it ([`table`]); learning curves, success against β and the
 //! ablation bars as PNG and SVG ([`plots`]); all from a sweep directory's manifest and run
-//! directories ([`results`]), into one Markdown file ([`report`]); and the learned goal
+//! directories ([`results`]), into one Markdown file ([`report`]), a tidy CSV and a LaTeX
+//! table ([`formats`]); and the learned goal
 //! representations of one agent projected to 2-D ([`goal_map`]).
 
+pub mod formats;
 pub mod goal_map;
 pub mod plots;
 pub mod report;
 pub mod results;
 pub mod table;
 
+pub use formats::Format;
 pub use report::{ReportOptions, Written, write_report};
 pub use results::Metric;

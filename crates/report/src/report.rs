@@ -1,4 +1,5 @@
-//! `pigoal report`: from a sweep directory, a Markdown report with the figures beside it.
+//! `pigoal report`: from sweep directories, a Markdown report with the figures beside it, a
+//! tidy CSV and Table I in LaTeX.
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -6,6 +7,7 @@ use std::path::{Path, PathBuf};
 use pigoal_experiment::statistics::mean_and_std;
 use pigoal_experiment::sweep::{RunProgress, SweepDir};
 
+use crate::formats::{self, Format};
 use crate::plots::{self, Bar, colour, mean_curve};
 use crate::results::{self, Metric, RunResult, distinct};
 use crate::table::{BOOTSTRAP_REPLICATES, StepTable};
@@ -20,44 +22,100 @@ pub struct ReportOptions {
     /// Steps of the tables; empty: each run's last evaluation.
     pub steps: Vec<usize>,
     pub metric: Metric,
-    /// Where report.md and the figures go.
+    /// Where report.md, the figures and the tables go.
     pub out: PathBuf,
+    /// What to write; at least one.
+    pub formats: Vec<Format>,
 }
 
 /// What was written.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct Written {
-    pub report: PathBuf,
+    /// `report.md`, where Markdown was asked for.
+    pub report: Option<PathBuf>,
     pub figures: Vec<PathBuf>,
+    /// `results.csv` and `table1.tex`, where asked for.
+    pub tables: Vec<PathBuf>,
 }
 
 /// The method the probability-of-improvement table compares every other method against.
 const REFERENCE_METHOD: &str = "pi-goal";
 
-/// Writes the report of the runs of `sweeps`, taken together, into `options.out`.
+/// Writes the report of the runs of `sweeps`, taken together, into `options.out`, in each of
+/// `options.formats`.
 pub fn write_report(sweeps: &[SweepDir], options: &ReportOptions) -> Result<Written, String> {
+    let results = load_all(sweeps, options.metric)?;
+    fs::create_dir_all(&options.out).map_err(|e| format!("cannot create {}: {e}", options.out.display()))?;
+    let write = |name: &str, text: String| {
+        let path = options.out.join(name);
+        fs::write(&path, text)
+            .map(|()| path.clone())
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))
+    };
+    let mut written = Written::default();
+    if options.formats.contains(&Format::Markdown) {
+        let (markdown, figures) = markdown_report(sweeps, &results, options)?;
+        written.report = Some(write("report.md", markdown)?);
+        written.figures = figures;
+    }
+    if options.formats.contains(&Format::Csv) {
+        let metrics = [Metric::Eval, Metric::Train, Metric::HeldOut]
+            .into_iter()
+            .map(|metric| Ok((metric, load_all(sweeps, metric)?)))
+            .collect::<Result<Vec<_>, String>>()?;
+        written.tables.push(write("results.csv", formats::tidy_csv(&metrics))?);
+    }
+    if options.formats.contains(&Format::Latex) {
+        let tables: Vec<String> = table_steps(options)
+            .into_iter()
+            .map(|step| {
+                let caption = format!("Table I: {}, {}", options.metric.describe(), at(step));
+                formats::latex_table(&StepTable::new(&results, step), &caption)
+            })
+            .collect();
+        written.tables.push(write("table1.tex", tables.join("\n"))?);
+    }
+    Ok(written)
+}
+
+/// The runs of every sweep, in order.
+fn load_all(sweeps: &[SweepDir], metric: Metric) -> Result<Vec<RunResult>, String> {
     let mut results = Vec::new();
     for sweep in sweeps {
-        let runs = results::load(sweep, options.metric)?;
+        let runs = results::load(sweep, metric)?;
         if runs.is_empty() {
             return Err(format!("{} lists no runs", sweep.manifest_path().display()));
         }
         results.extend(runs);
     }
-    fs::create_dir_all(&options.out).map_err(|e| format!("cannot create {}: {e}", options.out.display()))?;
+    Ok(results)
+}
+
+/// The steps of the tables: each asked for, or `None`, each run's last evaluation.
+fn table_steps(options: &ReportOptions) -> Vec<Option<usize>> {
+    if options.steps.is_empty() { vec![None] } else { options.steps.iter().map(|&s| Some(s)).collect() }
+}
+
+fn at(step: Option<usize>) -> String {
+    step.map_or("the last evaluation of each run".to_string(), |s| format!("{s} environment steps"))
+}
+
+/// report.md's text and the figures written beside it.
+fn markdown_report(
+    sweeps: &[SweepDir],
+    results: &[RunResult],
+    options: &ReportOptions,
+) -> Result<(String, Vec<PathBuf>), String> {
+    let results = results.to_vec();
     let io = |e: std::io::Error| e.to_string();
     let methods = distinct(&results, RunResult::method);
     let colour_of = |method: &str| colour(methods.iter().position(|m| m == method).unwrap_or(0));
     let mut figures = Vec::new();
     let mut md = header(sweeps, &results, options);
 
-    let steps: Vec<Option<usize>> =
-        if options.steps.is_empty() { vec![None] } else { options.steps.iter().map(|&s| Some(s)).collect() };
-    for step in steps {
+    for step in table_steps(options) {
         let table = StepTable::new(&results, step);
-        let at =
-            step.map_or("the last evaluation of each run".to_string(), |s| format!("{s} environment steps"));
-        md.push_str(&format!("## Table I: success rate at {at}\n\n{}\n", table.markdown()));
+        md.push_str(&format!("## Table I: success rate at {}\n\n{}\n", at(step), table.markdown()));
         md.push_str(&format!(
             "Interquartile mean over every run of every task, with its 95% stratified-bootstrap confidence interval ({BOOTSTRAP_REPLICATES} replicates):\n\n{}\n",
             table.iqm_markdown()
@@ -102,9 +160,7 @@ pub fn write_report(sweeps: &[SweepDir], options: &ReportOptions) -> Result<Writ
     let ablation_figures = ablation_figures(&results, options, &mut md, &colour_of).map_err(io)?;
     figures.extend(ablation_figures);
 
-    let report = options.out.join("report.md");
-    fs::write(&report, md).map_err(|e| format!("cannot write {}: {e}", report.display()))?;
-    Ok(Written { report, figures })
+    Ok((md, figures))
 }
 
 fn header(sweeps: &[SweepDir], results: &[RunResult], options: &ReportOptions) -> String {

@@ -76,17 +76,17 @@ impl StepTable {
     pub fn markdown(&self) -> String {
         let mut out =
             format!("| method | {} |\n|---|{}\n", self.tasks.join(" | "), "---|".repeat(self.tasks.len()));
-        let ranks: Vec<Vec<Option<usize>>> = (0..self.tasks.len()).map(|task| self.ranks(task)).collect();
         for (m, method) in self.methods.iter().enumerate() {
             let cells: Vec<String> = (0..self.tasks.len())
                 .map(|t| {
                     let cell = &self.cells[m][t];
-                    let Some(mean) = cell.mean() else { return format!("— (0/{} seeds)", cell.seeds) };
-                    let std = mean_and_std(&cell.values).1;
+                    let Some((mean, std, rank)) = self.summary(m, t) else {
+                        return format!("— (0/{} seeds)", cell.seeds);
+                    };
                     let text = format!("{mean:.3} ± {std:.3}");
-                    let text = match ranks[t][m] {
-                        Some(0) => format!("**{text}**"),
-                        Some(1) => format!("<u>{text}</u>"),
+                    let text = match rank {
+                        0 => format!("**{text}**"),
+                        1 => format!("<u>{text}</u>"),
                         _ => text,
                     };
                     if cell.values.len() < cell.seeds {
@@ -99,6 +99,14 @@ impl StepTable {
             out.push_str(&format!("| {method} | {} |\n", cells.join(" | ")));
         }
         out
+    }
+
+    /// Method `m`'s cell in column `task`: mean, standard deviation and rank by mean (0 the
+    /// best); `None` where no seed has a value.
+    pub fn summary(&self, m: usize, task: usize) -> Option<(f64, f64, usize)> {
+        let cell = &self.cells[m][task];
+        let mean = cell.mean()?;
+        Some((mean, mean_and_std(&cell.values).1, self.ranks(task)[m]?))
     }
 
     /// Each method's rank by mean in column `task` (0 the best); ties share the better rank.
