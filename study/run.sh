@@ -6,7 +6,10 @@
 #   study/run.sh STAGE [--dry-run]      STAGE: tune | table1 | figures | extras
 #
 # PIGOAL is the study's pinned build (study/build.sh makes it); the runs' provenance.json
-# records its commit.
+# records its commit. table1, figures and extras take each method's tuned setting from
+# study/tuned.tsv (METHOD, a tab, then KEY=VALUE pairs; and a best-baseline row, which Table I
+# decides, for the extras), written from PLAN.md's "Tuning outcome"; they refuse to start
+# without it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PIGOAL=${PIGOAL:-study/bin/pigoal}
@@ -39,6 +42,26 @@ sweep() { # OUT ENV STEPS ARGS…
 }
 
 METHODS=(dqn vae rad curl ib pi-goal)
+VARIANTS=(pi-goal-shared pi-goal-mean pi-goal-no-infomin pi-goal-no-infomax)
+BETAS=(0.0001 0.001 0.01 0.1 1)
+TUNED=${TUNED:-study/tuned.tsv}   # METHOD<TAB>KEY=VALUE KEY=VALUE…, written from the tuning outcome
+
+# The tuned setting of a method as --set flags (PLAN.md, "Tuning outcome").
+tuned() {
+  local line
+  line=$(awk -F'\t' -v m="$1" '$1 == m {print $2}' "$TUNED" 2>/dev/null)
+  if [ -z "$line" ]; then
+    echo "no tuned setting of $1 in $TUNED: finish the tuning first (PLAN.md, \"Tuning outcome\")" >&2
+    exit 2
+  fi
+  for kv in $line; do printf -- '--set %s ' "$kv"; done
+}
+# PI-Goal's tuned setting without its β, and the β, for the β sweep.
+tuned_beta() { awk -F'\t' '$1 == "pi-goal" {print $2}' "$TUNED" | tr ' ' '\n' | sed -n 's/^beta=//p'; }
+tuned_without_beta() { tuned pi-goal | sed -E 's/--set beta=[^ ]+ ?//'; }
+# The best other method of Table I, by its IQM over the three benchmarks at B2.
+best_baseline() { awk -F'\t' '$1 == "best-baseline" {print $2}' "$TUNED"; }
+
 case $STAGE in
   tune)
     for method in "${METHODS[@]}"; do
@@ -48,9 +71,52 @@ case $STAGE in
       done
     done
     ;;
-  table1 | figures | extras)
-    echo "stage $STAGE: its settings come from the tuning (PLAN.md, \"Tuning\"), not yet chosen" >&2
-    exit 2
+  table1)
+    for method in "${METHODS[@]}"; do tuned "$method" > /dev/null; done
+    for env in object-manipulation object-search embodied-qa; do
+      for method in "${METHODS[@]}"; do
+        # shellcheck disable=SC2046
+        sweep "table1/$env-$method" "$env" "$(b2 $env)" --methods "$method" --seeds 0..10 $(tuned "$method")
+      done
+    done
+    ;;
+  figures)
+    tuned pi-goal > /dev/null
+    for env in object-manipulation embodied-qa; do
+      for variant in "${VARIANTS[@]}"; do
+        # shellcheck disable=SC2046
+        sweep "figures/$env-$variant" "$env" "$(b2 $env)" --methods "$variant" --seeds 0..3 $(tuned pi-goal)
+      done
+      betas=$(printf '%s\n' "${BETAS[@]}" | grep -vx "$(tuned_beta)" | paste -sd,)
+      # shellcheck disable=SC2046
+      sweep "figures/$env-pi-goal-beta" "$env" "$(b2 $env)" --methods pi-goal --seeds 0..3 \
+        $(tuned_without_beta) --grid "beta=$betas"
+    done
+    ;;
+  extras)
+    best=$(best_baseline)
+    if [ -z "$best" ]; then
+      echo "no best-baseline row in $TUNED: Table I decides it (PLAN.md, \"Tier 3\")" >&2
+      exit 2
+    fi
+    for method in pi-goal dqn "$best"; do tuned "$method" > /dev/null; done
+    for method in pi-goal dqn "$best"; do
+      # shellcheck disable=SC2046
+      {
+        sweep "extras/om-goals96-$method" object-manipulation "$(b2 object-manipulation)" --methods "$method" \
+          --seeds 0..3 $(tuned "$method") --set goals=96 --set images_per_pose=4
+        sweep "extras/om-goals384-$method" object-manipulation "$(b2 object-manipulation)" --methods "$method" \
+          --seeds 0..3 $(tuned "$method") --set goals=384 --set images_per_pose=16
+        sweep "extras/eqa-goals8-$method" embodied-qa "$(b2 embodied-qa)" --methods "$method" \
+          --seeds 0..3 $(tuned "$method") --set goals=8
+        sweep "extras/eqa-goals32-$method" embodied-qa "$(b2 embodied-qa)" --methods "$method" \
+          --seeds 0..3 $(tuned "$method") --set goals=32
+        sweep "extras/om-heldout-$method" object-manipulation "$(b2 object-manipulation)" --methods "$method" \
+          --seeds 0..3 $(tuned "$method") --set held_out_goals=6
+        sweep "extras/eqa-heldout-$method" embodied-qa "$(b2 embodied-qa)" --methods "$method" \
+          --seeds 0..3 $(tuned "$method") --set held_out_goals=4
+      }
+    done
     ;;
   *)
     echo "unknown stage '$STAGE' (accepted: tune, table1, figures, extras)" >&2
