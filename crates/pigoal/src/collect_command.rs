@@ -9,8 +9,8 @@ use clap::Args;
 use pigoal_experiment::trajectories::{CollectPolicy, collect};
 use pigoal_experiment::{Choices, RunConfig, load_agent};
 
+use crate::device::DeviceChoice;
 use crate::saved_run;
-use crate::train_command::DeviceChoice;
 
 #[derive(Args)]
 pub struct CollectArgs {

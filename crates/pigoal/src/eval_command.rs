@@ -11,8 +11,8 @@ use pigoal_experiment::run_dir::{EvaluationRecord, write_atomically};
 use pigoal_experiment::{EVAL_SEED, evaluate, load_agent};
 use serde::Serialize;
 
+use crate::device::DeviceChoice;
 use crate::saved_run::{self, SavedRun};
-use crate::train_command::DeviceChoice;
 
 #[derive(Args)]
 pub struct EvalArgs {

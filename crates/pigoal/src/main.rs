@@ -4,6 +4,7 @@
 //! line on stderr naming the bad value and what is accepted, and exit status 2.
 
 mod collect_command;
+mod device;
 mod embed_command;
 mod env_commands;
 mod env_export;

@@ -20,7 +20,7 @@ use pigoal_experiment::sweep::{
 };
 use pigoal_experiment::{RunConfig, RunDir};
 
-use crate::train_command::DeviceChoice;
+use crate::device::DeviceChoice;
 
 #[derive(Args)]
 #[command(args_conflicts_with_subcommands = true)]

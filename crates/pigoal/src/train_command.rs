@@ -11,8 +11,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use anyhow::{Context, Result, bail};
-use burn::tensor::Device;
-use clap::{Args, ValueEnum};
+use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use pigoal_envs::{GoalMdp, GoalPool, analysis};
 use pigoal_experiment::run_dir::{EvaluationRecord, Provenance, unix_now, write_atomically};
@@ -22,6 +21,8 @@ use pigoal_experiment::{
     TrainError, Training,
 };
 use signal_hook::consts::{SIGINT, SIGTERM};
+
+use crate::device::DeviceChoice;
 
 /// The git commit pigoal was built from (build.rs), "unknown" outside a git checkout.
 pub const GIT_COMMIT: &str = env!("PIGOAL_GIT_COMMIT");
@@ -86,33 +87,6 @@ pub struct TrainArgs {
     /// Override a configuration key, e.g. `--set beta=0.1` or `--set agent.beta=0.1` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
-}
-
-/// The burn backends this build can run on.
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum DeviceChoice {
-    /// burn's pure-Rust CPU backend (deterministic, needs nothing but Rust).
-    Flex,
-    /// burn's LibTorch backend on the CPU (a build with `--features libtorch`).
-    #[cfg(feature = "libtorch")]
-    Libtorch,
-}
-
-impl DeviceChoice {
-    /// The flag's value, as `--device` takes it.
-    pub fn name(self) -> String {
-        self.to_possible_value().expect("no variant is skipped").get_name().to_string()
-    }
-
-    pub fn device(self) -> Device {
-        match self {
-            DeviceChoice::Flex => Device::flex(),
-            // burn-tch is deprecated upstream (gone in burn 0.23); kept as an optional feature.
-            #[cfg(feature = "libtorch")]
-            #[allow(deprecated)]
-            DeviceChoice::Libtorch => Device::libtorch(),
-        }
-    }
 }
 
 impl TrainArgs {

@@ -11,8 +11,8 @@ use pigoal_report::goal_map::{GoalPoint, goal_map, group_by_distance};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 
+use crate::device::DeviceChoice;
 use crate::saved_run::{self, SavedRun};
-use crate::train_command::DeviceChoice;
 
 #[derive(Subcommand)]
 pub enum VizCommand {
