@@ -5,7 +5,7 @@
 use std::fmt::Write;
 
 use crate::results::{Metric, RunResult};
-use crate::table::StepTable;
+use crate::table::{CellStyle, StepTable};
 
 /// What `pigoal report --format` can write.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -64,23 +64,15 @@ pub fn latex_table(table: &StepTable, caption: &str) -> String {
     let mut out = format!("% {caption}\n\\begin{{tabular}}{{l{}}}\n\\hline\n", "c".repeat(table.tasks.len()));
     let tasks: Vec<String> = table.tasks.iter().map(|t| latex_escape(t)).collect();
     writeln!(out, "Method & {} \\\\\n\\hline", tasks.join(" & ")).unwrap();
+    let style = CellStyle {
+        plus_minus: "$\\pm$",
+        best: |text| format!("\\textbf{{{text}}}"),
+        second: |text| format!("\\underline{{{text}}}"),
+        seeds: |text, have, of| format!("{text} ({have}/{of})"),
+    };
     for (m, method) in table.methods.iter().enumerate() {
         let cells: Vec<String> = (0..table.tasks.len())
-            .map(|t| {
-                let Some((mean, std, rank)) = table.summary(m, t) else { return "--".to_string() };
-                let text = format!("{mean:.3} $\\pm$ {std:.3}");
-                let cell = &table.cells[m][t];
-                let text = match rank {
-                    0 => format!("\\textbf{{{text}}}"),
-                    1 => format!("\\underline{{{text}}}"),
-                    _ => text,
-                };
-                if cell.values.len() < cell.seeds {
-                    format!("{text} ({}/{})", cell.values.len(), cell.seeds)
-                } else {
-                    text
-                }
-            })
+            .map(|t| table.cell_text(m, t, &style).unwrap_or_else(|| "--".into()))
             .collect();
         writeln!(out, "{} & {} \\\\", latex_escape(method), cells.join(" & ")).unwrap();
     }

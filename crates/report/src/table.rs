@@ -31,6 +31,15 @@ impl Cell {
     }
 }
 
+/// How a table format writes a cell: its ± sign, how it marks the best and the second, and
+/// how it says that a cell holds `have` of its `of` seeds.
+pub struct CellStyle {
+    pub plus_minus: &'static str,
+    pub best: fn(String) -> String,
+    pub second: fn(String) -> String,
+    pub seeds: fn(String, usize, usize) -> String,
+}
+
 /// The table at one step: a row per method, a column per task.
 #[derive(Clone, Debug)]
 pub struct StepTable {
@@ -76,24 +85,17 @@ impl StepTable {
     pub fn markdown(&self) -> String {
         let mut out =
             format!("| method | {} |\n|---|{}\n", self.tasks.join(" | "), "---|".repeat(self.tasks.len()));
+        let style = CellStyle {
+            plus_minus: "±",
+            best: |text| format!("**{text}**"),
+            second: |text| format!("<u>{text}</u>"),
+            seeds: |text, have, of| format!("{text} ({have}/{of} seeds)"),
+        };
         for (m, method) in self.methods.iter().enumerate() {
             let cells: Vec<String> = (0..self.tasks.len())
                 .map(|t| {
-                    let cell = &self.cells[m][t];
-                    let Some((mean, std, rank)) = self.summary(m, t) else {
-                        return format!("— (0/{} seeds)", cell.seeds);
-                    };
-                    let text = format!("{mean:.3} ± {std:.3}");
-                    let text = match rank {
-                        0 => format!("**{text}**"),
-                        1 => format!("<u>{text}</u>"),
-                        _ => text,
-                    };
-                    if cell.values.len() < cell.seeds {
-                        format!("{text} ({}/{} seeds)", cell.values.len(), cell.seeds)
-                    } else {
-                        text
-                    }
+                    self.cell_text(m, t, &style)
+                        .unwrap_or_else(|| format!("— (0/{} seeds)", self.cells[m][t].seeds))
                 })
                 .collect();
             out.push_str(&format!("| {method} | {} |\n", cells.join(" | ")));
@@ -101,9 +103,27 @@ impl StepTable {
         out
     }
 
+    /// Method `m`'s cell in column `task` as `style` writes it: mean ± std, the best and the
+    /// second marked, and the seeds it holds where some lack a value; `None` where none has.
+    pub fn cell_text(&self, m: usize, task: usize, style: &CellStyle) -> Option<String> {
+        let (mean, std, rank) = self.summary(m, task)?;
+        let text = format!("{mean:.3} {} {std:.3}", style.plus_minus);
+        let text = match rank {
+            0 => (style.best)(text),
+            1 => (style.second)(text),
+            _ => text,
+        };
+        let cell = &self.cells[m][task];
+        Some(if cell.values.len() < cell.seeds {
+            (style.seeds)(text, cell.values.len(), cell.seeds)
+        } else {
+            text
+        })
+    }
+
     /// Method `m`'s cell in column `task`: mean, standard deviation and rank by mean (0 the
     /// best); `None` where no seed has a value.
-    pub fn summary(&self, m: usize, task: usize) -> Option<(f64, f64, usize)> {
+    fn summary(&self, m: usize, task: usize) -> Option<(f64, f64, usize)> {
         let cell = &self.cells[m][task];
         let mean = cell.mean()?;
         Some((mean, mean_and_std(&cell.values).1, self.ranks(task)[m]?))
