@@ -110,5 +110,4 @@ def register_envs():
                         env_id,
                         entry_point="pigoal_env.registration:make",
                         kwargs={"env_id": env_id, "env": env, "preset": preset},
-                        max_episode_steps=None,
                     )

@@ -59,7 +59,7 @@ pub fn stratified_bootstrap_iqm(
     assert!(tasks.iter().all(|runs| !runs.is_empty()), "every task needs at least one run");
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut sample = Vec::with_capacity(tasks.iter().map(Vec::len).sum());
-    let mut statistics: Vec<f64> = (0..replicates)
+    let statistics: Vec<f64> = (0..replicates)
         .map(|_| {
             sample.clear();
             for runs in tasks {
@@ -68,9 +68,7 @@ pub fn stratified_bootstrap_iqm(
             interquartile_mean(&sample)
         })
         .collect();
-    statistics.sort_by(f64::total_cmp);
-    let tail = (1.0 - confidence) / 2.0;
-    Interval { low: percentile(&statistics, tail), high: percentile(&statistics, 1.0 - tail) }
+    central_interval(statistics, confidence)
 }
 
 /// P(X > Y) on one task: the share of pairs (x, y) with x > y, a tie counting one half.
@@ -110,12 +108,17 @@ pub fn stratified_bootstrap_improvement(
     let mut resample = |runs: &[f64]| -> Vec<f64> {
         (0..runs.len()).map(|_| runs[rng.random_range(0..runs.len())]).collect()
     };
-    let mut statistics: Vec<f64> = (0..replicates)
+    let statistics: Vec<f64> = (0..replicates)
         .map(|_| {
             let resampled: Vec<TaskPair> = tasks.iter().map(|(x, y)| (resample(x), resample(y))).collect();
             average_probability_of_improvement(&resampled)
         })
         .collect();
+    central_interval(statistics, confidence)
+}
+
+/// The central `confidence` interval of bootstrap replicates: their percentiles at each tail.
+fn central_interval(mut statistics: Vec<f64>, confidence: f64) -> Interval {
     statistics.sort_by(f64::total_cmp);
     let tail = (1.0 - confidence) / 2.0;
     Interval { low: percentile(&statistics, tail), high: percentile(&statistics, 1.0 - tail) }

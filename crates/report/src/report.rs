@@ -106,15 +106,14 @@ fn markdown_report(
     results: &[RunResult],
     options: &ReportOptions,
 ) -> Result<(String, Vec<PathBuf>), String> {
-    let results = results.to_vec();
     let io = |e: std::io::Error| e.to_string();
-    let methods = distinct(&results, RunResult::method);
+    let methods = distinct(results, RunResult::method);
     let colour_of = |method: &str| colour(methods.iter().position(|m| m == method).unwrap_or(0));
     let mut figures = Vec::new();
-    let mut md = header(sweeps, &results, options);
+    let mut md = header(sweeps, results, options);
 
     for step in table_steps(options) {
-        let table = StepTable::new(&results, step);
+        let table = StepTable::new(results, step);
         md.push_str(&format!("## Table I: success rate at {}\n\n{}\n", at(step), table.markdown()));
         md.push_str(&format!(
             "Interquartile mean over every run of every task, with its 95% stratified-bootstrap confidence interval ({BOOTSTRAP_REPLICATES} replicates):\n\n{}\n",
@@ -135,7 +134,7 @@ fn markdown_report(
     }
 
     md.push_str("## Learning curves\n\nMean over seeds, shaded ±1 standard deviation.\n\n");
-    for task in distinct(&results, RunResult::task) {
+    for task in distinct(results, RunResult::task) {
         let curves: Vec<_> = methods
             .iter()
             .map(|method| {
@@ -155,9 +154,9 @@ fn markdown_report(
         figures.extend([png, svg]);
     }
 
-    let beta_figures = beta_figures(&results, options, &mut md).map_err(io)?;
+    let beta_figures = beta_figures(results, options, &mut md).map_err(io)?;
     figures.extend(beta_figures);
-    let ablation_figures = ablation_figures(&results, options, &mut md, &colour_of).map_err(io)?;
+    let ablation_figures = ablation_figures(results, options, &mut md, &colour_of).map_err(io)?;
     figures.extend(ablation_figures);
 
     Ok((md, figures))

@@ -170,9 +170,7 @@ impl StepTable {
         }
         out
     }
-}
 
-impl StepTable {
     /// Per other method: P(`reference` > method) averaged over the tasks where both have
     /// values, with its 95% interval; `None` where `reference` is not in the table.
     pub fn improvement_markdown(&self, reference: &str) -> Option<String> {
