@@ -1,7 +1,7 @@
 """A finite goal-conditioned world in pigoal's ``pigoal-mdp/1`` format: ``GoalMdp`` reads one
 (``pigoal env export`` writes the built-in benchmarks so), ``write_mdp`` writes a user's own.
 
-The format is a NumPy ``.npz`` of plain arrays (``crates/pigoal/src/env_export.rs`` documents
+The format is a NumPy ``.npz`` of plain arrays (``crates/envs/src/world_file.rs`` documents
 each): every state's grey image, the next state of every state and action, every goal's
 input (an image or a vector), each goal's goal states, the two goal pools, T, the layout seed,
 and UTF-8 JSON metadata.
@@ -117,9 +117,9 @@ def write_mdp(
     metadata = {"format": FORMAT, "env": str(name), "preset": "file", "start_rule": START_RULE, "goal_labels": labels}
     np.savez(
         path,
-        observations=observations,
+        observations=np.ascontiguousarray(observations),
         transitions=transitions.astype(np.uint32),
-        goal_inputs=goal_inputs,
+        goal_inputs=np.ascontiguousarray(goal_inputs),
         goal_state_offsets=np.array(offsets, dtype=np.uint64),
         goal_states=np.array(flat, dtype=np.uint32),
         train_goals=np.array(train, dtype=np.uint32),

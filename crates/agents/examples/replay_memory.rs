@@ -22,7 +22,7 @@ fn peak_resident_mib() -> f64 {
 
 fn main() {
     let capacity: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(1_000_000);
-    let world = Arc::new(EnvConfig::preset("object-manipulation", "tiny").unwrap().build().unwrap());
+    let world = EnvConfig::preset("object-manipulation", "tiny").unwrap().build().unwrap();
     let num_envs = 8;
     let envs = (0..num_envs).map(|_| TabularEnv::new(world.clone(), GoalPool::Train).unwrap()).collect();
     let mut vec_env = VecEnv::new(envs, 0).unwrap();

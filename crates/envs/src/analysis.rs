@@ -233,8 +233,6 @@ pub fn aliasing(mdp: &GoalMdp) -> Aliasing {
 
 #[cfg(test)]
 mod tests {
-    use std::sync::Arc;
-
     use rand::{RngExt, SeedableRng};
 
     use super::*;
@@ -283,8 +281,7 @@ mod tests {
 
     #[test]
     fn exact_random_policy_success_matches_simulation() {
-        let world =
-            Arc::new(crate::EnvConfig::preset("object-manipulation", "tiny").unwrap().build().unwrap());
+        let world = crate::EnvConfig::preset("object-manipulation", "tiny").unwrap().build().unwrap();
         let exact = random_policy_success(&world, GoalPool::Train);
         let mut env = TabularEnv::new(world.clone(), GoalPool::Train).unwrap();
         let mut rng = EpisodeRng::seed_from_u64(0);

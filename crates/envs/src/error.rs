@@ -11,6 +11,8 @@ pub enum ConfigError {
     GoalVectors(String),
     #[error("{key} = {value} cannot work: {accepted}")]
     Invalid { key: &'static str, value: String, accepted: String },
+    #[error(transparent)]
+    WorldFile(#[from] crate::world_file::WorldFileError),
 }
 
 impl ConfigError {

@@ -50,10 +50,9 @@
 //! ```
 //!
 //! ```
-//! use std::sync::Arc;
 //! use pigoal_envs::{EnvConfig, GoalPool, TabularEnv, VecEnv};
 //!
-//! let world = Arc::new(EnvConfig::preset("object-manipulation", "tiny")?.build()?);
+//! let world = EnvConfig::preset("object-manipulation", "tiny")?.build()?;
 //! let envs = (0..4).map(|_| TabularEnv::new(world.clone(), GoalPool::Train)).collect::<Result<_, _>>()?;
 //! let mut vec_env = VecEnv::new(envs, 7)?;
 //! let batch = vec_env.step(&[0, 1, 2, 3]);
@@ -72,10 +71,11 @@ mod registry;
 mod spec;
 mod tabular;
 mod vec_env;
+pub mod world_file;
 
 pub use env::{EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalId, GoalInput, GoalPool};
 pub use error::ConfigError;
-pub use registry::{ENV_NAMES, EnvConfig};
+pub use registry::{ENV_NAMES, EnvConfig, is_world_file};
 pub use spec::{EnvSpec, GoalForm, ImageShape, StepOutcome};
 pub use tabular::{EmptyPoolError, Episode, GoalInputs, GoalMdp, MdpError, MdpParts, TabularEnv};
 pub use vec_env::{FinishedEpisode, GoalBatch, ObservationBatch, VecEnv, VecEnvError, VecEnvState};

@@ -26,7 +26,7 @@ static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn stepping_and_auto_resetting_allocate_nothing() {
-    let world = Arc::new(EnvConfig::preset("object-manipulation", "tiny").unwrap().build().unwrap());
+    let world = EnvConfig::preset("object-manipulation", "tiny").unwrap().build().unwrap();
     let envs = (0..8).map(|_| TabularEnv::new(world.clone(), GoalPool::Train).unwrap()).collect();
     let mut vec_env = VecEnv::new(envs, 0).unwrap();
     let mut actions = [0usize; 8];

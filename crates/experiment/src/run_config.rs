@@ -27,7 +27,7 @@
 use std::path::{Path, PathBuf};
 
 use pigoal_agents::{AgentConfig, Method};
-use pigoal_envs::{ENV_NAMES, EnvConfig};
+use pigoal_envs::{ENV_NAMES, EnvConfig, is_world_file, world_file};
 use serde::{Deserialize, Serialize};
 
 use crate::overrides::{self, OverrideError};
@@ -213,6 +213,7 @@ impl RunConfig {
         let preset = match (&choices.preset, table.get("preset")) {
             (Some(name), _) => name.clone(),
             (None, Some(value)) => string(value, source, "preset")?,
+            (None, None) if is_world_file(&env_name) => world_file::PRESET.to_string(),
             (None, None) => DEFAULT_PRESET.to_string(),
         };
         let seed = match (choices.seed, table.get("seed")) {
@@ -226,12 +227,16 @@ impl RunConfig {
             (None, None) => DEFAULT_STEPS,
         };
 
-        let (env_sets, agent_sets, schedule_sets) = split_sets(&choices.sets, &env_name, &preset)?;
-        let file_env: Vec<_> = file_env.into_iter().filter(|(k, _)| k != "env").collect();
-        let mut env = EnvConfig::preset(&env_name, &preset)?;
-        env = overrides::apply_values(&env, &file_env, &["env"], &format!("{source} [env]"))?;
+        let mut env = if env_name == WORLD_FILE_TAG && choices.env.is_none() {
+            recorded_world_file(&file_env, source)?
+        } else {
+            let file_env: Vec<_> = file_env.into_iter().filter(|(k, _)| k != "env").collect();
+            let env = EnvConfig::preset(&env_name, &preset)?;
+            overrides::apply_values(&env, &file_env, &["env"], &format!("{source} [env]"))?
+        };
+        let (env_sets, agent_sets, schedule_sets) = split_sets(&choices.sets, &env)?;
         if let Some(layout_seed) = choices.layout_seed {
-            env.set_layout_seed(layout_seed);
+            env.set_layout_seed(layout_seed)?;
         }
         env = overrides::apply_values(&env, &env_sets, &["env"], "--set")?;
         let agent = overrides::apply_values(
@@ -294,7 +299,7 @@ impl RunConfig {
                 return Err(RunConfigError(format!("{key} = {value} is too large (accepted 1 to {most})")));
             }
         }
-        let needed = self.replay_bytes();
+        let needed = self.replay_bytes(&self.env.spec()?);
         if let Some(total) = physical_memory()
             && 2 * needed > total
         {
@@ -331,8 +336,7 @@ impl RunConfig {
     /// About how many bytes the replay memory reaches: the frames the run can store (its
     /// capacity, or all its steps if fewer) with their links, an episode's goal per two frames,
     /// and the goal-state pairs.
-    pub fn replay_bytes(&self) -> usize {
-        let spec = self.env.spec();
+    fn replay_bytes(&self, spec: &pigoal_envs::EnvSpec) -> usize {
         let goal = match spec.goal {
             pigoal_envs::GoalForm::Image(shape) => shape.len(),
             pigoal_envs::GoalForm::Vector { dim } => 4 * dim,
@@ -357,9 +361,13 @@ impl RunConfig {
         first_difference(&a, &b, "")
     }
 
-    /// A run directory name: ENV-PRESET-METHOD-sSEED.
+    /// A run directory name: ENV-PRESET-METHOD-sSEED, where a world file's ENV is its stem.
     pub fn run_name(&self) -> String {
-        format!("{}-{}-{}-s{}", self.env.name(), self.preset, self.method, self.seed)
+        let env = match &self.env {
+            EnvConfig::File(file) => world_file::label(&file.path),
+            built_in => built_in.name().to_string(),
+        };
+        format!("{env}-{}-{}-s{}", self.preset, self.method, self.seed)
     }
 }
 
@@ -388,17 +396,31 @@ fn first_difference(a: &toml::Table, b: &toml::Table, prefix: &str) -> Option<St
     None
 }
 
+/// The world file a run's `config.toml` records (`[env] env = "file"`, its path, name and
+/// SHA-256); checked against the file by [`RunConfig::validate`].
+fn recorded_world_file(env: &[(String, toml::Value)], source: &str) -> Result<EnvConfig, RunConfigError> {
+    let table: toml::Table = env.iter().cloned().collect();
+    toml::Value::Table(table).try_into::<EnvConfig>().map_err(|e| {
+        RunConfigError(format!(
+            "{source} [env]: {} (accepted for env = \"{WORLD_FILE_TAG}\": path, name and sha256, as a run records them; name a new world file as env = \"file:PATH\")",
+            e.message().trim()
+        ))
+    })
+}
+
+/// The tag of a recorded world file in a run's `[env]` table.
+const WORLD_FILE_TAG: &str = "file";
+
 /// Sorts `--set` assignments into the env, agent and schedule tables.
 #[allow(clippy::type_complexity)]
 fn split_sets(
     sets: &[String],
-    env_name: &str,
-    preset: &str,
+    env: &EnvConfig,
 ) -> Result<
     (Vec<(String, toml::Value)>, Vec<(String, toml::Value)>, Vec<(String, toml::Value)>),
     RunConfigError,
 > {
-    let env_keys = overrides::keys(&EnvConfig::preset(env_name, preset)?, &["env"]);
+    let env_keys = overrides::keys(env, &["env"]);
     let agent_keys = overrides::keys(&AgentConfig::default(), &[]);
     let schedule_keys = overrides::keys(&Schedule::default(), &[]);
     let accepted = || {

@@ -10,6 +10,8 @@ use std::collections::BTreeMap;
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use pigoal_envs::world_file;
+
 use crate::run_config::{Choices, RunConfig, RunConfigError};
 use crate::run_dir::{RunDir, RunState, Status, write_atomically};
 use crate::slurm::TaskState;
@@ -201,7 +203,12 @@ impl SweepSpec {
         }
         let mut runs = Vec::new();
         for env in &self.envs {
-            for preset in &self.presets {
+            // A world file has one preset, whatever the presets of the built-in benchmarks.
+            let (label, presets) = match env.strip_prefix(world_file::FILE_PREFIX) {
+                Some(path) => (world_file::label(Path::new(path)), vec![world_file::PRESET.to_string()]),
+                None => (env.clone(), self.presets.clone()),
+            };
+            for preset in &presets {
                 for point in &grid_points {
                     for method in &self.methods {
                         for &seed in &self.seeds {
@@ -209,7 +216,7 @@ impl SweepSpec {
                             let suffix: String =
                                 point.iter().map(|kv| format!("-{}", kv.replace(['/', '\\'], "_"))).collect();
                             runs.push(PlannedRun {
-                                name: format!("{env}-{preset}-{method}{suffix}-s{seed}"),
+                                name: format!("{label}-{preset}-{method}{suffix}-s{seed}"),
                                 env: env.clone(),
                                 preset: preset.clone(),
                                 method: method.clone(),

@@ -207,8 +207,7 @@ mod tests {
 
     #[test]
     fn collected_trajectories_read_back_and_pairs_are_adjacent_frames() {
-        let world =
-            Arc::new(pigoal_envs::EnvConfig::preset("object-manipulation", "tiny").unwrap().build().unwrap());
+        let world = pigoal_envs::EnvConfig::preset("object-manipulation", "tiny").unwrap().build().unwrap();
         let data = collect(&world, 5, 2, 3, &CollectPolicy::Random).unwrap();
         assert_eq!(data.episode_frames.len(), 5);
         assert_eq!(data.frames.len(), data.episode_frames.iter().sum::<u32>() as usize * data.frame_len);

@@ -34,7 +34,7 @@ fn greedy_success_after_training(method: Method) -> (f64, f64) {
         ..Choices::default()
     };
     let config = RunConfig::from_choices(&choices).unwrap();
-    let world = Arc::new(config.env.build().unwrap());
+    let world = config.env.build().unwrap();
     let random = analysis::random_policy_success(&world, GoalPool::Train);
     let mut training = Training::new(world.clone(), config, Device::flex()).unwrap();
     training.run(&mut Quiet).unwrap();

@@ -88,7 +88,7 @@ fn config(method: &str) -> RunConfig {
 fn a_resumed_run_repeats_the_uninterrupted_one_row_for_row() {
     for method in ["pi-goal", "curl"] {
         let config = config(method);
-        let world = Arc::new(config.env.build().unwrap());
+        let world = config.env.build().unwrap();
         let dir = tempfile::tempdir().unwrap();
 
         let mut whole = Recorder {
@@ -127,7 +127,7 @@ fn seeds_trained_as_a_group_write_the_rows_they_write_alone() {
     for method in ["pi-goal", "dqn"] {
         let configs: Vec<RunConfig> =
             [4, 5].iter().map(|&seed| RunConfig { seed, ..config(method) }).collect();
-        let world = Arc::new(configs[0].env.build().unwrap());
+        let world = configs[0].env.build().unwrap();
         let mut group = Rows(vec![Vec::new(); 2]);
         Training::group(world.clone(), configs.clone(), Device::flex()).unwrap().run(&mut group).unwrap();
         for (seed, config) in configs.into_iter().enumerate() {

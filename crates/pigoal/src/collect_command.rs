@@ -2,7 +2,6 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Arc;
 
 use anyhow::{Result, bail};
 use clap::Args;
@@ -14,7 +13,7 @@ use crate::saved_run;
 
 #[derive(Args)]
 pub struct CollectArgs {
-    /// Benchmark name (see `pigoal env list`) [default: object-manipulation].
+    /// Benchmark name (see `pigoal env list`), or `file:PATH.npz` for a world file [default: object-manipulation].
     #[arg(long)]
     env: Option<String>,
     /// Preset of the benchmark [default: tiny].
@@ -76,7 +75,7 @@ pub fn run(args: CollectArgs) -> Result<ExitCode> {
             (RunConfig::from_choices(&choices)?, None)
         }
     };
-    let world = Arc::new(config.env.build()?);
+    let world = config.env.build()?;
     let agent = match saved {
         Some((checkpoint, name)) => {
             Some((load_agent(&world, &config, args.device.device(), checkpoint)?, name))

@@ -2,7 +2,6 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
@@ -10,7 +9,10 @@ use clap::{Args, Subcommand};
 use pigoal_envs::analysis::{self, Reachability};
 use pigoal_envs::apartment::{self, PRODUCTS, Task, map};
 use pigoal_envs::contact_sheet::contact_sheet;
-use pigoal_envs::{ENV_NAMES, EnvConfig, EpisodeRng, GoalMdp, GoalPool, TabularEnv, VecEnv, goal_vectors};
+use pigoal_envs::{
+    ENV_NAMES, EnvConfig, EpisodeRng, GoalMdp, GoalPool, TabularEnv, VecEnv, goal_vectors, is_world_file,
+    world_file,
+};
 use pigoal_text::{EmbeddingCache, ModelFiles, PoolingSettings, SentenceEncoder};
 use rand::{RngExt, SeedableRng};
 
@@ -73,7 +75,7 @@ pub enum EnvCommand {
 /// Which benchmark to build, and how.
 #[derive(Args)]
 pub struct EnvArgs {
-    /// Benchmark name (see `pigoal env list`).
+    /// Benchmark name (see `pigoal env list`), or `file:PATH.npz` for a world file.
     #[arg(long, default_value = ENV_NAMES[0])]
     env: String,
     /// Preset of the benchmark [default: small].
@@ -94,7 +96,9 @@ impl EnvArgs {
     fn configs(&self, all: bool) -> Result<Vec<(String, EnvConfig)>> {
         let presets: Vec<String> = match &self.preset {
             Some(preset) => vec![preset.clone()],
-            None if all => EnvConfig::preset_names(&self.env)?.iter().map(|p| p.to_string()).collect(),
+            None if all || is_world_file(&self.env) => {
+                EnvConfig::preset_names(&self.env)?.iter().map(|p| p.to_string()).collect()
+            }
             None => vec![DEFAULT_PRESET.to_string()],
         };
         presets
@@ -103,7 +107,7 @@ impl EnvArgs {
                 let mut config =
                     overrides::apply(&EnvConfig::preset(&self.env, &preset)?, &self.overrides, &["env"])?;
                 if let Some(seed) = self.layout_seed {
-                    config.set_layout_seed(seed);
+                    config.set_layout_seed(seed)?;
                 }
                 config.validate()?;
                 Ok((preset, config))
@@ -129,7 +133,7 @@ pub fn run(command: EnvCommand) -> Result<ExitCode> {
             }
             let (preset, config) = env.config()?;
             let world = config.build()?;
-            crate::env_export::export(&world, &preset, &out)?;
+            world_file::write(&world, &preset, &out)?;
             println!(
                 "wrote {}: {} / {preset}, {} states, {} goals",
                 out.display(),
@@ -150,8 +154,8 @@ fn list() -> Result<ExitCode> {
     for env in ENV_NAMES {
         for preset in EnvConfig::preset_names(env)? {
             let config = EnvConfig::preset(env, preset)?;
-            let spec = config.spec();
-            let (goals, held_out) = config.num_goals();
+            let spec = config.spec()?;
+            let (goals, held_out) = config.num_goals()?;
             println!(
                 "{env:<22} {preset:<7} {:>7} {goals:>6} {held_out:>9} {:<14} {:>7} {:>5}",
                 config.num_states()?,
@@ -179,7 +183,9 @@ fn show(args: &EnvArgs, out: Option<PathBuf>, columns: usize, zoom: usize) -> Re
     let (task, apartment_config) = match &config {
         EnvConfig::ObjectSearch(c) => (Task::ObjectSearch, c),
         EnvConfig::EmbodiedQa(c) => (Task::EmbodiedQa, c),
-        EnvConfig::ObjectManipulation(_) => return show_contact_sheet(&config, &out, columns, zoom),
+        EnvConfig::ObjectManipulation(_) | EnvConfig::File(_) => {
+            return show_contact_sheet(&config, &out, columns, zoom);
+        }
     };
     let (picture, captions) = map::overview(apartment_config, task, columns, zoom)?;
     write_png(
@@ -342,7 +348,7 @@ fn bench(args: &EnvArgs, num_envs: usize, seconds: f64, seed: u64) -> Result<Exi
         bail!("--seconds {seconds} cannot work (accepted more than 0, at most 3600)");
     }
     let (preset, config) = args.config()?;
-    let world = Arc::new(config.build()?);
+    let world = config.build()?;
     let spec = *world.spec();
     let envs =
         (0..num_envs).map(|_| TabularEnv::new(world.clone(), GoalPool::Train)).collect::<Result<_, _>>()?;

@@ -2,7 +2,6 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Arc;
 
 use anyhow::{Result, bail};
 use clap::Args;
@@ -60,7 +59,7 @@ pub fn run(args: EvalArgs) -> Result<ExitCode> {
     if !(0.0..=1.0).contains(&epsilon) {
         bail!("--epsilon {epsilon} cannot work (accepted 0 to 1)");
     }
-    let world = Arc::new(config.env.build()?);
+    let world = config.env.build()?;
     let agent = load_agent(&world, &config, args.device.device(), checkpoint)?;
     let mut evaluations = Vec::new();
     for pool in [GoalPool::Train, GoalPool::HeldOut] {

@@ -7,7 +7,6 @@ mod collect_command;
 mod device;
 mod embed_command;
 mod env_commands;
-mod env_export;
 mod eval_command;
 mod report_command;
 mod saved_run;

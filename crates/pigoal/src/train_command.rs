@@ -32,7 +32,7 @@ pub struct TrainArgs {
     /// A TOML config: any part of a run's config.toml; the flags below override it.
     #[arg(long, value_name = "FILE.toml")]
     config: Option<PathBuf>,
-    /// Benchmark name (see `pigoal env list`) [default: object-manipulation].
+    /// Benchmark name (see `pigoal env list`), or `file:PATH.npz` for a world file [default: object-manipulation].
     #[arg(long)]
     env: Option<String>,
     /// Preset of the benchmark [default: tiny].
@@ -168,7 +168,7 @@ pub fn run(args: TrainArgs) -> Result<ExitCode> {
         config.method,
         config.env.name(),
         config.preset,
-        config.env.layout_seed(),
+        config.env.layout_seed()?,
         config.steps,
         if seeds.len() > 1 { "s" } else { "" },
         seeds.join(", "),
@@ -295,7 +295,7 @@ fn start(args: &TrainArgs, runs: &[(RunConfig, RunDir)]) -> Result<Option<(Train
         return Ok(None);
     }
     let configs: Vec<RunConfig> = runs.iter().map(|(config, _)| config.clone()).collect();
-    let world = Arc::new(configs[0].env.build()?);
+    let world = configs[0].env.build()?;
     let device = args.device.device();
     if starts.iter().all(|s| matches!(s, Some(Resume::Fresh))) {
         let mut training = Training::group(world.clone(), configs, device)?;

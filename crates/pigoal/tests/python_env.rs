@@ -7,9 +7,11 @@
 //! sets it.
 
 use std::process::Command;
-use std::sync::Arc;
 
 use pigoal_envs::{EnvConfig, GoalInput, GoalPool, TabularEnv, VecEnv};
+
+mod common;
+use common::python_with_gymnasium;
 
 const STEPS: usize = 300;
 const NUM_ENVS: usize = 3;
@@ -44,24 +46,6 @@ for t in range(steps):
         print(fnv(obs["observation"][e].tobytes()), fnv(obs["goal"][e].tobytes()), int(rewards[e]),
               int(terminated[e]), int(truncated[e]))
 "#;
-
-/// The interpreter, if it has numpy and gymnasium; `None` (the test skips) unless CI requires it.
-fn python_with_gymnasium() -> Option<String> {
-    let python = std::env::var("PIGOAL_PYTHON").unwrap_or_else(|_| "python3".into());
-    let ready = Command::new(&python)
-        .args(["-c", "import numpy, gymnasium"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if ready {
-        return Some(python);
-    }
-    assert!(
-        std::env::var_os("PIGOAL_REQUIRE_PYTHON").is_none(),
-        "{python} with numpy and gymnasium is required"
-    );
-    println!("SKIPPED: {python} cannot import numpy and gymnasium (python3 -m pip install numpy gymnasium)");
-    None
-}
 
 fn export(env: &str, preset: &str, out: &std::path::Path) {
     let output = Command::new(env!("CARGO_BIN_EXE_pigoal"))
@@ -129,7 +113,7 @@ fn python_environments_over_an_export_repeat_pigoal_step_for_step() {
         assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
         let from_python = String::from_utf8(output.stdout).unwrap();
 
-        let world = Arc::new(EnvConfig::preset(env, preset).unwrap().build().unwrap());
+        let world = EnvConfig::preset(env, preset).unwrap().build().unwrap();
         let envs = (0..NUM_ENVS).map(|_| TabularEnv::new(world.clone(), GoalPool::Train).unwrap()).collect();
         let mut vec_env = VecEnv::new(envs, SEED).unwrap();
         let mut from_pigoal = String::new();

@@ -64,3 +64,22 @@ pub fn metrics_without_sps(run: &Path) -> Vec<String> {
         })
         .collect()
 }
+
+/// The interpreter, if it has numpy and gymnasium; `None` (the test skips) unless CI requires it
+/// (`PIGOAL_REQUIRE_PYTHON`). `$PIGOAL_PYTHON` names another interpreter than python3.
+pub fn python_with_gymnasium() -> Option<String> {
+    let python = std::env::var("PIGOAL_PYTHON").unwrap_or_else(|_| "python3".into());
+    let ready = Command::new(&python)
+        .args(["-c", "import numpy, gymnasium"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if ready {
+        return Some(python);
+    }
+    assert!(
+        std::env::var_os("PIGOAL_REQUIRE_PYTHON").is_none(),
+        "{python} with numpy and gymnasium is required"
+    );
+    println!("SKIPPED: {python} cannot import numpy and gymnasium (python3 -m pip install numpy gymnasium)");
+    None
+}

@@ -1,0 +1,624 @@
+//! World files: a finite world as a NumPy `.npz` in the `pigoal-mdp/1` format. A user's own
+//! world reaches every command as `--env file:PATH.npz` without any Rust, and the built-in
+//! benchmarks reach Python the same way (`pigoal env export`, `python/pigoal_env`).
+//!
+//! Arrays (plain `.npy` members, stored or deflated, as `numpy.savez` and
+//! `numpy.savez_compressed` write them; C order, little-endian):
+//!
+//! | name | dtype, shape | what |
+//! |---|---|---|
+//! | `observations` | uint8 [S, H, W] | every state's grey image |
+//! | `transitions` | uint32 [S, A] | the next state of every state and action |
+//! | `goal_inputs` | uint8 [G, H', W'] or float32 [G, D] | every goal's input |
+//! | `goal_state_offsets`, `goal_states` | uint64 [G + 1], uint32 [·] | goal g's goal states are `goal_states[offsets[g]:offsets[g+1]]` |
+//! | `train_goals`, `held_out_goals` | uint32 [·] | the two goal pools, together every goal once |
+//! | `max_steps` | uint64 [] | T |
+//! | `layout_seed` | uint64 [] | the seed of the world |
+//! | `metadata` | uint8 [·] | UTF-8 JSON: `format` (`pigoal-mdp/1`), `env` (the world's name), `goal_labels`, and what `pigoal env export` adds: pigoal version, preset, the start rule |
+//!
+//! Episodes start at a state drawn uniformly among the states where the commanded goal does
+//! not hold, the goal drawn uniformly from the pool.
+//!
+//! A run records the file's path and SHA-256 in its `config.toml`; loading the world again
+//! checks the bytes against that hash, so that a resumed run cannot go on in a changed world.
+
+use std::io::{Cursor, Read, Write};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, OnceLock};
+
+use npyz::WriterBuilder;
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use crate::env::{GoalId, GoalPool};
+use crate::spec::{EnvSpec, GoalForm, ImageShape};
+use crate::tabular::{GoalInputs, GoalMdp, MdpError, MdpParts};
+
+/// The value of the metadata's `format` key.
+pub const FORMAT: &str = "pigoal-mdp/1";
+/// `--env file:PATH` names a world file.
+pub const FILE_PREFIX: &str = "file:";
+/// The one preset of a world file: its world is fixed.
+pub const PRESET: &str = "file";
+/// The longest episode limit a world file may ask for.
+pub const MAX_STEPS: u64 = 1_000_000;
+const START_RULE: &str = "uniform over the states where the commanded goal does not hold";
+
+/// A world read from a file, as a run records it: where, under which name, and the SHA-256 of
+/// the bytes it was configured with.
+#[derive(Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldFile {
+    /// The file, as an absolute path.
+    pub path: PathBuf,
+    /// The world's name, from the file's metadata (`env`).
+    pub name: String,
+    /// The SHA-256 of the file, in hex.
+    pub sha256: String,
+    #[serde(skip)]
+    world: OnceLock<Arc<GoalMdp>>,
+}
+
+impl PartialEq for WorldFile {
+    fn eq(&self, other: &Self) -> bool {
+        (&self.path, &self.name, &self.sha256) == (&other.path, &other.name, &other.sha256)
+    }
+}
+
+impl Eq for WorldFile {}
+
+impl std::fmt::Debug for WorldFile {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("WorldFile")
+            .field("path", &self.path)
+            .field("name", &self.name)
+            .field("sha256", &self.sha256)
+            .finish()
+    }
+}
+
+/// A world file that cannot be used: one line naming the file, the array or key, and what a
+/// `pigoal-mdp/1` file has there.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+#[error("world file {}: {reason}", path.display())]
+pub struct WorldFileError {
+    pub path: PathBuf,
+    pub reason: String,
+}
+
+impl WorldFile {
+    /// Reads and checks the world in `path`, and records its hash.
+    pub fn open(path: &Path) -> Result<Self, WorldFileError> {
+        let path = std::fs::canonicalize(path).map_err(|e| fail(path, format!("cannot read it: {e}")))?;
+        let bytes = read(&path)?;
+        let world = parse(&bytes).map_err(|reason| fail(&path, reason))?;
+        let file = WorldFile {
+            name: world.name().to_string(),
+            sha256: sha256_hex(&bytes),
+            path,
+            world: OnceLock::new(),
+        };
+        let _ = file.world.set(Arc::new(world));
+        Ok(file)
+    }
+
+    /// The world, read on first use; refused if the file's bytes are no longer the recorded ones.
+    pub fn world(&self) -> Result<Arc<GoalMdp>, WorldFileError> {
+        if let Some(world) = self.world.get() {
+            return Ok(world.clone());
+        }
+        let bytes = read(&self.path)?;
+        let now = sha256_hex(&bytes);
+        if now != self.sha256 {
+            return Err(fail(
+                &self.path,
+                format!(
+                    "it changed since the run was configured (SHA-256 {now}, recorded {}): a run goes on only in the world it started in; start a new run for the new file",
+                    self.sha256
+                ),
+            ));
+        }
+        let world = Arc::new(parse(&bytes).map_err(|reason| fail(&self.path, reason))?);
+        if world.name() != self.name {
+            return Err(fail(
+                &self.path,
+                format!("its world is '{}', recorded '{}'", world.name(), self.name),
+            ));
+        }
+        Ok(self.world.get_or_init(|| world).clone())
+    }
+}
+
+/// A world file's part of a run directory's name: the file's stem, e.g. `grid` for
+/// `worlds/grid.npz`.
+pub fn label(path: &Path) -> String {
+    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("world");
+    stem.replace(|c: char| !(c.is_ascii_alphanumeric() || "-_.".contains(c)), "_")
+}
+
+fn fail(path: &Path, reason: String) -> WorldFileError {
+    WorldFileError { path: path.to_path_buf(), reason }
+}
+
+fn read(path: &Path) -> Result<Vec<u8>, WorldFileError> {
+    std::fs::read(path).map_err(|e| fail(path, format!("cannot read it: {e}")))
+}
+
+fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes).iter().map(|byte| format!("{byte:02x}")).collect()
+}
+
+/// The metadata a world file must have; other keys are kept for people, not read.
+#[derive(Deserialize)]
+struct Metadata {
+    format: String,
+    env: String,
+    #[serde(default)]
+    goal_labels: Option<Vec<String>>,
+}
+
+/// One `.npy` member: its numpy dtype (e.g. `<u4`), shape, and data.
+struct Member {
+    key: &'static str,
+    file: npyz::NpyFile<Cursor<Vec<u8>>>,
+}
+
+impl Member {
+    fn dtype(&self) -> String {
+        self.file.dtype().descr().trim_matches('\'').to_string()
+    }
+
+    fn shape(&self) -> &[u64] {
+        self.file.shape()
+    }
+
+    /// "uint32 [25, 4]", as numpy would name it.
+    fn describe(&self) -> String {
+        let shape: Vec<String> = self.shape().iter().map(u64::to_string).collect();
+        format!("{} [{}]", numpy_name(&self.dtype()), shape.join(", "))
+    }
+
+    /// The values, if the dtype is one of `dtypes` and there are `ndim` axes; else an error
+    /// saying what was `expected`.
+    fn values<T: npyz::Deserialize>(
+        self,
+        dtypes: &[&str],
+        ndim: usize,
+        expected: &str,
+    ) -> Result<Vec<T>, String> {
+        if !dtypes.contains(&self.dtype().as_str()) || self.shape().len() != ndim {
+            return Err(format!("'{}' is {}, expected {expected}", self.key, self.describe()));
+        }
+        let key = self.key;
+        self.file.into_vec().map_err(|e| format!("'{key}' cannot be read: {e}"))
+    }
+}
+
+fn numpy_name(descr: &str) -> &str {
+    match descr {
+        "|u1" | "<u1" => "uint8",
+        "<u4" => "uint32",
+        "<u8" => "uint64",
+        "<f4" => "float32",
+        "<i8" => "int64",
+        "<i4" => "int32",
+        "<f8" => "float64",
+        other => other,
+    }
+}
+
+const U8: &[&str] = &["|u1", "<u1"];
+const U32: &[&str] = &["<u4"];
+const U64: &[&str] = &["<u8"];
+const F32: &[&str] = &["<f4"];
+
+struct Archive<'a> {
+    zip: zip::ZipArchive<Cursor<&'a [u8]>>,
+}
+
+/// Reads the world in a file's bytes; the error says what is wrong, naming the array.
+fn parse(bytes: &[u8]) -> Result<GoalMdp, String> {
+    let mut archive = Archive {
+        zip: zip::ZipArchive::new(Cursor::new(bytes))
+            .map_err(|e| format!("not a .npz (zip) archive, or a truncated one: {e}"))?,
+    };
+    let observations = archive.member("observations")?;
+    let [num_states, height, width] = dims(&observations, 3)?;
+    let observations = observations.values::<u8>(U8, 3, "uint8 [S, H, W]")?;
+    let transitions = archive.member("transitions")?;
+    let [rows, num_actions] = dims(&transitions, 2)?;
+    let transitions = transitions.values::<u32>(U32, 2, "uint32 [S, A]")?;
+    if rows != num_states || num_actions == 0 || num_states == 0 || height == 0 || width == 0 {
+        return Err(format!(
+            "'transitions' is [{rows}, {num_actions}] for {num_states} observations of {height}x{width}, expected [S, A] with S = {num_states} ≥ 1, A ≥ 1 and images of at least 1x1"
+        ));
+    }
+    let goal_inputs = archive.member("goal_inputs")?;
+    let (num_goals, goal, goal_inputs) = match goal_inputs.shape().len() {
+        3 => {
+            let [goals, h, w] = dims(&goal_inputs, 3)?;
+            (
+                goals,
+                GoalForm::Image(ImageShape::new(h, w)),
+                GoalInputs::Images(goal_inputs.values(U8, 3, GOAL_INPUTS)?),
+            )
+        }
+        _ => {
+            let [goals, dim] = dims(&goal_inputs, 2).map_err(|_| wrong(&goal_inputs, GOAL_INPUTS))?;
+            let values: Vec<f32> = goal_inputs.values(F32, 2, GOAL_INPUTS)?;
+            if values.iter().any(|v| !v.is_finite()) {
+                return Err(
+                    "'goal_inputs' holds a value that is not finite, expected finite float32 vectors".into(),
+                );
+            }
+            (goals, GoalForm::Vector { dim }, GoalInputs::Vectors(values))
+        }
+    };
+    if num_goals == 0 || goal.len() == 0 {
+        return Err(format!("'goal_inputs' is empty, expected {GOAL_INPUTS} with G ≥ 1"));
+    }
+    let goal_states = goal_states(&mut archive, num_goals)?;
+    let held_out = archive.member("held_out_goals")?.values::<u32>(U32, 1, "uint32 [·]")?;
+    let train = archive.member("train_goals")?.values::<u32>(U32, 1, "uint32 [·]")?;
+    let mut pools: Vec<u32> = train.iter().chain(&held_out).copied().collect();
+    pools.sort_unstable();
+    if pools != (0..num_goals as u32).collect::<Vec<_>>() {
+        return Err(format!(
+            "'train_goals' and 'held_out_goals' together are {pools:?}, expected every goal 0..{num_goals} exactly once"
+        ));
+    }
+    let max_steps = scalar(&mut archive, "max_steps")?;
+    if !(1..=MAX_STEPS).contains(&max_steps) {
+        return Err(format!("'max_steps' is {max_steps}, expected 1 to {MAX_STEPS}"));
+    }
+    let layout_seed = scalar(&mut archive, "layout_seed")?;
+    let metadata = archive.member("metadata")?.values::<u8>(U8, 1, "uint8 [·] (UTF-8 JSON)")?;
+    let metadata: Metadata = serde_json::from_slice(&metadata).map_err(|e| {
+        format!("'metadata' is not the JSON of a {FORMAT} file ({e}), expected an object with format, env and goal_labels")
+    })?;
+    if metadata.format != FORMAT {
+        return Err(format!("'metadata' format is '{}', expected '{FORMAT}'", metadata.format));
+    }
+    let goal_labels = match metadata.goal_labels {
+        Some(labels) if labels.len() == num_goals => labels,
+        Some(labels) => {
+            return Err(format!(
+                "'metadata' has {} goal_labels, expected one per goal ({num_goals})",
+                labels.len()
+            ));
+        }
+        None => (0..num_goals).map(|g| format!("goal {g}")).collect(),
+    };
+    let spec = EnvSpec {
+        observation: ImageShape::new(height, width),
+        goal,
+        num_actions,
+        max_steps: max_steps as usize,
+    };
+    GoalMdp::new(MdpParts {
+        name: metadata.env,
+        spec,
+        layout_seed,
+        observations,
+        transitions,
+        goal_inputs,
+        goal_states,
+        goal_labels,
+        state_labels: (0..num_states).map(|s| format!("state {s}")).collect(),
+        held_out: held_out.into_iter().map(GoalId).collect(),
+    })
+    .map_err(|e: MdpError| e.to_string())
+}
+
+const GOAL_INPUTS: &str = "uint8 [G, H, W] (image goals) or float32 [G, D] (vector goals)";
+
+impl Archive<'_> {
+    fn member(&mut self, key: &'static str) -> Result<Member, String> {
+        let name = format!("{key}.npy");
+        let mut entry = self.zip.by_name(&name).map_err(|e| match e {
+            zip::result::ZipError::FileNotFound => {
+                format!("no array '{key}' ({name}), expected the arrays of a {FORMAT} file")
+            }
+            other => format!("'{key}' cannot be read: {other}"),
+        })?;
+        let mut data = Vec::new();
+        let size = entry.size();
+        (&mut entry).take(size).read_to_end(&mut data).map_err(|e| format!("'{key}' cannot be read: {e}"))?;
+        let mut data = Cursor::new(data);
+        let header = npyz::NpyHeader::from_reader(&mut data)
+            .map_err(|e| format!("'{key}' is not a .npy array: {e}"))?;
+        let available = data.get_ref().len() as u64 - data.position();
+        let file = npyz::NpyFile::with_header(header, data);
+        if file.order() != npyz::Order::C {
+            return Err(format!("'{key}' is in Fortran order, expected C order (numpy.ascontiguousarray)"));
+        }
+        let member = Member { key, file };
+        let item = member.file.dtype().num_bytes().unwrap_or(0) as u64;
+        let needed = member.shape().iter().try_fold(item, |bytes, &n| bytes.checked_mul(n));
+        if needed.is_none_or(|needed| needed > available) {
+            return Err(format!("'{key}' is {} but its data is cut short", member.describe()));
+        }
+        Ok(member)
+    }
+}
+
+/// The shape of `member` as `N` sizes, if it has `N` axes.
+fn dims<const N: usize>(member: &Member, expected_ndim: usize) -> Result<[usize; N], String> {
+    let shape: Vec<usize> = member.shape().iter().map(|&n| n as usize).collect();
+    shape
+        .try_into()
+        .map_err(|_| format!("'{}' is {}, expected {expected_ndim} axes", member.key, member.describe()))
+}
+
+fn wrong(member: &Member, expected: &str) -> String {
+    format!("'{}' is {}, expected {expected}", member.key, member.describe())
+}
+
+fn scalar(archive: &mut Archive<'_>, key: &'static str) -> Result<u64, String> {
+    Ok(archive.member(key)?.values::<u64>(U64, 0, "a uint64 scalar")?[0])
+}
+
+/// Each goal's goal states, from the offsets into the flat list.
+fn goal_states(archive: &mut Archive<'_>, num_goals: usize) -> Result<Vec<Vec<u32>>, String> {
+    let offsets = archive.member("goal_state_offsets")?.values::<u64>(U64, 1, "uint64 [G + 1]")?;
+    let states = archive.member("goal_states")?.values::<u32>(U32, 1, "uint32 [·]")?;
+    let ordered = offsets.windows(2).all(|w| w[0] <= w[1]);
+    if offsets.len() != num_goals + 1
+        || offsets[0] != 0
+        || !ordered
+        || offsets[num_goals] != states.len() as u64
+    {
+        return Err(format!(
+            "'goal_state_offsets' is {offsets:?}, expected {} non-decreasing offsets from 0 to the {} goal states",
+            num_goals + 1,
+            states.len()
+        ));
+    }
+    Ok(offsets.windows(2).map(|w| states[w[0] as usize..w[1] as usize].to_vec()).collect())
+}
+
+/// Writes `world` (preset `preset`) to `path` through a temporary file, so that a failure
+/// leaves any file already there intact.
+pub fn write(world: &GoalMdp, preset: &str, path: &Path) -> Result<(), WorldFileError> {
+    let members = members(world, preset).map_err(|e| fail(path, format!("cannot encode it: {e}")))?;
+    write_members(path, &members)
+}
+
+fn members(world: &GoalMdp, preset: &str) -> std::io::Result<Vec<(&'static str, Vec<u8>)>> {
+    let spec = world.spec();
+    let (s, a) = (world.num_states(), spec.num_actions);
+    let (h, w) = (spec.observation.height as u64, spec.observation.width as u64);
+    let goals: Vec<_> = world.all_goals().collect();
+    let num_goals = goals.len() as u64;
+    let mut members = Vec::new();
+    let observations: Vec<u8> = (0..s as u32).flat_map(|state| world.observation(state).to_vec()).collect();
+    members.push(("observations", npy(&observations, &[s as u64, h, w])?));
+    let transitions: Vec<u32> =
+        (0..s as u32).flat_map(|state| (0..a).map(move |action| world.next_state(state, action))).collect();
+    members.push(("transitions", npy(&transitions, &[s as u64, a as u64])?));
+    members.push(match (world.all_goal_inputs(), spec.goal) {
+        (GoalInputs::Images(pixels), GoalForm::Image(shape)) => {
+            ("goal_inputs", npy(pixels, &[num_goals, shape.height as u64, shape.width as u64])?)
+        }
+        (GoalInputs::Vectors(values), _) => {
+            ("goal_inputs", npy(values, &[num_goals, values.len() as u64 / num_goals])?)
+        }
+        (GoalInputs::Images(_), GoalForm::Vector { .. }) => unreachable!("GoalMdp::new checks the goal form"),
+    });
+    let mut offsets = vec![0u64];
+    let mut goal_states = Vec::new();
+    for &goal in &goals {
+        goal_states.extend_from_slice(world.goal_states(goal));
+        offsets.push(goal_states.len() as u64);
+    }
+    members.push(("goal_state_offsets", npy(&offsets, &[offsets.len() as u64])?));
+    members.push(("goal_states", npy(&goal_states, &[goal_states.len() as u64])?));
+    for (name, pool) in [("train_goals", GoalPool::Train), ("held_out_goals", GoalPool::HeldOut)] {
+        let ids: Vec<u32> = world.goals(pool).iter().map(|g| g.0).collect();
+        members.push((name, npy(&ids, &[ids.len() as u64])?));
+    }
+    members.push(("max_steps", npy(&[spec.max_steps as u64], &[])?));
+    members.push(("layout_seed", npy(&[world.layout_seed()], &[])?));
+    let metadata = serde_json::json!({
+        "format": FORMAT,
+        "pigoal_version": env!("CARGO_PKG_VERSION"),
+        "env": world.name(),
+        "preset": preset,
+        "start_rule": START_RULE,
+        "goal_labels": goals.iter().map(|&g| world.goal_label(g)).collect::<Vec<_>>(),
+        // How episodes are drawn, as python/pigoal_env replicates it.
+        "episode_rng": "environment i of a vectorised environment seeded with s: ChaCha8Rng::seed_from_u64(s), stream i; goal = train_goals[uniform(len)], then start = uniform(S) until the goal does not hold",
+    });
+    let json = serde_json::to_vec(&metadata)?;
+    members.push(("metadata", npy(&json, &[json.len() as u64])?));
+    Ok(members)
+}
+
+fn write_members(path: &Path, members: &[(&str, Vec<u8>)]) -> Result<(), WorldFileError> {
+    let temporary = path.with_extension("npz.partial");
+    let written = (|| -> zip::result::ZipResult<()> {
+        let file = std::fs::File::create(&temporary)?;
+        let mut zip = zip::ZipWriter::new(std::io::BufWriter::new(file));
+        let options = zip::write::SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Stored)
+            .large_file(true);
+        for (name, bytes) in members {
+            zip.start_file(format!("{name}.npy"), options)?;
+            zip.write_all(bytes)?;
+        }
+        zip.finish()?.flush()?;
+        Ok(())
+    })();
+    written
+        .map_err(|e| e.to_string())
+        .and_then(|()| std::fs::rename(&temporary, path).map_err(|e| e.to_string()))
+        .map_err(|reason| {
+            let _ = std::fs::remove_file(&temporary);
+            fail(path, format!("cannot write it: {reason}"))
+        })
+}
+
+fn npy<T: npyz::Serialize + npyz::AutoSerialize + Copy>(
+    values: &[T],
+    shape: &[u64],
+) -> std::io::Result<Vec<u8>> {
+    let mut out = Cursor::new(Vec::new());
+    let mut writer = npyz::WriteOptions::new().default_dtype().shape(shape).writer(&mut out).begin_nd()?;
+    writer.extend(values.iter().copied())?;
+    writer.finish()?;
+    Ok(out.into_inner())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tabular::corridor;
+
+    /// The corridor's members with `key` replaced by `value` (or dropped, for `None`).
+    fn altered(key: &str, value: Option<Vec<u8>>) -> Vec<(&'static str, Vec<u8>)> {
+        let mut members = members(&corridor(5, &[4, 0, 2], 9, &[1]), "test").unwrap();
+        let index = members.iter().position(|(name, _)| *name == key).unwrap();
+        match value {
+            Some(bytes) => members[index].1 = bytes,
+            None => drop(members.remove(index)),
+        }
+        members
+    }
+
+    fn open_error(members: &[(&str, Vec<u8>)]) -> String {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("world.npz");
+        write_members(&path, members).unwrap();
+        WorldFile::open(&path).unwrap_err().reason
+    }
+
+    #[test]
+    fn a_written_world_reads_back_the_same() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("corridor.npz");
+        let world = corridor(5, &[4, 0, 2], 9, &[1]);
+        write(&world, "test", &path).unwrap();
+        let file = WorldFile::open(&path).unwrap();
+        let read = file.world().unwrap();
+        assert_eq!(file.name, "corridor");
+        assert_eq!(file.sha256.len(), 64);
+        assert_eq!(read.spec(), world.spec());
+        assert_eq!(read.all_goal_inputs(), world.all_goal_inputs());
+        for state in 0..5 {
+            assert_eq!(read.observation(state), world.observation(state));
+            assert_eq!(read.next_state(state, 0), world.next_state(state, 0));
+            assert_eq!(read.next_state(state, 1), world.next_state(state, 1));
+        }
+        for goal in world.all_goals() {
+            assert_eq!(read.goal_states(goal), world.goal_states(goal));
+            assert_eq!(read.goal_label(goal), world.goal_label(goal));
+        }
+        assert_eq!(read.goals(GoalPool::HeldOut), [GoalId(1)]);
+        assert_eq!(read.goals(GoalPool::Train), [GoalId(0), GoalId(2)]);
+    }
+
+    #[test]
+    fn a_recorded_world_file_refuses_changed_bytes() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("corridor.npz");
+        write(&corridor(5, &[4], 9, &[]), "test", &path).unwrap();
+        let recorded: WorldFile =
+            serde_json::from_str(&serde_json::to_string(&WorldFile::open(&path).unwrap()).unwrap()).unwrap();
+        assert!(recorded.world().is_ok(), "the same bytes load");
+        let reloaded: WorldFile = serde_json::from_str(&serde_json::to_string(&recorded).unwrap()).unwrap();
+        write(&corridor(5, &[3], 9, &[]), "test", &path).unwrap();
+        let error = reloaded.world().unwrap_err().to_string();
+        assert!(error.contains("changed since the run was configured"), "{error}");
+        assert!(error.contains(&recorded.sha256), "{error}");
+    }
+
+    #[test]
+    fn deflated_members_read_as_numpy_savez_compressed_writes_them() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("compressed.npz");
+        let mut zip = zip::ZipWriter::new(std::fs::File::create(&path).unwrap());
+        let options =
+            zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
+        for (name, bytes) in members(&corridor(5, &[4], 9, &[]), "test").unwrap() {
+            zip.start_file(format!("{name}.npy"), options).unwrap();
+            zip.write_all(&bytes).unwrap();
+        }
+        zip.finish().unwrap();
+        assert_eq!(WorldFile::open(&path).unwrap().world().unwrap().num_states(), 5);
+    }
+
+    #[test]
+    fn a_wrong_dtype_names_the_array_and_the_expected_dtype() {
+        let transitions = npy(&[1i64, 0, 2, 0, 3, 1, 4, 2, 4, 3], &[5, 2]).unwrap();
+        assert_eq!(
+            open_error(&altered("transitions", Some(transitions))),
+            "'transitions' is int64 [5, 2], expected uint32 [S, A]"
+        );
+        let observations = npy(&[0u8; 10], &[5, 2]).unwrap();
+        assert_eq!(
+            open_error(&altered("observations", Some(observations))),
+            "'observations' is uint8 [5, 2], expected 3 axes"
+        );
+    }
+
+    #[test]
+    fn a_missing_array_is_named() {
+        let error = open_error(&altered("max_steps", None));
+        assert_eq!(error, "no array 'max_steps' (max_steps.npy), expected the arrays of a pigoal-mdp/1 file");
+    }
+
+    #[test]
+    fn a_transition_out_of_range_is_named() {
+        let transitions = npy(&[1u32, 0, 2, 0, 3, 1, 4, 2, 5, 3], &[5, 2]).unwrap();
+        let error = open_error(&altered("transitions", Some(transitions)));
+        assert_eq!(
+            error,
+            "transition from state 4 by action 0 leads to state 5, but there are only 5 states"
+        );
+    }
+
+    #[test]
+    fn a_goal_with_no_goal_state_is_named() {
+        let offsets = npy(&[0u64, 1, 1, 3], &[4]).unwrap();
+        assert_eq!(
+            open_error(&altered("goal_state_offsets", Some(offsets))),
+            "goal 1 (at 0) has no goal state"
+        );
+        let offsets = npy(&[0u64, 2, 1, 3], &[4]).unwrap();
+        assert!(open_error(&altered("goal_state_offsets", Some(offsets))).contains("non-decreasing"));
+    }
+
+    #[test]
+    fn pools_must_hold_every_goal_once() {
+        let train = npy(&[0u32, 1], &[2]).unwrap();
+        let error = open_error(&altered("train_goals", Some(train)));
+        assert!(error.contains("expected every goal 0..3 exactly once"), "{error}");
+    }
+
+    #[test]
+    fn a_truncated_archive_or_array_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("cut.npz");
+        write(&corridor(5, &[4], 9, &[]), "test", &path).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
+        let error = WorldFile::open(&path).unwrap_err().to_string();
+        assert!(error.contains("not a .npz (zip) archive, or a truncated one"), "{error}");
+        let mut cut = npy(&[1u32, 0, 2, 0, 3, 1, 4, 2, 4, 3], &[5, 2]).unwrap();
+        cut.truncate(cut.len() - 8);
+        assert_eq!(
+            open_error(&altered("transitions", Some(cut))),
+            "'transitions' is uint32 [5, 2] but its data is cut short"
+        );
+    }
+
+    #[test]
+    fn metadata_must_name_the_format() {
+        let json = br#"{"format": "something-else", "env": "x"}"#;
+        let metadata = npy(json, &[json.len() as u64]).unwrap();
+        assert_eq!(
+            open_error(&altered("metadata", Some(metadata))),
+            "'metadata' format is 'something-else', expected 'pigoal-mdp/1'"
+        );
+    }
+}

@@ -1,0 +1,161 @@
+//! `--env file:PATH.npz`: a world file trains exactly as the world it holds, a run refuses a
+//! changed file, a malformed file is one line with exit 2, and the README's grid world goes
+//! from Python through `env check`, `sweep` and `report`.
+
+use std::path::Path;
+use std::process::Command;
+
+mod common;
+use common::{metrics_without_sps, pigoal, python_with_gymnasium};
+
+/// Object Manipulation `tiny` at 36x36 with T = 12: the world of the short runs below.
+const SMALL_WORLD: [&str; 6] =
+    ["--set", "image_height=36", "--set", "image_width=36", "--set", "max_steps=12"];
+
+fn short_dqn(env: &str, out: &str, steps: &str) -> Vec<String> {
+    let args = [
+        "train",
+        "--env",
+        env,
+        "--method",
+        "dqn",
+        "--steps",
+        steps,
+        "--log-interval",
+        "400",
+        "--eval-interval",
+        "800",
+        "--eval-episodes",
+        "8",
+        "--out",
+        out,
+        "--set",
+        "learning_starts=200",
+    ];
+    args.map(str::to_string).to_vec()
+}
+
+fn run(args: &[String], dir: &Path) -> std::process::Output {
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    pigoal(&args, dir)
+}
+
+fn export_small_world(dir: &Path, layout_seed: &str) {
+    let mut args =
+        vec!["env", "export", "--env", "object-manipulation", "--preset", "tiny", "--out", "world.npz"];
+    args.extend(SMALL_WORLD);
+    args.extend(["--layout-seed", layout_seed]);
+    let output = pigoal(&args, dir);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+}
+
+#[test]
+fn a_world_file_trains_exactly_as_the_benchmark_it_holds() {
+    let dir = tempfile::tempdir().unwrap();
+    export_small_world(dir.path(), "0");
+    let mut built_in = short_dqn("object-manipulation", "built-in", "800");
+    built_in.extend(["--preset", "tiny"].map(str::to_string));
+    built_in.extend(SMALL_WORLD.map(str::to_string));
+    for args in [built_in, short_dqn("file:world.npz", "from-file", "800")] {
+        let output = run(&args, dir.path());
+        assert!(output.status.success(), "{args:?}: {}", String::from_utf8_lossy(&output.stderr));
+    }
+    let (built_in, from_file) = (
+        metrics_without_sps(&dir.path().join("built-in")),
+        metrics_without_sps(&dir.path().join("from-file")),
+    );
+    assert_eq!(built_in.len(), 3, "a header and two rows: {built_in:?}");
+    assert_eq!(built_in, from_file);
+    let config = std::fs::read_to_string(dir.path().join("from-file/config.toml")).unwrap();
+    let sha256 =
+        config.lines().find_map(|l| l.strip_prefix("sha256 = ")).expect("the file's hash is recorded");
+    assert_eq!(sha256.trim_matches('"').len(), 64, "{config}");
+    assert!(config.contains("preset = \"file\""), "{config}");
+}
+
+#[test]
+fn resume_refuses_a_changed_world_file_and_keeps_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    export_small_world(dir.path(), "0");
+    let first = run(&short_dqn("file:world.npz", "run", "400"), dir.path());
+    assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
+    let before = std::fs::read(dir.path().join("run/metrics.csv")).unwrap();
+    export_small_world(dir.path(), "5");
+    let resumed = pigoal(
+        &["train", "--config", "run/config.toml", "--steps", "800", "--out", "run", "--resume"],
+        dir.path(),
+    );
+    let message = String::from_utf8_lossy(&resumed.stderr);
+    assert_eq!(resumed.status.code(), Some(2), "{message}");
+    assert_eq!(message.trim_end().lines().count(), 1, "{message}");
+    assert!(message.contains("changed since the run was configured"), "{message}");
+    assert_eq!(std::fs::read(dir.path().join("run/metrics.csv")).unwrap(), before);
+}
+
+#[test]
+fn a_malformed_or_missing_world_file_is_one_line_with_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("junk.npz"), b"not a zip archive").unwrap();
+    for (env, expected) in
+        [("file:junk.npz", "not a .npz (zip) archive"), ("file:absent.npz", "cannot read it")]
+    {
+        for args in [vec!["env", "check", "--env", env], vec!["train", "--env", env, "--out", "run"]] {
+            let output = pigoal(&args, dir.path());
+            let message = String::from_utf8_lossy(&output.stderr);
+            assert_eq!(output.status.code(), Some(2), "{args:?}: {message}");
+            assert_eq!(message.trim_end().lines().count(), 1, "{args:?}: {message}");
+            assert!(message.contains(expected), "{args:?}: {message}");
+        }
+    }
+    assert!(!dir.path().join("run").exists(), "nothing is written for a world that cannot be read");
+}
+
+/// The README's walkthrough: `python/examples/grid_world.py` writes the world, `env check`
+/// finds it well formed, a sweep trains on it and `report` tabulates the sweep.
+#[test]
+fn the_readme_grid_world_goes_from_python_through_check_sweep_and_report() {
+    let Some(python) = python_with_gymnasium() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let example = concat!(env!("CARGO_MANIFEST_DIR"), "/../../python/examples/grid_world.py");
+    let written = Command::new(python).arg(example).arg("grid.npz").current_dir(dir.path()).output().unwrap();
+    assert!(written.status.success(), "{}", String::from_utf8_lossy(&written.stderr));
+
+    let check = pigoal(&["env", "check", "--env", "file:grid.npz"], dir.path());
+    let report = String::from_utf8_lossy(&check.stdout);
+    assert!(check.status.success(), "{report}");
+    assert!(
+        report.contains("grid-room / file (layout seed 0): 36 states, 10 goals (8 train, 2 held out)"),
+        "{report}"
+    );
+    assert!(report.contains("well formed: yes"), "{report}");
+
+    let sweep = pigoal(
+        &[
+            "sweep",
+            "--envs",
+            "file:grid.npz",
+            "--methods",
+            "dqn",
+            "--seeds",
+            "0..2",
+            "--steps",
+            "600",
+            "--jobs",
+            "2",
+            "--out",
+            "sweep",
+            "--set",
+            "eval_interval=300",
+            "--set",
+            "eval_episodes=10",
+        ],
+        dir.path(),
+    );
+    assert!(sweep.status.success(), "{}", String::from_utf8_lossy(&sweep.stderr));
+    assert!(dir.path().join("sweep/runs/grid-file-dqn-s1/metrics.csv").exists());
+
+    let report = pigoal(&["report", "sweep", "--format", "md,csv"], dir.path());
+    assert!(report.status.success(), "{}", String::from_utf8_lossy(&report.stderr));
+    let tidy = std::fs::read_to_string(dir.path().join("sweep/report/results.csv")).unwrap();
+    assert!(tidy.lines().any(|l| l.starts_with("grid-file-dqn-s1,file:grid.npz/file,dqn,1,600,")), "{tidy}");
+}
