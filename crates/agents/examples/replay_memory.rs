@@ -5,8 +5,6 @@
 //!
 //! cargo run --release -p pigoal-agents --example replay_memory [-- CAPACITY]
 
-use std::sync::Arc;
-
 use pigoal_agents::replay::TrajectoryReplay;
 use pigoal_envs::{EnvConfig, EpisodeRng, GoalPool, TabularEnv, VecEnv};
 use rand::{RngExt, SeedableRng};

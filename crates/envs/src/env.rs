@@ -101,3 +101,89 @@ pub trait EpisodeLog {
     /// If no episode has been started.
     fn episode_record(&self) -> EpisodeRecord;
 }
+
+/// An environment whose running episode can be saved and continued, for exact resume.
+pub trait ResumableEnv {
+    /// All the environment holds of its running episode beyond its world. World-side.
+    type Episode: Clone + std::fmt::Debug + PartialEq + serde::Serialize + serde::de::DeserializeOwned;
+
+    /// The running episode, if one has started.
+    fn episode_state(&self) -> Option<Self::Episode>;
+
+    /// Continues `episode` (from [`Self::episode_state`] of an environment of the same world
+    /// and goals); refuses one that cannot belong to this world.
+    fn restore_episode(&mut self, episode: Self::Episode) -> Result<(), String>;
+}
+
+/// Which goal each episode commands: drawn uniformly from a pool's goals (training), or a
+/// list in turn, cycling (evaluation episodes that cover every goal equally).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct GoalSchedule {
+    pool: GoalPool,
+    in_turn: Option<(Vec<GoalId>, usize)>,
+}
+
+impl GoalSchedule {
+    /// Goals drawn uniformly from `pool`.
+    pub fn uniform(pool: GoalPool) -> Self {
+        Self { pool, in_turn: None }
+    }
+
+    /// `goals` of `pool` in this order, one per episode.
+    ///
+    /// # Panics
+    /// If `goals` is empty.
+    pub fn in_turn(pool: GoalPool, goals: Vec<GoalId>) -> Self {
+        assert!(!goals.is_empty(), "at least one goal to command");
+        Self { pool, in_turn: Some((goals, 0)) }
+    }
+
+    pub fn pool(&self) -> GoalPool {
+        self.pool
+    }
+
+    /// The goals this schedule may command, of `pool_goals` (the pool's goals).
+    pub fn goals<'a>(&'a self, pool_goals: &'a [GoalId]) -> &'a [GoalId] {
+        self.in_turn.as_ref().map_or(pool_goals, |(goals, _)| goals)
+    }
+
+    /// The next episode's goal: the next in turn, or one of `pool_goals` drawn from `rng`.
+    pub fn next(&mut self, pool_goals: &[GoalId], rng: &mut EpisodeRng) -> GoalId {
+        use rand::RngExt;
+        match &mut self.in_turn {
+            Some((goals, next)) => {
+                *next += 1;
+                goals[(*next - 1) % goals.len()]
+            }
+            None => pool_goals[rng.random_range(0..pool_goals.len())],
+        }
+    }
+}
+
+/// The world side of a family of environments: what evaluation, logging and checkpoints need
+/// to know (the goal set, its pools and labels), and how to make its environments. Training is
+/// generic over it; an agent only ever gets the environments, through [`GoalEnv`].
+///
+/// [`crate::GoalMdp`] is the world of every finite table; a world that computes or renders its
+/// observations at each step implements it too (`crates/experiment/examples/point_room.rs`).
+pub trait World: Send + Sync {
+    type Env: GoalEnv + EpisodeLog + ResumableEnv;
+
+    /// The world's name, e.g. `object-manipulation`.
+    fn name(&self) -> &str;
+
+    /// The seed the world was generated from.
+    fn layout_seed(&self) -> u64;
+
+    /// What its environments' agents may know.
+    fn spec(&self) -> &EnvSpec;
+
+    /// The goals of `pool`, in a fixed order.
+    fn goals(&self, pool: GoalPool) -> &[GoalId];
+
+    /// A human-readable name of `goal`, for evaluation reports.
+    fn goal_label(&self, goal: GoalId) -> &str;
+
+    /// An environment of `world` commanding goals by `schedule`.
+    fn env(world: &std::sync::Arc<Self>, schedule: GoalSchedule) -> Self::Env;
+}

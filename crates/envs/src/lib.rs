@@ -73,7 +73,10 @@ mod tabular;
 mod vec_env;
 pub mod world_file;
 
-pub use env::{EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalId, GoalInput, GoalPool};
+pub use env::{
+    EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalId, GoalInput, GoalPool, GoalSchedule, ResumableEnv,
+    World,
+};
 pub use error::ConfigError;
 pub use registry::{ENV_NAMES, EnvConfig, is_world_file};
 pub use spec::{EnvSpec, GoalForm, ImageShape, StepOutcome};

@@ -12,7 +12,10 @@ use std::sync::Arc;
 use rand::RngExt;
 use serde::{Deserialize, Serialize};
 
-use crate::env::{EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalId, GoalInput, GoalPool};
+use crate::env::{
+    EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalId, GoalInput, GoalPool, GoalSchedule, ResumableEnv,
+    World,
+};
 use crate::spec::{EnvSpec, GoalForm, StepOutcome};
 
 /// The goal inputs of a whole goal set, one row per goal.
@@ -280,15 +283,13 @@ pub struct EmptyPoolError {
     pub pool: GoalPool,
 }
 
-/// Runs episodes on a shared [`GoalMdp`], commanding goals uniformly from one [`GoalPool`].
+/// Runs episodes on a shared [`GoalMdp`], commanding goals by a [`GoalSchedule`].
 ///
 /// It exposes only [`GoalEnv`] and [`EpisodeLog`]: the world it runs on stays private.
 #[derive(Clone, Debug)]
 pub struct TabularEnv {
     mdp: Arc<GoalMdp>,
-    pool: GoalPool,
-    /// Goals commanded in turn (evaluation), or none: drawn uniformly from the pool.
-    in_turn: Option<(Vec<GoalId>, usize)>,
+    schedule: GoalSchedule,
     episode: Option<Episode>,
 }
 
@@ -306,7 +307,7 @@ impl TabularEnv {
         if mdp.goals(pool).is_empty() {
             return Err(EmptyPoolError { env: mdp.name.clone(), pool });
         }
-        Ok(Self { mdp, pool, in_turn: None, episode: None })
+        Ok(Self { mdp, schedule: GoalSchedule::uniform(pool), episode: None })
     }
 
     /// An environment that commands `goals` of `pool` in this order, one per episode, cycling
@@ -315,24 +316,23 @@ impl TabularEnv {
     /// # Panics
     /// If `goals` is empty or holds a goal that is not in `pool`.
     pub fn commanding_in_turn(mdp: Arc<GoalMdp>, pool: GoalPool, goals: Vec<GoalId>) -> Self {
-        assert!(!goals.is_empty(), "at least one goal to command");
-        assert!(goals.iter().all(|g| mdp.goals(pool).contains(g)), "every goal is in the {pool:?} pool");
-        Self { mdp, pool, in_turn: Some((goals, 0)), episode: None }
+        <GoalMdp as World>::env(&mdp, GoalSchedule::in_turn(pool, goals))
     }
 
     fn episode(&self) -> &Episode {
         self.episode.as_ref().expect("no episode started: call reset first")
     }
+}
 
-    /// The running episode, for a checkpoint.
-    pub fn episode_state(&self) -> Option<Episode> {
+impl ResumableEnv for TabularEnv {
+    type Episode = Episode;
+
+    fn episode_state(&self) -> Option<Episode> {
         self.episode
     }
 
-    /// Continues `episode` (from [`Self::episode_state`] of an environment of the same world
-    /// and pool); refuses one that cannot belong to this world.
-    pub fn restore_episode(&mut self, episode: Episode) -> Result<(), String> {
-        let goal_ok = self.mdp.goals(self.pool).contains(&episode.goal);
+    fn restore_episode(&mut self, episode: Episode) -> Result<(), String> {
+        let goal_ok = self.schedule.goals(self.mdp.goals(self.schedule.pool())).contains(&episode.goal);
         if !goal_ok
             || episode.state as usize >= self.mdp.num_states
             || episode.steps >= self.mdp.spec.max_steps
@@ -353,16 +353,7 @@ impl GoalEnv for TabularEnv {
     }
 
     fn reset(&mut self, rng: &mut EpisodeRng) {
-        let goal = match &mut self.in_turn {
-            Some((goals, next)) => {
-                *next += 1;
-                goals[(*next - 1) % goals.len()]
-            }
-            None => {
-                let goals = self.mdp.goals(self.pool);
-                goals[rng.random_range(0..goals.len())]
-            }
-        };
+        let goal = self.schedule.next(self.mdp.goals(self.schedule.pool()), rng);
         let state = self.mdp.sample_start(goal, rng);
         self.episode = Some(Episode { goal, state, steps: 0 });
     }
@@ -389,7 +380,44 @@ impl GoalEnv for TabularEnv {
 
 impl EpisodeLog for TabularEnv {
     fn episode_record(&self) -> EpisodeRecord {
-        EpisodeRecord { goal: self.episode().goal, pool: self.pool }
+        EpisodeRecord { goal: self.episode().goal, pool: self.schedule.pool() }
+    }
+}
+
+/// Every finite table is a world: its environments are [`TabularEnv`]s.
+impl World for GoalMdp {
+    type Env = TabularEnv;
+
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn layout_seed(&self) -> u64 {
+        self.layout_seed
+    }
+
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn goals(&self, pool: GoalPool) -> &[GoalId] {
+        GoalMdp::goals(self, pool)
+    }
+
+    fn goal_label(&self, goal: GoalId) -> &str {
+        GoalMdp::goal_label(self, goal)
+    }
+
+    /// # Panics
+    /// If the schedule commands goals in turn and one is not in its pool.
+    fn env(world: &Arc<Self>, schedule: GoalSchedule) -> TabularEnv {
+        let pool_goals = world.goals(schedule.pool());
+        assert!(
+            schedule.goals(pool_goals).iter().all(|g| pool_goals.contains(g)),
+            "every goal is in the {:?} pool",
+            schedule.pool()
+        );
+        TabularEnv { mdp: world.clone(), schedule, episode: None }
     }
 }
 

@@ -9,9 +9,9 @@
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
-use crate::env::{EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalInput};
+use crate::env::{EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalInput, ResumableEnv};
 use crate::spec::{EnvSpec, GoalForm};
-use crate::tabular::{Episode, TabularEnv};
+use crate::tabular::Episode;
 
 /// The goal inputs of a batch, one row per environment.
 #[derive(Clone, Debug, PartialEq)]
@@ -250,18 +250,19 @@ impl<E: GoalEnv + EpisodeLog> VecEnv<E> {
     }
 }
 
-/// What a [`VecEnv`] of [`TabularEnv`]s holds beyond its world, for a checkpoint: each
-/// environment's generator, running episode and episode length. World-side and opaque.
+/// What a [`VecEnv`] holds beyond its world, for a checkpoint: each environment's generator,
+/// running episode (`P`, [`ResumableEnv::Episode`]) and episode length. World-side and opaque.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct VecEnvState {
+#[serde(bound = "P: Serialize + serde::de::DeserializeOwned")]
+pub struct VecEnvState<P = Episode> {
     rngs: Vec<EpisodeRng>,
-    episodes: Vec<Episode>,
+    episodes: Vec<P>,
     lengths: Vec<usize>,
 }
 
-impl VecEnv<TabularEnv> {
+impl<E: GoalEnv + EpisodeLog + ResumableEnv> VecEnv<E> {
     /// The state to continue from, taken between steps.
-    pub fn state(&self) -> VecEnvState {
+    pub fn state(&self) -> VecEnvState<E::Episode> {
         VecEnvState {
             rngs: self.rngs.clone(),
             episodes: self
@@ -276,7 +277,7 @@ impl VecEnv<TabularEnv> {
     /// Continues from `state`, taken of a vectorised environment of the same world and size:
     /// the next [`Self::step`] is the one the saved environment would have taken. The batch
     /// holds each running episode's observation and goal input, as after a step that ended none.
-    pub fn restore(&mut self, state: VecEnvState) -> Result<(), String> {
+    pub fn restore(&mut self, state: VecEnvState<E::Episode>) -> Result<(), String> {
         let num_envs = self.envs.len();
         if state.rngs.len() != num_envs || state.episodes.len() != num_envs || state.lengths.len() != num_envs
         {

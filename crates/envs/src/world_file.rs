@@ -254,7 +254,7 @@ fn parse(bytes: &[u8]) -> Result<GoalMdp, String> {
             (goals, GoalForm::Vector { dim }, GoalInputs::Vectors(values))
         }
     };
-    if num_goals == 0 || goal.len() == 0 {
+    if num_goals == 0 || goal.is_empty() {
         return Err(format!("'goal_inputs' is empty, expected {GOAL_INPUTS} with G ≥ 1"));
     }
     let goal_states = goal_states(&mut archive, num_goals)?;

@@ -1,7 +1,6 @@
 //! The vectorised step, auto-resets included, allocates nothing: counted by a global allocator.
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use pigoal_envs::{EnvConfig, GoalPool, TabularEnv, VecEnv};

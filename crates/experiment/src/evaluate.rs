@@ -4,7 +4,7 @@
 use std::sync::Arc;
 
 use pigoal_agents::Agent;
-use pigoal_envs::{EmptyPoolError, EpisodeRng, GoalId, GoalMdp, GoalPool, TabularEnv, VecEnv};
+use pigoal_envs::{EmptyPoolError, EpisodeRng, GoalId, GoalPool, GoalSchedule, VecEnv, World};
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 
@@ -51,9 +51,9 @@ pub fn episodes_covering(requested: usize, goals: usize) -> usize {
 /// `epsilon` (drawn from `seed` too; 0 is purely greedy, 0.05 what DQN's Atari evaluations
 /// used). Returns each seed's evaluation, the same as it would get alone: a seed whose
 /// episodes are done is stepped on with the others, uncounted.
-pub fn evaluate(
+pub fn evaluate<W: World>(
     agent: &Agent,
-    world: &Arc<GoalMdp>,
+    world: &Arc<W>,
     pool: GoalPool,
     episodes: usize,
     num_envs: usize,
@@ -71,11 +71,11 @@ pub fn evaluate(
         .map(|env| (env..episodes).step_by(num_envs).map(|k| goals[k % goals.len()]).collect())
         .collect();
     let quota: Vec<usize> = schedules.iter().map(Vec::len).collect();
-    let mut seeds: Vec<SeedEvaluation> = (0..agent.num_seeds())
+    let mut seeds: Vec<SeedEvaluation<W::Env>> = (0..agent.num_seeds())
         .map(|_| {
             let envs = schedules
                 .iter()
-                .map(|goals| TabularEnv::commanding_in_turn(world.clone(), pool, goals.clone()))
+                .map(|goals| W::env(world, GoalSchedule::in_turn(pool, goals.clone())))
                 .collect();
             let mut rng = EpisodeRng::seed_from_u64(seed);
             rng.set_stream(0x0E5_0E5);
@@ -97,7 +97,7 @@ pub fn evaluate(
         .collect();
     let slot = |goal: GoalId| goals.iter().position(|&g| g == goal).expect("a goal of the pool");
     let num_actions = world.spec().num_actions;
-    let done = |s: &SeedEvaluation| s.finished.iter().zip(&quota).all(|(done, quota)| done >= quota);
+    let done = |s: &SeedEvaluation<W::Env>| s.finished.iter().zip(&quota).all(|(done, quota)| done >= quota);
     while !seeds.iter().all(done) {
         let batches: Vec<_> = seeds.iter().map(|s| s.vec_env.batch()).collect();
         let all_actions = agent.greedy(&batches);
@@ -132,8 +132,8 @@ pub fn evaluate(
 }
 
 /// One seed's evaluation in progress: its environments, its counts and its ε generator.
-struct SeedEvaluation {
-    vec_env: VecEnv<TabularEnv>,
+struct SeedEvaluation<E> {
+    vec_env: VecEnv<E>,
     finished: Vec<usize>,
     per_goal: Vec<GoalResult>,
     rng: EpisodeRng,

@@ -13,7 +13,10 @@ use std::time::Instant;
 
 use burn::tensor::Device;
 use pigoal_agents::{Agent, AgentError, Method, SnapshotError};
-use pigoal_envs::{EmptyPoolError, GoalMdp, GoalPool, ObservationBatch, TabularEnv, VecEnv, VecEnvState};
+use pigoal_envs::{
+    EmptyPoolError, GoalMdp, GoalPool, GoalSchedule, ObservationBatch, ResumableEnv, VecEnv, VecEnvState,
+    World,
+};
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
@@ -80,7 +83,7 @@ pub trait Observer {
     ) -> std::io::Result<()>;
     /// A checkpoint of seed `seed` is due: `training` is between steps, right after the rows
     /// just reported ([`Training::checkpoint`]).
-    fn checkpoint(&mut self, seed: usize, training: &Training) -> std::io::Result<()>;
+    fn checkpoint<W: World>(&mut self, seed: usize, training: &Training<W>) -> std::io::Result<()>;
     /// The environment steps done so far, after every step (for a progress bar).
     fn progress(&mut self, _env_steps: usize) {}
     /// Whether the run should stop now (a signal came): asked between steps, after any rows
@@ -103,8 +106,9 @@ pub struct PretrainSummary {
 
 /// The loop's own state beyond the agent, as saved in a checkpoint.
 #[derive(Serialize, Deserialize)]
-struct LoopState {
-    vec_env: VecEnvState,
+#[serde(bound = "P: Serialize + serde::de::DeserializeOwned")]
+struct LoopState<P> {
+    vec_env: VecEnvState<P>,
     recent: VecDeque<bool>,
     episodes: usize,
     last_checkpoint: usize,
@@ -146,35 +150,37 @@ impl Clock {
 }
 
 /// Runs in progress: the agent of their seeds (one computation), and each seed's environments
-/// and counters. A single run is a group of one.
-pub struct Training {
-    world: Arc<GoalMdp>,
+/// and counters. A single run is a group of one. Generic over the [`World`]: a finite table
+/// ([`GoalMdp`], what the command line trains on) or any world of the user's.
+pub struct Training<W: World = GoalMdp> {
+    world: Arc<W>,
     agent: Agent,
-    runs: Vec<SeedRun>,
+    runs: Vec<SeedRun<W::Env>>,
     timings: Clock,
     /// The step of the last evaluation (all seeds evaluate together).
     last_eval: usize,
 }
 
 /// One seed's run: its configuration, environments and counters.
-struct SeedRun {
+struct SeedRun<E> {
     config: RunConfig,
-    vec_env: VecEnv<TabularEnv>,
+    vec_env: VecEnv<E>,
     recent: VecDeque<bool>,
     episodes: usize,
     last_checkpoint: usize,
     interval: Interval,
 }
 
-impl Training {
-    /// A fresh run of `config` on `world` (built from `config.env`).
-    pub fn new(world: Arc<GoalMdp>, config: RunConfig, device: Device) -> Result<Self, TrainError> {
+impl<W: World> Training<W> {
+    /// A fresh run of `config` on `world` (built from `config.env`, or the user's own: the
+    /// run then ignores `config.env`).
+    pub fn new(world: Arc<W>, config: RunConfig, device: Device) -> Result<Self, TrainError> {
         Self::group(world, vec![config], device)
     }
 
     /// Fresh runs of `configs`, which differ in their seed only, trained as one computation
     /// (the seed axis of pigoal-agents): each seed computes what it would alone.
-    pub fn group(world: Arc<GoalMdp>, configs: Vec<RunConfig>, device: Device) -> Result<Self, TrainError> {
+    pub fn group(world: Arc<W>, configs: Vec<RunConfig>, device: Device) -> Result<Self, TrainError> {
         let first =
             configs.first().ok_or_else(|| TrainError::Group("a group needs at least one run".into()))?;
         for config in &configs[1..] {
@@ -197,9 +203,14 @@ impl Training {
         let runs = configs
             .into_iter()
             .map(|config| {
+                if world.goals(GoalPool::Train).is_empty() {
+                    return Err(
+                        EmptyPoolError { env: world.name().to_string(), pool: GoalPool::Train }.into()
+                    );
+                }
                 let envs = (0..config.agent.num_envs)
-                    .map(|_| TabularEnv::new(world.clone(), GoalPool::Train))
-                    .collect::<Result<_, _>>()?;
+                    .map(|_| W::env(&world, GoalSchedule::uniform(GoalPool::Train)))
+                    .collect();
                 let vec_env = VecEnv::new(envs, config.seed).expect("environments of one world share a spec");
                 Ok(SeedRun {
                     interval: Interval::new(config.method, 0),
@@ -219,7 +230,7 @@ impl Training {
 
     /// Continues the run saved in `checkpoint`, whose configuration must be `config`.
     pub fn resume(
-        world: Arc<GoalMdp>,
+        world: Arc<W>,
         config: RunConfig,
         device: Device,
         checkpoint: Checkpoint,
@@ -230,7 +241,7 @@ impl Training {
     /// Continues the runs saved in `checkpoints`, one per configuration of `configs`, all at
     /// the same step.
     pub fn resume_group(
-        world: Arc<GoalMdp>,
+        world: Arc<W>,
         configs: Vec<RunConfig>,
         device: Device,
         checkpoints: Vec<Checkpoint>,
@@ -247,8 +258,9 @@ impl Training {
         let mut states = Vec::new();
         let mut snapshots = Vec::new();
         for checkpoint in checkpoints {
-            let state: LoopState = postcard::from_bytes(&checkpoint.training)
-                .map_err(|e| TrainError::Resume(format!("the training state does not decode: {e}")))?;
+            let state: LoopState<<W::Env as ResumableEnv>::Episode> =
+                postcard::from_bytes(&checkpoint.training)
+                    .map_err(|e| TrainError::Resume(format!("the training state does not decode: {e}")))?;
             states.push(state);
             snapshots.push(checkpoint.agent);
         }
@@ -487,13 +499,13 @@ impl Training {
 
 /// The agent saved in `checkpoint` of a run of `config`, for evaluation or analysis.
 pub fn load_agent(
-    world: &GoalMdp,
+    spec: &pigoal_envs::EnvSpec,
     config: &RunConfig,
     device: Device,
     checkpoint: Checkpoint,
 ) -> Result<Agent, TrainError> {
     let mut agent =
-        Agent::new(config.method, config.agent.clone(), *world.spec(), device, &[config.seed], config.steps)?;
+        Agent::new(config.method, config.agent.clone(), *spec, device, &[config.seed], config.steps)?;
     agent.restore(vec![checkpoint.agent])?;
     Ok(agent)
 }

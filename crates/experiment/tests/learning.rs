@@ -5,11 +5,9 @@
 //! time on the same build. Each trains 5,000 steps: about 2 (DQN) and 5 (PI-Goal) minutes on
 //! a 2-core machine in release mode.
 
-use std::sync::Arc;
-
 use burn::tensor::Device;
 use pigoal_agents::Method;
-use pigoal_envs::{GoalPool, analysis};
+use pigoal_envs::{GoalPool, World, analysis};
 use pigoal_experiment::{
     Choices, EVAL_SEED, Evaluation, MetricsRow, Observer, RunConfig, Training, evaluate,
 };
@@ -21,7 +19,7 @@ impl Observer for Quiet {
     fn row(&mut self, _: usize, _: &MetricsRow, _: &[(GoalPool, Evaluation)]) -> std::io::Result<()> {
         Ok(())
     }
-    fn checkpoint(&mut self, _: usize, _: &Training) -> std::io::Result<()> {
+    fn checkpoint<W: World>(&mut self, _: usize, _: &Training<W>) -> std::io::Result<()> {
         Ok(())
     }
 }

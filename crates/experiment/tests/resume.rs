@@ -2,10 +2,9 @@
 //! for row and bit for bit (all but the wall-clock SPS), as the run that never stopped.
 
 use std::path::Path;
-use std::sync::Arc;
 
 use burn::tensor::Device;
-use pigoal_envs::GoalPool;
+use pigoal_envs::{GoalPool, World};
 use pigoal_experiment::{Checkpoint, Choices, Evaluation, MetricsRow, Observer, RunConfig, Training};
 
 /// Collects rows (without SPS) of seed 0, or of every seed, and writes seed 0's checkpoints;
@@ -34,7 +33,7 @@ impl Observer for Recorder<'_> {
         Ok(())
     }
 
-    fn checkpoint(&mut self, seed: usize, training: &Training) -> std::io::Result<()> {
+    fn checkpoint<W: World>(&mut self, seed: usize, training: &Training<W>) -> std::io::Result<()> {
         training.checkpoint(seed).write_into(self.checkpoints)?;
         if self.stop_after_checkpoint_at == Some(training.env_steps()) {
             return Err(std::io::Error::other("killed"));
@@ -57,7 +56,7 @@ impl Observer for Rows {
         Ok(())
     }
 
-    fn checkpoint(&mut self, _: usize, _: &Training) -> std::io::Result<()> {
+    fn checkpoint<W: World>(&mut self, _: usize, _: &Training<W>) -> std::io::Result<()> {
         Ok(())
     }
 }

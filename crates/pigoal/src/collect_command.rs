@@ -78,7 +78,7 @@ pub fn run(args: CollectArgs) -> Result<ExitCode> {
     let world = config.env.build()?;
     let agent = match saved {
         Some((checkpoint, name)) => {
-            Some((load_agent(&world, &config, args.device.device(), checkpoint)?, name))
+            Some((load_agent(world.spec(), &config, args.device.device(), checkpoint)?, name))
         }
         None => None,
     };

@@ -13,7 +13,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use pigoal_envs::{GoalMdp, GoalPool, analysis};
+use pigoal_envs::{GoalMdp, GoalPool, World, analysis};
 use pigoal_experiment::run_dir::{EvaluationRecord, Provenance, unix_now, write_atomically};
 use pigoal_experiment::tensorboard::{EventWriter, row_scalars};
 use pigoal_experiment::{
@@ -514,7 +514,7 @@ impl Observer for RunObserver<'_> {
         Ok(())
     }
 
-    fn checkpoint(&mut self, seed: usize, training: &Training) -> std::io::Result<()> {
+    fn checkpoint<W: World>(&mut self, seed: usize, training: &Training<W>) -> std::io::Result<()> {
         let run_dir = self.runs[seed].run_dir;
         training.checkpoint(seed).write_into(&run_dir.checkpoints_dir())?;
         run_dir.write_status(RunState::Running, training.env_steps(), None)

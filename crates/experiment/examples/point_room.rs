@@ -1,0 +1,243 @@
+//! PI-Goal on a world of your own that is not a table: a point in a square room. Its position
+//! is continuous, so there is no state set to tabulate; its 36×36 view is rendered at every
+//! step. Implementing [`World`] (the goal set, its pools and labels, and how to make an
+//! environment) and the agent-side [`GoalEnv`] is all training needs.
+//!
+//!     cargo run --release -p pigoal-experiment --example point_room -- 4000
+//!
+//! The agent sees its view (a bright disc where the point is) and the goal input (the view
+//! with the point at the goal's centre); a goal is reached within 0.12 of its centre. Five
+//! goals train, a sixth is held out. The example prints the metrics rows, then the greedy
+//! policy's success on both pools beside a random policy's on the same evaluation episodes.
+//! After 4,000 steps (seed 0) it printed 0.385 on the training goals against the random
+//! policy's 0.190, and 0.065 on the held-out goal against 0.170: no generalisation to it yet.
+//! `crates/experiment/tests/own_world.rs` trains it in CI.
+
+use std::sync::Arc;
+
+use burn::tensor::Device;
+use pigoal_envs::{
+    EnvSpec, EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalForm, GoalId, GoalInput, GoalPool,
+    GoalSchedule, ImageShape, ResumableEnv, StepOutcome, World,
+};
+use pigoal_experiment::{
+    Choices, EVAL_SEED, Evaluation, MetricsRow, Observer, RunConfig, Training, evaluate,
+};
+use rand::RngExt;
+use serde::{Deserialize, Serialize};
+
+/// Pixels per side of the view.
+const SIDE: usize = 36;
+/// How far one move carries the point, in room widths.
+const MOVE: f32 = 0.09;
+/// A goal is reached within this distance of its centre.
+const RADIUS: f32 = 0.12;
+/// The goals' centres; the last is held out of training.
+const CENTRES: [(f32, f32); 6] =
+    [(0.15, 0.15), (0.85, 0.15), (0.15, 0.85), (0.85, 0.85), (0.5, 0.5), (0.5, 0.15)];
+/// Up, down, left, right.
+const MOVES: [(f32, f32); 4] = [(0.0, -MOVE), (0.0, MOVE), (-MOVE, 0.0), (MOVE, 0.0)];
+
+/// The room: what only the world knows (where the goals are), and the goal images.
+pub struct PointRoom {
+    spec: EnvSpec,
+    train: Vec<GoalId>,
+    held_out: Vec<GoalId>,
+    labels: Vec<String>,
+    goal_images: Vec<Vec<u8>>,
+}
+
+impl Default for PointRoom {
+    fn default() -> Self {
+        let spec = EnvSpec {
+            observation: ImageShape::new(SIDE, SIDE),
+            goal: GoalForm::Image(ImageShape::new(SIDE, SIDE)),
+            num_actions: MOVES.len(),
+            max_steps: 25,
+        };
+        let goals = (0..CENTRES.len() as u32).map(GoalId);
+        Self {
+            spec,
+            train: goals.clone().filter(|g| g.index() < CENTRES.len() - 1).collect(),
+            held_out: vec![GoalId(CENTRES.len() as u32 - 1)],
+            labels: CENTRES.iter().map(|(x, y)| format!("({x:.2}, {y:.2})")).collect(),
+            goal_images: CENTRES.iter().map(|&(x, y)| render(x, y)).collect(),
+        }
+    }
+}
+
+/// The view with the point at (x, y): a disc of radius 3 pixels, its edge anti-aliased.
+fn render(x: f32, y: f32) -> Vec<u8> {
+    let (cx, cy) = (x * SIDE as f32, y * SIDE as f32);
+    (0..SIDE * SIDE)
+        .map(|i| {
+            let (px, py) = ((i % SIDE) as f32 + 0.5, (i / SIDE) as f32 + 0.5);
+            let distance = ((px - cx).powi(2) + (py - cy).powi(2)).sqrt();
+            (255.0 * (3.5 - distance).clamp(0.0, 1.0)) as u8
+        })
+        .collect()
+}
+
+impl World for PointRoom {
+    type Env = PointRoomEnv;
+
+    fn name(&self) -> &str {
+        "point-room"
+    }
+
+    fn layout_seed(&self) -> u64 {
+        0
+    }
+
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn goals(&self, pool: GoalPool) -> &[GoalId] {
+        match pool {
+            GoalPool::Train => &self.train,
+            GoalPool::HeldOut => &self.held_out,
+        }
+    }
+
+    fn goal_label(&self, goal: GoalId) -> &str {
+        &self.labels[goal.index()]
+    }
+
+    fn env(world: &Arc<Self>, schedule: GoalSchedule) -> PointRoomEnv {
+        PointRoomEnv { world: world.clone(), schedule, episode: None, view: vec![0; SIDE * SIDE] }
+    }
+}
+
+/// The running episode: the commanded goal, where the point is, and the steps taken.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PointEpisode {
+    goal: GoalId,
+    x: f32,
+    y: f32,
+    steps: usize,
+}
+
+/// One environment of the room, as the agent sees it through [`GoalEnv`].
+pub struct PointRoomEnv {
+    world: Arc<PointRoom>,
+    schedule: GoalSchedule,
+    episode: Option<PointEpisode>,
+    /// The view of the point now, rendered after every reset and step.
+    view: Vec<u8>,
+}
+
+impl PointRoomEnv {
+    fn episode(&self) -> &PointEpisode {
+        self.episode.as_ref().expect("no episode started: call reset first")
+    }
+
+    fn distance_to_goal(episode: &PointEpisode) -> f32 {
+        let (gx, gy) = CENTRES[episode.goal.index()];
+        ((episode.x - gx).powi(2) + (episode.y - gy).powi(2)).sqrt()
+    }
+}
+
+impl GoalEnv for PointRoomEnv {
+    fn spec(&self) -> &EnvSpec {
+        &self.world.spec
+    }
+
+    fn reset(&mut self, rng: &mut EpisodeRng) {
+        let goal = self.schedule.next(self.world.goals(self.schedule.pool()), rng);
+        let episode = loop {
+            let start = PointEpisode { goal, x: rng.random::<f32>(), y: rng.random::<f32>(), steps: 0 };
+            if Self::distance_to_goal(&start) > RADIUS {
+                break start;
+            }
+        };
+        self.view = render(episode.x, episode.y);
+        self.episode = Some(episode);
+    }
+
+    fn step(&mut self, action: usize) -> StepOutcome {
+        let (dx, dy) = MOVES[action];
+        let max_steps = self.world.spec.max_steps;
+        let episode = self.episode.as_mut().expect("no episode started: call reset first");
+        episode.x = (episode.x + dx).clamp(0.0, 1.0);
+        episode.y = (episode.y + dy).clamp(0.0, 1.0);
+        episode.steps += 1;
+        let reached = Self::distance_to_goal(episode) <= RADIUS;
+        self.view = render(episode.x, episode.y);
+        StepOutcome { reached, truncated: !reached && episode.steps >= max_steps }
+    }
+
+    fn observation(&self) -> &[u8] {
+        &self.view
+    }
+
+    fn goal_input(&self) -> GoalInput<'_> {
+        GoalInput::Image(&self.world.goal_images[self.episode().goal.index()])
+    }
+}
+
+impl EpisodeLog for PointRoomEnv {
+    fn episode_record(&self) -> EpisodeRecord {
+        EpisodeRecord { goal: self.episode().goal, pool: self.schedule.pool() }
+    }
+}
+
+impl ResumableEnv for PointRoomEnv {
+    type Episode = PointEpisode;
+
+    fn episode_state(&self) -> Option<PointEpisode> {
+        self.episode.clone()
+    }
+
+    fn restore_episode(&mut self, episode: PointEpisode) -> Result<(), String> {
+        self.view = render(episode.x, episode.y);
+        self.episode = Some(episode);
+        Ok(())
+    }
+}
+
+/// Prints each metrics row.
+struct Print;
+
+impl Observer for Print {
+    fn row(&mut self, _: usize, row: &MetricsRow, _: &[(GoalPool, Evaluation)]) -> std::io::Result<()> {
+        let rate = |r: Option<f64>| r.map_or("-".to_string(), |r| format!("{r:.3}"));
+        println!(
+            "steps {:>6}  episodes {:>5}  train {:.3}  greedy {}  held-out {}",
+            row.env_steps,
+            row.episodes,
+            row.train_success_rate,
+            rate(row.eval_success_rate),
+            rate(row.held_out_success_rate)
+        );
+        Ok(())
+    }
+
+    fn checkpoint<W: World>(&mut self, _: usize, _: &Training<W>) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let steps: usize = std::env::args().nth(1).map_or(Ok(4000), |s| s.parse())?;
+    // The run's method, seed, length, schedule and agent; its [env] table is not used, for the
+    // world is this file's.
+    let choices = Choices {
+        method: Some("pi-goal".into()),
+        steps: Some(steps),
+        sets: vec!["eval_interval=1000".into(), "eval_episodes=100".into()],
+        ..Choices::default()
+    };
+    let config = RunConfig::from_choices(&choices)?;
+    let world = Arc::new(PointRoom::default());
+    let mut training = Training::new(world.clone(), config, Device::flex())?;
+    training.run(&mut Print)?;
+    for pool in [GoalPool::Train, GoalPool::HeldOut] {
+        let success = |epsilon| -> Result<f64, Box<dyn std::error::Error>> {
+            let evaluation = evaluate(training.agent(), &world, pool, 200, 8, EVAL_SEED, epsilon)?;
+            Ok(evaluation[0].success_rate())
+        };
+        println!("{pool:?} goals: greedy success {:.3}, random policy {:.3}", success(0.0)?, success(1.0)?);
+    }
+    Ok(())
+}

@@ -1,0 +1,47 @@
+//! Training is generic over the world: PI-Goal learns on the example's point room, a world
+//! whose position is continuous and whose view is rendered at every step (no table). About a
+//! minute on a 2-core machine in release mode.
+
+use std::sync::Arc;
+
+use burn::tensor::Device;
+use pigoal_envs::{GoalPool, World};
+use pigoal_experiment::{
+    Choices, EVAL_SEED, Evaluation, MetricsRow, Observer, RunConfig, Training, evaluate,
+};
+
+#[allow(dead_code)] // the example's main and printer
+#[path = "../examples/point_room.rs"]
+mod point_room;
+
+struct Quiet;
+
+impl Observer for Quiet {
+    fn row(&mut self, _: usize, _: &MetricsRow, _: &[(GoalPool, Evaluation)]) -> std::io::Result<()> {
+        Ok(())
+    }
+    fn checkpoint<W: World>(&mut self, _: usize, _: &Training<W>) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+#[test]
+fn pi_goal_learns_to_reach_goals_in_a_world_that_is_not_a_table() {
+    let choices = Choices {
+        method: Some("pi-goal".into()),
+        steps: Some(4000),
+        sets: vec!["eval_interval=1000000".into()],
+        ..Choices::default()
+    };
+    let config = RunConfig::from_choices(&choices).unwrap();
+    let world = Arc::new(point_room::PointRoom::default());
+    let mut training = Training::new(world.clone(), config, Device::flex()).unwrap();
+    training.run(&mut Quiet).unwrap();
+    let success = |epsilon| {
+        evaluate(training.agent(), &world, GoalPool::Train, 200, 8, EVAL_SEED, epsilon).unwrap()[0]
+            .success_rate()
+    };
+    let (greedy, random) = (success(0.0), success(1.0));
+    println!("greedy success {greedy:.3} vs random policy {random:.3}");
+    assert!(greedy > random + 0.1, "greedy success {greedy:.3} vs random policy {random:.3}");
+}
