@@ -14,7 +14,7 @@ use burn::tensor::{Device, Gradients, Int, Tensor, TensorData};
 use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
 
-use pigoal_envs::{EnvSpec, EpisodeRng, GoalBatch, GoalForm, ObservationBatch};
+use pigoal_envs::{EnvSpec, EpisodeRng, GoalForm, GoalRows, ObservationBatch};
 
 use crate::augment::augment;
 use crate::config::AgentConfig;
@@ -225,7 +225,7 @@ impl Agent {
     /// φ(g) of seed `seed` for each goal input of `goals` (one row each): the means and the
     /// standard deviations, `rows × d_z` each, for plots of the learned goal representations
     /// (Fig. 4).
-    pub fn goal_representations(&self, seed: usize, goals: &GoalBatch) -> (Vec<f32>, Vec<f32>) {
+    pub fn goal_representations(&self, seed: usize, goals: &GoalRows) -> (Vec<f32>, Vec<f32>) {
         let goals = self.goal_inputs(std::iter::repeat_n(goals, self.seeds.len()), &self.base_device);
         let phi = goals.encode(&self.online.get().valid().goal_encoder_phi);
         let read = |t: Tensor<3>| t.narrow(0, seed, 1).into_data().try_to_vec::<f32>().expect("f32 outputs");
@@ -233,15 +233,15 @@ impl Agent {
     }
 
     /// One block of goal inputs per seed.
-    fn goal_inputs<'a>(&self, goals: impl Iterator<Item = &'a GoalBatch> + Clone, device: &Device) -> Inputs {
+    fn goal_inputs<'a>(&self, goals: impl Iterator<Item = &'a GoalRows> + Clone, device: &Device) -> Inputs {
         let seeds = goals.clone().count();
         let cols = self.spec.goal.len();
         let mut pixels = Vec::new();
         let mut values = Vec::new();
         for batch in goals {
             match batch {
-                GoalBatch::Images(p) => pixels.extend_from_slice(p),
-                GoalBatch::Vectors(v) => values.extend_from_slice(v),
+                GoalRows::Images(p) => pixels.extend_from_slice(p),
+                GoalRows::Vectors(v) => values.extend_from_slice(v),
             }
         }
         if values.is_empty() {

@@ -137,7 +137,14 @@ impl Inputs {
 
 /// Pixels as network input: `u8` scaled to [0, 1].
 pub fn pixels_to_floats(pixels: &[u8]) -> Vec<f32> {
-    pixels.iter().map(|&p| p as f32 / 255.0).collect()
+    let mut out = Vec::with_capacity(pixels.len());
+    extend_with_pixels(&mut out, pixels);
+    out
+}
+
+/// Appends `pixels` to `out` as network input: the one place a pixel becomes a float.
+pub fn extend_with_pixels(out: &mut Vec<f32>, pixels: &[u8]) {
+    out.extend(pixels.iter().map(|&p| p as f32 / 255.0));
 }
 
 /// The first row of each distinct row of `values` (equal bits), and each row's distinct index.

@@ -11,66 +11,25 @@ use rand::RngExt;
 use rand::seq::index;
 use serde::{Deserialize, Serialize};
 
-use pigoal_envs::{EpisodeRng, GoalForm, GoalInput};
+use pigoal_envs::goal_rows::put_row;
+use pigoal_envs::{EpisodeRng, GoalForm, GoalInput, GoalRows};
+
+use crate::inputs::extend_with_pixels;
 
 const NO_ACTION: u8 = u8::MAX;
 
-/// Goal inputs, one row per entry: pixels for image goals, floats for vector goals.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-enum GoalRows {
-    Pixels(#[serde(with = "serde_bytes")] Vec<u8>),
-    Floats(Vec<f32>),
-}
-
-impl GoalRows {
-    fn new(form: GoalForm, rows: usize) -> Self {
-        match form {
-            GoalForm::Image(_) => GoalRows::Pixels(Vec::with_capacity(rows.min(4096) * form.len())),
-            GoalForm::Vector { .. } => GoalRows::Floats(Vec::with_capacity(rows.min(4096) * form.len())),
-        }
-    }
-
-    /// Writes `goal` at `row`, growing the storage by one row when `row` is the next new one.
-    fn put(&mut self, row: usize, goal: GoalInput<'_>) {
-        match (self, goal) {
-            (GoalRows::Pixels(rows), GoalInput::Image(goal)) => put_row(rows, row, goal),
-            (GoalRows::Floats(rows), GoalInput::Vector(goal)) => put_row(rows, row, goal),
-            _ => panic!("a goal input of another form than the memory's"),
-        }
-    }
-
-    /// Rows stored, given `len` values a row; `None` when the store is not whole rows.
-    fn rows(&self, len: usize) -> Option<usize> {
-        let values = match self {
-            GoalRows::Pixels(rows) => rows.len(),
-            GoalRows::Floats(rows) => rows.len(),
-        };
-        (len > 0 && values % len == 0).then_some(values / len)
-    }
-
-    fn same_form(&self, other: &GoalRows) -> bool {
-        matches!(
-            (self, other),
-            (GoalRows::Pixels(_), GoalRows::Pixels(_)) | (GoalRows::Floats(_), GoalRows::Floats(_))
-        )
-    }
-
-    /// Appends row `row` as network input: pixels scaled to [0, 1], vectors as they are.
-    fn read_into(&self, row: usize, len: usize, out: &mut Vec<f32>) {
-        match self {
-            GoalRows::Pixels(rows) => out.extend(rows[row * len..][..len].iter().map(|&p| p as f32 / 255.0)),
-            GoalRows::Floats(rows) => out.extend_from_slice(&rows[row * len..][..len]),
-        }
+/// Appends row `row` of `goals` as network input: pixels scaled to [0, 1], vectors as they are.
+fn read_goal_into(goals: &GoalRows, row: usize, len: usize, out: &mut Vec<f32>) {
+    match goals.row(row, len) {
+        GoalInput::Image(pixels) => extend_with_pixels(out, pixels),
+        GoalInput::Vector(values) => out.extend_from_slice(values),
     }
 }
 
-fn put_row<T: Copy>(rows: &mut Vec<T>, row: usize, value: &[T]) {
-    let len = value.len();
-    if rows.len() == row * len {
-        rows.extend_from_slice(value);
-    } else {
-        rows[row * len..][..len].copy_from_slice(value);
-    }
+/// Rows stored in `goals`, given `len` values a row; `None` when the store is not whole rows.
+fn goal_rows(goals: &GoalRows, len: usize) -> Option<usize> {
+    let values = goals.values();
+    (len > 0 && values.is_multiple_of(len)).then_some(values / len)
 }
 
 /// One stored frame and, once the next frame of its trajectory is in, the step out of it.
@@ -157,7 +116,7 @@ impl TrajectoryReplay {
             frames: Vec::new(),
             slots: Vec::new(),
             frames_written: 0,
-            episode_goals: GoalRows::new(goal, episode_capacity),
+            episode_goals: GoalRows::with_capacity(goal, episode_capacity.min(4096)),
             episode_capacity,
             episodes_written: 0,
             cursors: vec![None; num_envs],
@@ -172,7 +131,7 @@ impl TrajectoryReplay {
     pub fn check_against(&self, fresh: &TrajectoryReplay) -> Result<(), String> {
         let sizes =
             |r: &TrajectoryReplay| (r.obs_len, r.goal_len, r.capacity, r.episode_capacity, r.cursors.len());
-        if sizes(self) != sizes(fresh) || !self.episode_goals.same_form(&fresh.episode_goals) {
+        if sizes(self) != sizes(fresh) || !self.episode_goals.same_kind(&fresh.episode_goals) {
             return Err("its replay memory has other sizes than this run's configuration makes".into());
         }
         let bad = |what: &str| Err(format!("its replay memory is inconsistent ({what})"));
@@ -183,7 +142,7 @@ impl TrajectoryReplay {
             return bad("frames");
         }
         let episodes = self.episodes_written.min(self.episode_capacity as u64) as usize;
-        if self.episode_goals.rows(self.goal_len) != Some(episodes) {
+        if goal_rows(&self.episode_goals, self.goal_len) != Some(episodes) {
             return bad("episode goals");
         }
         let slot_ok = |s: &Slot| {
@@ -265,9 +224,9 @@ impl TrajectoryReplay {
             if !linked {
                 continue;
             }
-            push_pixels(&mut out.states, self.frame(index));
-            push_pixels(&mut out.next_states, self.frame(slot.next as usize));
-            self.episode_goals.read_into(slot.episode as usize, self.goal_len, &mut out.goals);
+            extend_with_pixels(&mut out.states, self.frame(index));
+            extend_with_pixels(&mut out.next_states, self.frame(slot.next as usize));
+            read_goal_into(&self.episode_goals, slot.episode as usize, self.goal_len, &mut out.goals);
             out.actions.push(slot.action as i64);
             out.rewards.push(if slot.reached { 1.0 } else { 0.0 });
             out.terminal.push(if slot.reached { 1.0 } else { 0.0 });
@@ -299,10 +258,6 @@ impl TrajectoryReplay {
     }
 }
 
-fn push_pixels(out: &mut Vec<f32>, pixels: &[u8]) {
-    out.extend(pixels.iter().map(|&p| p as f32 / 255.0));
-}
-
 /// (g, s_g) pairs: the goal input of an episode that reached its commanded goal, and the goal
 /// state where it did. The agent learns goal states only of commanded goals (section IV-D).
 #[derive(Serialize, Deserialize)]
@@ -322,7 +277,7 @@ impl GoalStateBuffer {
             obs_len,
             goal_len: goal.len(),
             capacity,
-            goals: GoalRows::new(goal, capacity),
+            goals: GoalRows::with_capacity(goal, capacity.min(4096)),
             goal_states: Vec::new(),
             written: 0,
         }
@@ -332,8 +287,8 @@ impl GoalStateBuffer {
         let sizes = |b: &GoalStateBuffer| (b.obs_len, b.goal_len, b.capacity);
         let len = self.len();
         if sizes(self) != sizes(fresh)
-            || !self.goals.same_form(&fresh.goals)
-            || self.goals.rows(self.goal_len) != Some(len)
+            || !self.goals.same_kind(&fresh.goals)
+            || goal_rows(&self.goals, self.goal_len) != Some(len)
             || self.goal_states.len() != len * self.obs_len
         {
             return Err("its goal-state buffer is inconsistent".into());
@@ -344,15 +299,7 @@ impl GoalStateBuffer {
     fn push_from(&mut self, episode_goals: &GoalRows, row: usize, goal_state: &[u8]) {
         let index = self.written % self.capacity;
         self.written += 1;
-        match (&mut self.goals, episode_goals) {
-            (GoalRows::Pixels(own), GoalRows::Pixels(rows)) => {
-                put_row(own, index, &rows[row * self.goal_len..][..self.goal_len])
-            }
-            (GoalRows::Floats(own), GoalRows::Floats(rows)) => {
-                put_row(own, index, &rows[row * self.goal_len..][..self.goal_len])
-            }
-            _ => unreachable!("both stores are built from the same goal form"),
-        }
+        self.goals.put(index, episode_goals.row(row, self.goal_len));
         put_row(&mut self.goal_states, index, goal_state);
     }
 
@@ -380,8 +327,8 @@ impl GoalStateBuffer {
             (0..len).chain((len..batch_size).map(|_| rng.random_range(0..len))).collect()
         };
         for i in indices {
-            self.goals.read_into(i, self.goal_len, &mut out.goals);
-            push_pixels(&mut out.goal_states, &self.goal_states[i * self.obs_len..][..self.obs_len]);
+            read_goal_into(&self.goals, i, self.goal_len, &mut out.goals);
+            extend_with_pixels(&mut out.goal_states, &self.goal_states[i * self.obs_len..][..self.obs_len]);
         }
     }
 }
@@ -493,8 +440,8 @@ mod tests {
         // 3 rounds × (4 + 5 frames); 6 episodes' goals.
         assert_eq!(replay.frames.len(), 27);
         match &replay.episode_goals {
-            GoalRows::Floats(rows) => assert_eq!(rows.len(), 6),
-            GoalRows::Pixels(_) => unreachable!(),
+            GoalRows::Vectors(rows) => assert_eq!(rows.len(), 6),
+            GoalRows::Images(_) => unreachable!(),
         }
     }
 }

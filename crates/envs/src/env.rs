@@ -11,9 +11,12 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::spec::{EnvSpec, StepOutcome};
 
-/// The random generator of episodes (which goal is commanded, which start state).
+/// pigoal's one kind of random generator, ChaCha8. The name is historical: it draws the
+/// episodes (which goal is commanded, which start state), and every other seeded draw too —
+/// the agent's exploration, replay sampling, reparameterisation noise and augmentations, the
+/// layouts of generated worlds, and evaluation's ε — each from its own seed and stream.
 ///
-/// ChaCha8 is seedable, portable and serialisable, so episodes replay bit for bit and the
+/// ChaCha8 is seedable, portable and serialisable, so runs replay bit for bit and each
 /// generator can be saved with a checkpoint.
 pub type EpisodeRng = ChaCha8Rng;
 

@@ -65,6 +65,7 @@ pub mod apartment;
 pub mod contact_sheet;
 mod env;
 mod error;
+pub mod goal_rows;
 pub mod goal_vectors;
 pub mod object_manipulation;
 mod registry;
@@ -78,7 +79,8 @@ pub use env::{
     World,
 };
 pub use error::ConfigError;
+pub use goal_rows::GoalRows;
 pub use registry::{ENV_NAMES, EnvConfig, is_world_file};
 pub use spec::{EnvSpec, GoalForm, ImageShape, StepOutcome};
-pub use tabular::{EmptyPoolError, Episode, GoalInputs, GoalMdp, MdpError, MdpParts, TabularEnv};
-pub use vec_env::{FinishedEpisode, GoalBatch, ObservationBatch, VecEnv, VecEnvError, VecEnvState};
+pub use tabular::{EmptyPoolError, Episode, GoalMdp, MdpError, MdpParts, TabularEnv};
+pub use vec_env::{FinishedEpisode, ObservationBatch, VecEnv, VecEnvError, VecEnvState};

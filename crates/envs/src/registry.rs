@@ -17,6 +17,14 @@ use crate::world_file::{self, FILE_PREFIX, WorldFile};
 pub const ENV_NAMES: [&str; 3] =
     [object_manipulation::NAME, apartment::OBJECT_SEARCH, apartment::EMBODIED_QA];
 
+/// The error for a name that is neither a built-in benchmark nor `file:PATH`.
+fn unknown_env(env: &str) -> ConfigError {
+    ConfigError::UnknownEnv {
+        name: env.into(),
+        accepted: format!("{}, or {FILE_PREFIX}PATH.npz", ENV_NAMES.join(", ")),
+    }
+}
+
 /// Whether `env` names a world file (`file:PATH`) rather than a built-in benchmark.
 pub fn is_world_file(env: &str) -> bool {
     env.starts_with(FILE_PREFIX)
@@ -57,7 +65,7 @@ impl EnvConfig {
             apartment::EMBODIED_QA => {
                 Ok(EnvConfig::EmbodiedQa(ApartmentConfig::preset(Task::EmbodiedQa, preset)?))
             }
-            _ => Err(ConfigError::UnknownEnv { name: env.into(), accepted: ENV_NAMES.join(", ") }),
+            _ => Err(unknown_env(env)),
         }
     }
 
@@ -69,7 +77,7 @@ impl EnvConfig {
         match env {
             object_manipulation::NAME => Ok(&object_manipulation::PRESETS),
             apartment::OBJECT_SEARCH | apartment::EMBODIED_QA => Ok(&apartment::PRESETS),
-            _ => Err(ConfigError::UnknownEnv { name: env.into(), accepted: ENV_NAMES.join(", ") }),
+            _ => Err(unknown_env(env)),
         }
     }
 

@@ -16,30 +16,8 @@ use crate::env::{
     EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalId, GoalInput, GoalPool, GoalSchedule, ResumableEnv,
     World,
 };
+use crate::goal_rows::GoalRows;
 use crate::spec::{EnvSpec, GoalForm, StepOutcome};
-
-/// The goal inputs of a whole goal set, one row per goal.
-#[derive(Clone, Debug, PartialEq)]
-pub enum GoalInputs {
-    Images(Vec<u8>),
-    Vectors(Vec<f32>),
-}
-
-impl GoalInputs {
-    fn len(&self) -> usize {
-        match self {
-            GoalInputs::Images(pixels) => pixels.len(),
-            GoalInputs::Vectors(values) => values.len(),
-        }
-    }
-
-    fn matches(&self, form: &GoalForm) -> bool {
-        matches!(
-            (self, form),
-            (GoalInputs::Images(_), GoalForm::Image(_)) | (GoalInputs::Vectors(_), GoalForm::Vector { .. })
-        )
-    }
-}
 
 /// The parts a benchmark builder assembles into a [`GoalMdp`]; checked by [`GoalMdp::new`].
 #[derive(Clone, Debug)]
@@ -54,7 +32,7 @@ pub struct MdpParts {
     /// `num_states × spec.num_actions` next states.
     pub transitions: Vec<u32>,
     /// `num_goals × spec.goal.len()` goal inputs.
-    pub goal_inputs: GoalInputs,
+    pub goal_inputs: GoalRows,
     /// For each goal, the states where it holds.
     pub goal_states: Vec<Vec<u32>>,
     /// A human-readable name per goal (a pose, an object name, a question).
@@ -97,7 +75,7 @@ pub struct GoalMdp {
     num_states: usize,
     observations: Vec<u8>,
     transitions: Vec<u32>,
-    goal_inputs: GoalInputs,
+    goal_inputs: GoalRows,
     goal_states: Vec<Vec<u32>>,
     goal_labels: Vec<String>,
     state_labels: Vec<String>,
@@ -127,7 +105,7 @@ impl GoalMdp {
         if !goal_inputs.matches(&spec.goal) {
             return Err(MdpError::GoalForm { form: spec.goal });
         }
-        check_size("goal inputs", goal_inputs.len(), num_goals * spec.goal.len())?;
+        check_size("goal inputs", goal_inputs.values(), num_goals * spec.goal.len())?;
         check_size("goal states", goal_states.len(), num_goals)?;
         if let Some((index, &next)) =
             transitions.iter().enumerate().find(|(_, next)| **next as usize >= num_states)
@@ -216,16 +194,13 @@ impl GoalMdp {
 
     /// The goal input of `goal`.
     /// Every goal's input, one row per goal in id order (for exports and plots).
-    pub fn all_goal_inputs(&self) -> &GoalInputs {
+    pub fn all_goal_inputs(&self) -> &GoalRows {
         &self.goal_inputs
     }
 
     pub fn goal_input(&self, goal: GoalId) -> GoalInput<'_> {
         let len = self.spec.goal.len();
-        match &self.goal_inputs {
-            GoalInputs::Images(pixels) => GoalInput::Image(&pixels[goal.index() * len..][..len]),
-            GoalInputs::Vectors(values) => GoalInput::Vector(&values[goal.index() * len..][..len]),
-        }
+        self.goal_inputs.row(goal.index(), len)
     }
 
     /// The states where `goal` holds, sorted.
@@ -438,7 +413,7 @@ pub(crate) fn corridor(length: u32, goal_states: &[u32], max_steps: usize, held_
         layout_seed: 0,
         observations: (0..length).map(|s| s as u8).collect(),
         transitions: (0..length).flat_map(|s| [(s + 1).min(length - 1), s.saturating_sub(1)]).collect(),
-        goal_inputs: GoalInputs::Vectors(goal_states.iter().map(|&s| s as f32).collect()),
+        goal_inputs: GoalRows::Vectors(goal_states.iter().map(|&s| s as f32).collect()),
         goal_states: goal_states.iter().map(|&s| vec![s]).collect(),
         goal_labels: goal_states.iter().map(|s| format!("at {s}")).collect(),
         state_labels: (0..length).map(|s| format!("cell {s}")).collect(),
@@ -569,7 +544,7 @@ mod tests {
             layout_seed: 0,
             observations: vec![0, 1],
             transitions: vec![1, 0],
-            goal_inputs: GoalInputs::Vectors(vec![0.5]),
+            goal_inputs: GoalRows::Vectors(vec![0.5]),
             goal_states: vec![vec![1]],
             goal_labels: vec!["g".into()],
             state_labels: vec!["a".into(), "b".into()],
@@ -595,7 +570,7 @@ mod tests {
             MdpError::Size { what: "observations", actual: 1, expected: 2 }
         );
         assert_eq!(
-            error(MdpParts { goal_inputs: GoalInputs::Images(vec![0]), ..good() }),
+            error(MdpParts { goal_inputs: GoalRows::Images(vec![0]), ..good() }),
             MdpError::GoalForm { form: GoalForm::Vector { dim: 1 } }
         );
     }

@@ -10,15 +10,9 @@ use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
 use crate::env::{EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalInput, ResumableEnv};
-use crate::spec::{EnvSpec, GoalForm};
+use crate::goal_rows::GoalRows;
+use crate::spec::EnvSpec;
 use crate::tabular::Episode;
-
-/// The goal inputs of a batch, one row per environment.
-#[derive(Clone, Debug, PartialEq)]
-pub enum GoalBatch {
-    Images(Vec<u8>),
-    Vectors(Vec<f32>),
-}
 
 /// What the agent receives from N environments: observations, goal inputs and, per
 /// environment, whether the last step reached the commanded goal or was truncated.
@@ -30,7 +24,7 @@ pub struct ObservationBatch {
     spec: EnvSpec,
     observations: Vec<u8>,
     final_observations: Vec<u8>,
-    goal_inputs: GoalBatch,
+    goal_inputs: GoalRows,
     reached: Vec<bool>,
     truncated: Vec<bool>,
 }
@@ -38,10 +32,7 @@ pub struct ObservationBatch {
 impl ObservationBatch {
     fn new(spec: EnvSpec, num_envs: usize) -> Self {
         let obs_len = spec.observation.len();
-        let goal_inputs = match spec.goal {
-            GoalForm::Image(shape) => GoalBatch::Images(vec![0; num_envs * shape.len()]),
-            GoalForm::Vector { dim } => GoalBatch::Vectors(vec![0.0; num_envs * dim]),
-        };
+        let goal_inputs = GoalRows::zeros(spec.goal, num_envs);
         Self {
             num_envs,
             spec,
@@ -80,17 +71,13 @@ impl ObservationBatch {
     }
 
     /// All goal inputs, one row per environment.
-    pub fn goal_inputs(&self) -> &GoalBatch {
+    pub fn goal_inputs(&self) -> &GoalRows {
         &self.goal_inputs
     }
 
     /// The goal input of environment `env`'s current episode.
     pub fn goal_input(&self, env: usize) -> GoalInput<'_> {
-        let len = self.spec.goal.len();
-        match &self.goal_inputs {
-            GoalBatch::Images(pixels) => GoalInput::Image(&pixels[env * len..][..len]),
-            GoalBatch::Vectors(values) => GoalInput::Vector(&values[env * len..][..len]),
-        }
+        self.goal_inputs.row(env, self.spec.goal.len())
     }
 
     /// The last step of environment `env` reached its commanded goal (reward 1, terminal).
@@ -120,15 +107,9 @@ impl ObservationBatch {
     }
 
     fn write_goal_input(&mut self, env: usize, goal: GoalInput<'_>) {
-        match (&mut self.goal_inputs, goal) {
-            (GoalBatch::Images(pixels), GoalInput::Image(goal)) => {
-                pixels[env * goal.len()..][..goal.len()].copy_from_slice(goal)
-            }
-            (GoalBatch::Vectors(values), GoalInput::Vector(goal)) => {
-                values[env * goal.len()..][..goal.len()].copy_from_slice(goal)
-            }
-            _ => panic!("environment {env} gave a goal input that does not match its spec"),
-        }
+        let len = self.spec.goal.len();
+        assert_eq!(goal.len(), len, "environment {env} gave a goal input that does not match its spec");
+        self.goal_inputs.put(env, goal);
     }
 }
 
@@ -353,7 +334,7 @@ mod tests {
                 let actions: Vec<usize> = (0..4).map(|i| (step * 7 + i * 3) % 2).collect();
                 let batch = envs.step(&actions);
                 trace.extend_from_slice(batch.observations());
-                if let GoalBatch::Vectors(goals) = batch.goal_inputs() {
+                if let GoalRows::Vectors(goals) = batch.goal_inputs() {
                     trace.extend(goals.iter().flat_map(|g| g.to_le_bytes()));
                 }
                 trace.extend((0..4).map(|i| batch.reached(i) as u8 | (batch.truncated(i) as u8) << 1));

@@ -31,8 +31,9 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::env::{GoalId, GoalPool};
+use crate::goal_rows::GoalRows;
 use crate::spec::{EnvSpec, GoalForm, ImageShape};
-use crate::tabular::{GoalInputs, GoalMdp, MdpError, MdpParts};
+use crate::tabular::{GoalMdp, MdpError, MdpParts};
 
 /// The value of the metadata's `format` key.
 pub const FORMAT: &str = "pigoal-mdp/1";
@@ -240,7 +241,7 @@ fn parse(bytes: &[u8]) -> Result<GoalMdp, String> {
             (
                 goals,
                 GoalForm::Image(ImageShape::new(h, w)),
-                GoalInputs::Images(goal_inputs.values(U8, 3, GOAL_INPUTS)?),
+                GoalRows::Images(goal_inputs.values(U8, 3, GOAL_INPUTS)?),
             )
         }
         _ => {
@@ -251,7 +252,7 @@ fn parse(bytes: &[u8]) -> Result<GoalMdp, String> {
                     "'goal_inputs' holds a value that is not finite, expected finite float32 vectors".into(),
                 );
             }
-            (goals, GoalForm::Vector { dim }, GoalInputs::Vectors(values))
+            (goals, GoalForm::Vector { dim }, GoalRows::Vectors(values))
         }
     };
     if num_goals == 0 || goal.is_empty() {
@@ -397,13 +398,13 @@ fn members(world: &GoalMdp, preset: &str) -> std::io::Result<Vec<(&'static str, 
         (0..s as u32).flat_map(|state| (0..a).map(move |action| world.next_state(state, action))).collect();
     members.push(("transitions", npy(&transitions, &[s as u64, a as u64])?));
     members.push(match (world.all_goal_inputs(), spec.goal) {
-        (GoalInputs::Images(pixels), GoalForm::Image(shape)) => {
+        (GoalRows::Images(pixels), GoalForm::Image(shape)) => {
             ("goal_inputs", npy(pixels, &[num_goals, shape.height as u64, shape.width as u64])?)
         }
-        (GoalInputs::Vectors(values), _) => {
+        (GoalRows::Vectors(values), _) => {
             ("goal_inputs", npy(values, &[num_goals, values.len() as u64 / num_goals])?)
         }
-        (GoalInputs::Images(_), GoalForm::Vector { .. }) => unreachable!("GoalMdp::new checks the goal form"),
+        (GoalRows::Images(_), GoalForm::Vector { .. }) => unreachable!("GoalMdp::new checks the goal form"),
     });
     let mut offsets = vec![0u64];
     let mut goal_states = Vec::new();

@@ -7,22 +7,11 @@
 
 use burn::tensor::Device;
 use pigoal_agents::Method;
-use pigoal_envs::{GoalPool, World, analysis};
-use pigoal_experiment::{
-    Choices, EVAL_SEED, Evaluation, MetricsRow, Observer, RunConfig, Training, evaluate,
-};
+use pigoal_envs::{GoalPool, analysis};
+use pigoal_experiment::{Choices, EVAL_SEED, RunConfig, Training, evaluate};
 
-/// Reports nothing: the test evaluates once, at the end.
-struct Quiet;
-
-impl Observer for Quiet {
-    fn row(&mut self, _: usize, _: &MetricsRow, _: &[(GoalPool, Evaluation)]) -> std::io::Result<()> {
-        Ok(())
-    }
-    fn checkpoint<W: World>(&mut self, _: usize, _: &Training<W>) -> std::io::Result<()> {
-        Ok(())
-    }
-}
+mod common;
+use common::Quiet;
 
 fn greedy_success_after_training(method: Method) -> (f64, f64) {
     // The built-in default run (Object Manipulation `tiny`, 5,000 steps), evaluated once.

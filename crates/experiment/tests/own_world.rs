@@ -5,25 +5,15 @@
 use std::sync::Arc;
 
 use burn::tensor::Device;
-use pigoal_envs::{GoalPool, World};
-use pigoal_experiment::{
-    Choices, EVAL_SEED, Evaluation, MetricsRow, Observer, RunConfig, Training, evaluate,
-};
+use pigoal_envs::GoalPool;
+use pigoal_experiment::{Choices, EVAL_SEED, RunConfig, Training, evaluate};
 
 #[allow(dead_code)] // the example's main and printer
 #[path = "../examples/point_room.rs"]
 mod point_room;
 
-struct Quiet;
-
-impl Observer for Quiet {
-    fn row(&mut self, _: usize, _: &MetricsRow, _: &[(GoalPool, Evaluation)]) -> std::io::Result<()> {
-        Ok(())
-    }
-    fn checkpoint<W: World>(&mut self, _: usize, _: &Training<W>) -> std::io::Result<()> {
-        Ok(())
-    }
-}
+mod common;
+use common::Quiet;
 
 #[test]
 fn pi_goal_learns_to_reach_goals_in_a_world_that_is_not_a_table() {

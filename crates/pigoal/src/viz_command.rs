@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use anyhow::{Result, bail};
 use clap::{Args, Subcommand};
-use pigoal_envs::{GoalBatch, GoalInputs, analysis};
+use pigoal_envs::analysis;
 use pigoal_experiment::load_agent;
 use pigoal_report::goal_map::{GoalPoint, goal_map, group_by_distance};
 use rand::SeedableRng;
@@ -53,11 +53,7 @@ pub fn run(command: VizCommand) -> Result<ExitCode> {
     let world = config.env.build()?;
     let agent = load_agent(world.spec(), &config, args.device.device(), checkpoint)?;
     let goals: Vec<_> = world.all_goals().collect();
-    let batch = match world.all_goal_inputs() {
-        GoalInputs::Images(pixels) => GoalBatch::Images(pixels.clone()),
-        GoalInputs::Vectors(values) => GoalBatch::Vectors(values.clone()),
-    };
-    let (means, stds) = agent.goal_representations(0, &batch);
+    let (means, stds) = agent.goal_representations(0, world.all_goal_inputs());
     let d_z = config.agent.latent_dim;
     let groups = group_by_distance(&analysis::goal_distances(&world), args.groups);
     // Samples z = μ + σ ε with ε from a fixed seed: the same figure every time.

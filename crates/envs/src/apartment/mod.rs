@@ -28,9 +28,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::env::{EpisodeRng, GoalId};
 use crate::error::{ConfigError, check_range};
+use crate::goal_rows::GoalRows;
 use crate::goal_vectors::{self, SBERT_DIM};
 use crate::spec::{EnvSpec, GoalForm, ImageShape};
-use crate::tabular::{GoalInputs, GoalMdp, MdpParts};
+use crate::tabular::{GoalMdp, MdpParts};
 pub use catalogue::{PRODUCTS, Product};
 pub use layout::{CELL_METRES, Cell, Layout};
 use questions::Question;
@@ -271,7 +272,7 @@ impl ApartmentConfig {
             transitions: apartment.transitions(),
             state_labels: (0..apartment.num_states() as u32).map(|s| apartment.state_label(s)).collect(),
             observations: apartment.observations,
-            goal_inputs: GoalInputs::Vectors(vectors),
+            goal_inputs: GoalRows::Vectors(vectors),
             goal_labels: goals.iter().map(TextGoal::label).collect(),
             goal_states: goals.into_iter().map(|g| g.states).collect(),
             // Goals are in random order already, so the last ones are a random split.

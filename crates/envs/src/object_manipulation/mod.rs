@@ -23,8 +23,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::env::{EpisodeRng, GoalId};
 use crate::error::{ConfigError, check_range};
+use crate::goal_rows::GoalRows;
 use crate::spec::{EnvSpec, GoalForm, ImageShape};
-use crate::tabular::{GoalInputs, GoalMdp, MdpParts};
+use crate::tabular::{GoalMdp, MdpParts};
 use geometry::Rotation;
 use raster::Renderer;
 use scene::Scene;
@@ -197,7 +198,7 @@ impl ObjectManipulationConfig {
             layout_seed: self.layout_seed,
             observations,
             transitions: (0..poses.count()).flat_map(|s| poses.neighbours(s)).map(|s| s as u32).collect(),
-            goal_inputs: GoalInputs::Images(goal_images),
+            goal_inputs: GoalRows::Images(goal_images),
             goal_states: goal_poses.iter().map(|&pose| vec![pose as u32]).collect(),
             goal_labels: goal_poses
                 .iter()
