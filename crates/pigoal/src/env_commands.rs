@@ -17,6 +17,7 @@ use pigoal_text::{EmbeddingCache, ModelFiles, PoolingSettings, SentenceEncoder};
 use rand::{RngExt, SeedableRng};
 
 use pigoal_experiment::overrides;
+use pigoal_experiment::run_config::DEFAULT_PRESET;
 
 #[derive(Subcommand)]
 pub enum EnvCommand {
@@ -78,7 +79,7 @@ pub struct EnvArgs {
     /// Benchmark name (see `pigoal env list`), or `file:PATH.npz` for a world file.
     #[arg(long, default_value = ENV_NAMES[0])]
     env: String,
-    /// Preset of the benchmark [default: small].
+    /// Preset of the benchmark [default: tiny, as for `train`].
     #[arg(long)]
     preset: Option<String>,
     /// Seed of the world (goal poses, scenes); each preset has a fixed default.
@@ -88,8 +89,6 @@ pub struct EnvArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
 }
-
-const DEFAULT_PRESET: &str = "small";
 
 impl EnvArgs {
     /// The configurations selected: the named preset, or every preset when `all` and none is named.
