@@ -237,7 +237,8 @@ mod tests {
 
     use super::*;
     use crate::env::{EpisodeRng, GoalEnv};
-    use crate::tabular::{TabularEnv, corridor};
+    use crate::tabular::corridor;
+    use crate::tabular_env::TabularEnv;
 
     #[test]
     fn shortest_paths_in_a_corridor() {

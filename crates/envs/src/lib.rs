@@ -71,6 +71,7 @@ pub mod object_manipulation;
 mod registry;
 mod spec;
 mod tabular;
+mod tabular_env;
 mod vec_env;
 pub mod world_file;
 
@@ -82,5 +83,6 @@ pub use error::ConfigError;
 pub use goal_rows::GoalRows;
 pub use registry::{ENV_NAMES, EnvConfig, is_world_file};
 pub use spec::{EnvSpec, GoalForm, ImageShape, StepOutcome};
-pub use tabular::{EmptyPoolError, Episode, GoalMdp, MdpError, MdpParts, TabularEnv};
+pub use tabular::{GoalMdp, MdpError, MdpParts};
+pub use tabular_env::{EmptyPoolError, Episode, TabularEnv};
 pub use vec_env::{FinishedEpisode, ObservationBatch, VecEnv, VecEnvError, VecEnvState};

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use crate::env::{EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalInput, ResumableEnv};
 use crate::goal_rows::GoalRows;
 use crate::spec::EnvSpec;
-use crate::tabular::Episode;
+use crate::tabular_env::Episode;
 
 /// What the agent receives from N environments: observations, goal inputs and, per
 /// environment, whether the last step reached the commanded goal or was truncated.
@@ -284,7 +284,8 @@ mod tests {
 
     use super::*;
     use crate::env::{GoalId, GoalPool};
-    use crate::tabular::{TabularEnv, corridor};
+    use crate::tabular::corridor;
+    use crate::tabular_env::TabularEnv;
 
     fn vec_env(world: &Arc<crate::GoalMdp>, num_envs: usize, seed: u64) -> VecEnv<TabularEnv> {
         let envs = (0..num_envs).map(|_| TabularEnv::new(world.clone(), GoalPool::Train).unwrap()).collect();
