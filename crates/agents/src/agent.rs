@@ -17,7 +17,7 @@ use rand_distr::StandardNormal;
 use pigoal_envs::{EnvSpec, EpisodeRng, GoalForm, GoalRows, ObservationBatch};
 
 use crate::augment::augment;
-use crate::config::AgentConfig;
+use crate::config::{AgentConfig, InvalidConfig};
 use crate::inputs::Inputs;
 use crate::methods::dqn::{QNets, Transitions};
 use crate::methods::{
@@ -35,8 +35,10 @@ pub enum AgentError {
         "observations of {height}x{width} are too small for the convolutional encoder (accepted: at least {min}x{min})"
     )]
     ImageTooSmall { height: usize, width: usize, min: usize },
-    #[error("{0}")]
-    Config(String),
+    #[error(transparent)]
+    InvalidConfig(#[from] InvalidConfig),
+    #[error("{method} has no state encoder ψ to pre-train (accepted: pi-goal and its variants)")]
+    NoStateEncoder { method: Method },
     #[error("the agent was built for {expected} environments, the batch has {actual}")]
     NumEnvs { expected: usize, actual: usize },
     #[error("the agent trains {expected} seeds, {actual} batches were given")]
@@ -95,7 +97,7 @@ impl Agent {
         seeds: &[u64],
         total_steps: usize,
     ) -> Result<Self, AgentError> {
-        config.validate().map_err(AgentError::Config)?;
+        config.validate()?;
         check_image_sizes(&spec)?;
         if seeds.is_empty() {
             return Err(AgentError::Seeds { expected: 1, actual: 0 });
@@ -315,12 +317,7 @@ impl Agent {
             let mut draws = AgentDraws { seeds, spec, config, device };
             goal_method.pretraining_losses(online.get(), &frames, config, &mut draws)
         };
-        let losses = losses.ok_or_else(|| {
-            AgentError::Config(format!(
-                "{} has no state encoder ψ to pre-train (accepted: pi-goal and its variants)",
-                self.method
-            ))
-        })?;
+        let losses = losses.ok_or(AgentError::NoStateEncoder { method: self.method })?;
         Ok(self.step(losses))
     }
 

@@ -103,6 +103,11 @@ impl Default for AgentConfig {
     }
 }
 
+/// A configuration value that cannot work: the message names the key and the accepted range.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+#[error("{0}")]
+pub struct InvalidConfig(pub String);
+
 impl AgentConfig {
     /// ε at `step` of a run of `total_steps`.
     pub fn exploration_rate(&self, step: usize, total_steps: usize) -> f64 {
@@ -112,12 +117,12 @@ impl AgentConfig {
     }
 
     /// Checks the values that cannot work; the error names the key and the accepted range.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidConfig> {
         let sized = |key: &str, value: usize, min: usize, max: usize| {
             if (min..=max).contains(&value) {
                 Ok(())
             } else {
-                Err(format!("{key} = {value} cannot work: accepted {min} to {max}"))
+                Err(InvalidConfig(format!("{key} = {value} cannot work: accepted {min} to {max}")))
             }
         };
         sized("latent_dim", self.latent_dim, 1, 4096)?;
@@ -143,7 +148,7 @@ impl AgentConfig {
             } else {
                 let (low, high) = (show(low), show(high));
                 let from = if low_open { format!("more than {low}, up to") } else { format!("{low} to") };
-                Err(format!("{key} = {} cannot work: accepted {from} {high}", show(value)))
+                Err(InvalidConfig(format!("{key} = {} cannot work: accepted {from} {high}", show(value))))
             }
         };
         within("learning_rate", self.learning_rate, 0.0, 1.0, true)?;
@@ -163,9 +168,9 @@ impl AgentConfig {
         }
         let (low, high) = self.augment_amplitude;
         if !(low.is_finite() && high.is_finite() && 0.0 < low && low <= high && high <= 100.0) {
-            return Err(format!(
+            return Err(InvalidConfig(format!(
                 "augment_amplitude = [{low}, {high}] cannot work: accepted [LOW, HIGH] with 0 < LOW <= HIGH <= 100"
-            ));
+            )));
         }
         Ok(())
     }
@@ -187,7 +192,7 @@ mod tests {
 
     #[test]
     fn values_that_cannot_work_are_refused_by_name() {
-        let bad = |config: AgentConfig| config.validate().unwrap_err();
+        let bad = |config: AgentConfig| config.validate().unwrap_err().to_string();
         assert_eq!(
             bad(AgentConfig { batch_size: 1, ..Default::default() }),
             "batch_size = 1 cannot work: accepted 2 to 65536"

@@ -29,6 +29,6 @@ pub mod replay;
 pub mod snapshot;
 
 pub use agent::{Agent, AgentError, UpdateStats};
-pub use config::AgentConfig;
-pub use methods::Method;
+pub use config::{AgentConfig, InvalidConfig};
+pub use methods::{Method, UnknownMethod};
 pub use snapshot::{AgentSnapshot, NamedTensor, SnapshotError};

@@ -115,8 +115,14 @@ pub trait ResumableEnv {
 
     /// Continues `episode` (from [`Self::episode_state`] of an environment of the same world
     /// and goals); refuses one that cannot belong to this world.
-    fn restore_episode(&mut self, episode: Self::Episode) -> Result<(), String>;
+    fn restore_episode(&mut self, episode: Self::Episode) -> Result<(), RestoreError>;
 }
+
+/// A saved episode or environment state that cannot be continued here: it is of another
+/// world, or of another number of environments. The message says which.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+#[error("{0}")]
+pub struct RestoreError(pub String);
 
 /// Which goal each episode commands: drawn uniformly from a pool's goals (training), or a
 /// list in turn, cycling (evaluation episodes that cover every goal equally).

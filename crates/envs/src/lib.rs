@@ -76,8 +76,8 @@ mod vec_env;
 pub mod world_file;
 
 pub use env::{
-    EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalId, GoalInput, GoalPool, GoalSchedule, ResumableEnv,
-    World,
+    EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalId, GoalInput, GoalPool, GoalSchedule, RestoreError,
+    ResumableEnv, World,
 };
 pub use error::ConfigError;
 pub use goal_rows::GoalRows;

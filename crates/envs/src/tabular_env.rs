@@ -8,8 +8,8 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use crate::env::{
-    EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalId, GoalInput, GoalPool, GoalSchedule, ResumableEnv,
-    World,
+    EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalId, GoalInput, GoalPool, GoalSchedule, RestoreError,
+    ResumableEnv, World,
 };
 use crate::spec::{EnvSpec, StepOutcome};
 use crate::tabular::GoalMdp;
@@ -69,19 +69,19 @@ impl ResumableEnv for TabularEnv {
         self.episode
     }
 
-    fn restore_episode(&mut self, episode: Episode) -> Result<(), String> {
+    fn restore_episode(&mut self, episode: Episode) -> Result<(), RestoreError> {
         let goal_ok = self.schedule.goals(self.mdp.goals(self.schedule.pool())).contains(&episode.goal);
         if !goal_ok
             || episode.state as usize >= self.mdp.num_states()
             || episode.steps >= self.mdp.spec().max_steps
         {
-            return Err(format!(
+            return Err(RestoreError(format!(
                 "episode (goal {}, state {}, step {}) does not belong to {}",
                 episode.goal.0,
                 episode.state,
                 episode.steps,
                 self.mdp.name()
-            ));
+            )));
         }
         self.episode = Some(episode);
         Ok(())

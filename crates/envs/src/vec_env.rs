@@ -9,7 +9,7 @@
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
-use crate::env::{EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalInput, ResumableEnv};
+use crate::env::{EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalInput, RestoreError, ResumableEnv};
 use crate::goal_rows::GoalRows;
 use crate::spec::EnvSpec;
 use crate::tabular_env::Episode;
@@ -258,11 +258,14 @@ impl<E: GoalEnv + EpisodeLog + ResumableEnv> VecEnv<E> {
     /// Continues from `state`, taken of a vectorised environment of the same world and size:
     /// the next [`Self::step`] is the one the saved environment would have taken. The batch
     /// holds each running episode's observation and goal input, as after a step that ended none.
-    pub fn restore(&mut self, state: VecEnvState<E::Episode>) -> Result<(), String> {
+    pub fn restore(&mut self, state: VecEnvState<E::Episode>) -> Result<(), RestoreError> {
         let num_envs = self.envs.len();
         if state.rngs.len() != num_envs || state.episodes.len() != num_envs || state.lengths.len() != num_envs
         {
-            return Err(format!("the state is of {} environments, not {num_envs}", state.rngs.len()));
+            return Err(RestoreError(format!(
+                "the state is of {} environments, not {num_envs}",
+                state.rngs.len()
+            )));
         }
         for (index, episode) in state.episodes.into_iter().enumerate() {
             self.envs[index].restore_episode(episode)?;
@@ -389,7 +392,10 @@ mod tests {
             assert_eq!(resumed.finished_episodes(), original.finished_episodes(), "step {t}");
         }
         let wrong_size = vec_env(&world, 2, 5).state();
-        assert_eq!(resumed.restore(wrong_size).unwrap_err(), "the state is of 2 environments, not 3");
+        assert_eq!(
+            resumed.restore(wrong_size).unwrap_err().to_string(),
+            "the state is of 2 environments, not 3"
+        );
     }
 
     #[test]

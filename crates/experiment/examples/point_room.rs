@@ -18,7 +18,7 @@ use std::sync::Arc;
 use burn::tensor::Device;
 use pigoal_envs::{
     EnvSpec, EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalForm, GoalId, GoalInput, GoalPool,
-    GoalSchedule, ImageShape, ResumableEnv, StepOutcome, World,
+    GoalSchedule, ImageShape, RestoreError, ResumableEnv, StepOutcome, World,
 };
 use pigoal_experiment::{
     Choices, EVAL_SEED, Evaluation, MetricsRow, Observer, RunConfig, Training, evaluate,
@@ -189,7 +189,7 @@ impl ResumableEnv for PointRoomEnv {
         self.episode.clone()
     }
 
-    fn restore_episode(&mut self, episode: PointEpisode) -> Result<(), String> {
+    fn restore_episode(&mut self, episode: PointEpisode) -> Result<(), RestoreError> {
         self.view = render(episode.x, episode.y);
         self.episode = Some(episode);
         Ok(())

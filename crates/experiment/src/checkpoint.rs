@@ -55,6 +55,21 @@ pub struct CheckpointError {
     pub reason: String,
 }
 
+/// Why `--resume` cannot continue a run from its checkpoints.
+#[derive(Debug, thiserror::Error)]
+pub enum ResumeError {
+    /// Every checkpoint kept was refused: the newest one's reason is given.
+    #[error(
+        "no checkpoint of {} can be resumed: {newest}{} (move the run aside and train afresh)",
+        dir.display(),
+        if *older_too { ", and the older one too" } else { "" }
+    )]
+    NoneReadable { dir: PathBuf, newest: CheckpointError, older_too: bool },
+    /// A checkpoint made by another configuration than the run's own.
+    #[error("checkpoint {} belongs to a different config than {}", checkpoint.display(), dir.display())]
+    Foreign { checkpoint: PathBuf, dir: PathBuf },
+}
+
 impl Checkpoint {
     /// The file name of the checkpoint at `env_steps`; names sort by step.
     pub fn file_name(env_steps: usize) -> String {

@@ -1,8 +1,8 @@
 //! Running experiments: the configuration of a run ([`run_config`]), the training loop of
 //! Algorithm 1 over vectorised environments ([`Training`]), greedy evaluation on fixed,
 //! seeded episodes, checkpoints that resume exactly ([`checkpoint`]), the files of a run
-//! directory ([`run_dir`]), sweeps of many runs ([`sweep`]) run here or as a Slurm job
-//! array ([`slurm`]), and the statistics that compare
+//! directory ([`run_dir`]), sweeps of many runs ([`sweep`]) run here ([`launcher`]) or as a
+//! Slurm job array ([`slurm`]), and the statistics that compare
 //! runs over seeds ([`statistics`]); and collected trajectories to pre-train ψ on
 //! ([`trajectories`]).
 //!
@@ -11,6 +11,7 @@
 
 pub mod checkpoint;
 mod evaluate;
+pub mod launcher;
 mod metrics;
 pub mod overrides;
 pub mod run_config;
@@ -22,9 +23,9 @@ pub mod tensorboard;
 mod train;
 pub mod trajectories;
 
-pub use checkpoint::{Checkpoint, CheckpointError};
+pub use checkpoint::{Checkpoint, CheckpointError, ResumeError};
 pub use evaluate::{Evaluation, GoalResult, episodes_covering, evaluate};
-pub use metrics::{MetricsRow, MetricsTable, MetricsWriter, metrics_header};
+pub use metrics::{MetricsError, MetricsRow, MetricsTable, MetricsWriter, metrics_header};
 pub use run_config::{Choices, Pretrain, RunConfig, RunConfigError, Schedule};
-pub use run_dir::{RunDir, RunState, Status};
+pub use run_dir::{RunDir, RunFilesError, RunState, Status};
 pub use train::{EVAL_SEED, Observer, PretrainSummary, Timings, TrainError, Training, load_agent};

@@ -73,6 +73,11 @@ impl<W: Write> MetricsWriter<W> {
     }
 }
 
+/// A metrics CSV that does not parse: the line and what is wrong with it.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct MetricsError(pub String);
+
 /// A metrics CSV read back: its columns and rows of values (empty cells as `None`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct MetricsTable {
@@ -82,25 +87,26 @@ pub struct MetricsTable {
 
 impl MetricsTable {
     /// Parses a CSV written by [`MetricsWriter`]; the error names the line.
-    pub fn parse(text: &str) -> Result<Self, String> {
+    pub fn parse(text: &str) -> Result<Self, MetricsError> {
         let mut lines = text.lines();
-        let columns: Vec<String> = lines.next().ok_or("empty file")?.split(',').map(str::to_string).collect();
+        let columns: Vec<String> =
+            lines.next().ok_or(MetricsError("empty file".into()))?.split(',').map(str::to_string).collect();
         let mut rows = Vec::new();
         for (number, line) in lines.enumerate() {
             let cells: Vec<&str> = line.split(',').collect();
             if cells.len() != columns.len() {
-                return Err(format!(
+                return Err(MetricsError(format!(
                     "line {} has {} cells, the header {}",
                     number + 2,
                     cells.len(),
                     columns.len()
-                ));
+                )));
             }
             let values = cells
                 .iter()
                 .map(|c| if c.is_empty() { Ok(None) } else { c.parse::<f64>().map(Some) })
                 .collect::<Result<Vec<_>, _>>()
-                .map_err(|_| format!("line {} has a cell that is not a number", number + 2))?;
+                .map_err(|_| MetricsError(format!("line {} has a cell that is not a number", number + 2)))?;
             rows.push(values);
         }
         Ok(Self { columns, rows })

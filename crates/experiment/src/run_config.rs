@@ -204,7 +204,7 @@ impl RunConfig {
             (None, Some(value)) => string(value, source, "method")?,
             (None, None) => DEFAULT_METHOD.name().to_string(),
         };
-        let method = Method::parse(&method_name).map_err(RunConfigError)?;
+        let method = Method::parse(&method_name).map_err(|e| RunConfigError(e.to_string()))?;
         let env_name = match (&choices.env, file_env.iter().find(|(k, _)| k == "env")) {
             (Some(name), _) => name.clone(),
             (None, Some((_, value))) => string(value, source, "env.env")?,
@@ -271,7 +271,7 @@ impl RunConfig {
     /// Checks the values that cannot work, naming the key and the accepted range.
     pub fn validate(&self) -> Result<(), RunConfigError> {
         self.env.validate()?;
-        self.agent.validate().map_err(RunConfigError)?;
+        self.agent.validate().map_err(|e| RunConfigError(e.0))?;
         for (key, value) in [
             ("steps", self.steps),
             ("schedule.log_interval", self.schedule.log_interval),

@@ -60,15 +60,80 @@ fn host_name() -> String {
         .unwrap_or_else(|| "an unknown host".to_string())
 }
 
-/// Where a run stands, as its `status.json` says.
+/// A run directory whose metrics or evaluations do not hold what its checkpoint says was
+/// written: it cannot be resumed as it is.
+#[derive(Debug, thiserror::Error)]
+pub enum RunFilesError {
+    /// A file was edited, damaged or deleted: the message names the file and the row.
+    #[error("{0}")]
+    Damaged(String),
+    #[error("cannot read {}: {source}", path.display())]
+    Unreadable {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// Where a run stands: the one word for it in `status.json`, in a sweep, in Slurm's view of a
+/// job array and in `pigoal sweep status`. A run writes `running`, `finished`, `failed` and
+/// `interrupted` of itself; `pending` and `queued` are what only its launcher sees.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum RunState {
+    /// Not started, and not waiting in Slurm's queue: no status file yet.
+    Pending,
+    /// Submitted to Slurm and waiting to start.
+    Queued,
     Running,
+    /// Stopped before it finished (SIGINT or SIGTERM after writing a checkpoint, or a task
+    /// that Slurm ended while it ran): `--resume` continues it.
+    Interrupted,
     Finished,
     Failed,
-    /// Stopped by SIGINT or SIGTERM after writing a checkpoint: `--resume` continues it.
-    Interrupted,
+}
+
+impl RunState {
+    /// Every state, in the order a summary lists them.
+    pub const ALL: [RunState; 6] = [
+        RunState::Finished,
+        RunState::Running,
+        RunState::Interrupted,
+        RunState::Queued,
+        RunState::Failed,
+        RunState::Pending,
+    ];
+
+    /// The state's word, as `status.json` spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            RunState::Pending => "pending",
+            RunState::Queued => "queued",
+            RunState::Running => "running",
+            RunState::Interrupted => "interrupted",
+            RunState::Finished => "finished",
+            RunState::Failed => "failed",
+        }
+    }
+}
+
+impl std::fmt::Display for RunState {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// How many of `states` are in each state, as `3 finished, 1 failed` (states with none left
+/// out).
+pub fn count_states(states: impl IntoIterator<Item = RunState>) -> String {
+    let states: Vec<RunState> = states.into_iter().collect();
+    RunState::ALL
+        .iter()
+        .map(|&state| (states.iter().filter(|&&s| s == state).count(), state))
+        .filter(|&(n, _)| n > 0)
+        .map(|(n, state)| format!("{n} {state}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// The contents of `status.json`.
@@ -325,14 +390,14 @@ impl RunDir {
     /// missing, extra or unreadable row is refused, naming the file and the row. What comes
     /// after the checkpoint, a last row cut off by a crash included, is left to
     /// [`Self::truncate_after`].
-    pub fn check_files_until(&self, env_steps: usize, rows: &[(usize, bool)]) -> Result<(), String> {
+    pub fn check_files_until(&self, env_steps: usize, rows: &[(usize, bool)]) -> Result<(), RunFilesError> {
         let metrics = self.metrics_path();
-        let text =
-            fs::read_to_string(&metrics).map_err(|e| format!("cannot read {}: {e}", metrics.display()))?;
+        let text = fs::read_to_string(&metrics)
+            .map_err(|source| RunFilesError::Unreadable { path: metrics.clone(), source })?;
         let mut lines = text.lines();
         let cells = lines.next().map_or(0, |header| header.split(',').count());
         let found: Vec<usize> = metrics_steps(lines, cells)
-            .map_err(|line| format!("{} line {line} is damaged", metrics.display()))?
+            .map_err(|line| RunFilesError::Damaged(format!("{} line {line} is damaged", metrics.display())))?
             .into_iter()
             .filter(|&step| step <= env_steps)
             .collect();
@@ -340,10 +405,11 @@ impl RunDir {
         compare_steps(&metrics, "row", &found, &expected, env_steps)?;
         let evaluations = self.evaluations_path();
         let records = match fs::read_to_string(&evaluations) {
-            Ok(text) => evaluation_records(&text)
-                .map_err(|line| format!("{} line {line} is damaged", evaluations.display()))?,
+            Ok(text) => evaluation_records(&text).map_err(|line| {
+                RunFilesError::Damaged(format!("{} line {line} is damaged", evaluations.display()))
+            })?,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
-            Err(e) => return Err(format!("cannot read {}: {e}", evaluations.display())),
+            Err(source) => return Err(RunFilesError::Unreadable { path: evaluations, source }),
         };
         let mut found: Vec<(usize, usize)> = Vec::new();
         for record in records.iter().filter(|r| r.env_steps <= env_steps) {
@@ -353,12 +419,12 @@ impl RunDir {
             }
         }
         if let Some((step, count)) = found.iter().find(|(_, count)| *count != found[0].1) {
-            return Err(format!(
+            return Err(RunFilesError::Damaged(format!(
                 "{} holds {count} evaluations at step {step}, {} at step {}: it was edited or damaged",
                 evaluations.display(),
                 found[0].1,
                 found[0].0
-            ));
+            )));
         }
         let found: Vec<usize> = found.into_iter().map(|(step, _)| step).collect();
         let expected: Vec<usize> =
@@ -440,13 +506,13 @@ fn compare_steps(
     found: &[usize],
     expected: &[usize],
     env_steps: usize,
-) -> Result<(), String> {
+) -> Result<(), RunFilesError> {
     if found == expected {
         return Ok(());
     }
     let at = found.iter().zip(expected).position(|(a, b)| a != b).unwrap_or(found.len().min(expected.len()));
     let show = |steps: &[usize]| steps.get(at).map_or("none".to_string(), |s| format!("step {s}"));
-    Err(format!(
+    Err(RunFilesError::Damaged(format!(
         "{} does not hold the {what}s of the run up to its checkpoint at step {env_steps}: its {what} {} is at {}, expected {} ({} found, {} expected); it was edited, damaged or deleted (restore it, or train afresh into another --out)",
         file.display(),
         at + 1,
@@ -454,7 +520,7 @@ fn compare_steps(
         show(expected),
         found.len(),
         expected.len()
-    ))
+    )))
 }
 
 /// Writes `bytes` to `path` through a temporary file, synced, renamed, and the directory

@@ -20,7 +20,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use crate::run_dir::write_atomically;
+use crate::run_dir::{RunState, write_atomically};
 
 /// The `#SBATCH` options of a sweep's job array.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -39,35 +39,35 @@ pub struct SlurmOptions {
 
 impl SlurmOptions {
     /// Checks every value before anything is written; the error names the flag and the value.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), SlurmError> {
         if let Some(time) = &self.time
             && !is_slurm_time(time)
         {
-            return Err(format!(
+            return Err(SlurmError::Invalid(format!(
                 "--time '{time}' is not a Slurm time (accepted: MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM, D-HH:MM:SS)"
-            ));
+            )));
         }
         for (flag, value) in [("--partition", &self.partition), ("--gres", &self.gres)] {
             if let Some(value) = value
                 && (value.is_empty() || value.contains(char::is_whitespace))
             {
-                return Err(format!(
+                return Err(SlurmError::Invalid(format!(
                     "{flag} '{value}' cannot be used (accepted: one word, e.g. gpu or gpu:1)"
-                ));
+                )));
             }
         }
         for (flag, value) in [("--cpus-per-task", self.cpus_per_task), ("--max-parallel", self.max_parallel)]
         {
             if value == Some(0) {
-                return Err(format!("{flag} 0 cannot work (accepted: 1 or more)"));
+                return Err(SlurmError::Invalid(format!("{flag} 0 cannot work (accepted: 1 or more)")));
             }
         }
         for arg in &self.extra {
             if !arg.starts_with('-') || arg.contains(['\n', '\r']) {
-                return Err(format!(
+                return Err(SlurmError::Invalid(format!(
                     "--sbatch-arg '{}' is not one sbatch option (accepted: e.g. --mem=8G or --account=rl)",
                     arg.escape_debug()
-                ));
+                )));
             }
         }
         Ok(())
@@ -115,12 +115,12 @@ impl JobArray {
     }
 
     /// The sbatch script: readable, and submittable by hand.
-    pub fn script(&self) -> Result<String, String> {
+    pub fn script(&self) -> Result<String, SlurmError> {
         let dir = self.sweep_dir.display().to_string();
         if dir.contains(char::is_whitespace) {
-            return Err(format!(
+            return Err(SlurmError::Invalid(format!(
                 "the sweep directory '{dir}' has white space, which #SBATCH lines cannot hold (accepted: another --out)"
-            ));
+            )));
         }
         let name = self.sweep_dir.file_name().map_or("sweep".into(), |n| n.to_string_lossy().into_owned());
         let all = array_spec(&(0..self.runs).collect::<Vec<_>>(), self.options.max_parallel);
@@ -189,28 +189,33 @@ pub fn array_spec(indices: &[usize], max_parallel: Option<usize>) -> String {
     spec
 }
 
-/// A failure to talk to Slurm, with Slurm's own words.
-#[derive(Debug)]
+/// Why a sweep cannot go to Slurm: a flag Slurm cannot take, Slurm's own refusal, or the
+/// sweep's record of its submissions.
+#[derive(Debug, thiserror::Error)]
 pub enum SlurmError {
+    /// A Slurm flag or the sweep directory cannot be written into a script: the message names
+    /// the value and what is accepted.
+    #[error("{0}")]
+    Invalid(String),
     /// The command is not installed here.
+    #[error(
+        "{0} was not found on PATH: run on a machine with Slurm's client commands (a login node), or use --backend local"
+    )]
     NotInstalled(&'static str),
     /// It ran and refused: its exit status and what it printed.
+    #[error("{command} said: {message}")]
     Refused { command: &'static str, message: String },
+    /// `slurm/jobs.tsv` has a row that is not a submission.
+    #[error("{}: '{line}' is not a submission row", path.display())]
+    Submissions { path: PathBuf, line: String },
+    #[error("cannot {action} {}: {source}", path.display())]
+    Io {
+        action: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
 }
-
-impl std::fmt::Display for SlurmError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            SlurmError::NotInstalled(command) => write!(
-                f,
-                "{command} was not found on PATH: run on a machine with Slurm's client commands (a login node), or use --backend local"
-            ),
-            SlurmError::Refused { command, message } => write!(f, "{command} said: {message}"),
-        }
-    }
-}
-
-impl std::error::Error for SlurmError {}
 
 /// Runs a Slurm command and returns its standard output.
 fn slurm(command: &'static str, args: &[String]) -> Result<String, SlurmError> {
@@ -251,29 +256,30 @@ pub fn submit(
     Ok(job)
 }
 
-/// What Slurm says of one array task.
+/// What Slurm says of one array task: its word (PENDING, RUNNING, COMPLETED, FAILED,
+/// CANCELLED, TIMEOUT, …) and the run state that word means.
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub enum TaskState {
-    /// Waiting to start (pending, requeued, held).
-    Queued,
-    /// Started and not ended.
-    Running,
-    /// Ended; Slurm's word for how (COMPLETED, FAILED, CANCELLED, TIMEOUT, …).
-    Ended(String),
+pub struct TaskState {
+    /// `Queued`, `Running`, or, once the task has ended, `Finished` (COMPLETED) or `Failed`.
+    pub state: RunState,
+    pub word: String,
 }
 
 impl TaskState {
     fn from_slurm(word: &str) -> Self {
-        match word {
-            "PENDING" | "REQUEUED" | "REQUEUE_HOLD" | "REQUEUE_FED" | "RESV_DEL_HOLD" => TaskState::Queued,
+        let state = match word {
+            "PENDING" | "REQUEUED" | "REQUEUE_HOLD" | "REQUEUE_FED" | "RESV_DEL_HOLD" => RunState::Queued,
             "RUNNING" | "COMPLETING" | "CONFIGURING" | "SIGNALING" | "STAGE_OUT" | "RESIZING"
-            | "SUSPENDED" | "STOPPED" => TaskState::Running,
-            other => TaskState::Ended(other.to_string()),
-        }
+            | "SUSPENDED" | "STOPPED" => RunState::Running,
+            "COMPLETED" => RunState::Finished,
+            _ => RunState::Failed,
+        };
+        TaskState { state, word: word.to_string() }
     }
 
+    /// Whether Slurm still has the task to run: queued or running.
     pub fn is_active(&self) -> bool {
-        !matches!(self, TaskState::Ended(_))
+        matches!(self.state, RunState::Queued | RunState::Running)
     }
 }
 
@@ -319,12 +325,12 @@ pub fn jobs_path(sweep_dir: &Path) -> PathBuf {
 }
 
 /// The sweep's submissions, oldest first; none when it was never submitted to Slurm.
-pub fn read_submissions(sweep_dir: &Path) -> Result<Vec<Submission>, String> {
+pub fn read_submissions(sweep_dir: &Path) -> Result<Vec<Submission>, SlurmError> {
     let path = jobs_path(sweep_dir);
     let text = match fs::read_to_string(&path) {
         Ok(text) => text,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(format!("cannot read {}: {e}", path.display())),
+        Err(source) => return Err(SlurmError::Io { action: "read", path, source }),
     };
     text.lines()
         .skip(1)
@@ -337,14 +343,14 @@ pub fn read_submissions(sweep_dir: &Path) -> Result<Vec<Submission>, String> {
                     array: array.to_string(),
                     submitted: submitted.parse().unwrap_or(0),
                 }),
-                _ => Err(format!("{}: '{line}' is not a submission row", path.display())),
+                _ => Err(SlurmError::Submissions { path: path.clone(), line: line.to_string() }),
             }
         })
         .collect()
 }
 
 /// Adds a submission to `slurm/jobs.tsv` (rewritten whole, atomically).
-pub fn record_submission(sweep_dir: &Path, submission: &Submission) -> Result<(), String> {
+pub fn record_submission(sweep_dir: &Path, submission: &Submission) -> Result<(), SlurmError> {
     let mut all = read_submissions(sweep_dir)?;
     all.push(submission.clone());
     let mut text = format!("{JOBS_HEADER}\n");
@@ -352,7 +358,11 @@ pub fn record_submission(sweep_dir: &Path, submission: &Submission) -> Result<()
         let _ = writeln!(text, "{}\t{}\t{}", s.job, s.array, s.submitted);
     }
     let path = jobs_path(sweep_dir);
-    write_atomically(&path, text.as_bytes()).map_err(|e| format!("cannot write {}: {e}", path.display()))
+    write_atomically(&path, text.as_bytes()).map_err(|source| SlurmError::Io {
+        action: "write",
+        path,
+        source,
+    })
 }
 
 #[cfg(test)]
@@ -376,11 +386,11 @@ mod tests {
             max_parallel: Some(8),
             extra: vec!["--mem=8G".into()],
         };
-        assert_eq!(ok.validate(), Ok(()));
+        assert!(ok.validate().is_ok());
         for time in ["30", "30:00", "02:00:00", "1-2", "1-2:30"] {
             assert!(is_slurm_time(time), "{time}");
         }
-        let bad = |o: SlurmOptions| o.validate().unwrap_err();
+        let bad = |o: SlurmOptions| o.validate().unwrap_err().to_string();
         assert!(bad(SlurmOptions { time: Some("2h".into()), ..ok.clone() }).starts_with("--time '2h'"));
         assert!(
             bad(SlurmOptions { partition: Some("a b".into()), ..ok.clone() })
@@ -417,15 +427,20 @@ mod tests {
             assert!(script.lines().any(|l| l == line), "{line} not in\n{script}");
         }
         let spaced = JobArray { sweep_dir: "/a b".into(), ..array };
-        assert!(spaced.script().unwrap_err().contains("white space"));
+        assert!(spaced.script().unwrap_err().to_string().contains("white space"));
     }
 
     #[test]
     fn slurm_words_map_to_queued_running_and_ended() {
-        assert_eq!(TaskState::from_slurm("PENDING"), TaskState::Queued);
-        assert_eq!(TaskState::from_slurm("RUNNING"), TaskState::Running);
-        assert_eq!(TaskState::from_slurm("CANCELLED"), TaskState::Ended("CANCELLED".into()));
+        assert_eq!(TaskState::from_slurm("PENDING").state, RunState::Queued);
+        assert_eq!(TaskState::from_slurm("RUNNING").state, RunState::Running);
+        assert_eq!(TaskState::from_slurm("COMPLETED").state, RunState::Finished);
+        assert_eq!(
+            TaskState::from_slurm("CANCELLED"),
+            TaskState { state: RunState::Failed, word: "CANCELLED".into() }
+        );
         assert!(!TaskState::from_slurm("TIMEOUT").is_active());
+        assert!(TaskState::from_slurm("REQUEUED").is_active());
     }
 
     #[test]

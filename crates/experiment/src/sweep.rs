@@ -45,51 +45,21 @@ pub struct PlannedRun {
     pub grid: Vec<String>,
 }
 
-/// Where a run of a sweep stands.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum RunProgress {
-    /// Not started: no status yet.
-    Pending,
-    /// Started and not finished: running now, or interrupted (it resumes).
-    Started,
-    Finished,
-    Failed,
-}
-
-impl RunProgress {
-    pub fn name(self) -> &'static str {
-        match self {
-            RunProgress::Pending => "pending",
-            RunProgress::Started => "started",
-            RunProgress::Finished => "finished",
-            RunProgress::Failed => "failed",
-        }
-    }
-}
-
-/// Where a run stands for `pigoal sweep status`: its status file, and Slurm's word where the
-/// sweep went to Slurm.
+/// Where a run stands for `pigoal sweep status`: its state, from its status file and Slurm's
+/// word where the sweep went to Slurm, and why, for a run that failed or was interrupted.
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub enum Standing {
-    /// Submitted and waiting for Slurm to start it.
-    Queued,
-    Running,
-    Finished,
-    /// Failed, or stopped (cancelled, out of time, its node lost) before it finished: why.
-    Failed(String),
-    /// Not started and not queued.
-    Missing,
+pub struct Standing {
+    pub state: RunState,
+    pub why: Option<String>,
 }
 
 impl Standing {
-    pub fn name(&self) -> &'static str {
-        match self {
-            Standing::Queued => "queued",
-            Standing::Running => "running",
-            Standing::Finished => "finished",
-            Standing::Failed(_) => "failed",
-            Standing::Missing => "missing",
-        }
+    fn is(state: RunState) -> Self {
+        Standing { state, why: None }
+    }
+
+    fn because(state: RunState, why: String) -> Self {
+        Standing { state, why: Some(why) }
     }
 }
 
@@ -105,55 +75,96 @@ pub enum SlurmView<'a> {
 
 /// Combines a run's status file with Slurm's view. A queued or running task wins over an old
 /// failure (it is the retry); a status left `running` by a task that Slurm no longer runs is a
-/// run that was stopped.
+/// run that was interrupted.
 pub fn standing(status: Option<&Status>, slurm: SlurmView) -> Standing {
     if status.is_some_and(|s| s.state == RunState::Finished) {
-        return Standing::Finished;
+        return Standing::is(RunState::Finished);
     }
-    match slurm {
-        SlurmView::Known(Some(TaskState::Queued)) => return Standing::Queued,
-        SlurmView::Known(Some(TaskState::Running)) => return Standing::Running,
-        _ => {}
-    }
-    let slurm_said = match slurm {
-        SlurmView::Known(Some(TaskState::Ended(word))) => format!("; Slurm: {word}"),
-        _ => String::new(),
+    let task = match slurm {
+        SlurmView::Known(task) => task,
+        SlurmView::Unknown => None,
     };
+    if let Some(task) = task.filter(|task| task.is_active()) {
+        return Standing::is(task.state);
+    }
+    let slurm_said = task.map_or(String::new(), |task| format!("; Slurm: {}", task.word));
     match status {
         Some(Status { state: RunState::Failed, error, exit_code, env_steps, .. }) => {
             let code = exit_code.map_or(String::new(), |c| format!("exit {c}, "));
             let why = error.as_deref().unwrap_or("no reason recorded");
-            Standing::Failed(format!("{code}at step {env_steps}: {why}{slurm_said}"))
+            Standing::because(RunState::Failed, format!("{code}at step {env_steps}: {why}{slurm_said}"))
         }
         Some(Status { state: RunState::Interrupted, error, .. }) => {
             // "interrupted at step N by SIGTERM", without the status's advice to resume.
             let why = error.as_deref().and_then(|e| e.split(';').next()).unwrap_or("interrupted");
-            Standing::Failed(format!("{why}; it resumes from its checkpoint{slurm_said}"))
+            Standing::because(
+                RunState::Interrupted,
+                format!("{why}; it resumes from its checkpoint{slurm_said}"),
+            )
         }
         Some(Status { env_steps, .. }) => match slurm {
-            SlurmView::Unknown => Standing::Running,
-            SlurmView::Known(_) => Standing::Failed(format!(
-                "stopped at step {env_steps} while running{slurm_said}; it resumes from its checkpoint"
-            )),
+            SlurmView::Unknown => Standing::is(RunState::Running),
+            SlurmView::Known(_) => Standing::because(
+                RunState::Interrupted,
+                format!(
+                    "stopped at step {env_steps} while running{slurm_said}; it resumes from its checkpoint"
+                ),
+            ),
         },
-        None if !slurm_said.is_empty() => Standing::Failed(format!("ended before it started{slurm_said}")),
-        None => Standing::Missing,
+        None if !slurm_said.is_empty() => {
+            Standing::because(RunState::Failed, format!("ended before it started{slurm_said}"))
+        }
+        None => Standing::is(RunState::Pending),
     }
 }
 
 const MANIFEST_HEADER: &str = "index\trun\tenv\tpreset\tmethod\tseed\tgrid";
+
+/// Why a sweep cannot be planned, prepared or read.
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    /// A `--seeds`, `--grid` or speeds-table value that does not parse, or a sweep that names a
+    /// run twice: the message names the value and what is accepted.
+    #[error("{0}")]
+    Invalid(String),
+    /// The directory is not this sweep's: another sweep, this one with other settings, or no
+    /// manifest that reads.
+    #[error("{0}")]
+    Directory(String),
+    #[error(transparent)]
+    Config(#[from] RunConfigError),
+    #[error("cannot {action} {}: {source}", path.display())]
+    Io {
+        action: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+impl SweepError {
+    fn io(action: &'static str, path: &Path) -> impl FnOnce(std::io::Error) -> Self {
+        let path = path.to_path_buf();
+        move |source| SweepError::Io { action, path, source }
+    }
+}
 
 /// The most seeds one `--seeds` may name: each is a run.
 pub const MAX_SEEDS: u64 = 10_000;
 
 /// Parses seeds: `0..10` (10 excluded), `0..=9`, `3`, or a list `1,4,9`; at least one, at most
 /// [`MAX_SEEDS`], none twice.
-pub fn parse_seeds(text: &str) -> Result<Vec<u64>, String> {
-    let bad = || format!("--seeds '{text}' cannot be read (accepted: 0..10, 0..=9, 3, or 1,4,9)");
+pub fn parse_seeds(text: &str) -> Result<Vec<u64>, SweepError> {
+    let bad = || {
+        SweepError::Invalid(format!("--seeds '{text}' cannot be read (accepted: 0..10, 0..=9, 3, or 1,4,9)"))
+    };
     let number = |s: &str| s.trim().parse::<u64>().map_err(|_| bad());
     let range = |a: u64, end: u64| {
         if end.saturating_sub(a) > MAX_SEEDS {
-            Err(format!("--seeds '{text}' names {} seeds (accepted: at most {MAX_SEEDS})", end - a))
+            Err(SweepError::Invalid(format!(
+                "--seeds '{text}' names {} seeds (accepted: at most {MAX_SEEDS})",
+                end - a
+            )))
         } else {
             Ok((a..end).collect::<Vec<u64>>())
         }
@@ -169,23 +180,29 @@ pub fn parse_seeds(text: &str) -> Result<Vec<u64>, String> {
         return Err(bad());
     }
     if seeds.len() as u64 > MAX_SEEDS {
-        return Err(format!("--seeds '{text}' names {} seeds (accepted: at most {MAX_SEEDS})", seeds.len()));
+        return Err(SweepError::Invalid(format!(
+            "--seeds '{text}' names {} seeds (accepted: at most {MAX_SEEDS})",
+            seeds.len()
+        )));
     }
     let mut sorted = seeds.clone();
     sorted.sort_unstable();
     if let Some(twice) = sorted.windows(2).find(|w| w[0] == w[1]) {
-        return Err(format!("--seeds '{text}' names seed {} twice (accepted: distinct seeds)", twice[0]));
+        return Err(SweepError::Invalid(format!(
+            "--seeds '{text}' names seed {} twice (accepted: distinct seeds)",
+            twice[0]
+        )));
     }
     Ok(seeds)
 }
 
 /// Parses `KEY=V1,V2,…`.
-pub fn parse_grid(text: &str) -> Result<(String, Vec<String>), String> {
+pub fn parse_grid(text: &str) -> Result<(String, Vec<String>), SweepError> {
     match text.split_once('=') {
         Some((key, values)) if !key.trim().is_empty() && !values.trim().is_empty() => {
             Ok((key.trim().to_string(), values.split(',').map(|v| v.trim().to_string()).collect()))
         }
-        _ => Err(format!("--grid '{text}' is not KEY=V1,V2,… (e.g. beta=0,0.001,0.01)")),
+        _ => Err(SweepError::Invalid(format!("--grid '{text}' is not KEY=V1,V2,… (e.g. beta=0,0.001,0.01)"))),
     }
 }
 
@@ -277,14 +294,14 @@ impl SweepDir {
     /// (a sweep run again): a sweep directory of another sweep, or of this one with another
     /// setting (`--steps`, `--set`, a config file), is refused untouched, naming the first
     /// difference. A run given twice is refused before anything is written.
-    pub fn prepare(&self, runs: &[PlannedRun], configs: &[RunConfig]) -> Result<(), String> {
+    pub fn prepare(&self, runs: &[PlannedRun], configs: &[RunConfig]) -> Result<(), SweepError> {
         let mut names: Vec<&str> = runs.iter().map(|r| r.name.as_str()).collect();
         names.sort_unstable();
         if let Some(twice) = names.windows(2).find(|w| w[0] == w[1]) {
-            return Err(format!(
+            return Err(SweepError::Invalid(format!(
                 "run {} is in this sweep twice (a seed, benchmark, preset, method or grid value given twice)",
                 twice[0]
-            ));
+            )));
         }
         let manifest = manifest_text(runs);
         match fs::read_to_string(self.manifest_path()) {
@@ -296,59 +313,66 @@ impl SweepDir {
                         format!("it has {} runs, this sweep {}", existing.lines().count() - 1, runs.len())
                     }
                 };
-                return Err(format!(
+                return Err(SweepError::Directory(format!(
                     "{} holds another sweep: {detail} (accepted: the same sweep, or another --out)",
                     self.path.display()
-                ));
+                )));
             }
             Ok(_) => {}
             Err(_) => {
-                fs::create_dir_all(&self.path)
-                    .map_err(|e| format!("cannot create {}: {e}", self.path.display()))?;
+                fs::create_dir_all(&self.path).map_err(SweepError::io("create", &self.path))?;
                 write_atomically(&self.manifest_path(), manifest.as_bytes())
-                    .map_err(|e| format!("cannot write {}: {e}", self.manifest_path().display()))?;
+                    .map_err(SweepError::io("write", &self.manifest_path()))?;
             }
         }
         for (run, config) in runs.iter().zip(configs) {
             let run_dir = self.run_dir(run);
             if run_dir.config_path().exists() {
-                let saved = run_dir.read_config().map_err(|e| e.to_string())?;
+                let saved = run_dir.read_config()?;
                 if let Some(difference) = saved.first_difference(config) {
-                    return Err(format!(
+                    return Err(SweepError::Directory(format!(
                         "{} holds this sweep with other settings: run {}'s {difference} here (accepted: the sweep's own flags, or another --out)",
                         self.path.display(),
                         run.name
-                    ));
+                    )));
                 }
                 continue;
             }
-            fs::create_dir_all(run_dir.path())
-                .map_err(|e| format!("cannot create {}: {e}", run_dir.path().display()))?;
+            fs::create_dir_all(run_dir.path()).map_err(SweepError::io("create", run_dir.path()))?;
             write_atomically(&run_dir.config_path(), config.to_toml().as_bytes())
-                .map_err(|e| format!("cannot write {}: {e}", run_dir.config_path().display()))?;
+                .map_err(SweepError::io("write", &run_dir.config_path()))?;
         }
         Ok(())
     }
 
     /// The runs listed in the manifest.
-    pub fn read_manifest(&self) -> Result<Vec<PlannedRun>, String> {
+    pub fn read_manifest(&self) -> Result<Vec<PlannedRun>, SweepError> {
         let path = self.manifest_path();
         let text = fs::read_to_string(&path).map_err(|e| {
-            format!("{} is not a sweep directory: cannot read {}: {e}", self.path.display(), path.display())
+            SweepError::Directory(format!(
+                "{} is not a sweep directory: cannot read {}: {e}",
+                self.path.display(),
+                path.display()
+            ))
         })?;
         let mut lines = text.lines();
         if lines.next() != Some(MANIFEST_HEADER) {
-            return Err(format!(
+            return Err(SweepError::Directory(format!(
                 "{}: not a pigoal manifest (its first line is not '{MANIFEST_HEADER}')",
                 path.display()
-            ));
+            )));
         }
         lines
             .enumerate()
             .map(|(number, line)| {
                 let cells: Vec<&str> = line.split('\t').collect();
-                let bad =
-                    || format!("{} line {}: '{line}' is not a manifest row", path.display(), number + 2);
+                let bad = || {
+                    SweepError::Directory(format!(
+                        "{} line {}: '{line}' is not a manifest row",
+                        path.display(),
+                        number + 2
+                    ))
+                };
                 if cells.len() != 7 {
                     return Err(bad());
                 }
@@ -364,14 +388,9 @@ impl SweepDir {
             .collect()
     }
 
-    /// Where `run` stands, from its status file.
-    pub fn progress(&self, run: &PlannedRun) -> RunProgress {
-        match self.run_dir(run).read_status().map(|s| s.state) {
-            None => RunProgress::Pending,
-            Some(RunState::Running | RunState::Interrupted) => RunProgress::Started,
-            Some(RunState::Finished) => RunProgress::Finished,
-            Some(RunState::Failed) => RunProgress::Failed,
-        }
+    /// Where `run` stands, from its status file: `Pending` where it has none.
+    pub fn state(&self, run: &PlannedRun) -> RunState {
+        self.run_dir(run).read_status().map_or(RunState::Pending, |s| s.state)
     }
 }
 
@@ -386,15 +405,19 @@ pub struct MeasuredSpeeds {
 impl MeasuredSpeeds {
     /// Reads a table of `env<TAB>preset<TAB>method<TAB>env_steps_per_second` lines (`#` starts
     /// a comment), as `bench/measure-speeds.sh` writes it.
-    pub fn parse_table(text: &str) -> Result<Self, String> {
+    pub fn parse_table(text: &str) -> Result<Self, SweepError> {
         let mut speeds = Self::default();
         for (number, line) in text.lines().enumerate() {
             let line = line.trim();
             if line.is_empty() || line.starts_with('#') {
                 continue;
             }
-            let bad =
-                || format!("line {}: '{line}' is not env, preset, method, steps per second", number + 1);
+            let bad = || {
+                SweepError::Invalid(format!(
+                    "line {}: '{line}' is not env, preset, method, steps per second",
+                    number + 1
+                ))
+            };
             let cells: Vec<&str> = line.split('\t').collect();
             let [env, preset, method, sps] = cells[..] else { return Err(bad()) };
             let sps: f64 = sps.parse().map_err(|_| bad())?;
@@ -484,25 +507,26 @@ mod tests {
         let finished = status(RunState::Finished, None);
         let running = status(RunState::Running, None);
         let failed = status(RunState::Failed, Some(1));
-        let queued = TaskState::Queued;
-        let cancelled = TaskState::Ended("CANCELLED".into());
-        assert_eq!(standing(Some(&finished), SlurmView::Known(Some(&cancelled))), Standing::Finished);
-        assert_eq!(standing(None, SlurmView::Unknown), Standing::Missing);
-        assert_eq!(standing(None, SlurmView::Known(None)), Standing::Missing);
-        assert_eq!(standing(None, SlurmView::Known(Some(&queued))), Standing::Queued);
+        let queued = TaskState { state: RunState::Queued, word: "PENDING".into() };
+        let cancelled = TaskState { state: RunState::Failed, word: "CANCELLED".into() };
+        let state = |status, slurm| standing(status, slurm).state;
+        assert_eq!(state(Some(&finished), SlurmView::Known(Some(&cancelled))), RunState::Finished);
+        assert_eq!(state(None, SlurmView::Unknown), RunState::Pending);
+        assert_eq!(state(None, SlurmView::Known(None)), RunState::Pending);
+        assert_eq!(state(None, SlurmView::Known(Some(&queued))), RunState::Queued);
         // A retry queued after a failure is queued; a run's own status wins where Slurm is silent.
-        assert_eq!(standing(Some(&failed), SlurmView::Known(Some(&queued))), Standing::Queued);
-        assert_eq!(standing(Some(&running), SlurmView::Unknown), Standing::Running);
+        assert_eq!(state(Some(&failed), SlurmView::Known(Some(&queued))), RunState::Queued);
+        assert_eq!(state(Some(&running), SlurmView::Unknown), RunState::Running);
         assert_eq!(
             standing(Some(&failed), SlurmView::Unknown),
-            Standing::Failed("exit 1, at step 400: loss td became NaN".into())
+            Standing::because(RunState::Failed, "exit 1, at step 400: loss td became NaN".into())
         );
-        // Left running by a task that Slurm no longer runs: stopped, and it resumes.
-        let Standing::Failed(why) = standing(Some(&running), SlurmView::Known(Some(&cancelled))) else {
-            panic!("a cancelled run is a failed one")
-        };
+        // Left running by a task that Slurm no longer runs: interrupted, and it resumes.
+        let stopped = standing(Some(&running), SlurmView::Known(Some(&cancelled)));
+        assert_eq!(stopped.state, RunState::Interrupted);
+        let why = stopped.why.unwrap();
         assert!(why.starts_with("stopped at step 400") && why.contains("Slurm: CANCELLED"), "{why}");
-        assert!(matches!(standing(None, SlurmView::Known(Some(&cancelled))), Standing::Failed(_)));
+        assert_eq!(state(None, SlurmView::Known(Some(&cancelled))), RunState::Failed);
     }
 
     #[test]
@@ -510,12 +534,13 @@ mod tests {
         assert_eq!(parse_seeds("0..3").unwrap(), [0, 1, 2]);
         assert_eq!(parse_seeds("2..=4").unwrap(), [2, 3, 4]);
         assert_eq!(parse_seeds("1,4,9").unwrap(), [1, 4, 9]);
-        assert!(parse_seeds("a..b").unwrap_err().starts_with("--seeds 'a..b' cannot be read"));
+        assert!(parse_seeds("a..b").unwrap_err().to_string().starts_with("--seeds 'a..b' cannot be read"));
         assert!(parse_seeds("3..3").is_err());
-        assert!(parse_seeds("1,1").unwrap_err().contains("names seed 1 twice"));
+        assert!(parse_seeds("1,1").unwrap_err().to_string().contains("names seed 1 twice"));
         assert!(
             parse_seeds("0..100000000")
                 .unwrap_err()
+                .to_string()
                 .contains("names 100000000 seeds (accepted: at most 10000)")
         );
         assert_eq!(parse_grid("beta=0,0.01").unwrap(), ("beta".to_string(), vec!["0".into(), "0.01".into()]));
@@ -543,8 +568,8 @@ mod tests {
         sweep.prepare(&runs, &configs).unwrap();
         assert_eq!(sweep.read_manifest().unwrap(), runs);
         sweep.prepare(&runs, &configs).unwrap();
-        assert_eq!(sweep.progress(&runs[0]), RunProgress::Pending);
-        let error = sweep.prepare(&runs[..4], &configs[..4]).unwrap_err();
+        assert_eq!(sweep.state(&runs[0]), RunState::Pending);
+        let error = sweep.prepare(&runs[..4], &configs[..4]).unwrap_err().to_string();
         let paths =
             SweepSpec { grid: vec![("goal_texts".into(), vec!["texts/a.txt".into()])], ..spec.clone() };
         assert_eq!(paths.runs()[0].name, "object-manipulation-tiny-dqn-goal_texts=texts_a.txt-s0");

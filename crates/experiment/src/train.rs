@@ -24,7 +24,7 @@ use crate::checkpoint::Checkpoint;
 use crate::evaluate::{Evaluation, evaluate};
 use crate::metrics::MetricsRow;
 use crate::run_config::RunConfig;
-use crate::trajectories::Trajectories;
+use crate::trajectories::{Trajectories, TrajectoriesError};
 
 /// The seed of the evaluation episodes: one fixed set for every run, so runs compare.
 pub const EVAL_SEED: u64 = 0x00E7_A15E;
@@ -41,6 +41,9 @@ pub enum TrainError {
     Io(#[from] std::io::Error),
     #[error("cannot resume: {0}")]
     Resume(String),
+    #[error(transparent)]
+    Trajectories(#[from] TrajectoriesError),
+    /// The pre-training data are of another world.
     #[error("{0}")]
     Pretrain(String),
     #[error("{0}")]
@@ -266,7 +269,7 @@ impl<W: World> Training<W> {
         }
         training.agent.restore(snapshots)?;
         for (run, state) in training.runs.iter_mut().zip(states) {
-            run.vec_env.restore(state.vec_env).map_err(TrainError::Resume)?;
+            run.vec_env.restore(state.vec_env).map_err(|e| TrainError::Resume(e.to_string()))?;
             run.recent = state.recent;
             run.episodes = state.episodes;
             run.last_checkpoint = state.last_checkpoint;
@@ -317,7 +320,7 @@ impl<W: World> Training<W> {
     pub fn pretrain(&mut self) -> Result<Option<PretrainSummary>, TrainError> {
         let config = &self.runs[0].config;
         let Some(pretrain) = config.pretrain.clone() else { return Ok(None) };
-        let data = Trajectories::read(&pretrain.data).map_err(TrainError::Pretrain)?;
+        let data = Trajectories::read(&pretrain.data)?;
         if data.env != self.world.name()
             || data.layout_seed != self.world.layout_seed()
             || data.frame_len != self.world.spec().observation.len()

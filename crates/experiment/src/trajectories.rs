@@ -7,7 +7,7 @@
 //! comparison can count them.
 
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use pigoal_agents::Agent;
@@ -115,8 +115,8 @@ impl Trajectories {
     }
 
     /// Reads a dataset written by [`Self::write`]; the error names the file and the reason.
-    pub fn read(path: &Path) -> Result<Self, String> {
-        let bad = |reason: String| format!("trajectories {}: {reason}", path.display());
+    pub fn read(path: &Path) -> Result<Self, TrajectoriesError> {
+        let bad = |reason: String| TrajectoriesError { path: path.to_path_buf(), reason };
         let bytes = std::fs::read(path).map_err(|e| bad(format!("cannot read it: {e}")))?;
         let corrupt = |e: safetensors::SafeTensorError| bad(format!("corrupt or truncated ({e})"));
         let (_, header) = SafeTensors::read_metadata(&bytes).map_err(corrupt)?;
@@ -146,6 +146,14 @@ impl Trajectories {
             policy: field("policy")?,
         })
     }
+}
+
+/// A trajectories file that cannot be read: the file and the reason.
+#[derive(Debug, thiserror::Error)]
+#[error("trajectories {}: {reason}", path.display())]
+pub struct TrajectoriesError {
+    pub path: PathBuf,
+    pub reason: String,
 }
 
 /// Runs `episodes` episodes on the train goals of `world` in `num_envs` environments, from
@@ -228,6 +236,6 @@ mod tests {
         }
         let bytes = std::fs::read(&path).unwrap();
         std::fs::write(&path, &bytes[..bytes.len() - 10]).unwrap();
-        assert!(Trajectories::read(&path).unwrap_err().contains("corrupt or truncated"));
+        assert!(Trajectories::read(&path).unwrap_err().to_string().contains("corrupt or truncated"));
     }
 }

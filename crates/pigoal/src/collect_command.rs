@@ -10,18 +10,12 @@ use pigoal_experiment::{Choices, RunConfig, load_agent};
 
 use crate::device::DeviceChoice;
 use crate::saved_run;
+use crate::world_args::WorldArgs;
 
 #[derive(Args)]
 pub struct CollectArgs {
-    /// Benchmark name (see `pigoal env list`), or `file:PATH.npz` for a world file [default: object-manipulation].
-    #[arg(long)]
-    env: Option<String>,
-    /// Preset of the benchmark [default: tiny].
-    #[arg(long)]
-    preset: Option<String>,
-    /// Seed of the world; each preset has a fixed default.
-    #[arg(long)]
-    layout_seed: Option<u64>,
+    #[command(flatten)]
+    world: WorldArgs,
     /// Override a benchmark configuration key (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
@@ -66,11 +60,8 @@ pub fn run(args: CollectArgs) -> Result<ExitCode> {
         }
         None => {
             let choices = Choices {
-                env: args.env.clone(),
-                preset: args.preset.clone(),
-                layout_seed: args.layout_seed,
                 sets: args.overrides.iter().map(|s| format!("env.{s}")).collect(),
-                ..Choices::default()
+                ..args.world.choices()
             };
             (RunConfig::from_choices(&choices)?, None)
         }

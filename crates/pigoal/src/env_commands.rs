@@ -16,8 +16,8 @@ use pigoal_envs::{
 use pigoal_text::{EmbeddingCache, ModelFiles, PoolingSettings, SentenceEncoder};
 use rand::{RngExt, SeedableRng};
 
+use crate::world_args::WorldArgs;
 use pigoal_experiment::overrides;
-use pigoal_experiment::run_config::DEFAULT_PRESET;
 
 #[derive(Subcommand)]
 pub enum EnvCommand {
@@ -76,15 +76,8 @@ pub enum EnvCommand {
 /// Which benchmark to build, and how.
 #[derive(Args)]
 pub struct EnvArgs {
-    /// Benchmark name (see `pigoal env list`), or `file:PATH.npz` for a world file.
-    #[arg(long, default_value = ENV_NAMES[0])]
-    env: String,
-    /// Preset of the benchmark [default: tiny, as for `train`].
-    #[arg(long)]
-    preset: Option<String>,
-    /// Seed of the world (goal poses, scenes); each preset has a fixed default.
-    #[arg(long)]
-    layout_seed: Option<u64>,
+    #[command(flatten)]
+    world: WorldArgs,
     /// Override a configuration key of the preset, e.g. `--set goals=16` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
@@ -93,19 +86,19 @@ pub struct EnvArgs {
 impl EnvArgs {
     /// The configurations selected: the named preset, or every preset when `all` and none is named.
     fn configs(&self, all: bool) -> Result<Vec<(String, EnvConfig)>> {
-        let presets: Vec<String> = match &self.preset {
-            Some(preset) => vec![preset.clone()],
-            None if all || is_world_file(&self.env) => {
-                EnvConfig::preset_names(&self.env)?.iter().map(|p| p.to_string()).collect()
+        let env = self.world.env_name();
+        let presets: Vec<String> = match &self.world.preset {
+            None if all || is_world_file(env) => {
+                EnvConfig::preset_names(env)?.iter().map(|p| p.to_string()).collect()
             }
-            None => vec![DEFAULT_PRESET.to_string()],
+            _ => vec![self.world.preset_name().to_string()],
         };
         presets
             .into_iter()
             .map(|preset| {
                 let mut config =
-                    overrides::apply(&EnvConfig::preset(&self.env, &preset)?, &self.overrides, &["env"])?;
-                if let Some(seed) = self.layout_seed {
+                    overrides::apply(&EnvConfig::preset(env, &preset)?, &self.overrides, &["env"])?;
+                if let Some(seed) = self.world.layout_seed {
                     config.set_layout_seed(seed)?;
                 }
                 config.validate()?;

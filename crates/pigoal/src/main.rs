@@ -1,7 +1,11 @@
 //! `pigoal`: the command line of pigoal, sample-efficient goal-conditioned RL with PI-Goal.
 //!
-//! Every user error (an unknown name, a bad flag or value, an unwritable file) ends with one
-//! line on stderr naming the bad value and what is accepted, and exit status 2.
+//! Every error ends with one line on stderr; a user error (an unknown name, a bad flag or
+//! value, a file that does not read) names the bad value and what is accepted. The exit
+//! statuses (docs/experiments.md, "Exit statuses"): 0 done, 1 a run that failed (a NaN, a
+//! divergence, a full disk), 2 a usage or input error, 3 a run that cannot be resumed (a
+//! corrupt or foreign checkpoint, or result files that disagree with it), 128 + N stopped by
+//! signal N after a checkpoint.
 
 mod collect_command;
 mod device;
@@ -14,11 +18,13 @@ mod sweep_command;
 mod sweep_progress;
 mod train_command;
 mod viz_command;
+mod world_args;
 
 use std::process::ExitCode;
 
 use clap::error::{ContextKind, ContextValue, ErrorKind};
 use clap::{CommandFactory, Parser, Subcommand};
+use pigoal_experiment::{CheckpointError, ResumeError, RunFilesError, TrainError};
 
 /// `pigoal --version`: the version and the git commit of the build, as provenance.json has them.
 const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (commit ", env!("PIGOAL_GIT_COMMIT"), ")");
@@ -57,16 +63,34 @@ enum Command {
     },
 }
 
+/// A run that failed: a NaN or a divergence while training, or a failure of the machine
+/// rather than of the input (a full disk, a quota, a read-only filesystem).
+const RUN_FAILED: u8 = 1;
+/// A bad command line, config, name, value or input file.
 const USER_ERROR: u8 = 2;
-/// A failure of the machine rather than of the input: a full disk, a quota, a read-only
-/// filesystem.
-const IO_FAILURE: u8 = 1;
+/// A run that cannot be resumed as it is: corrupt or foreign checkpoints, or result files
+/// that disagree with its checkpoint.
+const CANNOT_RESUME: u8 = 3;
 
-fn is_io_failure(error: &anyhow::Error) -> bool {
+/// The exit status of an error that reached `main`, by the types in its chain.
+fn exit_status(error: &anyhow::Error) -> u8 {
     use std::io::ErrorKind::*;
-    error.chain().filter_map(|e| e.downcast_ref::<std::io::Error>()).any(|e| {
+    let cannot_resume = error.chain().any(|e| {
+        e.is::<CheckpointError>()
+            || e.is::<ResumeError>()
+            || e.is::<RunFilesError>()
+            || matches!(e.downcast_ref::<TrainError>(), Some(TrainError::Resume(_)))
+    });
+    let disk_failed = error.chain().filter_map(|e| e.downcast_ref::<std::io::Error>()).any(|e| {
         matches!(e.kind(), StorageFull | QuotaExceeded | FileTooLarge | ReadOnlyFilesystem | WriteZero)
-    })
+    });
+    if cannot_resume {
+        CANNOT_RESUME
+    } else if disk_failed {
+        RUN_FAILED
+    } else {
+        USER_ERROR
+    }
 }
 
 fn main() -> ExitCode {
@@ -101,7 +125,7 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(error) => {
             eprintln!("error: {error:#}");
-            ExitCode::from(if is_io_failure(&error) { IO_FAILURE } else { USER_ERROR })
+            ExitCode::from(exit_status(&error))
         }
     }
 }

@@ -31,21 +31,16 @@ pub struct ReportArgs {
 }
 
 pub fn run(args: ReportArgs) -> Result<ExitCode> {
-    let metric = Metric::parse(&args.metric).map_err(|e| anyhow!(e))?;
+    let metric = Metric::parse(&args.metric)?;
     let out = match (args.out, args.sweeps.as_slice()) {
         (Some(out), _) => out,
         (None, [sweep]) => sweep.join("report"),
         (None, _) => return Err(anyhow!("a report of {} sweeps needs --out DIR", args.sweeps.len())),
     };
-    let formats = args
-        .format
-        .iter()
-        .map(|f| Format::parse(f))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| anyhow!(e))?;
+    let formats = args.format.iter().map(|f| Format::parse(f)).collect::<Result<Vec<_>, _>>()?;
     let sweeps: Vec<SweepDir> = args.sweeps.iter().map(SweepDir::new).collect();
     let options = ReportOptions { steps: args.steps, metric, out, formats };
-    let written = write_report(&sweeps, &options).map_err(|e| anyhow!(e))?;
+    let written = write_report(&sweeps, &options)?;
     if let Some(report) = &written.report {
         println!("wrote {} and {} figures beside it", report.display(), written.figures.len());
     }

@@ -1,26 +1,25 @@
-//! `pigoal sweep`: the cross product of runs, run here J at a time as separate `pigoal train`
-//! processes, or submitted to Slurm as one job array; `pigoal sweep status` says where each
-//! run stands, and `pigoal sweep task` is the step both launchers run for one run.
+//! `pigoal sweep`: the flags of a sweep, handed to the local launcher
+//! ([`pigoal_experiment::launcher`]) or submitted to Slurm as one job array
+//! ([`pigoal_experiment::slurm`]); `pigoal sweep status` prints where each run stands, and
+//! `pigoal sweep task` is the step a Slurm array task runs for one run.
 
 use std::collections::BTreeMap;
 use std::fs;
-use std::path::{Path, PathBuf};
-use std::process::{Command, ExitCode, Stdio};
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-use crate::sweep_progress::SweepProgress;
+use std::path::PathBuf;
+use std::process::ExitCode;
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Subcommand, ValueEnum};
+use pigoal_experiment::launcher::{Launcher, cores, threads_per_run, train_one};
+use pigoal_experiment::run_dir::count_states;
 use pigoal_experiment::slurm::{self, JobArray, SlurmOptions, Submission, TaskState};
 use pigoal_experiment::sweep::{
-    MeasuredSpeeds, PlannedRun, RunProgress, SlurmView, Standing, SweepDir, SweepSpec, parse_grid,
-    parse_seeds, standing,
+    MeasuredSpeeds, PlannedRun, SlurmView, Standing, SweepDir, SweepSpec, parse_grid, parse_seeds, standing,
 };
-use pigoal_experiment::{RunConfig, RunDir};
+use pigoal_experiment::{RunConfig, RunDir, RunState};
 
 use crate::device::DeviceChoice;
+use crate::sweep_progress::SweepProgress;
 
 #[derive(Args)]
 #[command(args_conflicts_with_subcommands = true)]
@@ -122,7 +121,8 @@ impl SlurmArgs {
 
 #[derive(Subcommand)]
 enum SweepCommand {
-    /// Where each run of a sweep stands: queued, running, finished, failed or missing.
+    /// Where each run of a sweep stands: pending, queued, running, interrupted, finished or
+    /// failed.
     Status {
         /// The sweep directory.
         dir: PathBuf,
@@ -146,13 +146,8 @@ impl SweepArgs {
             envs: self.envs.clone(),
             presets: self.presets.clone(),
             methods: self.methods.clone(),
-            seeds: parse_seeds(&self.seeds).map_err(|e| anyhow!(e))?,
-            grid: self
-                .grid
-                .iter()
-                .map(|g| parse_grid(g))
-                .collect::<Result<_, _>>()
-                .map_err(|e| anyhow!(e))?,
+            seeds: parse_seeds(&self.seeds)?,
+            grid: self.grid.iter().map(|g| parse_grid(g)).collect::<Result<_, _>>()?,
             steps: self.steps,
             sets: self.overrides.clone(),
             config: self.config.clone(),
@@ -170,7 +165,7 @@ pub fn run(args: SweepArgs) -> Result<ExitCode> {
     if args.backend == Backend::Local && (options != SlurmOptions::default() || args.resubmit_failed) {
         bail!("the Slurm flags (--partition, --time, --resubmit-failed, …) need --backend slurm");
     }
-    options.validate().map_err(|e| anyhow!(e))?;
+    options.validate()?;
     if args.jobs == 0 {
         bail!("--jobs 0 cannot work (accepted 1 or more)");
     }
@@ -179,7 +174,7 @@ pub fn run(args: SweepArgs) -> Result<ExitCode> {
     };
     let sweep = SweepDir::new(&out);
     if args.resubmit_failed {
-        return submit_to_slurm(&args, &sweep, &sweep.read_manifest().map_err(|e| anyhow!(e))?, &options);
+        return submit_to_slurm(&args, &sweep, &sweep.read_manifest()?, &options);
     }
     let spec = args.spec()?;
     let runs = spec.runs();
@@ -189,17 +184,16 @@ pub fn run(args: SweepArgs) -> Result<ExitCode> {
         .map(|run| spec.config_of(run).map_err(|e| anyhow!("run {}: {e}", run.name)))
         .collect::<Result<Vec<_>>>()?;
     if args.backend == Backend::Slurm && !args.dry_run {
-        sweep.prepare(&runs, &configs).map_err(|e| anyhow!(e))?;
+        sweep.prepare(&runs, &configs)?;
         return submit_to_slurm(&args, &sweep, &runs, &options);
     }
     if args.dry_run {
         return dry_run(&args, &sweep, &runs, &configs);
     }
-    sweep.prepare(&runs, &configs).map_err(|e| anyhow!(e))?;
+    sweep.prepare(&runs, &configs)?;
     // One launcher per sweep directory: a second would start the runs the first is running.
     let _lock = RunDir::new(sweep.path()).lock()?;
-    let todo: Vec<&PlannedRun> =
-        runs.iter().filter(|run| sweep.progress(run) != RunProgress::Finished).collect();
+    let todo: Vec<&PlannedRun> = runs.iter().filter(|run| sweep.state(run) != RunState::Finished).collect();
     let threads = threads_per_run(args.jobs);
     println!(
         "sweep {}: {} runs, {} finished already, {} to run, {} at a time with {}",
@@ -210,37 +204,22 @@ pub fn run(args: SweepArgs) -> Result<ExitCode> {
         args.jobs,
         threads.map_or("RAYON_NUM_THREADS threads each".to_string(), |t| format!("{t} threads each"))
     );
-    let exe = std::env::current_exe()?;
-    let next = AtomicUsize::new(0);
+    let launcher = Launcher {
+        pigoal: std::env::current_exe()?,
+        device: args.device.name().to_string(),
+        jobs: args.jobs,
+        threads,
+    };
     let progress = SweepProgress::new(todo.len(), args.jobs);
-    let failures = Mutex::new(Vec::new());
-    std::thread::scope(|scope| {
-        for _ in 0..args.jobs.min(todo.len()) {
-            scope.spawn(|| {
-                while let Some(run) = todo.get(next.fetch_add(1, Ordering::SeqCst)) {
-                    let started = progress.started(&run.name);
-                    let outcome = run_one(&exe, &sweep, run, args.device, threads);
-                    progress.ended(
-                        &run.name,
-                        started,
-                        outcome.as_ref().map(|_| ()).map_err(|f| f.reason.as_str()),
-                    );
-                    if let Err(reason) = outcome {
-                        failures.lock().unwrap_or_else(|p| p.into_inner()).push((run.name.clone(), reason));
-                    }
-                }
-            });
-        }
-    });
+    let failures = launcher.run(&sweep, &todo, &progress);
     progress.finish();
-    let failures = failures.into_inner().unwrap_or_else(|p| p.into_inner());
     if failures.is_empty() {
         println!("all {} runs finished; `pigoal report {}` tabulates them", runs.len(), out.display());
         return Ok(ExitCode::SUCCESS);
     }
     println!("{} of {} runs failed:", failures.len(), todo.len());
-    for (name, reason) in &failures {
-        println!("  {name}: {reason}");
+    for (run, failure) in &failures {
+        println!("  {}: {failure}", run.name);
     }
     Ok(ExitCode::FAILURE)
 }
@@ -268,18 +247,15 @@ fn dry_run(
         }
         measured_runs += found;
     }
-    let shipped =
-        MeasuredSpeeds::parse_table(SHIPPED_SPEEDS).map_err(|e| anyhow!("measured_speeds.tsv {e}"))?;
+    let shipped = MeasuredSpeeds::parse_table(SHIPPED_SPEEDS).context("measured_speeds.tsv")?;
     let speeds = speeds.or(&shipped);
     println!("{} runs in {}:", runs.len(), sweep.path().display());
     let (mut seconds, mut unmeasured) = (0.0, Vec::new());
     for (run, config) in runs.iter().zip(configs) {
-        let (action, done) = match (sweep.progress(run), sweep.run_dir(run).read_status()) {
-            (RunProgress::Finished, _) => ("skip (finished)", config.steps),
-            (RunProgress::Started | RunProgress::Failed, status) => {
-                ("resume", status.map_or(0, |s| s.env_steps.min(config.steps)))
-            }
-            (RunProgress::Pending, _) => ("start", 0),
+        let (action, done) = match sweep.run_dir(run).read_status() {
+            Some(status) if status.state == RunState::Finished => ("skip (finished)", config.steps),
+            Some(status) => ("resume", status.env_steps.min(config.steps)),
+            None => ("start", 0),
         };
         let left = config.steps - done;
         let time = match speeds.of(run) {
@@ -344,11 +320,11 @@ fn submit_to_slurm(
         let array = JobArray {
             sweep_dir: dir.clone(),
             pigoal: std::env::current_exe()?,
-            device: args.device.name().to_string(),
+            device: args.device.name(),
             runs: runs.len(),
             options: options.clone(),
         };
-        let script = array.script().map_err(|e| anyhow!(e))?;
+        let script = array.script()?;
         fs::create_dir_all(dir.join("slurm"))?;
         pigoal_experiment::run_dir::write_atomically(&script_path, script.as_bytes())
             .with_context(|| format!("cannot write {}", script_path.display()))?;
@@ -357,17 +333,14 @@ fn submit_to_slurm(
     let todo: Vec<usize> = standings
         .iter()
         .enumerate()
-        .filter(|(_, s)| matches!(s, Standing::Failed(_) | Standing::Missing))
+        .filter(|(_, s)| matches!(s.state, RunState::Failed | RunState::Interrupted | RunState::Pending))
         .map(|(index, _)| index)
         .collect();
-    let count = |name: &str| standings.iter().filter(|s| s.name() == name).count();
     if todo.is_empty() {
         println!(
-            "nothing to submit in {}: {} finished, {} queued, {} running",
+            "nothing to submit in {}: {}",
             dir.display(),
-            count("finished"),
-            count("queued"),
-            count("running")
+            count_states(standings.iter().map(|s| s.state))
         );
         return Ok(ExitCode::SUCCESS);
     }
@@ -377,7 +350,7 @@ fn submit_to_slurm(
     let submitted =
         std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
     slurm::record_submission(&dir, &Submission { job: job.clone(), array: array.clone(), submitted })
-        .map_err(|e| anyhow!("job {job} was submitted, but {e}"))?;
+        .with_context(|| format!("job {job} was submitted, but"))?;
     println!(
         "submitted job {job}: {} of {} runs (array {array}); `pigoal sweep status {}` follows them",
         todo.len(),
@@ -390,7 +363,7 @@ fn submit_to_slurm(
 
 /// Where every run stands, from its status file and from Slurm where the sweep was submitted.
 fn standings(sweep: &SweepDir, runs: &[PlannedRun]) -> Result<Vec<Standing>> {
-    let submissions = slurm::read_submissions(sweep.path()).map_err(|e| anyhow!(e))?;
+    let submissions = slurm::read_submissions(sweep.path())?;
     let tasks = if submissions.is_empty() { None } else { Some(slurm::task_states(&submissions)?) };
     Ok(standings_by(sweep, runs, tasks.as_ref()))
 }
@@ -412,7 +385,7 @@ fn standings_by(
 
 /// `pigoal sweep status DIR`.
 fn status(sweep: &SweepDir) -> Result<ExitCode> {
-    let runs = sweep.read_manifest().map_err(|e| anyhow!(e))?;
+    let runs = sweep.read_manifest()?;
     let standings = match standings(sweep, &runs) {
         Ok(standings) => standings,
         Err(error) => {
@@ -422,32 +395,25 @@ fn status(sweep: &SweepDir) -> Result<ExitCode> {
         }
     };
     let width = runs.iter().map(|r| r.name.len()).max().unwrap_or(3).max(3);
-    println!("{:>5}  {:<width$}  {:<8}  detail", "index", "run", "state");
+    println!("{:>5}  {:<width$}  {:<11}  detail", "index", "run", "state");
     for (index, (run, standing)) in runs.iter().zip(&standings).enumerate() {
-        let detail = match standing {
-            Standing::Failed(why) => why.clone(),
-            Standing::Running | Standing::Finished => sweep
+        let detail = match (&standing.why, standing.state) {
+            (Some(why), _) => why.clone(),
+            (None, RunState::Running | RunState::Finished) => sweep
                 .run_dir(run)
                 .read_status()
                 .map_or(String::new(), |s| format!("{} env steps", s.env_steps)),
-            Standing::Queued | Standing::Missing => String::new(),
+            (None, _) => String::new(),
         };
-        println!("{index:>5}  {:<width$}  {:<8}  {detail}", run.name, standing.name());
+        println!("{index:>5}  {:<width$}  {:<11}  {detail}", run.name, standing.state);
     }
-    let mut counts = Vec::new();
-    for name in ["finished", "running", "queued", "failed", "missing"] {
-        let n = standings.iter().filter(|s| s.name() == name).count();
-        if n > 0 {
-            counts.push(format!("{n} {name}"));
-        }
-    }
-    println!("{} runs: {}", runs.len(), counts.join(", "));
+    println!("{} runs: {}", runs.len(), count_states(standings.iter().map(|s| s.state)));
     Ok(ExitCode::SUCCESS)
 }
 
 /// `pigoal sweep task DIR INDEX`: one run, with the exit status of its `pigoal train`.
 fn task(sweep: &SweepDir, index: usize, device: DeviceChoice) -> Result<ExitCode> {
-    let runs = sweep.read_manifest().map_err(|e| anyhow!(e))?;
+    let runs = sweep.read_manifest()?;
     let Some(run) = runs.get(index) else {
         bail!(
             "index {index} is not in {}'s manifest (accepted: 0 to {})",
@@ -455,8 +421,7 @@ fn task(sweep: &SweepDir, index: usize, device: DeviceChoice) -> Result<ExitCode
             runs.len().saturating_sub(1)
         );
     };
-    let exe = std::env::current_exe()?;
-    match run_one(&exe, sweep, run, device, None) {
+    match train_one(&std::env::current_exe()?, sweep, run, &device.name(), None) {
         Ok(()) => {
             println!("finished {}", run.name);
             Ok(ExitCode::SUCCESS)
@@ -466,87 +431,4 @@ fn task(sweep: &SweepDir, index: usize, device: DeviceChoice) -> Result<ExitCode
             Ok(ExitCode::from(failure.exit_code.and_then(|c| u8::try_from(c).ok()).unwrap_or(1)))
         }
     }
-}
-
-/// The threads each of `jobs` runs at a time gets: the cores shared out, at least one
-/// (`bench/sweep-threads.sh` measured one thread per run 5% faster than two at --jobs 2 on 2
-/// cores);
-/// `None` where RAYON_NUM_THREADS is set, which the runs then inherit.
-fn threads_per_run(jobs: usize) -> Option<usize> {
-    if std::env::var_os("RAYON_NUM_THREADS").is_some() {
-        return None;
-    }
-    Some((cores() / jobs).max(1))
-}
-
-/// The cores this process may use.
-fn cores() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get())
-}
-
-/// How a run's `pigoal train` failed.
-struct Failure {
-    /// Its exit status; `None` when a signal ended it.
-    exit_code: Option<i32>,
-    reason: String,
-}
-
-impl std::fmt::Display for Failure {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.reason)
-    }
-}
-
-/// Runs (or resumes) one run as its own process, its output appended to its train.log; a
-/// failure is recorded in the run's status.json with the exit status. Both launchers run this.
-fn run_one(
-    exe: &Path,
-    sweep: &SweepDir,
-    run: &PlannedRun,
-    device: DeviceChoice,
-    threads: Option<usize>,
-) -> Result<(), Failure> {
-    let run_dir = sweep.run_dir(run);
-    let failure = |reason: String| Failure { exit_code: None, reason };
-    let log_path = run_dir.log_path();
-    let log = fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&log_path)
-        .map_err(|e| failure(format!("cannot open {}: {e}", log_path.display())))?;
-    let log_err = log.try_clone().map_err(|e| failure(e.to_string()))?;
-    let mut train = Command::new(exe);
-    if let Some(threads) = threads {
-        train.env("RAYON_NUM_THREADS", threads.to_string());
-    }
-    let status = train
-        .arg("train")
-        .arg("--config")
-        .arg(run_dir.config_path())
-        .arg("--out")
-        .arg(run_dir.path())
-        .arg("--resume")
-        .arg("--device")
-        .arg(device.name())
-        .stdin(Stdio::null())
-        .stdout(log)
-        .stderr(log_err)
-        .status()
-        .map_err(|e| failure(format!("cannot start {}: {e}", exe.display())))?;
-    if status.success() {
-        return Ok(());
-    }
-    let tail = fs::read_to_string(&log_path).unwrap_or_default();
-    let last: Vec<&str> = tail.lines().rev().take(3).collect();
-    let code = status.code().map_or("a signal".to_string(), |c| format!("status {c}"));
-    let reason = format!(
-        "exit {code}; log {}: {}",
-        log_path.display(),
-        last.into_iter().rev().collect::<Vec<_>>().join(" / ")
-    );
-    let said = tail.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("nothing");
-    if let Err(e) = run_dir.record_exit(status.code(), &format!("pigoal train ended with {code}: {said}")) {
-        eprintln!("warning: cannot record the failure in {}: {e}", run_dir.status_path().display());
-    }
-    Err(Failure { exit_code: status.code(), reason })
 }

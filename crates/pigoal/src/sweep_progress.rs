@@ -4,9 +4,11 @@
 
 use std::io::IsTerminal;
 use std::sync::Mutex;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use indicatif::{ProgressBar, ProgressStyle};
+use pigoal_experiment::launcher::{LaunchObserver, RunFailure};
+use pigoal_experiment::sweep::PlannedRun;
 
 /// The sweep's counts, shared by its launcher threads.
 pub struct SweepProgress {
@@ -44,11 +46,6 @@ impl Counts {
     }
 }
 
-/// A run being followed: started when made, ended by [`SweepProgress::ended`].
-pub struct Started {
-    at: Instant,
-}
-
 impl SweepProgress {
     /// Progress over `runs` runs, `jobs` at a time: a bar when stderr is a terminal.
     pub fn new(runs: usize, jobs: usize) -> Self {
@@ -67,35 +64,6 @@ impl SweepProgress {
         self.counts.lock().unwrap_or_else(|p| p.into_inner())
     }
 
-    /// Says that run `name` starts.
-    pub fn started(&self, name: &str) -> Started {
-        let mut counts = self.counts();
-        counts.running += 1;
-        self.say(&format!("started {name}"), &counts);
-        Started { at: Instant::now() }
-    }
-
-    /// Says how run `name` ended: `Ok` finished, `Err(reason)` failed.
-    pub fn ended(&self, name: &str, started: Started, outcome: Result<(), &str>) {
-        let mut counts = self.counts();
-        counts.running -= 1;
-        let what = match outcome {
-            Ok(()) => {
-                counts.done += 1;
-                counts.durations.push(started.at.elapsed().as_secs_f64());
-                format!("finished {name}")
-            }
-            Err(reason) => {
-                counts.failed += 1;
-                format!("FAILED {name}: {reason}")
-            }
-        };
-        if let Some(bar) = &self.bar {
-            bar.inc(1);
-        }
-        self.say(&what, &counts);
-    }
-
     fn say(&self, what: &str, counts: &Counts) {
         let line = counts.line(self.runs, self.jobs);
         match &self.bar {
@@ -112,6 +80,34 @@ impl SweepProgress {
         if let Some(bar) = &self.bar {
             bar.finish_and_clear();
         }
+    }
+}
+
+impl LaunchObserver for SweepProgress {
+    fn started(&self, run: &PlannedRun) {
+        let mut counts = self.counts();
+        counts.running += 1;
+        self.say(&format!("started {}", run.name), &counts);
+    }
+
+    fn ended(&self, run: &PlannedRun, seconds: f64, outcome: Result<(), &RunFailure>) {
+        let mut counts = self.counts();
+        counts.running -= 1;
+        let what = match outcome {
+            Ok(()) => {
+                counts.done += 1;
+                counts.durations.push(seconds);
+                format!("finished {}", run.name)
+            }
+            Err(failure) => {
+                counts.failed += 1;
+                format!("FAILED {}: {failure}", run.name)
+            }
+        };
+        if let Some(bar) = &self.bar {
+            bar.inc(1);
+        }
+        self.say(&what, &counts);
     }
 }
 

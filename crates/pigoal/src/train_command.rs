@@ -17,12 +17,13 @@ use pigoal_envs::{GoalMdp, GoalPool, World, analysis};
 use pigoal_experiment::run_dir::{EvaluationRecord, Provenance, unix_now, write_atomically};
 use pigoal_experiment::tensorboard::{EventWriter, row_scalars};
 use pigoal_experiment::{
-    Checkpoint, Choices, Evaluation, MetricsRow, MetricsWriter, Observer, RunConfig, RunDir, RunState,
-    TrainError, Training,
+    Checkpoint, Choices, Evaluation, MetricsRow, MetricsWriter, Observer, ResumeError, RunConfig, RunDir,
+    RunState, TrainError, Training,
 };
 use signal_hook::consts::{SIGINT, SIGTERM};
 
 use crate::device::DeviceChoice;
+use crate::world_args::WorldArgs;
 
 /// The git commit pigoal was built from (build.rs), "unknown" outside a git checkout.
 pub const GIT_COMMIT: &str = env!("PIGOAL_GIT_COMMIT");
@@ -32,15 +33,8 @@ pub struct TrainArgs {
     /// A TOML config: any part of a run's config.toml; the flags below override it.
     #[arg(long, value_name = "FILE.toml")]
     config: Option<PathBuf>,
-    /// Benchmark name (see `pigoal env list`), or `file:PATH.npz` for a world file [default: object-manipulation].
-    #[arg(long)]
-    env: Option<String>,
-    /// Preset of the benchmark [default: tiny].
-    #[arg(long)]
-    preset: Option<String>,
-    /// Seed of the world; each preset has a fixed default.
-    #[arg(long)]
-    layout_seed: Option<u64>,
+    #[command(flatten)]
+    world: WorldArgs,
     /// Method: pi-goal, one of its baselines (dqn, vae, rad, curl, ib) or variants
     /// (pi-goal-shared, ...); an unknown name lists them all [default: pi-goal].
     #[arg(long)]
@@ -98,8 +92,7 @@ impl TrainArgs {
             return Ok(vec![(config, RunDir::new(dir))]);
         };
         let parent = self.out.clone().unwrap_or_else(|| PathBuf::from("runs"));
-        pigoal_experiment::sweep::parse_seeds(seeds)
-            .map_err(anyhow::Error::msg)?
+        pigoal_experiment::sweep::parse_seeds(seeds)?
             .into_iter()
             .map(|seed| {
                 let config = self.resolve(Some(seed))?;
@@ -123,18 +116,16 @@ impl TrainArgs {
         }
         sets.extend(self.overrides.iter().cloned());
         let choices = Choices {
-            env: self.env.clone(),
-            preset: self.preset.clone(),
             method: self.method.clone(),
             seed,
             steps: self.steps,
-            layout_seed: self.layout_seed,
             sets,
             pretrain: self
                 .pretrain_psi
                 .clone()
                 .zip(self.pretrain_steps)
                 .map(|(data, steps)| pigoal_experiment::Pretrain { data, steps }),
+            ..self.world.choices()
         };
         Ok(match &self.config {
             Some(path) => RunConfig::from_file(path, &choices)?,
@@ -333,9 +324,7 @@ fn start(args: &TrainArgs, runs: &[(RunConfig, RunDir)]) -> Result<Option<(Train
     }
     let steps: Vec<usize> = checkpoints.iter().map(|c| c.env_steps).collect();
     for ((config, run_dir), &step) in runs.iter().zip(&steps) {
-        run_dir
-            .check_files_until(step, &config.schedule.rows(config.steps, config.agent.num_envs))
-            .map_err(anyhow::Error::msg)?;
+        run_dir.check_files_until(step, &config.schedule.rows(config.steps, config.agent.num_envs))?;
     }
     let training = Training::resume_group(world.clone(), configs, device, checkpoints)?;
     for ((_, run_dir), step) in runs.iter().zip(steps) {
@@ -375,7 +364,7 @@ fn check(run_dir: &RunDir, config: &RunConfig, resume: bool) -> Result<Option<Re
     for path in Checkpoint::newest_first(&run_dir.checkpoints_dir())? {
         match Checkpoint::read(&path) {
             Ok(checkpoint) if !checkpoint.is_of(config) => {
-                bail!("checkpoint {} belongs to a different config than {}", path.display(), dir.display())
+                return Err(ResumeError::Foreign { checkpoint: path, dir: dir.to_path_buf() }.into());
             }
             Ok(checkpoint) => {
                 for error in &refused {
@@ -386,12 +375,9 @@ fn check(run_dir: &RunDir, config: &RunConfig, resume: bool) -> Result<Option<Re
             Err(error) => refused.push(error),
         }
     }
-    if let Some(error) = refused.first() {
-        bail!(
-            "no checkpoint of {} can be resumed: {error}{} (move the run aside and train afresh)",
-            dir.display(),
-            if refused.len() > 1 { ", and the older one too" } else { "" }
-        );
+    let older_too = refused.len() > 1;
+    if let Some(newest) = refused.into_iter().next() {
+        return Err(ResumeError::NoneReadable { dir: dir.to_path_buf(), newest, older_too }.into());
     }
     Ok(Some(Resume::Fresh))
 }

@@ -29,8 +29,13 @@ fn stderr(output: &Output) -> String {
 
 /// A refusal: status 2, one line, containing `expected`.
 fn assert_refused(output: &Output, expected: &str) {
+    assert_refused_with(output, 2, expected);
+}
+
+/// A refusal with exit status `code`, in one line containing `expected`.
+fn assert_refused_with(output: &Output, code: i32, expected: &str) {
     let stderr = stderr(output);
-    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert_eq!(output.status.code(), Some(code), "{stderr}");
     assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
     assert!(stderr.contains(expected), "'{stderr}' lacks '{expected}'");
 }
@@ -121,16 +126,19 @@ fn resume_checks_the_result_files_repairs_a_cut_off_row_and_refuses_missing_ones
 
     // A deleted evaluations file, then a missing earlier row: refused, nothing changed.
     std::fs::remove_file(run_dir.join("evaluations.jsonl")).unwrap();
-    assert_refused(
+    // Status 3: a run that cannot be resumed as it is.
+    assert_refused_with(
         &run(&with(&args, &["--resume"]), dir.path()),
+        3,
         "evaluations.jsonl does not hold the evaluations",
     );
     std::fs::write(run_dir.join("evaluations.jsonl"), &evaluations).unwrap();
     let without_400 = format!("{}\n{}\n", rows[0], rows[2]);
     std::fs::write(run_dir.join("metrics.csv"), &without_400).unwrap();
     let refused = run(&with(&args, &["--resume"]), dir.path());
-    assert_refused(
+    assert_refused_with(
         &refused,
+        3,
         "metrics.csv does not hold the rows of the run up to its checkpoint at step 800",
     );
     assert_eq!(std::fs::read_to_string(run_dir.join("metrics.csv")).unwrap(), without_400);

@@ -166,7 +166,7 @@ fn a_task_cancelled_mid_run_resumes_from_its_checkpoint_when_resubmitted() {
     let table = status_after(&job, dir.path(), "killed");
     let stopped = line_of(&table, "dqn-s0");
     // Slurm's SIGTERM: the run wrote a checkpoint and said so before it ended.
-    assert!(stopped.contains("failed") && stopped.contains("interrupted at step"), "{table}");
+    assert!(stopped.contains(" interrupted ") && stopped.contains("interrupted at step"), "{table}");
     assert!(stopped.contains("by SIGTERM; it resumes from its checkpoint"), "{stopped}");
     assert!(stopped.contains("Slurm: CANCELLED"), "{stopped}");
 

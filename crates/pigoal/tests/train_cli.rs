@@ -172,7 +172,8 @@ fn truncated_checkpoints_are_refused_on_resume_and_nothing_is_lost() {
     let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
     let output = pigoal(&[&args[..], &["--resume"]].concat(), dir.path());
     let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    // Status 3: a run that cannot be resumed as it is (docs/experiments.md, "Exit statuses").
+    assert_eq!(output.status.code(), Some(3), "{stderr}");
     assert_eq!(stderr.lines().count(), 1, "{stderr}");
     assert!(stderr.contains("no checkpoint of run can be resumed"), "{stderr}");
     assert!(stderr.contains("step-000000000400.safetensors: corrupt or truncated"), "{stderr}");
@@ -190,6 +191,21 @@ fn truncated_checkpoints_are_refused_on_resume_and_nothing_is_lost() {
         "{stderr}"
     );
     assert_eq!(std::fs::read_to_string(run.join("metrics.csv")).unwrap().lines().count(), 3);
+
+    // A checkpoint of another run's config in its place: refused as foreign, status 3.
+    let other: Vec<&str> = args.iter().map(|&a| if a == "run" { "other" } else { a }).collect();
+    let other_run = pigoal(&[&other[..], &["--set", "learning_rate=0.002"]].concat(), dir.path());
+    assert!(other_run.status.success());
+    std::fs::write(run.join("status.json"), "{}").unwrap();
+    let foreign = dir.path().join("other/checkpoints/step-000000000400.safetensors");
+    std::fs::copy(foreign, checkpoint("400")).unwrap();
+    let output = pigoal(&[&args[..], &["--resume"]].concat(), dir.path());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(3), "{stderr}");
+    assert!(
+        stderr.contains("step-000000000400.safetensors belongs to a different config than run"),
+        "{stderr}"
+    );
 }
 
 #[test]

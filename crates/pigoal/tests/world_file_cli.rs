@@ -6,33 +6,11 @@ use std::path::Path;
 use std::process::Command;
 
 mod common;
-use common::{metrics_without_sps, pigoal, python_with_gymnasium};
+use common::{SMALL_OM, metrics_without_sps, pigoal, python_with_gymnasium};
 
-/// Object Manipulation `tiny` at 36x36 with T = 12: the world of the short runs below.
-const SMALL_WORLD: [&str; 6] =
-    ["--set", "image_height=36", "--set", "image_width=36", "--set", "max_steps=12"];
-
+/// The short run of [`common::short_dqn`], with the default checkpoint interval.
 fn short_dqn(env: &str, out: &str, steps: &str) -> Vec<String> {
-    let args = [
-        "train",
-        "--env",
-        env,
-        "--method",
-        "dqn",
-        "--steps",
-        steps,
-        "--log-interval",
-        "400",
-        "--eval-interval",
-        "800",
-        "--eval-episodes",
-        "8",
-        "--out",
-        out,
-        "--set",
-        "learning_starts=200",
-    ];
-    args.map(str::to_string).to_vec()
+    common::short_dqn(env, out, steps, "10000")
 }
 
 fn run(args: &[String], dir: &Path) -> std::process::Output {
@@ -43,7 +21,7 @@ fn run(args: &[String], dir: &Path) -> std::process::Output {
 fn export_small_world(dir: &Path, layout_seed: &str) {
     let mut args =
         vec!["env", "export", "--env", "object-manipulation", "--preset", "tiny", "--out", "world.npz"];
-    args.extend(SMALL_WORLD);
+    args.extend(SMALL_OM);
     args.extend(["--layout-seed", layout_seed]);
     let output = pigoal(&args, dir);
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
@@ -55,7 +33,7 @@ fn a_world_file_trains_exactly_as_the_benchmark_it_holds() {
     export_small_world(dir.path(), "0");
     let mut built_in = short_dqn("object-manipulation", "built-in", "800");
     built_in.extend(["--preset", "tiny"].map(str::to_string));
-    built_in.extend(SMALL_WORLD.map(str::to_string));
+    built_in.extend(SMALL_OM.map(str::to_string));
     for args in [built_in, short_dqn("file:world.npz", "from-file", "800")] {
         let output = run(&args, dir.path());
         assert!(output.status.success(), "{args:?}: {}", String::from_utf8_lossy(&output.stderr));

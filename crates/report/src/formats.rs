@@ -4,6 +4,7 @@
 
 use std::fmt::Write;
 
+use crate::ReportError;
 use crate::results::{Metric, RunResult};
 use crate::table::{CellStyle, StepTable};
 
@@ -21,12 +22,12 @@ pub enum Format {
 impl Format {
     pub const NAMES: &str = "md, csv, latex";
 
-    pub fn parse(name: &str) -> Result<Self, String> {
+    pub fn parse(name: &str) -> Result<Self, ReportError> {
         match name {
             "md" => Ok(Format::Markdown),
             "csv" => Ok(Format::Csv),
             "latex" => Ok(Format::Latex),
-            _ => Err(format!("unknown format '{name}' (accepted: {})", Format::NAMES)),
+            _ => Err(ReportError::Invalid(format!("unknown format '{name}' (accepted: {})", Format::NAMES))),
         }
     }
 }
@@ -94,7 +95,8 @@ fn latex_escape(text: &str) -> String {
 
 #[cfg(test)]
 mod tests {
-    use pigoal_experiment::sweep::{PlannedRun, RunProgress};
+    use pigoal_experiment::RunState;
+    use pigoal_experiment::sweep::PlannedRun;
 
     use super::*;
 
@@ -108,7 +110,7 @@ mod tests {
                 seed,
                 grid: grid.iter().map(|g| g.to_string()).collect(),
             },
-            progress: RunProgress::Finished,
+            state: RunState::Finished,
             curve: curve.to_vec(),
             commit: None,
         }

@@ -6,6 +6,7 @@
 //! table ([`formats`]); and the learned goal
 //! representations of one agent projected to 2-D ([`goal_map`]).
 
+mod error;
 pub mod formats;
 pub mod goal_map;
 pub mod plots;
@@ -13,6 +14,7 @@ pub mod report;
 pub mod results;
 pub mod table;
 
+pub use error::ReportError;
 pub use formats::Format;
 pub use report::{ReportOptions, Written, write_report};
 pub use results::Metric;

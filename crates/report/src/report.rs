@@ -4,9 +4,11 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use pigoal_experiment::run_dir::count_states;
 use pigoal_experiment::statistics::mean_and_std;
-use pigoal_experiment::sweep::{RunProgress, SweepDir};
+use pigoal_experiment::sweep::SweepDir;
 
+use crate::ReportError;
 use crate::formats::{self, Format};
 use crate::plots::{self, Bar, colour, mean_curve};
 use crate::results::{self, Metric, RunResult, distinct};
@@ -43,14 +45,19 @@ const REFERENCE_METHOD: &str = "pi-goal";
 
 /// Writes the report of the runs of `sweeps`, taken together, into `options.out`, in each of
 /// `options.formats`.
-pub fn write_report(sweeps: &[SweepDir], options: &ReportOptions) -> Result<Written, String> {
+pub fn write_report(sweeps: &[SweepDir], options: &ReportOptions) -> Result<Written, ReportError> {
     let results = load_all(sweeps, options.metric)?;
-    fs::create_dir_all(&options.out).map_err(|e| format!("cannot create {}: {e}", options.out.display()))?;
+    fs::create_dir_all(&options.out).map_err(|source| ReportError::Io {
+        action: "create",
+        path: options.out.clone(),
+        source,
+    })?;
     let write = |name: &str, text: String| {
         let path = options.out.join(name);
-        fs::write(&path, text)
-            .map(|()| path.clone())
-            .map_err(|e| format!("cannot write {}: {e}", path.display()))
+        match fs::write(&path, text) {
+            Ok(()) => Ok(path),
+            Err(source) => Err(ReportError::Io { action: "write", path, source }),
+        }
     };
     let mut written = Written::default();
     if options.formats.contains(&Format::Markdown) {
@@ -62,7 +69,7 @@ pub fn write_report(sweeps: &[SweepDir], options: &ReportOptions) -> Result<Writ
         let metrics = [Metric::Eval, Metric::Train, Metric::HeldOut]
             .into_iter()
             .map(|metric| Ok((metric, load_all(sweeps, metric)?)))
-            .collect::<Result<Vec<_>, String>>()?;
+            .collect::<Result<Vec<_>, ReportError>>()?;
         written.tables.push(write("results.csv", formats::tidy_csv(&metrics))?);
     }
     if options.formats.contains(&Format::Latex) {
@@ -79,12 +86,12 @@ pub fn write_report(sweeps: &[SweepDir], options: &ReportOptions) -> Result<Writ
 }
 
 /// The runs of every sweep, in order.
-fn load_all(sweeps: &[SweepDir], metric: Metric) -> Result<Vec<RunResult>, String> {
+fn load_all(sweeps: &[SweepDir], metric: Metric) -> Result<Vec<RunResult>, ReportError> {
     let mut results = Vec::new();
     for sweep in sweeps {
         let runs = results::load(sweep, metric)?;
         if runs.is_empty() {
-            return Err(format!("{} lists no runs", sweep.manifest_path().display()));
+            return Err(ReportError::NoRuns { manifest: sweep.manifest_path() });
         }
         results.extend(runs);
     }
@@ -105,8 +112,8 @@ fn markdown_report(
     sweeps: &[SweepDir],
     results: &[RunResult],
     options: &ReportOptions,
-) -> Result<(String, Vec<PathBuf>), String> {
-    let io = |e: std::io::Error| e.to_string();
+) -> Result<(String, Vec<PathBuf>), ReportError> {
+    let io = ReportError::Figure;
     let methods = distinct(results, RunResult::method);
     let colour_of = |method: &str| colour(methods.iter().position(|m| m == method).unwrap_or(0));
     let mut figures = Vec::new();
@@ -163,7 +170,6 @@ fn markdown_report(
 }
 
 fn header(sweeps: &[SweepDir], results: &[RunResult], options: &ReportOptions) -> String {
-    let count = |p: RunProgress| results.iter().filter(|r| r.progress == p).count();
     let names: Vec<String> = sweeps.iter().map(|s| format!("`{}`", s.path().display())).collect();
     let title = match sweeps {
         [sweep] => sweep.path().display().to_string(),
@@ -171,7 +177,7 @@ fn header(sweeps: &[SweepDir], results: &[RunResult], options: &ReportOptions) -
     };
     format!(
         "# pigoal report: {}\n\n\
-         Made by pigoal {} from the {} runs of {}: {} finished, {} started (running or interrupted), {} failed, {} not started.\n\n\
+         Made by pigoal {} from the {} runs of {}: {}.\n\n\
          {}\
          Success rate: the {}. Cells give the mean ± sample standard deviation over seeds; \
          per column the best mean is **bold** and the second <u>underlined</u>. \
@@ -180,10 +186,7 @@ fn header(sweeps: &[SweepDir], results: &[RunResult], options: &ReportOptions) -
         env!("CARGO_PKG_VERSION"),
         results.len(),
         names.join(", "),
-        count(RunProgress::Finished),
-        count(RunProgress::Started),
-        count(RunProgress::Failed),
-        count(RunProgress::Pending),
+        count_states(results.iter().map(|r| r.state)),
         builds(results),
         options.metric.describe(),
     )

@@ -3,8 +3,11 @@
 //! run's grid values), seeds as replicates.
 
 use pigoal_experiment::MetricsTable;
+use pigoal_experiment::RunState;
 use pigoal_experiment::run_dir::Provenance;
-use pigoal_experiment::sweep::{PlannedRun, RunProgress, SweepDir};
+use pigoal_experiment::sweep::{PlannedRun, SweepDir};
+
+use crate::ReportError;
 
 /// Which success rate a report is about.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -34,12 +37,14 @@ impl Metric {
         }
     }
 
-    pub fn parse(name: &str) -> Result<Self, String> {
+    pub fn parse(name: &str) -> Result<Self, ReportError> {
         match name {
             "eval" => Ok(Metric::Eval),
             "train" => Ok(Metric::Train),
             "held-out" => Ok(Metric::HeldOut),
-            _ => Err(format!("unknown metric '{name}' (accepted: eval, train, held-out)")),
+            _ => Err(ReportError::Invalid(format!(
+                "unknown metric '{name}' (accepted: eval, train, held-out)"
+            ))),
         }
     }
 }
@@ -48,7 +53,7 @@ impl Metric {
 #[derive(Clone, Debug)]
 pub struct RunResult {
     pub run: PlannedRun,
-    pub progress: RunProgress,
+    pub state: RunState,
     /// (env steps, success rate) at every row that has the metric.
     pub curve: Vec<(usize, f64)>,
     /// The git commit of the build that made the run (`provenance.json`); `None` before it
@@ -83,23 +88,23 @@ impl RunResult {
 }
 
 /// Every run of a sweep, in manifest order.
-pub fn load(sweep: &SweepDir, metric: Metric) -> Result<Vec<RunResult>, String> {
+pub fn load(sweep: &SweepDir, metric: Metric) -> Result<Vec<RunResult>, ReportError> {
     let runs = sweep.read_manifest()?;
     runs.into_iter()
         .map(|run| {
             let run_dir = sweep.run_dir(&run);
-            let progress = sweep.progress(&run);
+            let state = sweep.state(&run);
             let path = run_dir.metrics_path();
             let curve = match std::fs::read_to_string(&path) {
-                Ok(text) => curve(&text, metric).map_err(|e| format!("{}: {e}", path.display()))?,
+                Ok(text) => curve(&text, metric).map_err(|reason| ReportError::Metrics { path, reason })?,
                 Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
-                Err(e) => return Err(format!("{}: cannot be read ({e})", path.display())),
+                Err(source) => return Err(ReportError::Io { action: "read", path, source }),
             };
             let commit = std::fs::read_to_string(run_dir.provenance_path())
                 .ok()
                 .and_then(|text| serde_json::from_str::<Provenance>(&text).ok())
                 .map(|provenance| provenance.git_commit);
-            Ok(RunResult { run, progress, curve, commit })
+            Ok(RunResult { run, state, curve, commit })
         })
         .collect()
 }
@@ -107,7 +112,7 @@ pub fn load(sweep: &SweepDir, metric: Metric) -> Result<Vec<RunResult>, String> 
 /// The (step, success rate) rows of a metrics file that have `metric`: a file that does not
 /// parse, lacks the columns, or holds a rate outside [0, 1] is refused, naming the row.
 fn curve(text: &str, metric: Metric) -> Result<Vec<(usize, f64)>, String> {
-    let table = MetricsTable::parse(text)?;
+    let table = MetricsTable::parse(text).map_err(|e| e.to_string())?;
     let column = |name: &str| table.column(name).ok_or_else(|| format!("no column {name}"));
     let (steps, values) = (column("env_steps")?, column(metric.column())?);
     let mut curve = Vec::new();

@@ -204,14 +204,15 @@ fn describe_missing(run: &RunResult, step: Option<usize>) -> String {
         .last()
         .map_or("no evaluation yet".to_string(), |(s, _)| format!("last evaluated at step {s}"));
     match step {
-        Some(step) => format!("{} ({reached}, short of {step})", run.progress.name()),
-        None => format!("{} ({reached})", run.progress.name()),
+        Some(step) => format!("{} ({reached}, short of {step})", run.state),
+        None => format!("{} ({reached})", run.state),
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use pigoal_experiment::sweep::{PlannedRun, RunProgress};
+    use pigoal_experiment::RunState;
+    use pigoal_experiment::sweep::PlannedRun;
 
     use super::*;
 
@@ -225,10 +226,10 @@ mod tests {
                 seed,
                 grid: Vec::new(),
             },
-            progress: if curve.last().is_some_and(|(s, _)| *s >= 200) {
-                RunProgress::Finished
+            state: if curve.last().is_some_and(|(s, _)| *s >= 200) {
+                RunState::Finished
             } else {
-                RunProgress::Started
+                RunState::Running
             },
             curve: curve.to_vec(),
             commit: None,
@@ -253,7 +254,7 @@ mod tests {
         assert!(markdown.contains("| vae | <u>0.300 ± 0.071</u> |"), "{markdown}");
         assert_eq!(
             table.missing,
-            [("a-pi-goal-s1".to_string(), "started (last evaluated at step 100, short of 200)".to_string())]
+            [("a-pi-goal-s1".to_string(), "running (last evaluated at step 100, short of 200)".to_string())]
         );
         let iqm = table.iqm_markdown();
         assert!(iqm.contains("| pi-goal | 0.900 | [0.900, 0.900] | 1/2 |"), "{iqm}");

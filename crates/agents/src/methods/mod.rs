@@ -99,11 +99,12 @@ methods! {
 
 impl Method {
     /// Parses a method name; the error names the accepted ones.
-    pub fn parse(name: &str) -> Result<Self, String> {
-        Method::ALL.iter().copied().find(|m| m.name() == name).ok_or_else(|| {
-            let accepted: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
-            format!("unknown method '{name}' (accepted: {})", accepted.join(", "))
-        })
+    pub fn parse(name: &str) -> Result<Self, UnknownMethod> {
+        Method::ALL
+            .iter()
+            .copied()
+            .find(|m| m.name() == name)
+            .ok_or_else(|| UnknownMethod { name: name.to_string() })
     }
 
     /// The names of the losses the method logs, in order.
@@ -115,6 +116,13 @@ impl Method {
     pub fn learns_state_encoder_psi(self) -> bool {
         self.build(&mut BuildContext::probe()).learns_state_encoder_psi()
     }
+}
+
+/// A method name that is none of [`Method::ALL`]; the message lists them.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+#[error("unknown method '{name}' (accepted: {})", Method::ALL.iter().map(|m| m.name()).collect::<Vec<_>>().join(", "))]
+pub struct UnknownMethod {
+    pub name: String,
 }
 
 impl std::fmt::Display for Method {
@@ -698,7 +706,7 @@ pub(crate) mod tests {
         for &method in Method::ALL {
             assert_eq!(Method::parse(method.name()), Ok(method));
         }
-        let error = Method::parse("sac").unwrap_err();
+        let error = Method::parse("sac").unwrap_err().to_string();
         assert!(
             error.starts_with(
                 "unknown method 'sac' (accepted: pi-goal, dqn, vae, rad, curl, ib, pi-goal-shared"

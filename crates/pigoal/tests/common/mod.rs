@@ -21,11 +21,17 @@ pub fn spawn(args: &[String], dir: &Path) -> Child {
         .expect("pigoal starts")
 }
 
-/// A short DQN run on 36×36 images: rows every 400 steps, evaluations every 800, a
-/// checkpoint every `checkpoint_interval`; a few seconds.
-pub fn short_dqn_run(out: &str, steps: &str, checkpoint_interval: &str) -> Vec<String> {
+/// Object Manipulation at 36×36 with T = 12: the small world of the short runs.
+pub const SMALL_OM: [&str; 6] =
+    ["--set", "image_height=36", "--set", "image_width=36", "--set", "max_steps=12"];
+
+/// A short DQN run on `env`: rows every 400 steps, evaluations every 800 on 8 episodes,
+/// learning from step 200, a checkpoint every `checkpoint_interval`.
+pub fn short_dqn(env: &str, out: &str, steps: &str, checkpoint_interval: &str) -> Vec<String> {
     [
         "train",
+        "--env",
+        env,
         "--method",
         "dqn",
         "--steps",
@@ -42,15 +48,16 @@ pub fn short_dqn_run(out: &str, steps: &str, checkpoint_interval: &str) -> Vec<S
         out,
         "--set",
         "learning_starts=200",
-        "--set",
-        "max_steps=12",
-        "--set",
-        "image_height=36",
-        "--set",
-        "image_width=36",
     ]
     .map(str::to_string)
     .to_vec()
+}
+
+/// [`short_dqn`] on the small Object Manipulation world ([`SMALL_OM`]); a few seconds.
+pub fn short_dqn_run(out: &str, steps: &str, checkpoint_interval: &str) -> Vec<String> {
+    let mut args = short_dqn("object-manipulation", out, steps, checkpoint_interval);
+    args.extend(SMALL_OM.map(str::to_string));
+    args
 }
 
 /// Every column of metrics.csv but SPS (the 8th): what an interruption must not change.

@@ -1,0 +1,31 @@
+//! Why a report cannot be written: a bad choice of metric or format, a sweep that does not
+//! read, a run's metrics that do not parse, or a file that cannot be written.
+
+use std::path::PathBuf;
+
+use pigoal_experiment::sweep::SweepError;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// An unknown `--metric` or `--format`: the message names it and what is accepted.
+    #[error("{0}")]
+    Invalid(String),
+    #[error(transparent)]
+    Sweep(#[from] SweepError),
+    /// A run's `metrics.csv` that does not parse, lacks a column, or holds a rate outside [0, 1].
+    #[error("{}: {reason}", path.display())]
+    Metrics { path: PathBuf, reason: String },
+    /// A sweep whose manifest lists no runs.
+    #[error("{} lists no runs", manifest.display())]
+    NoRuns { manifest: PathBuf },
+    #[error("cannot {action} {}: {source}", path.display())]
+    Io {
+        action: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A figure that cannot be drawn or written: the message names it.
+    #[error("{0}")]
+    Figure(#[source] std::io::Error),
+}
