@@ -11,6 +11,7 @@
 
 pub mod checkpoint;
 mod evaluate;
+mod file_error;
 pub mod launcher;
 mod metrics;
 pub mod overrides;
@@ -25,6 +26,7 @@ pub mod trajectories;
 
 pub use checkpoint::{Checkpoint, CheckpointError, ResumeError};
 pub use evaluate::{Evaluation, GoalResult, episodes_covering, evaluate};
+pub use file_error::FileError;
 pub use metrics::{MetricsError, MetricsRow, MetricsTable, MetricsWriter, metrics_header};
 pub use run_config::{Choices, Pretrain, RunConfig, RunConfigError, Schedule};
 pub use run_dir::{RunDir, RunFilesError, RunState, Status};

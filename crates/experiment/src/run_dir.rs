@@ -22,6 +22,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::FileError;
 use crate::evaluate::Evaluation;
 use crate::run_config::{Choices, RunConfig, RunConfigError};
 
@@ -45,9 +46,9 @@ pub enum LockError {
     )]
     Held { dir: PathBuf, lock: PathBuf, holder: String },
     #[error(
-        "cannot lock {lock}: {source} (on a network filesystem without lock support, run where locks work, e.g. a local disk)"
+        "cannot lock {lock}: {error} (on a network filesystem without lock support, run where locks work, e.g. a local disk)"
     )]
-    Io { lock: PathBuf, source: std::io::Error },
+    Io { lock: PathBuf, error: std::io::Error },
 }
 
 /// This machine's name, for the lock's record.
@@ -67,12 +68,8 @@ pub enum RunFilesError {
     /// A file was edited, damaged or deleted: the message names the file and the row.
     #[error("{0}")]
     Damaged(String),
-    #[error("cannot read {}: {source}", path.display())]
-    Unreadable {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Unreadable(#[from] FileError),
 }
 
 /// Where a run stands: the one word for it in `status.json`, in a sweep, in Slurm's view of a
@@ -263,7 +260,7 @@ impl RunDir {
     /// holds it. The lock file names this process's PID and host while it writes.
     pub fn lock(&self) -> Result<RunLock, LockError> {
         let lock = self.lock_path();
-        let io = |source| LockError::Io { lock: lock.clone(), source };
+        let io = |error| LockError::Io { lock: lock.clone(), error };
         fs::create_dir_all(&self.path).map_err(io)?;
         let mut file = fs::OpenOptions::new()
             .read(true)
@@ -323,7 +320,7 @@ impl RunDir {
         let _lock = match self.lock() {
             Ok(lock) => lock,
             Err(LockError::Held { .. }) => return Ok(()),
-            Err(LockError::Io { source, .. }) => return Err(source),
+            Err(LockError::Io { error, .. }) => return Err(error),
         };
         let earlier = self.read_status();
         if earlier.as_ref().is_some_and(|s| matches!(s.state, RunState::Finished | RunState::Interrupted)) {
@@ -392,8 +389,7 @@ impl RunDir {
     /// [`Self::truncate_after`].
     pub fn check_files_until(&self, env_steps: usize, rows: &[(usize, bool)]) -> Result<(), RunFilesError> {
         let metrics = self.metrics_path();
-        let text = fs::read_to_string(&metrics)
-            .map_err(|source| RunFilesError::Unreadable { path: metrics.clone(), source })?;
+        let text = fs::read_to_string(&metrics).map_err(FileError::of("read", &metrics))?;
         let mut lines = text.lines();
         let cells = lines.next().map_or(0, |header| header.split(',').count());
         let found: Vec<usize> = metrics_steps(lines, cells)
@@ -409,7 +405,7 @@ impl RunDir {
                 RunFilesError::Damaged(format!("{} line {line} is damaged", evaluations.display()))
             })?,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
-            Err(source) => return Err(RunFilesError::Unreadable { path: evaluations, source }),
+            Err(source) => return Err(FileError { action: "read", path: evaluations, source }.into()),
         };
         let mut found: Vec<(usize, usize)> = Vec::new();
         for record in records.iter().filter(|r| r.env_steps <= env_steps) {

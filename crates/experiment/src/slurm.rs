@@ -20,6 +20,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use crate::FileError;
 use crate::run_dir::{RunState, write_atomically};
 
 /// The `#SBATCH` options of a sweep's job array.
@@ -208,13 +209,8 @@ pub enum SlurmError {
     /// `slurm/jobs.tsv` has a row that is not a submission.
     #[error("{}: '{line}' is not a submission row", path.display())]
     Submissions { path: PathBuf, line: String },
-    #[error("cannot {action} {}: {source}", path.display())]
-    Io {
-        action: &'static str,
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    File(#[from] FileError),
 }
 
 /// Runs a Slurm command and returns its standard output.
@@ -330,7 +326,7 @@ pub fn read_submissions(sweep_dir: &Path) -> Result<Vec<Submission>, SlurmError>
     let text = match fs::read_to_string(&path) {
         Ok(text) => text,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(source) => return Err(SlurmError::Io { action: "read", path, source }),
+        Err(source) => return Err(FileError { action: "read", path, source }.into()),
     };
     text.lines()
         .skip(1)
@@ -358,11 +354,7 @@ pub fn record_submission(sweep_dir: &Path, submission: &Submission) -> Result<()
         let _ = writeln!(text, "{}\t{}\t{}", s.job, s.array, s.submitted);
     }
     let path = jobs_path(sweep_dir);
-    write_atomically(&path, text.as_bytes()).map_err(|source| SlurmError::Io {
-        action: "write",
-        path,
-        source,
-    })
+    Ok(write_atomically(&path, text.as_bytes()).map_err(FileError::of("write", &path))?)
 }
 
 #[cfg(test)]

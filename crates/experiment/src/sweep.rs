@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 
 use pigoal_envs::world_file;
 
+use crate::FileError;
 use crate::run_config::{Choices, RunConfig, RunConfigError};
 use crate::run_dir::{RunDir, RunState, Status, write_atomically};
 use crate::slurm::TaskState;
@@ -133,20 +134,8 @@ pub enum SweepError {
     Directory(String),
     #[error(transparent)]
     Config(#[from] RunConfigError),
-    #[error("cannot {action} {}: {source}", path.display())]
-    Io {
-        action: &'static str,
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
-}
-
-impl SweepError {
-    fn io(action: &'static str, path: &Path) -> impl FnOnce(std::io::Error) -> Self {
-        let path = path.to_path_buf();
-        move |source| SweepError::Io { action, path, source }
-    }
+    #[error(transparent)]
+    File(#[from] FileError),
 }
 
 /// The most seeds one `--seeds` may name: each is a run.
@@ -320,9 +309,9 @@ impl SweepDir {
             }
             Ok(_) => {}
             Err(_) => {
-                fs::create_dir_all(&self.path).map_err(SweepError::io("create", &self.path))?;
+                fs::create_dir_all(&self.path).map_err(FileError::of("create", &self.path))?;
                 write_atomically(&self.manifest_path(), manifest.as_bytes())
-                    .map_err(SweepError::io("write", &self.manifest_path()))?;
+                    .map_err(FileError::of("write", &self.manifest_path()))?;
             }
         }
         for (run, config) in runs.iter().zip(configs) {
@@ -338,9 +327,9 @@ impl SweepDir {
                 }
                 continue;
             }
-            fs::create_dir_all(run_dir.path()).map_err(SweepError::io("create", run_dir.path()))?;
+            fs::create_dir_all(run_dir.path()).map_err(FileError::of("create", run_dir.path()))?;
             write_atomically(&run_dir.config_path(), config.to_toml().as_bytes())
-                .map_err(SweepError::io("write", &run_dir.config_path()))?;
+                .map_err(FileError::of("write", &run_dir.config_path()))?;
         }
         Ok(())
     }

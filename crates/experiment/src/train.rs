@@ -37,7 +37,7 @@ pub enum TrainError {
     Agent(#[from] AgentError),
     #[error(transparent)]
     EmptyPool(#[from] EmptyPoolError),
-    #[error("{0}")]
+    #[error(transparent)]
     Io(#[from] std::io::Error),
     #[error("cannot resume: {0}")]
     Resume(String),

@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 
+use pigoal_experiment::FileError;
 use pigoal_experiment::sweep::SweepError;
 
 #[derive(Debug, thiserror::Error)]
@@ -18,14 +19,9 @@ pub enum ReportError {
     /// A sweep whose manifest lists no runs.
     #[error("{} lists no runs", manifest.display())]
     NoRuns { manifest: PathBuf },
-    #[error("cannot {action} {}: {source}", path.display())]
-    Io {
-        action: &'static str,
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    File(#[from] FileError),
     /// A figure that cannot be drawn or written: the message names it.
-    #[error("{0}")]
-    Figure(#[source] std::io::Error),
+    #[error(transparent)]
+    Figure(std::io::Error),
 }

@@ -4,6 +4,7 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use pigoal_experiment::FileError;
 use pigoal_experiment::run_dir::count_states;
 use pigoal_experiment::statistics::mean_and_std;
 use pigoal_experiment::sweep::SweepDir;
@@ -47,16 +48,12 @@ const REFERENCE_METHOD: &str = "pi-goal";
 /// `options.formats`.
 pub fn write_report(sweeps: &[SweepDir], options: &ReportOptions) -> Result<Written, ReportError> {
     let results = load_all(sweeps, options.metric)?;
-    fs::create_dir_all(&options.out).map_err(|source| ReportError::Io {
-        action: "create",
-        path: options.out.clone(),
-        source,
-    })?;
+    fs::create_dir_all(&options.out).map_err(FileError::of("create", &options.out))?;
     let write = |name: &str, text: String| {
         let path = options.out.join(name);
         match fs::write(&path, text) {
             Ok(()) => Ok(path),
-            Err(source) => Err(ReportError::Io { action: "write", path, source }),
+            Err(source) => Err(ReportError::from(FileError { action: "write", path, source })),
         }
     };
     let mut written = Written::default();

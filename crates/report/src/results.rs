@@ -2,10 +2,10 @@
 //! and its learning curve, grouped by task (benchmark and preset) and by method (with the
 //! run's grid values), seeds as replicates.
 
-use pigoal_experiment::MetricsTable;
 use pigoal_experiment::RunState;
 use pigoal_experiment::run_dir::Provenance;
 use pigoal_experiment::sweep::{PlannedRun, SweepDir};
+use pigoal_experiment::{FileError, MetricsTable};
 
 use crate::ReportError;
 
@@ -98,7 +98,7 @@ pub fn load(sweep: &SweepDir, metric: Metric) -> Result<Vec<RunResult>, ReportEr
             let curve = match std::fs::read_to_string(&path) {
                 Ok(text) => curve(&text, metric).map_err(|reason| ReportError::Metrics { path, reason })?,
                 Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
-                Err(source) => return Err(ReportError::Io { action: "read", path, source }),
+                Err(source) => return Err(FileError { action: "read", path, source }.into()),
             };
             let commit = std::fs::read_to_string(run_dir.provenance_path())
                 .ok()
