@@ -15,6 +15,7 @@ use pigoal_envs::goal_rows::put_row;
 use pigoal_envs::{EpisodeRng, GoalForm, GoalInput, GoalRows};
 
 use crate::inputs::extend_with_pixels;
+use crate::snapshot::SnapshotError;
 
 const NO_ACTION: u8 = u8::MAX;
 
@@ -128,13 +129,15 @@ impl TrajectoryReplay {
     /// run) could have become: the same sizes, and every index within what is stored. A
     /// checkpoint that passes its checksums but was built inconsistently is refused here,
     /// rather than failing later at an index.
-    pub fn check_against(&self, fresh: &TrajectoryReplay) -> Result<(), String> {
+    pub fn check_against(&self, fresh: &TrajectoryReplay) -> Result<(), SnapshotError> {
         let sizes =
             |r: &TrajectoryReplay| (r.obs_len, r.goal_len, r.capacity, r.episode_capacity, r.cursors.len());
         if sizes(self) != sizes(fresh) || !self.episode_goals.same_kind(&fresh.episode_goals) {
-            return Err("its replay memory has other sizes than this run's configuration makes".into());
+            return Err(SnapshotError(
+                "its replay memory has other sizes than this run's configuration makes".into(),
+            ));
         }
-        let bad = |what: &str| Err(format!("its replay memory is inconsistent ({what})"));
+        let bad = |what: &str| Err(SnapshotError(format!("its replay memory is inconsistent ({what})")));
         let frames = self.slots.len();
         if self.frames.len() != frames * self.obs_len
             || frames as u64 != self.frames_written.min(self.capacity as u64)
@@ -283,7 +286,7 @@ impl GoalStateBuffer {
         }
     }
 
-    fn check_against(&self, fresh: &GoalStateBuffer) -> Result<(), String> {
+    fn check_against(&self, fresh: &GoalStateBuffer) -> Result<(), SnapshotError> {
         let sizes = |b: &GoalStateBuffer| (b.obs_len, b.goal_len, b.capacity);
         let len = self.len();
         if sizes(self) != sizes(fresh)
@@ -291,7 +294,7 @@ impl GoalStateBuffer {
             || goal_rows(&self.goals, self.goal_len) != Some(len)
             || self.goal_states.len() != len * self.obs_len
         {
-            return Err("its goal-state buffer is inconsistent".into());
+            return Err(SnapshotError("its goal-state buffer is inconsistent".into()));
         }
         Ok(())
     }
@@ -407,20 +410,20 @@ mod tests {
         let mut link = filled(7);
         link.slots[2].next = 500;
         assert_eq!(
-            link.check_against(&fresh).unwrap_err(),
+            link.check_against(&fresh).unwrap_err().0,
             "its replay memory is inconsistent (a frame's link)"
         );
         let mut frames = filled(7);
         frames.frames.pop();
-        assert!(frames.check_against(&fresh).unwrap_err().contains("(frames)"));
+        assert!(frames.check_against(&fresh).unwrap_err().0.contains("(frames)"));
         let mut cursor = filled(7);
         cursor.cursors[0] = Some(Cursor { slot: 99, stamp: 0, episode: 0 });
-        assert!(cursor.check_against(&fresh).unwrap_err().contains("a running trajectory"));
+        assert!(cursor.check_against(&fresh).unwrap_err().0.contains("a running trajectory"));
         let mut buffer = filled(7);
         buffer.goal_state_buffer.written = 50;
-        assert_eq!(buffer.check_against(&fresh).unwrap_err(), "its goal-state buffer is inconsistent");
+        assert_eq!(buffer.check_against(&fresh).unwrap_err().0, "its goal-state buffer is inconsistent");
         let other = TrajectoryReplay::new(1, GoalForm::Vector { dim: 1 }, 2, 8, 16);
-        assert!(filled(7).check_against(&other).unwrap_err().contains("other sizes"));
+        assert!(filled(7).check_against(&other).unwrap_err().0.contains("other sizes"));
     }
 
     #[test]

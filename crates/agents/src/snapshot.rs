@@ -123,7 +123,7 @@ impl Agent {
             if saved.actions.len() != self.num_envs {
                 return Err(SnapshotError("the snapshot is of an agent of another configuration".into()));
             }
-            replay.check_against(&seed.replay).map_err(SnapshotError)?;
+            replay.check_against(&seed.replay)?;
             seed.replay = replay;
             seed.rng = saved.rng.clone();
             seed.actions = saved.actions.clone();
