@@ -81,7 +81,7 @@ fn exit_status(error: &anyhow::Error) -> u8 {
             || e.is::<RunFilesError>()
             || matches!(e.downcast_ref::<TrainError>(), Some(TrainError::Resume(_)))
     });
-    let disk_failed = error.chain().filter_map(|e| e.downcast_ref::<std::io::Error>()).any(|e| {
+    let disk_failed = error.chain().filter_map(io_error).any(|e| {
         matches!(e.kind(), StorageFull | QuotaExceeded | FileTooLarge | ReadOnlyFilesystem | WriteZero)
     });
     if cannot_resume {
@@ -90,6 +90,15 @@ fn exit_status(error: &anyhow::Error) -> u8 {
         RUN_FAILED
     } else {
         USER_ERROR
+    }
+}
+
+/// The I/O error a link of an error chain is: an `io::Error`, or the one a transparent
+/// `TrainError::Io` holds (transparent, so it is not a source of its own).
+fn io_error<'a>(e: &'a (dyn std::error::Error + 'static)) -> Option<&'a std::io::Error> {
+    match e.downcast_ref::<TrainError>() {
+        Some(TrainError::Io(io)) => Some(io),
+        _ => e.downcast_ref::<std::io::Error>(),
     }
 }
 
@@ -193,4 +202,27 @@ fn subcommands_at(args: impl Iterator<Item = String>) -> Vec<String> {
         }
     }
     command.get_subcommands().map(|c| c.get_name().to_string()).filter(|name| name != "help").collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use std::io::{Error, ErrorKind};
+    use std::path::PathBuf;
+
+    use pigoal_experiment::FileError;
+
+    use super::*;
+
+    #[test]
+    fn the_exit_status_follows_the_errors_type() {
+        let full = || Error::from(ErrorKind::StorageFull);
+        let written = FileError { action: "write", path: PathBuf::from("m.csv"), source: full() };
+        assert_eq!(exit_status(&anyhow::Error::from(written)), RUN_FAILED);
+        assert_eq!(exit_status(&anyhow::Error::from(TrainError::Io(full()))), RUN_FAILED);
+        let corrupt = CheckpointError { path: PathBuf::from("step.safetensors"), reason: "truncated".into() };
+        assert_eq!(exit_status(&anyhow::Error::from(corrupt).context("resume")), CANNOT_RESUME);
+        assert_eq!(exit_status(&anyhow::Error::from(TrainError::Resume("x".into()))), CANNOT_RESUME);
+        assert_eq!(exit_status(&anyhow::anyhow!("unknown method 'sac'")), USER_ERROR);
+        assert_eq!(exit_status(&anyhow::Error::from(Error::from(ErrorKind::NotFound))), USER_ERROR);
+    }
 }
