@@ -1,6 +1,7 @@
-"""The numerics check's expected values: each method's round of losses and the gradient of
-their sum, computed by the PyTorch reference (pigoal_reference.py) from pigoal's own initial
-weights, minibatch and random draws.
+"""The numerics check's expected values, computed by the PyTorch reference
+(pigoal_reference.py) from pigoal's own initial weights, minibatch and random draws: each
+method's first round of losses and the gradient of their sum, and the losses of a few rounds
+with their Adam steps and every trained parameter's change over them.
 
     cargo run --release -p pigoal-agents --example numerics_cases -- /tmp/cases
     python bench/reference/numerics.py /tmp/cases bench/reference/fixtures/numerics.json
@@ -8,9 +9,11 @@ weights, minibatch and random draws.
 The cases (crates/agents/src/numerics.rs) hold, per method and goal form, the weights of a
 freshly seeded agent (`nets.*`, `method.*`, burn's layout: a Linear weight is [in, out]), the
 minibatch (`batch.*`), Eq. (4)'s goal-state pairs (`pairs.*`), and every draw of the round in
-order (`draw.N.normal`, `draw.N.augmented_goals`). The fixture records, per case, every loss
-and, per parameter, the gradient's norm, sum and values (all of them for tensors of up to
-256 elements, else the 64 at indices k·n/64), in burn's layout. crates/agents/tests/numerics.rs
+order (`draw.N.normal`, `draw.N.augmented_goals`; the first round's come first). The fixture
+records, per case, the first round's losses and, per parameter, the gradient's norm, sum and
+values (all of them for tensors of up to 256 elements, else the 64 at indices k·n/64), in
+burn's layout; and under `rounds`, every round's losses and each trained parameter's change,
+summarised the same way. crates/agents/tests/numerics.rs
 compares pigoal against it, so CI needs no torch.
 """
 
@@ -85,7 +88,10 @@ class ReplayedDraws:
         return self.pairs
 
 
-def run_case(directory, case):
+def load_case(directory, case):
+    """The case's description, arrays and hyper-parameters, its minibatch, and the reference's
+    networks holding pigoal's initial weights: (description, arrays, args, batch, online,
+    target, method, owners)."""
     with open(os.path.join(directory, f"{case}.json")) as f:
         description = json.load(f)
     arrays = read_safetensors(os.path.join(directory, f"{case}.safetensors"))
@@ -104,47 +110,89 @@ def run_case(directory, case):
     method = ref.build_method(description["method"], args, online, obs_shape, goal_shape)
     owners = {"nets": online, "method": method}
     with torch.no_grad():
-        for name, values in arrays.items():
-            prefix = name.split(".")[0]
-            if prefix not in owners:
-                continue
+        for name, values in trained_names(arrays, owners, all_parameters=True):
             path = torch_path(name)
-            tensor = torch.from_numpy(values.T.copy() if is_linear_weight(owners[prefix], path) else values)
-            parameter(owners[prefix], path).copy_(tensor)
+            tensor = torch.from_numpy(values.T.copy() if is_linear_weight(owners[name.split(".")[0]], path) else values)
+            parameter(owners[name.split(".")[0]], path).copy_(tensor)
     target = ref.QNets(obs_shape, goal_shape, num_actions, args.latent_dim)
     target.load_state_dict(online.state_dict())
+    return description, arrays, args, batch, online, target, method, owners
 
-    pairs = (torch.from_numpy(arrays["pairs.goals"]), torch.from_numpy(arrays["pairs.goal_states"]))
-    draws = ReplayedDraws(arrays, pairs)
-    losses, _ = method.round_losses(args, online, target, batch, draws)
-    assert not draws.draws, f"{case}: the reference left {len(draws.draws)} of pigoal's draws unused"
-    sum(losses.values()).backward()
 
-    gradients = {}
-    for name in arrays:
+def trained_names(arrays, owners, all_parameters=False):
+    """(name, initial values) of the case's parameters: every one, or only those Adam steps
+    (not CURL's key encoder)."""
+    for name, values in arrays.items():
         prefix = name.split(".")[0]
         if prefix not in owners:
             continue
-        path = torch_path(name)
-        param = parameter(owners[prefix], path)
-        if not param.requires_grad:
-            continue  # CURL's key encoder
+        if all_parameters or parameter(owners[prefix], torch_path(name)).requires_grad:
+            yield name, values
+
+
+def in_burn_layout(owners, name, tensor):
+    """A parameter-shaped tensor as float64, transposed to burn's layout for a Linear weight."""
+    values = tensor.detach().numpy().astype(np.float64)
+    return values.T if is_linear_weight(owners[name.split(".")[0]], torch_path(name)) else values
+
+
+def summary(values):
+    """The norm, the sum and the sampled values (all of them up to 256, else 64 at k·n/64)."""
+    flat = values.ravel()
+    indices = np.arange(flat.size) if flat.size <= FULL else (np.arange(SAMPLES) * flat.size) // SAMPLES
+    return {
+        "shape": list(values.shape),
+        "norm": float(np.linalg.norm(flat)),
+        "sum": float(flat.sum()),
+        "values": [float(np.float32(v)) for v in flat[indices]],
+    }
+
+
+def replayed_draws(arrays):
+    return ReplayedDraws(arrays, (torch.from_numpy(arrays["pairs.goals"]), torch.from_numpy(arrays["pairs.goal_states"])))
+
+
+def first_round(directory, case):
+    """The first round's losses and the gradient of their sum for every trained parameter."""
+    _, arrays, args, batch, online, target, method, owners = load_case(directory, case)
+    losses, _ = method.round_losses(args, online, target, batch, replayed_draws(arrays))
+    sum(losses.values()).backward()
+    gradients = {}
+    for name, _ in trained_names(arrays, owners):
+        param = parameter(owners[name.split(".")[0]], torch_path(name))
         grad = param.grad if param.grad is not None else torch.zeros_like(param)
-        grad = grad.detach().numpy().astype(np.float64)
-        if is_linear_weight(owners[prefix], path):
-            grad = grad.T
-        flat = grad.ravel()
-        if flat.size <= FULL:
-            indices = np.arange(flat.size)
-        else:
-            indices = (np.arange(SAMPLES) * flat.size) // SAMPLES
-        gradients[name] = {
-            "shape": list(grad.shape),
-            "norm": float(np.linalg.norm(flat)),
-            "sum": float(flat.sum()),
-            "values": [float(np.float32(v)) for v in flat[indices]],
-        }
+        gradients[name] = summary(in_burn_layout(owners, name, grad))
     return {"losses": {k: float(v.detach()) for k, v in losses.items()}, "gradients": gradients}
+
+
+def rounds(directory, case):
+    """The case's rounds as the reference's training loop runs them (one Adam over every
+    trained parameter, each tensor's gradient clipped, then the method's after-step), the
+    target networks held at the initial weights: each round's losses, and every trained
+    parameter's change over all rounds (its value after the last minus its initial value)."""
+    description, arrays, args, batch, online, target, method, owners = load_case(directory, case)
+    parameters = ref.trained_parameters(online, method)
+    optimizer = torch.optim.Adam(parameters, lr=args.learning_rate, eps=args.adam_epsilon)
+    draws = replayed_draws(arrays)
+    losses_per_round = []
+    for _ in range(description["rounds"]):
+        losses, _ = method.round_losses(args, online, target, batch, draws)
+        losses_per_round.append({k: float(v.detach()) for k, v in losses.items()})
+        optimizer.zero_grad(set_to_none=True)
+        sum(losses.values()).backward()
+        ref.clip_and_step(args, optimizer, parameters)
+        if hasattr(method, "after_step"):
+            method.after_step(args, online)
+    assert not draws.draws, f"{case}: the reference left {len(draws.draws)} of pigoal's draws unused"
+    changes = {}
+    for name, initial in trained_names(arrays, owners):
+        final = in_burn_layout(owners, name, parameter(owners[name.split(".")[0]], torch_path(name)))
+        changes[name] = summary(final - initial.astype(np.float64))
+    return {"count": description["rounds"], "losses": losses_per_round, "changes": changes}
+
+
+def run_case(directory, case):
+    return {**first_round(directory, case), "rounds": rounds(directory, case)}
 
 
 def main():

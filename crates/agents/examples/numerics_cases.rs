@@ -1,6 +1,7 @@
 //! Writes each method's numerics case (crates/agents/src/numerics.rs) for the PyTorch check:
-//! `CASE.safetensors` with the initial weights and every input and draw of the round, and
-//! `CASE.json` with the method, the goal form and the hyper-parameters the round reads.
+//! `CASE.safetensors` with the initial weights and every input and draw of its `ROUNDS` rounds
+//! (the first round's draws come first), and `CASE.json` with the method, the goal form, the
+//! number of rounds and the hyper-parameters the rounds read.
 //!
 //!     cargo run --release -p pigoal-agents --example numerics_cases -- OUT_DIR
 //!
@@ -11,7 +12,7 @@ use std::collections::HashMap;
 use std::path::PathBuf;
 
 use pigoal_agents::Method;
-use pigoal_agents::numerics::{Case, CaseGoal};
+use pigoal_agents::numerics::{Case, CaseGoal, ROUNDS};
 use safetensors::tensor::{Dtype, TensorView};
 
 fn main() -> anyhow::Result<()> {
@@ -22,7 +23,7 @@ fn main() -> anyhow::Result<()> {
     for &method in Method::ALL {
         for goal in CaseGoal::ALL {
             let case = Case::new(method, goal);
-            let (weights, inputs, _) = case.run();
+            let (weights, inputs, _) = case.run_rounds(ROUNDS);
             let arrays: Vec<(String, Vec<usize>, Vec<u8>)> = weights
                 .iter()
                 .map(|t| (t.name.clone(), t.shape.clone(), &t.values))
@@ -46,6 +47,7 @@ fn main() -> anyhow::Result<()> {
                 "case": name,
                 "method": method.name(),
                 "goal": goal.name(),
+                "rounds": ROUNDS,
                 "config": case.config,
             });
             std::fs::write(out.join(format!("{name}.json")), serde_json::to_string_pretty(&description)?)?;

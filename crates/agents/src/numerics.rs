@@ -1,12 +1,14 @@
-//! One round of updates of each method on fixed inputs, for checking pigoal's losses and
-//! gradients against an independent implementation (`bench/reference/numerics.py`, PyTorch).
+//! Rounds of updates of each method on fixed inputs, for checking pigoal against an
+//! independent implementation (`bench/reference/numerics.py`, PyTorch).
 //!
 //! A [`Case`] is a method, a goal form, the initial weights of a freshly seeded agent, one
 //! minibatch (with repeated goals, so that the false-negative masks matter), Eq. (4)'s goal-
-//! state pairs, and every random draw the round makes (noise for the reparameterisation trick,
+//! state pairs, and every random draw the rounds make (noise for the reparameterisation trick,
 //! augmented views), recorded in the order the method draws them. [`Case::run`] computes the
-//! round's losses and the gradient of their sum for every trained parameter. The reference
-//! reads the same weights, inputs and draws from [`Case::inputs`] and must agree.
+//! first round's losses and the gradient of their sum for every trained parameter;
+//! [`Case::run_rounds`] runs [`ROUNDS`] rounds with their Adam steps and gives every trained
+//! parameter after the last. The reference reads the same weights, inputs and draws and must
+//! agree on both.
 
 use burn::module::Module;
 use burn::tensor::{Device, Int, Tensor, TensorData};
@@ -19,8 +21,11 @@ use crate::augment::augment;
 use crate::config::AgentConfig;
 use crate::inputs::Inputs;
 use crate::methods::dqn::{QNets, Transitions};
-use crate::methods::{BuildContext, Draws, GoalStatePairs, Method, OwnNetworks, Round, Trained};
+use crate::methods::{
+    BuildContext, Draws, GoalMethod, GoalStatePairs, Method, NamedLoss, OwnNetworks, Round, Trained,
+};
 use crate::networks::Init;
+use crate::optimizer::Adam;
 use crate::snapshot::NamedTensor;
 
 /// Rows of the case's minibatch and of its goal-state pairs.
@@ -30,6 +35,10 @@ pub const SIDE: usize = 36;
 /// The dimension of the case's vector goals.
 pub const GOAL_DIM: usize = 24;
 const NUM_ACTIONS: usize = 6;
+/// Rounds of [`Case::run_rounds`] in the check: enough for Adam's moments to differ from its
+/// first step's (which moves every parameter by about the learning rate, whatever its
+/// gradient's size), few enough that f32 rounding stays far below the tolerance.
+pub const ROUNDS: usize = 4;
 const LATENT_DIM: usize = 16;
 /// The minibatch's goals: three distinct ones, repeated.
 const GOAL_IDS: [usize; BATCH] = [0, 1, 2, 0, 1, 2, 0, 0];
@@ -98,67 +107,150 @@ impl Case {
     /// Runs the round: the initial weights (`nets.`, `method.`), the inputs and draws it read,
     /// and its outcome.
     pub fn run(&self) -> (Vec<NamedTensor>, Vec<CaseInput>, Outcome) {
-        let spec = EnvSpec {
+        let spec = self.spec();
+        let device = Device::flex().autodiff();
+        let mut setup = Setup::new(self, &spec, &device);
+        let losses = setup.round_losses();
+        let total = losses.iter().map(|l| l.value.clone()).reduce(|a, b| a + b).expect("a round has losses");
+        let mut backward = total.sum().backward();
+        let mut gradients = Vec::new();
+        setup.online.gradients("nets", &mut backward, &mut gradients);
+        if let Some(own) = setup.method.own_networks_ref() {
+            own.gradients("method", &mut backward, &mut gradients);
+        }
+        let losses = losses.into_iter().map(|l| (l.name, l.value.into_scalar::<f32>())).collect();
+        without_seed_axis(&mut gradients);
+        let (weights, inputs) = setup.finish();
+        (weights, inputs, Outcome { losses, gradients })
+    }
+
+    /// Runs `rounds` rounds on the case's minibatch as [`crate::Agent::update`] runs them: the
+    /// losses, one backward pass of their sum, one Adam step of every trained network (each
+    /// tensor's gradient clipped), then the method's after-step (CURL's momentum update). The
+    /// draws continue from round to round and are all recorded; the target networks stay the
+    /// initial ones. This checks what one round's gradients cannot: the optimiser, the
+    /// parameters a method leaves without a gradient, and the after-step.
+    pub fn run_rounds(&self, rounds: usize) -> (Vec<NamedTensor>, Vec<CaseInput>, Rounds) {
+        let spec = self.spec();
+        let device = Device::flex().autodiff();
+        let mut setup = Setup::new(self, &spec, &device);
+        let mut optimizer = Adam::new(&self.config, 1);
+        let mut losses = Vec::with_capacity(rounds);
+        for _ in 0..rounds {
+            let round = setup.round_losses();
+            let total =
+                round.iter().map(|l| l.value.clone()).reduce(|a, b| a + b).expect("a round has losses");
+            let mut gradients = total.sum().backward();
+            losses.push(round.into_iter().map(|l| (l.name, l.value.into_scalar::<f32>())).collect());
+            let mut parameters = Vec::new();
+            setup.online.parameters(&mut gradients, &mut parameters);
+            if let Some(own) = setup.method.own_networks_ref() {
+                own.parameters(&mut gradients, &mut parameters);
+            }
+            let mut updated = optimizer.step(self.config.learning_rate, parameters).into_iter();
+            setup.online.assign(&mut updated);
+            if let Some(own) = setup.method.own_networks() {
+                own.assign(&mut updated);
+            }
+            setup.method.after_step(setup.online.get());
+        }
+        let mut trained = Vec::new();
+        setup.online.save_trained("nets", &mut trained);
+        if let Some(own) = setup.method.own_networks_ref() {
+            own.save_trained("method", &mut trained);
+        }
+        without_seed_axis(&mut trained);
+        let (weights, inputs) = setup.finish();
+        (weights, inputs, Rounds { losses, trained })
+    }
+
+    fn spec(&self) -> EnvSpec {
+        EnvSpec {
             observation: ImageShape::new(SIDE, SIDE),
             goal: self.goal.form(),
             num_actions: NUM_ACTIONS,
             max_steps: 10,
-        };
-        let device = Device::flex().autodiff();
-        let mut init = Init::new(&[11], &device);
-        let online = QNets::new(&spec, LATENT_DIM, &mut init);
+        }
+    }
+}
+
+/// The outcome of several rounds: each round's losses by name, and every trained parameter
+/// after the last round's step.
+#[derive(Clone, Debug)]
+pub struct Rounds {
+    pub losses: Vec<Vec<(&'static str, f32)>>,
+    pub trained: Vec<NamedTensor>,
+}
+
+/// One seed's tensors without their seed axis, as PyTorch's parameters are.
+fn without_seed_axis(tensors: &mut [NamedTensor]) {
+    for tensor in tensors {
+        tensor.shape.remove(0);
+    }
+}
+
+/// A freshly seeded agent's networks, the case's minibatch and its recording draws.
+struct Setup<'a> {
+    config: &'a AgentConfig,
+    online: Trained<QNets>,
+    target: QNets,
+    method: Box<dyn GoalMethod>,
+    inputs: MinibatchValues,
+    batch: Transitions,
+    draws: RecordingDraws<'a>,
+    weights: Vec<NamedTensor>,
+    spec: &'a EnvSpec,
+}
+
+impl<'a> Setup<'a> {
+    fn new(case: &'a Case, spec: &'a EnvSpec, device: &'a Device) -> Self {
+        let mut init = Init::new(&[11], device);
+        let online = QNets::new(spec, LATENT_DIM, &mut init);
         let mut context = BuildContext {
-            config: &self.config,
-            spec: Some(&spec),
+            config: &case.config,
+            spec: Some(spec),
             online: Some(&online),
             init: Some(&mut init),
         };
-        let method = self.method.build(&mut context);
+        let method = case.method.build(&mut context);
         let online = Trained::new(online);
         let target = online.get().valid();
-
         let mut weights = Vec::new();
         online.save("nets", &mut weights);
         if let Some(own) = method.own_networks_ref() {
             own.save("method", &mut weights);
         }
-
-        let inputs = MinibatchValues::new(&spec);
-        let batch = inputs.transitions(&device);
-        let mut draws = RecordingDraws {
+        without_seed_axis(&mut weights);
+        let inputs = MinibatchValues::new(spec);
+        let batch = inputs.transitions(device);
+        let draws = RecordingDraws {
             rng: EpisodeRng::seed_from_u64(5),
             goals: inputs.goals.clone(),
             pairs: (inputs.pair_goals.clone(), inputs.pair_states.clone()),
-            spec: &spec,
-            config: &self.config,
-            device: &device,
+            spec,
+            config: &case.config,
+            device,
             recorded: Vec::new(),
         };
-        let mut round = Round {
-            online: online.get(),
-            target: &target,
-            batch: &batch,
-            config: &self.config,
-            draws: &mut draws,
-        };
-        let losses = method.round_losses(&mut round).losses;
-        let recorded = draws.recorded;
+        Self { config: &case.config, online, target, method, inputs, batch, draws, weights, spec }
+    }
 
-        let total = losses.iter().map(|l| l.value.clone()).reduce(|a, b| a + b).expect("a round has losses");
-        let mut backward = total.sum().backward();
-        let mut gradients = Vec::new();
-        online.gradients("nets", &mut backward, &mut gradients);
-        if let Some(own) = method.own_networks_ref() {
-            own.gradients("method", &mut backward, &mut gradients);
-        }
-        let losses = losses.into_iter().map(|l| (l.name, l.value.into_scalar::<f32>())).collect();
-        // One seed: the tensors without their seed axis, as PyTorch's parameters are.
-        for tensor in weights.iter_mut().chain(&mut gradients) {
-            tensor.shape.remove(0);
-        }
-        let mut case_inputs = inputs.named(&spec);
-        case_inputs.extend(recorded);
-        (weights, case_inputs, Outcome { losses, gradients })
+    fn round_losses(&mut self) -> Vec<NamedLoss> {
+        let mut round = Round {
+            online: self.online.get(),
+            target: &self.target,
+            batch: &self.batch,
+            config: self.config,
+            draws: &mut self.draws,
+        };
+        self.method.round_losses(&mut round).losses
+    }
+
+    /// The initial weights, and the inputs with every draw made.
+    fn finish(self) -> (Vec<NamedTensor>, Vec<CaseInput>) {
+        let mut inputs = self.inputs.named(self.spec);
+        inputs.extend(self.draws.recorded);
+        (self.weights, inputs)
     }
 }
 
