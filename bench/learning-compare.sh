@@ -4,7 +4,10 @@
 # commanded equally, starts from pigoal's evaluation seed) every LOG steps, and the ε-greedy
 # training success of the last 100 episodes. Prints one line per seed and step, then the mean
 # ± sample standard deviation of each side at every step and the difference in units of its
-# standard error (|d| < 2: within seed noise).
+# standard error, and last the one test of the comparison: each seed's mean greedy success over
+# all evaluations (the area under its learning curve), pigoal against PyTorch, in standard errors
+# (|d| < 2: within seed noise). The evaluations of one seed are correlated, so the per-step
+# differences are not independent tests; the per-seed mean is one.
 #
 #   PYTHON=/path/to/python-with-torch bench/learning-compare.sh [METHOD] [ENV] [PRESET] [STEPS] [SEEDS] [LOG]
 set -euo pipefail
@@ -43,4 +46,16 @@ awk -v every="$LOG" '
       d = e[p] / n[p] - e[q] / n[q]; se = sqrt(sd(e[p], ee[p], n[p]) ^ 2 / n[p] + sd(e[q], ee[q], n[q]) ^ 2 / n[q])
       if (se > 0) printf "       greedy difference pigoal - torch %+.3f: %.1f standard errors\n", d, d / se
     }
+  }' "$work/rows"
+# Each seed's mean over its evaluations, then the two sides' means and standard errors.
+awk '
+  { key = $1 " " $2; sum[key] += $4; count[key]++ }
+  END {
+    for (key in sum) { split(key, part, " "); v = sum[key] / count[key]; s[part[1]] += v; ss[part[1]] += v * v; m[part[1]]++ }
+    for (side in m) { mean[side] = s[side] / m[side]; var[side] = m[side] > 1 ? (ss[side] - s[side] * s[side] / m[side]) / (m[side] - 1) : 0 }
+    if (!m["pigoal"] || !m["torch"]) exit
+    d = mean["pigoal"] - mean["torch"]; se = sqrt(var["pigoal"] / m["pigoal"] + var["torch"] / m["torch"])
+    printf "per-seed mean greedy success over the evaluations: pigoal %.3f (%d seeds), torch %.3f (%d seeds)", mean["pigoal"], m["pigoal"], mean["torch"], m["torch"]
+    if (se > 0) printf ", difference %+.3f: %.1f standard errors", d, d / se
+    printf "\n"
   }' "$work/rows"
