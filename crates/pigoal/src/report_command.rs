@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use anyhow::{Result, anyhow};
 use clap::Args;
 use pigoal_experiment::sweep::SweepDir;
-use pigoal_report::{Format, Metric, ReportOptions, write_report};
+use pigoal_report::{Format, Metric, PaperColumn, ReportOptions, TableStep, write_report};
 
 #[derive(Args)]
 pub struct ReportArgs {
@@ -15,8 +15,16 @@ pub struct ReportArgs {
     #[arg(required = true, value_name = "SWEEP")]
     sweeps: Vec<PathBuf>,
     /// Environment steps of the tables, comma-separated [default: each run's last evaluation].
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', conflicts_with = "fractions")]
     steps: Vec<usize>,
+    /// Tables at fractions of each run's planned steps instead, comma-separated: 2/3,1 reads
+    /// runs that go to B2 = 1.5 × B1 at B1 and at B2, whatever each benchmark's budget.
+    #[arg(long, value_delimiter = ',')]
+    fractions: Vec<String>,
+    /// The paper's Table I column to set beside each table, comma-separated in the tables'
+    /// order: 1M or 5M (e.g. --fractions 2/3,1 --paper 1M,5M).
+    #[arg(long, value_delimiter = ',')]
+    paper: Vec<String>,
     /// Which success rate: eval (greedy, fixed episodes), train (ε-greedy, last 100 episodes)
     /// or held-out (greedy, held-out goals).
     #[arg(long, default_value = "eval")]
@@ -39,7 +47,13 @@ pub fn run(args: ReportArgs) -> Result<ExitCode> {
     };
     let formats = args.format.iter().map(|f| Format::parse(f)).collect::<Result<Vec<_>, _>>()?;
     let sweeps: Vec<SweepDir> = args.sweeps.iter().map(SweepDir::new).collect();
-    let options = ReportOptions { steps: args.steps, metric, out, formats };
+    let tables = if args.fractions.is_empty() {
+        args.steps.into_iter().map(TableStep::At).collect()
+    } else {
+        args.fractions.iter().map(|f| TableStep::parse_fraction(f)).collect::<Result<Vec<_>, _>>()?
+    };
+    let paper = args.paper.iter().map(|p| PaperColumn::parse(p)).collect::<Result<Vec<_>, _>>()?;
+    let options = ReportOptions { tables, paper, metric, out, formats };
     let written = write_report(&sweeps, &options)?;
     if let Some(report) = &written.report {
         println!("wrote {} and {} figures beside it", report.display(), written.figures.len());

@@ -130,6 +130,26 @@ fn a_report_tabulates_and_plots_a_sweep_and_marks_a_missing_seed() {
         "error: unknown format 'pdf' (accepted: md, csv, latex)"
     );
 
+    // At a fraction of each run's planned steps, beside the paper's Table I.
+    pigoal(&["report", "s", "--fractions", "1", "--paper", "5M", "--out", "paper"], dir.path());
+    let report = std::fs::read_to_string(dir.path().join("paper/report.md")).unwrap();
+    assert!(
+        report.contains(
+            "## Table I: success rate at each run's planned steps (400 on object-manipulation / tiny)"
+        ),
+        "{report}"
+    );
+    assert!(report.contains("| method | object-manipulation / tiny | paper, 5M |"), "{report}");
+    assert!(report.contains(" | 0.76 |"), "DQN's 0.76 at 5M:\n{report}");
+    assert!(
+        pigoal_fails(&["report", "s", "--fractions", "3/2"], dir.path())
+            .starts_with("error: --fractions 3/2 is not a fraction of a run's steps")
+    );
+    assert_eq!(
+        pigoal_fails(&["report", "s", "--steps", "400", "--paper", "1M,5M"], dir.path()),
+        "error: --paper names 2 columns for 1 tables: give one per table, in the order of --steps or --fractions"
+    );
+
     // Two sweeps together, one run of them from another build: the report says so.
     let provenance = dir.path().join("b/runs/object-manipulation-tiny-ib-beta=0-s0/provenance.json");
     let text = std::fs::read_to_string(&provenance).unwrap();

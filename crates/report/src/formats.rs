@@ -99,6 +99,7 @@ mod tests {
     use pigoal_experiment::sweep::PlannedRun;
 
     use super::*;
+    use crate::table::TableStep;
 
     fn run(method: &str, seed: u64, grid: &[&str], curve: &[(usize, f64)]) -> RunResult {
         RunResult {
@@ -113,6 +114,7 @@ mod tests {
             state: RunState::Finished,
             curve: curve.to_vec(),
             commit: None,
+            planned_steps: Some(200),
         }
     }
 
@@ -141,7 +143,7 @@ mod tests {
             run("pi-goal", 1, &[], &[(100, 0.1)]),
             run("vae_x", 0, &[], &[(200, 0.1)]),
         ];
-        let latex = latex_table(&StepTable::new(&results, Some(200)), "Table I at 200 steps");
+        let latex = latex_table(&StepTable::new(&results, TableStep::At(200)), "Table I at 200 steps");
         assert!(latex.starts_with("% Table I at 200 steps\n\\begin{tabular}{lc}\n\\hline\n"), "{latex}");
         assert!(latex.contains("Method & object-manipulation / small \\\\\n"), "{latex}");
         assert!(latex.contains("pi-goal & \\textbf{0.900 $\\pm$ 0.000} (1/2) \\\\\n"), "{latex}");

@@ -4,11 +4,13 @@
 //! ablation bars as PNG and SVG ([`plots`]); all from a sweep directory's manifest and run
 //! directories ([`results`]), into one Markdown file ([`report`]), a tidy CSV and a LaTeX
 //! table ([`formats`]); and the learned goal
-//! representations of one agent projected to 2-D ([`goal_map`]).
+//! representations of one agent projected to 2-D ([`goal_map`]). The paper's own Table I
+//! ([`paper`]) can stand beside a reproduction's.
 
 mod error;
 pub mod formats;
 pub mod goal_map;
+pub mod paper;
 pub mod plots;
 pub mod report;
 pub mod results;
@@ -16,5 +18,7 @@ pub mod table;
 
 pub use error::ReportError;
 pub use formats::Format;
+pub use paper::PaperColumn;
 pub use report::{ReportOptions, Written, write_report};
 pub use results::Metric;
+pub use table::TableStep;

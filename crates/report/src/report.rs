@@ -11,9 +11,10 @@ use pigoal_experiment::sweep::SweepDir;
 
 use crate::ReportError;
 use crate::formats::{self, Format};
+use crate::paper::PaperColumn;
 use crate::plots::{self, Bar, colour, mean_curve};
 use crate::results::{self, Metric, RunResult, distinct};
-use crate::table::{BOOTSTRAP_REPLICATES, StepTable};
+use crate::table::{BOOTSTRAP_REPLICATES, StepTable, TableStep};
 
 /// The methods of the paper's ablation figure (Fig. 6), PI-Goal first.
 const ABLATIONS: [&str; 5] =
@@ -22,8 +23,10 @@ const ABLATIONS: [&str; 5] =
 /// What to report.
 #[derive(Clone, Debug)]
 pub struct ReportOptions {
-    /// Steps of the tables; empty: each run's last evaluation.
-    pub steps: Vec<usize>,
+    /// Where the tables read the runs, one table each; empty: each run's last evaluation.
+    pub tables: Vec<TableStep>,
+    /// The paper's Table I column to set beside each of `tables`, in order; empty: none.
+    pub paper: Vec<PaperColumn>,
     pub metric: Metric,
     /// Where report.md, the figures and the tables go.
     pub out: PathBuf,
@@ -47,6 +50,13 @@ const REFERENCE_METHOD: &str = "pi-goal";
 /// Writes the report of the runs of `sweeps`, taken together, into `options.out`, in each of
 /// `options.formats`.
 pub fn write_report(sweeps: &[SweepDir], options: &ReportOptions) -> Result<Written, ReportError> {
+    if !options.paper.is_empty() && options.paper.len() != table_steps(options).len() {
+        return Err(ReportError::Invalid(format!(
+            "--paper names {} columns for {} tables: give one per table, in the order of --steps or --fractions",
+            options.paper.len(),
+            table_steps(options).len()
+        )));
+    }
     let results = load_all(sweeps, options.metric)?;
     fs::create_dir_all(&options.out).map_err(FileError::of("create", &options.out))?;
     let write = |name: &str, text: String| {
@@ -73,7 +83,7 @@ pub fn write_report(sweeps: &[SweepDir], options: &ReportOptions) -> Result<Writ
         let tables: Vec<String> = table_steps(options)
             .into_iter()
             .map(|step| {
-                let caption = format!("Table I: {}, {}", options.metric.describe(), at(step));
+                let caption = format!("Table I: {}, {}", options.metric.describe(), step.describe(&results));
                 formats::latex_table(&StepTable::new(&results, step), &caption)
             })
             .collect();
@@ -95,13 +105,9 @@ fn load_all(sweeps: &[SweepDir], metric: Metric) -> Result<Vec<RunResult>, Repor
     Ok(results)
 }
 
-/// The steps of the tables: each asked for, or `None`, each run's last evaluation.
-fn table_steps(options: &ReportOptions) -> Vec<Option<usize>> {
-    if options.steps.is_empty() { vec![None] } else { options.steps.iter().map(|&s| Some(s)).collect() }
-}
-
-fn at(step: Option<usize>) -> String {
-    step.map_or("the last evaluation of each run".to_string(), |s| format!("{s} environment steps"))
+/// Where the tables read the runs: as asked, or each run's last evaluation.
+fn table_steps(options: &ReportOptions) -> Vec<TableStep> {
+    if options.tables.is_empty() { vec![TableStep::Last] } else { options.tables.clone() }
 }
 
 /// report.md's text and the figures written beside it.
@@ -116,9 +122,19 @@ fn markdown_report(
     let mut figures = Vec::new();
     let mut md = header(sweeps, results, options);
 
-    for step in table_steps(options) {
-        let table = StepTable::new(results, step);
-        md.push_str(&format!("## Table I: success rate at {}\n\n{}\n", at(step), table.markdown()));
+    for (i, step) in table_steps(options).into_iter().enumerate() {
+        let mut table = StepTable::new(results, step);
+        if let Some(&column) = options.paper.get(i) {
+            table = table.beside_paper(column);
+        }
+        let title = format!("## Table I: success rate at {}\n\n", step.describe(results));
+        md.push_str(&format!("{title}{}\n", table.markdown()));
+        if let Some(column) = table.paper {
+            md.push_str(&format!(
+                "Beside each benchmark of the paper: its Table I at {} environment steps, marked as the paper marks it.\n\n",
+                column.name()
+            ));
+        }
         md.push_str(&format!(
             "Interquartile mean over every run of every task, with its 95% stratified-bootstrap confidence interval ({BOOTSTRAP_REPLICATES} replicates):\n\n{}\n",
             table.iqm_markdown()

@@ -59,6 +59,9 @@ pub struct RunResult {
     /// The git commit of the build that made the run (`provenance.json`); `None` before it
     /// started.
     pub commit: Option<String>,
+    /// The environment steps the run is configured for (its `config.toml`'s `steps`); `None`
+    /// where it has no readable configuration.
+    pub planned_steps: Option<usize>,
 }
 
 impl RunResult {
@@ -104,9 +107,16 @@ pub fn load(sweep: &SweepDir, metric: Metric) -> Result<Vec<RunResult>, ReportEr
                 .ok()
                 .and_then(|text| serde_json::from_str::<Provenance>(&text).ok())
                 .map(|provenance| provenance.git_commit);
-            Ok(RunResult { run, state, curve, commit })
+            let planned_steps = planned_steps(&run_dir.config_path());
+            Ok(RunResult { run, state, curve, commit, planned_steps })
         })
         .collect()
+}
+
+/// The `steps` of a run's `config.toml`, where it reads.
+fn planned_steps(config: &std::path::Path) -> Option<usize> {
+    let table: toml::Table = toml::from_str(&std::fs::read_to_string(config).ok()?).ok()?;
+    usize::try_from(table.get("steps")?.as_integer()?).ok()
 }
 
 /// The (step, success rate) rows of a metrics file that have `metric`: a file that does not

@@ -11,7 +11,86 @@ use pigoal_experiment::statistics::{
     stratified_bootstrap_iqm,
 };
 
+use crate::ReportError;
+use crate::paper::PaperColumn;
 use crate::results::{RunResult, distinct};
+
+/// Where a table reads each run's success rate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TableStep {
+    /// Each run's last evaluation.
+    Last,
+    /// The first evaluation at or after this step, for every run.
+    At(usize),
+    /// The first evaluation at or after this fraction of each run's planned steps (its
+    /// `config.toml`'s `steps`): with runs of different lengths, a step per benchmark, as the
+    /// study's B1 (2/3 of B2 = 1.5 × B1) is 20,000 steps on one benchmark and 40,000 on another.
+    Fraction { numerator: usize, denominator: usize },
+}
+
+impl TableStep {
+    /// A fraction of each run's steps: "2/3", or "1" for the planned end.
+    pub fn parse_fraction(text: &str) -> Result<Self, ReportError> {
+        let invalid = || {
+            ReportError::Invalid(format!(
+                "--fractions {text} is not a fraction of a run's steps in (0, 1] (accepted: N/D with 0 < N ≤ D, or 1)"
+            ))
+        };
+        let (numerator, denominator) = match text.split_once('/') {
+            Some((n, d)) => {
+                (n.trim().parse().map_err(|_| invalid())?, d.trim().parse().map_err(|_| invalid())?)
+            }
+            None => (text.trim().parse().map_err(|_| invalid())?, 1),
+        };
+        if numerator == 0 || numerator > denominator {
+            return Err(invalid());
+        }
+        Ok(Self::Fraction { numerator, denominator })
+    }
+
+    /// The step this table reads `run` at; `None` for its last evaluation, or where a fraction's
+    /// run has no planned steps.
+    fn step_of(self, run: &RunResult) -> Option<usize> {
+        match self {
+            Self::Last => None,
+            Self::At(step) => Some(step),
+            Self::Fraction { numerator, denominator } => {
+                run.planned_steps.map(|p| p * numerator / denominator)
+            }
+        }
+    }
+
+    fn value_of(self, run: &RunResult) -> Option<f64> {
+        match (self, self.step_of(run)) {
+            (Self::Last, _) => run.last(),
+            (_, Some(step)) => run.at(step),
+            (_, None) => None,
+        }
+    }
+
+    /// "20000 environment steps", or for a fraction the step of each task's runs.
+    pub fn describe(self, results: &[RunResult]) -> String {
+        match self {
+            Self::Last => "the last evaluation of each run".to_string(),
+            Self::At(step) => format!("{step} environment steps"),
+            Self::Fraction { numerator, denominator } => {
+                let per_task: Vec<String> = distinct(results, RunResult::task)
+                    .into_iter()
+                    .map(|task| {
+                        let steps = distinct(
+                            &results.iter().filter(|r| r.task() == task).cloned().collect::<Vec<_>>(),
+                            |r| self.step_of(r).map_or("?".to_string(), |s| s.to_string()),
+                        );
+                        format!("{} on {task}", steps.join(" or "))
+                    })
+                    .collect();
+                let fraction =
+                    if denominator == 1 { String::new() } else { format!("{numerator}/{denominator} of ") };
+                format!("{fraction}each run's planned steps ({})", per_task.join("; "))
+            }
+        }
+    }
+}
 
 /// Bootstrap replicates of the IQM interval (rliable's default is 50,000; 10,000 puts the
 /// interval's ends within about 0.002 of it for the sizes of a sweep here).
@@ -43,9 +122,12 @@ pub struct CellStyle {
 /// The table at one step: a row per method, a column per task.
 #[derive(Clone, Debug)]
 pub struct StepTable {
-    /// `None`: each run's last row.
-    pub step: Option<usize>,
+    pub step: TableStep,
     pub tasks: Vec<String>,
+    /// Each task's benchmark, for the paper's figures beside it.
+    envs: Vec<String>,
+    /// The paper's column set beside each task's, if any.
+    pub paper: Option<PaperColumn>,
     pub methods: Vec<String>,
     /// `cells[method][task]`.
     pub cells: Vec<Vec<Cell>>,
@@ -54,8 +136,14 @@ pub struct StepTable {
 }
 
 impl StepTable {
-    pub fn new(results: &[RunResult], step: Option<usize>) -> Self {
+    pub fn new(results: &[RunResult], step: TableStep) -> Self {
         let tasks = distinct(results, RunResult::task);
+        let envs = tasks
+            .iter()
+            .map(|task| {
+                results.iter().find(|r| &r.task() == task).map_or(String::new(), |r| r.run.env.clone())
+            })
+            .collect();
         let methods = distinct(results, RunResult::method);
         let mut missing = Vec::new();
         let cells = methods
@@ -68,7 +156,7 @@ impl StepTable {
                             results.iter().filter(|r| &r.method() == method && &r.task() == task).collect();
                         let mut values = Vec::new();
                         for run in &runs {
-                            match step.map_or(run.last(), |s| run.at(s)) {
+                            match step.value_of(run) {
                                 Some(value) => values.push(value),
                                 None => missing.push((run.run.name.clone(), describe_missing(run, step))),
                             }
@@ -78,13 +166,25 @@ impl StepTable {
                     .collect()
             })
             .collect();
-        Self { step, tasks, methods, cells, missing }
+        Self { step, tasks, envs, paper: None, methods, cells, missing }
     }
 
-    /// The Markdown table.
+    /// The table with the paper's `column` beside each task of a benchmark of the paper.
+    pub fn beside_paper(self, column: PaperColumn) -> Self {
+        Self { paper: Some(column), ..self }
+    }
+
+    /// The Markdown table; with [`Self::paper`], a column of the paper's figures (marked as
+    /// the paper marks them) after each task's.
     pub fn markdown(&self) -> String {
-        let mut out =
-            format!("| method | {} |\n|---|{}\n", self.tasks.join(" | "), "---|".repeat(self.tasks.len()));
+        let mut header = Vec::new();
+        for (task, env) in self.tasks.iter().zip(&self.envs) {
+            header.push(task.clone());
+            if let Some(column) = self.paper_beside(env) {
+                header.push(format!("paper, {}", column.name()));
+            }
+        }
+        let mut out = format!("| method | {} |\n|---|{}\n", header.join(" | "), "---|".repeat(header.len()));
         let style = CellStyle {
             plus_minus: "±",
             best: |text| format!("**{text}**"),
@@ -92,15 +192,31 @@ impl StepTable {
             seeds: |text, have, of| format!("{text} ({have}/{of} seeds)"),
         };
         for (m, method) in self.methods.iter().enumerate() {
-            let cells: Vec<String> = (0..self.tasks.len())
-                .map(|t| {
+            let mut cells = Vec::new();
+            for (t, env) in self.envs.iter().enumerate() {
+                cells.push(
                     self.cell_text(m, t, &style)
-                        .unwrap_or_else(|| format!("— (0/{} seeds)", self.cells[m][t].seeds))
-                })
-                .collect();
+                        .unwrap_or_else(|| format!("— (0/{} seeds)", self.cells[m][t].seeds)),
+                );
+                if let Some(column) = self.paper_beside(env) {
+                    cells.push(column.value(env, method).map_or("—".to_string(), |(value, rank)| {
+                        let text = format!("{value:.2}");
+                        match rank {
+                            0 => (style.best)(text),
+                            1 => (style.second)(text),
+                            _ => text,
+                        }
+                    }));
+                }
+            }
             out.push_str(&format!("| {method} | {} |\n", cells.join(" | ")));
         }
         out
+    }
+
+    /// The paper's column to set beside a task of benchmark `env`, where the paper has it.
+    fn paper_beside(&self, env: &str) -> Option<PaperColumn> {
+        self.paper.filter(|column| column.value(env, "dqn").is_some())
     }
 
     /// Method `m`'s cell in column `task` as `style` writes it: mean ± std, the best and the
@@ -198,14 +314,15 @@ impl StepTable {
     }
 }
 
-fn describe_missing(run: &RunResult, step: Option<usize>) -> String {
+fn describe_missing(run: &RunResult, step: TableStep) -> String {
     let reached = run
         .curve
         .last()
         .map_or("no evaluation yet".to_string(), |(s, _)| format!("last evaluated at step {s}"));
-    match step {
-        Some(step) => format!("{} ({reached}, short of {step})", run.state),
-        None => format!("{} ({reached})", run.state),
+    match (step, step.step_of(run)) {
+        (TableStep::Last, _) => format!("{} ({reached})", run.state),
+        (_, Some(step)) => format!("{} ({reached}, short of {step})", run.state),
+        (_, None) => format!("{} ({reached}; no readable config.toml, so no planned steps)", run.state),
     }
 }
 
@@ -233,6 +350,7 @@ mod tests {
             },
             curve: curve.to_vec(),
             commit: None,
+            planned_steps: Some(200),
         }
     }
 
@@ -246,7 +364,7 @@ mod tests {
             run("vae", "a", 0, &[(100, 0.0), (200, 0.25)]),
             run("vae", "a", 1, &[(100, 0.0), (200, 0.35)]),
         ];
-        let table = StepTable::new(&results, Some(200));
+        let table = StepTable::new(&results, TableStep::At(200));
         let markdown = table.markdown();
         assert!(markdown.contains("| pi-goal | **0.900 ± 0.000** (1/2 seeds) |"), "{markdown}");
         // dqn and vae tie at 0.300: both second.
@@ -263,5 +381,58 @@ mod tests {
         assert!(improvement.contains("| dqn | 1.000 | [1.000, 1.000] | 1 |"), "{improvement}");
         assert!(improvement.contains("| vae | 1.000 | [1.000, 1.000] | 1 |"), "{improvement}");
         assert_eq!(table.improvement_markdown("rad"), None);
+    }
+
+    #[test]
+    fn a_fraction_reads_each_run_at_its_own_share_of_its_planned_steps() {
+        let mut long = run("dqn", "object-search", 0, &[(200, 0.2), (400, 0.4), (600, 0.6)]);
+        long.planned_steps = Some(600);
+        let mut short = run("dqn", "object-manipulation", 0, &[(100, 0.1), (200, 0.3), (300, 0.5)]);
+        short.planned_steps = Some(300);
+        let mut unplanned = run("pi-goal", "object-manipulation", 0, &[(200, 0.9)]);
+        unplanned.planned_steps = None;
+        let results = vec![short, long, unplanned];
+        let two_thirds = TableStep::parse_fraction("2/3").unwrap();
+        let table = StepTable::new(&results, two_thirds);
+        assert_eq!(table.cells[0][0].values, [0.3]);
+        assert_eq!(table.cells[0][1].values, [0.4]);
+        assert_eq!(
+            two_thirds.describe(&results),
+            "2/3 of each run's planned steps (200 or ? on object-manipulation / tiny; 400 on object-search / tiny)"
+        );
+        assert!(table.missing[0].1.contains("no readable config.toml"), "{:?}", table.missing);
+        assert_eq!(
+            TableStep::parse_fraction("1").unwrap(),
+            TableStep::Fraction { numerator: 1, denominator: 1 }
+        );
+        for bad in ["0", "4/3", "a/3", "2/0"] {
+            let message = TableStep::parse_fraction(bad).unwrap_err().to_string();
+            assert!(
+                message.contains(&format!("--fractions {bad} ")) && message.contains("accepted"),
+                "{message}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_papers_figures_stand_beside_the_benchmarks_of_the_paper() {
+        let results = vec![
+            run("dqn", "object-manipulation", 0, &[(200, 0.5)]),
+            run("pi-goal", "object-manipulation", 0, &[(200, 0.4)]),
+            run("pi-goal-shared", "object-manipulation", 0, &[(200, 0.3)]),
+            run("dqn", "grid", 0, &[(200, 0.7)]),
+        ];
+        let table = StepTable::new(&results, TableStep::Last).beside_paper(PaperColumn::OneMillion);
+        let markdown = table.markdown();
+        assert!(
+            markdown.starts_with("| method | object-manipulation / tiny | paper, 1M | grid / tiny |\n"),
+            "{markdown}"
+        );
+        assert!(markdown.contains("| dqn | **0.500 ± 0.000** | 0.46 | **0.700 ± 0.000** |"), "{markdown}");
+        assert!(
+            markdown.contains("| pi-goal | <u>0.400 ± 0.000</u> | **0.65** | — (0/0 seeds) |"),
+            "{markdown}"
+        );
+        assert!(markdown.contains("| pi-goal-shared | 0.300 ± 0.000 | — |"), "{markdown}");
     }
 }
