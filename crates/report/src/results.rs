@@ -157,7 +157,10 @@ pub fn commits(results: &[RunResult]) -> Vec<(String, usize)> {
 }
 
 /// The distinct values of `key` over `results`, in first-seen order.
-pub fn distinct<T: PartialEq + Clone>(results: &[RunResult], key: impl Fn(&RunResult) -> T) -> Vec<T> {
+pub fn distinct<'a, T: PartialEq + Clone>(
+    results: impl IntoIterator<Item = &'a RunResult>,
+    key: impl Fn(&RunResult) -> T,
+) -> Vec<T> {
     let mut seen = Vec::new();
     for result in results {
         let value = key(result);

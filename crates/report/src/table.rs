@@ -77,10 +77,9 @@ impl TableStep {
                 let per_task: Vec<String> = distinct(results, RunResult::task)
                     .into_iter()
                     .map(|task| {
-                        let steps = distinct(
-                            &results.iter().filter(|r| r.task() == task).cloned().collect::<Vec<_>>(),
-                            |r| self.step_of(r).map_or("?".to_string(), |s| s.to_string()),
-                        );
+                        let steps = distinct(results.iter().filter(|r| r.task() == task), |r| {
+                            self.step_of(r).map_or("?".to_string(), |s| s.to_string())
+                        });
                         format!("{} on {task}", steps.join(" or "))
                     })
                     .collect();
