@@ -9,10 +9,14 @@
 # (|d| < 2: within seed noise). The evaluations of one seed are correlated, so the per-step
 # differences are not independent tests; the per-seed mean is one.
 #
-#   PYTHON=/path/to/python-with-torch bench/learning-compare.sh [METHOD] [ENV] [PRESET] [STEPS] [SEEDS] [LOG]
+#   PYTHON=/path/to/python-with-torch bench/learning-compare.sh [METHOD] [ENV] [PRESET] [STEPS] [SEEDS] [LOG] [FIRST]
+#
+# Runs seeds FIRST .. FIRST + SEEDS - 1 (FIRST defaults to 0): fresh seeds for a comparison
+# that must not reuse the seeds of an earlier one.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 METHOD=${1:-dqn} ENV=${2:-object-manipulation} PRESET=${3:-tiny} STEPS=${4:-5000} SEEDS=${5:-4} LOG=${6:-1000}
+FIRST=${7:-0}
 PIGOAL=${PIGOAL_BIN:-target/release/pigoal}
 PYTHON=${PYTHON:-python3}
 EPISODES=200
@@ -20,8 +24,8 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 
 "$PIGOAL" env export --env "$ENV" --preset "$PRESET" --out "$work/mdp.npz" > /dev/null
-echo "learning: $METHOD on $ENV / $PRESET, $STEPS steps, seeds 0..$((SEEDS - 1)), greedy evaluation of $EPISODES episodes every $LOG steps"
-for seed in $(seq 0 $((SEEDS - 1))); do
+echo "learning: $METHOD on $ENV / $PRESET, $STEPS steps, seeds $FIRST..$((FIRST + SEEDS - 1)), greedy evaluation of $EPISODES episodes every $LOG steps"
+for seed in $(seq "$FIRST" $((FIRST + SEEDS - 1))); do
   "$PIGOAL" train --env "$ENV" --preset "$PRESET" --method "$METHOD" --seed "$seed" --steps "$STEPS" \
     --eval-interval "$LOG" --log-interval "$LOG" --eval-episodes "$EPISODES" --checkpoint-interval 1000000000 \
     --out "$work/pigoal-$seed" > /dev/null
