@@ -166,7 +166,7 @@ def first_round(directory, case):
 
 
 def rounds(directory, case):
-    """The case's rounds as the reference's training loop runs them (one Adam over every
+    """The case's rounds through the reference's training step (`update`: one Adam over every
     trained parameter, each tensor's gradient clipped, then the method's after-step), the
     target networks held at the initial weights: each round's losses, and every trained
     parameter's change over all rounds (its value after the last minus its initial value)."""
@@ -176,13 +176,8 @@ def rounds(directory, case):
     draws = replayed_draws(arrays)
     losses_per_round = []
     for _ in range(description["rounds"]):
-        losses, _ = method.round_losses(args, online, target, batch, draws)
+        losses = ref.update(args, optimizer, parameters, method, online, target, batch, draws)
         losses_per_round.append({k: float(v.detach()) for k, v in losses.items()})
-        optimizer.zero_grad(set_to_none=True)
-        sum(losses.values()).backward()
-        ref.clip_and_step(args, optimizer, parameters)
-        if hasattr(method, "after_step"):
-            method.after_step(args, online)
     assert not draws.draws, f"{case}: the reference left {len(draws.draws)} of pigoal's draws unused"
     changes = {}
     for name, initial in trained_names(arrays, owners):

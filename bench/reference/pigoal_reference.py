@@ -471,6 +471,18 @@ def clip_and_step(args, optimizer, parameters):
     optimizer.step()
 
 
+def update(args, optimizer, parameters, method, online, target, batch, draws):
+    """One round: the method's losses, one backward pass of their sum, one clipped Adam step,
+    then the method's after-step (CURL's momentum update). Returns the losses."""
+    losses, _ = method.round_losses(args, online, target, batch, draws)
+    optimizer.zero_grad(set_to_none=True)
+    sum(losses.values()).backward()
+    clip_and_step(args, optimizer, parameters)
+    if hasattr(method, "after_step"):
+        method.after_step(args, online)
+    return losses
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--export", required=True)
@@ -535,12 +547,7 @@ def main():
             batch = {"states": as_input(s, True), "next_states": as_input(s2, True), "goals": as_input(g, goal_pixels),
                      "actions": torch.from_numpy(a), "rewards": reward, "terminal": reward}
             draws = TrainingDraws(args, rng, batch["goals"], goal_pixels, goal_shape, goal_states)
-            losses, _ = method.round_losses(args, online, target, batch, draws)
-            optimizer.zero_grad(set_to_none=True)
-            sum(losses.values()).backward()
-            clip_and_step(args, optimizer, parameters)
-            if hasattr(method, "after_step"):
-                method.after_step(args, online)
+            update(args, optimizer, parameters, method, online, target, batch, draws)
             updates += 1
         if env_steps // args.target_update_interval > before // args.target_update_interval:
             target.load_state_dict(online.state_dict())

@@ -324,8 +324,7 @@ impl Agent {
     /// The sum of `losses` over losses and seeds, one backward pass, one Adam step of the
     /// Q-learner and of the method's own networks. Returns each seed's logged losses.
     fn step(&mut self, losses: Vec<NamedLoss>) -> Vec<Vec<(&'static str, f32)>> {
-        let total = losses.iter().map(|l| l.value.clone()).reduce(|a, b| a + b).expect("a round has losses");
-        let mut gradients: Gradients = total.sum().backward();
+        let mut gradients: Gradients = NamedLoss::total(&losses).backward();
         let mut values = vec![Vec::with_capacity(losses.len()); self.seeds.len()];
         for loss in losses {
             let per_seed = loss.value.into_data().try_to_vec::<f32>().expect("f32 losses");
@@ -335,16 +334,14 @@ impl Agent {
                 }
             }
         }
-        let mut parameters = Vec::new();
-        self.online.parameters(&mut gradients, &mut parameters);
-        if let Some(own) = self.goal_method.own_networks_ref() {
-            own.parameters(&mut gradients, &mut parameters);
-        }
-        let mut updated = self.optimizer.step(self.config.learning_rate, parameters).into_iter();
-        self.online.assign(&mut updated);
-        if let Some(own) = self.goal_method.own_networks() {
-            own.assign(&mut updated);
-        }
+        let learning_rate = self.config.learning_rate;
+        adam_step(
+            &mut self.optimizer,
+            learning_rate,
+            &mut self.online,
+            self.goal_method.as_mut(),
+            &mut gradients,
+        );
         values
     }
 
@@ -365,6 +362,28 @@ impl Agent {
             rewards: Tensor::from_data(TensorData::new(joined(|t| &t.rewards), [seeds, rows]), device),
             terminal: Tensor::from_data(TensorData::new(joined(|t| &t.terminal), [seeds, rows]), device),
         }
+    }
+}
+
+/// One Adam step of the Q-learner's online networks and of `method`'s own networks, on the
+/// gradients of a round's backward pass. The numerics check against PyTorch steps through this
+/// same function ([`crate::numerics`]).
+pub(crate) fn adam_step(
+    optimizer: &mut Adam,
+    learning_rate: f64,
+    online: &mut Trained<QNets>,
+    method: &mut dyn GoalMethod,
+    gradients: &mut Gradients,
+) {
+    let mut parameters = Vec::new();
+    online.parameters(gradients, &mut parameters);
+    if let Some(own) = method.own_networks_ref() {
+        own.parameters(gradients, &mut parameters);
+    }
+    let mut updated = optimizer.step(learning_rate, parameters).into_iter();
+    online.assign(&mut updated);
+    if let Some(own) = method.own_networks() {
+        own.assign(&mut updated);
     }
 }
 

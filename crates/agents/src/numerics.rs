@@ -17,6 +17,7 @@ use rand_distr::StandardNormal;
 
 use pigoal_envs::{EnvSpec, EpisodeRng, GoalForm, ImageShape};
 
+use crate::agent::adam_step;
 use crate::augment::augment;
 use crate::config::AgentConfig;
 use crate::inputs::Inputs;
@@ -104,15 +105,14 @@ impl Case {
         format!("{}-{}", self.method.name(), self.goal.name())
     }
 
-    /// Runs the round: the initial weights (`nets.`, `method.`), the inputs and draws it read,
-    /// and its outcome.
+    /// Runs the first round: the initial weights (`nets.`, `method.`), the inputs and draws it
+    /// read, and its outcome.
     pub fn run(&self) -> (Vec<NamedTensor>, Vec<CaseInput>, Outcome) {
         let spec = self.spec();
         let device = Device::flex().autodiff();
         let mut setup = Setup::new(self, &spec, &device);
         let losses = setup.round_losses();
-        let total = losses.iter().map(|l| l.value.clone()).reduce(|a, b| a + b).expect("a round has losses");
-        let mut backward = total.sum().backward();
+        let mut backward = NamedLoss::total(&losses).backward();
         let mut gradients = Vec::new();
         setup.online.gradients("nets", &mut backward, &mut gradients);
         if let Some(own) = setup.method.own_networks_ref() {
@@ -138,20 +138,16 @@ impl Case {
         let mut losses = Vec::with_capacity(rounds);
         for _ in 0..rounds {
             let round = setup.round_losses();
-            let total =
-                round.iter().map(|l| l.value.clone()).reduce(|a, b| a + b).expect("a round has losses");
-            let mut gradients = total.sum().backward();
+            let mut gradients = NamedLoss::total(&round).backward();
             losses.push(round.into_iter().map(|l| (l.name, l.value.into_scalar::<f32>())).collect());
-            let mut parameters = Vec::new();
-            setup.online.parameters(&mut gradients, &mut parameters);
-            if let Some(own) = setup.method.own_networks_ref() {
-                own.parameters(&mut gradients, &mut parameters);
-            }
-            let mut updated = optimizer.step(self.config.learning_rate, parameters).into_iter();
-            setup.online.assign(&mut updated);
-            if let Some(own) = setup.method.own_networks() {
-                own.assign(&mut updated);
-            }
+            let learning_rate = self.config.learning_rate;
+            adam_step(
+                &mut optimizer,
+                learning_rate,
+                &mut setup.online,
+                setup.method.as_mut(),
+                &mut gradients,
+            );
             setup.method.after_step(setup.online.get());
         }
         let mut trained = Vec::new();

@@ -42,6 +42,11 @@ impl PaperColumn {
         }
     }
 
+    /// Whether the paper reports benchmark `env`.
+    pub fn has_benchmark(env: &str) -> bool {
+        TABLE_I.iter().any(|(name, _)| *name == env)
+    }
+
     /// The paper's success rate of `method` on benchmark `env`, and its rank there among the
     /// paper's six methods (0 the best; ties share the better rank, as the paper marks them);
     /// `None` where the paper has no such cell.
@@ -72,6 +77,7 @@ mod tests {
         assert_eq!(PaperColumn::FiveMillion.value("embodied-qa", "rad"), Some((0.53, 1)));
         assert_eq!(PaperColumn::FiveMillion.value("embodied-qa", "pi-goal-shared"), None);
         assert_eq!(PaperColumn::FiveMillion.value("grid", "dqn"), None);
+        assert!(PaperColumn::has_benchmark("embodied-qa") && !PaperColumn::has_benchmark("grid"));
         assert!(PaperColumn::parse("2M").unwrap_err().to_string().contains("accepted: 1M, 5M"));
     }
 }

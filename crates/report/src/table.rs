@@ -118,6 +118,17 @@ pub struct CellStyle {
     pub seeds: fn(String, usize, usize) -> String,
 }
 
+impl CellStyle {
+    /// `text` marked for its rank in its column: the best, the second, or neither.
+    pub fn mark(&self, text: String, rank: usize) -> String {
+        match rank {
+            0 => (self.best)(text),
+            1 => (self.second)(text),
+            _ => text,
+        }
+    }
+}
+
 /// The table at one step: a row per method, a column per task.
 #[derive(Clone, Debug)]
 pub struct StepTable {
@@ -198,14 +209,11 @@ impl StepTable {
                         .unwrap_or_else(|| format!("— (0/{} seeds)", self.cells[m][t].seeds)),
                 );
                 if let Some(column) = self.paper_beside(env) {
-                    cells.push(column.value(env, method).map_or("—".to_string(), |(value, rank)| {
-                        let text = format!("{value:.2}");
-                        match rank {
-                            0 => (style.best)(text),
-                            1 => (style.second)(text),
-                            _ => text,
-                        }
-                    }));
+                    cells.push(
+                        column.value(env, method).map_or("—".to_string(), |(value, rank)| {
+                            style.mark(format!("{value:.2}"), rank)
+                        }),
+                    );
                 }
             }
             out.push_str(&format!("| {method} | {} |\n", cells.join(" | ")));
@@ -215,19 +223,14 @@ impl StepTable {
 
     /// The paper's column to set beside a task of benchmark `env`, where the paper has it.
     fn paper_beside(&self, env: &str) -> Option<PaperColumn> {
-        self.paper.filter(|column| column.value(env, "dqn").is_some())
+        self.paper.filter(|_| PaperColumn::has_benchmark(env))
     }
 
     /// Method `m`'s cell in column `task` as `style` writes it: mean ± std, the best and the
     /// second marked, and the seeds it holds where some lack a value; `None` where none has.
     pub fn cell_text(&self, m: usize, task: usize, style: &CellStyle) -> Option<String> {
         let (mean, std, rank) = self.summary(m, task)?;
-        let text = format!("{mean:.3} {} {std:.3}", style.plus_minus);
-        let text = match rank {
-            0 => (style.best)(text),
-            1 => (style.second)(text),
-            _ => text,
-        };
+        let text = style.mark(format!("{mean:.3} {} {std:.3}", style.plus_minus), rank);
         let cell = &self.cells[m][task];
         Some(if cell.values.len() < cell.seeds {
             (style.seeds)(text, cell.values.len(), cell.seeds)

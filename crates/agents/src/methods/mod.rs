@@ -271,6 +271,12 @@ impl NamedLoss {
         Self { name, value, logged: None }
     }
 
+    /// The sum of `losses` over losses and seeds: what a round's one backward pass
+    /// differentiates.
+    pub fn total(losses: &[NamedLoss]) -> Tensor<1> {
+        losses.iter().map(|l| l.value.clone()).reduce(|a, b| a + b).expect("a round has losses").sum()
+    }
+
     /// The loss, logged only for the seeds of `pairs` whose pairs are real.
     pub fn of_pairs(name: &'static str, value: Tensor<1>, pairs: &GoalStatePairs) -> Self {
         Self { name, value: pairs.weigh(value), logged: Some(pairs.real.clone()) }
@@ -632,8 +638,7 @@ pub(crate) mod tests {
     /// Which networks get a gradient from the sum of `losses`: "kappa", "phi" and "q" of the
     /// Q-learner, and the method's own networks by their field names ("psi" for ψ).
     pub fn trained_by<M: Module>(online: &QNets, own: &Trained<M>, losses: Vec<NamedLoss>) -> Vec<String> {
-        let total = losses.into_iter().map(|l| l.value).reduce(|a, b| a + b).expect("losses");
-        let mut gradients = total.sum().backward();
+        let mut gradients = NamedLoss::total(&losses).backward();
         let mut named = Vec::new();
         Trained::new(online.clone()).gradients("q", &mut gradients, &mut named);
         own.gradients("m", &mut gradients, &mut named);
