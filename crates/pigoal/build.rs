@@ -20,6 +20,14 @@ fn main() {
         None => "unknown".to_string(),
     };
     println!("cargo:rustc-env=PIGOAL_GIT_COMMIT={commit}");
+    // The commit's "-dirty" mark must follow edits to the sources too, not only commits and
+    // staging: a directory here is scanned for any changed file. target/ is left out, or every
+    // build would run this again.
+    if let Some(top) = git(&["rev-parse", "--show-toplevel"]) {
+        for source in ["crates", "Cargo.toml", "Cargo.lock"] {
+            println!("cargo:rerun-if-changed={top}/{source}");
+        }
+    }
     if let Some(git_dir) = git(&["rev-parse", "--absolute-git-dir"]) {
         println!("cargo:rerun-if-changed={git_dir}/HEAD");
         println!("cargo:rerun-if-changed={git_dir}/index");
