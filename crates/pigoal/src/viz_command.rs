@@ -7,7 +7,7 @@ use anyhow::{Result, bail};
 use clap::{Args, Subcommand};
 use pigoal_envs::analysis;
 use pigoal_experiment::load_agent;
-use pigoal_report::goal_map::{GoalPoint, goal_map, group_by_distance};
+use pigoal_report::goal_map::{GoalPoint, goal_map, group_by_distance, silhouette};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -29,7 +29,8 @@ pub struct GoalsArgs {
     /// The checkpoint [default: the run's newest].
     #[arg(long, value_name = "FILE.safetensors")]
     checkpoint: Option<PathBuf>,
-    /// Samples of each goal's Gaussian to draw (at most 1000).
+    /// Samples of each goal's Gaussian to draw (at most 1000); none for a method that does not
+    /// train σ (DQN, RAD, CURL).
     #[arg(long, default_value_t = 6, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=1000))]
     samples: usize,
     /// Colour groups of goals with close goal states.
@@ -55,6 +56,9 @@ pub fn run(command: VizCommand) -> Result<ExitCode> {
     let goals: Vec<_> = world.all_goals().collect();
     let (means, stds) = agent.goal_representations(0, world.all_goal_inputs());
     let d_z = config.agent.latent_dim;
+    // A method whose losses never reach σ (DQN, RAD, CURL) has φ's mean for its goal code and σ
+    // at its initial value: samples of it would show the initialisation, not the learning.
+    let samples = if config.method.trains_goal_std() { args.samples } else { 0 };
     let groups = group_by_distance(&analysis::goal_distances(&world), args.groups);
     // Samples z = μ + σ ε with ε from a fixed seed: the same figure every time.
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x0F16_0004);
@@ -63,7 +67,7 @@ pub fn run(command: VizCommand) -> Result<ExitCode> {
         .enumerate()
         .map(|(i, &goal)| {
             let (mean, std) = (&means[i * d_z..][..d_z], &stds[i * d_z..][..d_z]);
-            let samples = (0..args.samples)
+            let samples = (0..samples)
                 .map(|_| {
                     mean.iter()
                         .zip(std)
@@ -87,13 +91,22 @@ pub fn run(command: VizCommand) -> Result<ExitCode> {
     let title =
         format!("φ(g) of {} on {} / {} at step {env_steps}", config.method, config.env.name(), config.preset);
     let (png, svg) = goal_map(&out.with_extension(""), &title, &points)?;
+    let drawn = if samples == args.samples {
+        format!("{samples} samples each")
+    } else {
+        format!("means only: {} does not train σ of φ(g)", config.method)
+    };
     println!(
-        "wrote {} and {} ({} goals, {} samples each; colours: {} groups of close goal states; * held out)",
+        "wrote {} and {} ({} goals, {drawn}; colours: {} groups of close goal states; * held out)",
         png.display(),
         svg.display(),
         points.len(),
-        args.samples,
         groups.iter().max().map_or(0, |m| m + 1)
     );
+    if let Some(score) = silhouette(&points) {
+        println!(
+            "silhouette of the groups in φ's means: {score:.3} (1: tight separate groups; 0: no grouping)"
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }

@@ -85,6 +85,8 @@ fn a_short_run_writes_its_resolved_config_and_one_metrics_row_per_interval() {
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
     let png = image::open(run.join("goals-step-400.png")).unwrap();
     assert_eq!((png.width(), png.height()), (760, 640));
+    // DQN's losses never reach σ of φ(g): its means only, no samples of an untrained σ.
+    assert!(String::from_utf8_lossy(&output.stdout).contains("means only: dqn does not train σ of φ(g)"));
 
     // A second run into the same directory would overwrite it: refused, nothing changed.
     let again = pigoal(&args, dir.path());

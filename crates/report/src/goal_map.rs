@@ -89,6 +89,40 @@ pub fn group_by_distance(distances: &[Vec<u32>], k: usize) -> Vec<usize> {
         .collect()
 }
 
+/// How well the goals' means fall into their groups: the mean silhouette over the goals, in
+/// the full representation space (Euclidean). A goal's silhouette is (b − a) / max(a, b), with a
+/// its mean distance to the others of its group and b the least mean distance to another group;
+/// 0 for a goal alone in its group. Near 1: tight groups far apart, as Fig. 4 claims for
+/// PI-Goal; near 0: the groups overlap. Scale-free, so methods whose codes differ in scale
+/// compare. `None` with fewer than two groups.
+pub fn silhouette(goals: &[GoalPoint]) -> Option<f64> {
+    let groups = goals.iter().map(|g| g.group).max()? + 1;
+    if goals.iter().map(|g| g.group).collect::<std::collections::BTreeSet<_>>().len() < 2 {
+        return None;
+    }
+    let distance = |a: &GoalPoint, b: &GoalPoint| {
+        a.mean.iter().zip(&b.mean).map(|(x, y)| (*x as f64 - *y as f64).powi(2)).sum::<f64>().sqrt()
+    };
+    let scores = goals.iter().enumerate().map(|(i, goal)| {
+        let mut sums = vec![(0.0, 0usize); groups];
+        for other in goals.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, g)| g) {
+            sums[other.group].0 += distance(goal, other);
+            sums[other.group].1 += 1;
+        }
+        let (own_sum, own_count) = sums[goal.group];
+        if own_count == 0 {
+            return 0.0;
+        }
+        let a = own_sum / own_count as f64;
+        let b = (0..groups)
+            .filter(|&k| k != goal.group && sums[k].1 > 0)
+            .map(|k| sums[k].0 / sums[k].1 as f64)
+            .fold(f64::INFINITY, f64::min);
+        if a.max(b) == 0.0 { 0.0 } else { (b - a) / a.max(b) }
+    });
+    Some(scores.sum::<f64>() / goals.len() as f64)
+}
+
 /// Draws the goal map into `STEM.png` and `STEM.svg`.
 pub fn goal_map(stem: &Path, title: &str, goals: &[GoalPoint]) -> std::io::Result<(PathBuf, PathBuf)> {
     let rows: Vec<Vec<f64>> = goals.iter().map(|g| g.mean.iter().map(|&x| x as f64).collect()).collect();
@@ -173,5 +207,29 @@ mod tests {
         let d = vec![vec![0, 1, 9, 9], vec![1, 0, 9, 8], vec![9, 9, 0, 1], vec![9, 8, 1, 0]];
         assert_eq!(group_by_distance(&d, 2), [0, 0, 1, 1]);
         assert_eq!(group_by_distance(&d, 8), [0, 2, 1, 3]);
+    }
+
+    fn point(group: usize, mean: &[f32]) -> GoalPoint {
+        GoalPoint { label: String::new(), group, mean: mean.to_vec(), samples: Vec::new() }
+    }
+
+    #[test]
+    fn the_silhouette_is_high_for_separate_groups_and_low_for_mixed_ones() {
+        let separate =
+            [point(0, &[0.0, 0.0]), point(0, &[0.0, 1.0]), point(1, &[10.0, 0.0]), point(1, &[10.0, 1.0])];
+        // Goal 0: a = 1, b = (10 + √101) / 2 ≈ 10.02; every goal alike.
+        let expected = 1.0 - 1.0 / ((10.0 + 101f64.sqrt()) / 2.0);
+        assert!((silhouette(&separate).unwrap() - expected).abs() < 1e-12);
+        // The same points with groups across the gap: own group far (a = √101), the other near (b = 5.5).
+        let mixed =
+            [point(0, &[0.0, 0.0]), point(1, &[0.0, 1.0]), point(1, &[10.0, 0.0]), point(0, &[10.0, 1.0])];
+        assert!((silhouette(&mixed).unwrap() - (5.5 / 101f64.sqrt() - 1.0)).abs() < 1e-12);
+        // Scaling every code leaves it as it is; one group has none.
+        let scaled: Vec<GoalPoint> = separate
+            .iter()
+            .map(|g| point(g.group, &g.mean.iter().map(|x| 7.0 * x).collect::<Vec<_>>()))
+            .collect();
+        assert!((silhouette(&scaled).unwrap() - expected).abs() < 1e-9);
+        assert_eq!(silhouette(&separate[..2]), None);
     }
 }

@@ -33,6 +33,10 @@ impl GoalMethod for Ib {
         let infomin = kl_to_standard_normal(&phi).mul_scalar(round.config.ib_beta);
         RoundLosses { losses: vec![td, NamedLoss::new("goal_infomin", infomin)], q_mean }
     }
+
+    fn trains_goal_std(&self) -> bool {
+        true
+    }
 }
 
 #[cfg(test)]

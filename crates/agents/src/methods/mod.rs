@@ -116,6 +116,12 @@ impl Method {
     pub fn learns_state_encoder_psi(self) -> bool {
         self.build(&mut BuildContext::probe()).learns_state_encoder_psi()
     }
+
+    /// Whether any loss of the method reaches σ of φ(g), so that φ(g) is a learned
+    /// distribution rather than its mean and an untrained σ (Fig. 4 draws samples only then).
+    pub fn trains_goal_std(self) -> bool {
+        self.build(&mut BuildContext::probe()).trains_goal_std()
+    }
 }
 
 /// A method name that is none of [`Method::ALL`]; the message lists them.
@@ -188,6 +194,12 @@ pub trait GoalMethod: Send {
 
     /// Whether the method learns ψ by Eq. (3) (and so has [`Self::pretraining_losses`]).
     fn learns_state_encoder_psi(&self) -> bool {
+        false
+    }
+
+    /// Whether a loss reaches σ of φ(g): a sampled goal code z ~ φ(g) or a KL on φ(g). Where
+    /// none does, σ keeps its initial value and the goal code is φ's mean alone.
+    fn trains_goal_std(&self) -> bool {
         false
     }
 
@@ -752,6 +764,38 @@ pub(crate) mod tests {
             let names: Vec<&str> = stats.losses.iter().map(|(name, _)| *name).collect();
             assert_eq!(names, method.loss_names(), "{method}");
             assert!(stats.losses.iter().all(|(_, v)| v.is_finite()), "{method}: {:?}", stats.losses);
+        }
+    }
+
+    /// `trains_goal_std` says what the round does: φ's σ half of its output layer gets a
+    /// gradient exactly in the methods that claim to train it (PI-Goal, its variants, VAE, IB).
+    #[test]
+    fn the_goal_std_gets_a_gradient_exactly_where_the_method_says_it_trains_it() {
+        use crate::numerics::{Case, CaseGoal};
+        let trained: Vec<&str> =
+            Method::ALL.iter().filter(|m| m.trains_goal_std()).map(|m| m.name()).collect();
+        assert_eq!(
+            trained,
+            [
+                "pi-goal",
+                "vae",
+                "ib",
+                "pi-goal-shared",
+                "pi-goal-mean",
+                "pi-goal-no-infomin",
+                "pi-goal-no-infomax"
+            ]
+        );
+        for &method in Method::ALL {
+            let (_, _, outcome) = Case::new(method, CaseGoal::Vector).run();
+            let bias = outcome
+                .gradients
+                .iter()
+                .find(|g| g.name == "nets.goal_encoder_phi.head.bias")
+                .expect("φ's head");
+            let sigma_half = &bias.values[bias.values.len() / 2..];
+            let reached = sigma_half.iter().any(|g| *g != 0.0);
+            assert_eq!(reached, method.trains_goal_std(), "{method}: σ's gradient {sigma_half:?}");
         }
     }
 }

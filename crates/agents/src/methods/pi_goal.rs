@@ -185,6 +185,11 @@ impl GoalMethod for PiGoal {
         true
     }
 
+    /// Every variant keeps Eq. (4)'s KL or the sampled z of Eq. (5), or both.
+    fn trains_goal_std(&self) -> bool {
+        true
+    }
+
     fn pretraining_losses(
         &self,
         online: &QNets,

@@ -87,6 +87,11 @@ impl GoalMethod for Vae {
     fn own_networks_ref(&self) -> Option<&dyn OwnNetworks> {
         Some(&self.nets)
     }
+
+    /// The decoder reads a sample of the posterior φ(g), and the KL is on it.
+    fn trains_goal_std(&self) -> bool {
+        true
+    }
 }
 
 #[cfg(test)]
