@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# The generated half of study/RESULTS.md: `pigoal report` over the study's committed runs, into
+# study/report/ (one folder per table or figure, each a report.md with its figures). The written
+# analysis in RESULTS.md reads these. Sweeps that do not exist yet are left out, so the report
+# can be made while the study is running; each report.md counts its finished runs.
+#
+#   study/report.sh
+#
+# PIGOAL is the current build (the pinned study build predates the multi-sweep report); it reads
+# the same files, and each report names the commit its runs were built from.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PIGOAL=${PIGOAL:-target/release/pigoal}
+ENVS=(object-manipulation object-search embodied-qa)
+PAPER_ORDER=(pi-goal ib vae rad curl dqn)   # the paper's Table I columns
+VARIANTS=(pi-goal-shared pi-goal-mean pi-goal-no-infomin pi-goal-no-infomax)
+
+existing() { for sweep in "$@"; do [ -f "$sweep/manifest.tsv" ] && echo "$sweep"; done; true; }
+
+report() { # NAME SWEEPS… -- FLAGS…
+  local name=$1 sweeps=()
+  shift
+  while [ "$1" != -- ]; do sweeps+=("$1"); shift; done
+  shift
+  [ ${#sweeps[@]} -gt 0 ] || return 0
+  rm -rf "study/report/$name"
+  "$PIGOAL" report "${sweeps[@]}" --out "study/report/$name" "$@"
+}
+
+# Table I: every benchmark's six methods, in the paper's order, at B1 and B2 beside the paper's
+# 1M and 5M; with the ε-greedy training success (the paper's "training performance") beside it.
+table1=()
+for env in "${ENVS[@]}"; do
+  for method in "${PAPER_ORDER[@]}"; do
+    mapfile -t -O "${#table1[@]}" table1 < <(existing "study/table1/$env-$method")
+  done
+done
+report table1 "${table1[@]}" -- --fractions 2/3,1 --paper 1M,5M --format md,csv,latex
+report table1-train "${table1[@]}" -- --fractions 2/3,1 --metric train
+
+# Figs. 3b, 5 and 6 on the two benchmarks of the figures stage, each with Table I's PI-Goal runs
+# (seeds 0–9 at the tuned β) beside the figure's own sweeps.
+for env in object-manipulation embodied-qa; do
+  mapfile -t variants < <(for v in "${VARIANTS[@]}"; do existing "study/figures/$env-$v"; done)
+  mapfile -t betas < <(existing "study/figures/$env-pi-goal-beta")
+  if [ -f "study/figures/$env-pi-goal-shared/manifest.tsv" ]; then
+    report "fig3b-$env" "study/table1/$env-pi-goal" "study/figures/$env-pi-goal-shared" -- --fractions 2/3,1
+  fi
+  if [ ${#betas[@]} -gt 0 ]; then report "fig5-$env" "study/table1/$env-pi-goal" "${betas[@]}" --; fi
+  if [ ${#variants[@]} -gt 0 ]; then report "fig6-$env" "study/table1/$env-pi-goal" "${variants[@]}" -- --metric train; fi
+done
+echo "study/report/ holds: $(ls study/report | paste -sd' ')"
