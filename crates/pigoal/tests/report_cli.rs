@@ -106,6 +106,15 @@ fn a_report_tabulates_and_plots_a_sweep_and_marks_a_missing_seed() {
     assert!(report.contains("## Success against β (Fig. 5)"), "{report}");
     assert!(report.contains("| ib beta=0.1 | "), "{report}");
     assert!(png_size(&dir.path().join("b/report/beta-object-manipulation-tiny-ib.png")).0 >= 520);
+    // A β set without a grid (Table I's tuned β) joins the figure of a sweep over the others.
+    let tuned =
+        [&["sweep", "--methods", "ib", "--seeds", "0", "--set", "beta=0.5", "--out", "t"][..], &SHORT]
+            .concat();
+    pigoal(&tuned, dir.path());
+    pigoal(&["report", "b", "t", "--out", "bt"], dir.path());
+    let svg = std::fs::read_to_string(dir.path().join("bt/beta-object-manipulation-tiny-ib.svg")).unwrap();
+    let labels: Vec<&str> = svg.lines().map(str::trim).filter(|l| l.starts_with("β=")).collect();
+    assert_eq!(labels, ["β=0", "β=0.1", "β=0.5"], "the bars' labels");
 
     // The tidy CSV and the LaTeX table, beside report.md.
     let output = pigoal(&["report", "s", "--steps", "400", "--format", "md,csv,latex"], dir.path());

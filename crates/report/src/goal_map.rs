@@ -96,10 +96,11 @@ pub fn group_by_distance(distances: &[Vec<u32>], k: usize) -> Vec<usize> {
 /// PI-Goal; near 0: the groups overlap. Scale-free, so methods whose codes differ in scale
 /// compare. `None` with fewer than two groups.
 pub fn silhouette(goals: &[GoalPoint]) -> Option<f64> {
-    let groups = goals.iter().map(|g| g.group).max()? + 1;
-    if goals.iter().map(|g| g.group).collect::<std::collections::BTreeSet<_>>().len() < 2 {
+    let present: std::collections::BTreeSet<usize> = goals.iter().map(|g| g.group).collect();
+    if present.len() < 2 {
         return None;
     }
+    let groups = present.last()? + 1;
     let distance = |a: &GoalPoint, b: &GoalPoint| {
         a.mean.iter().zip(&b.mean).map(|(x, y)| (*x as f64 - *y as f64).powi(2)).sum::<f64>().sqrt()
     };

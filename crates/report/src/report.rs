@@ -224,47 +224,36 @@ fn builds(results: &[RunResult]) -> String {
     }
 }
 
-/// Fig. 5: where the grid varies β, the final success per β value, per task and method.
+/// Fig. 5: the final success per β value, per task and method, wherever a method's runs on a
+/// task differ in their configured β (a grid over β, or Table I's runs at the tuned β beside
+/// such a grid's runs at the others).
 fn beta_figures(
     results: &[RunResult],
     options: &ReportOptions,
     md: &mut String,
 ) -> std::io::Result<Vec<PathBuf>> {
-    let beta_of = |r: &RunResult| {
-        r.run.grid.iter().find_map(|kv| {
-            let (key, value) = kv.split_once('=')?;
-            (key == "beta" || key == "agent.beta").then(|| value.to_string())
-        })
-    };
-    let with_beta: Vec<&RunResult> = results.iter().filter(|r| beta_of(r).is_some()).collect();
-    if with_beta.is_empty() {
-        return Ok(Vec::new());
-    }
-    md.push_str("## Success against β (Fig. 5)\n\nEach run's last evaluation, mean ± std over seeds.\n\n");
     let mut written = Vec::new();
-    let tasks = distinct(results, RunResult::task);
-    let methods = distinct(results, |r| r.run.method.clone());
-    for task in &tasks {
-        for method in &methods {
-            let runs: Vec<&&RunResult> =
-                with_beta.iter().filter(|r| &r.task() == task && &r.run.method == method).collect();
-            let mut betas: Vec<String> = runs.iter().filter_map(|r| beta_of(r)).collect();
-            betas.sort_by(|a, b| {
-                a.parse::<f64>().unwrap_or(f64::MAX).total_cmp(&b.parse().unwrap_or(f64::MAX))
-            });
+    for task in &distinct(results, RunResult::task) {
+        for method in &distinct(results, |r| r.run.method.clone()) {
+            let runs: Vec<&RunResult> =
+                results.iter().filter(|r| &r.task() == task && &r.run.method == method).collect();
+            let mut betas: Vec<f64> = runs.iter().filter_map(|r| r.beta).collect();
+            betas.sort_by(f64::total_cmp);
             betas.dedup();
-            if betas.is_empty() {
+            if betas.len() < 2 {
                 continue;
+            }
+            if written.is_empty() {
+                md.push_str(
+                    "## Success against β (Fig. 5)\n\nEach run's last evaluation, mean ± std over seeds.\n\n",
+                );
             }
             let bars: Vec<Bar> = betas
                 .iter()
                 .enumerate()
-                .map(|(i, beta)| {
-                    let values: Vec<f64> = runs
-                        .iter()
-                        .filter(|r| beta_of(r).as_deref() == Some(beta))
-                        .filter_map(|r| r.last())
-                        .collect();
+                .map(|(i, &beta)| {
+                    let values: Vec<f64> =
+                        runs.iter().filter(|r| r.beta == Some(beta)).filter_map(|r| r.last()).collect();
                     let (mean, std) = mean_and_std(&values);
                     Bar { label: format!("β={beta}"), colour: colour(i), mean, std, runs: values.len() }
                 })

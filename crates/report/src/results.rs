@@ -62,6 +62,10 @@ pub struct RunResult {
     /// The environment steps the run is configured for (its `config.toml`'s `steps`); `None`
     /// where it has no readable configuration.
     pub planned_steps: Option<usize>,
+    /// PI-Goal's β as configured (its `config.toml`'s `agent.beta`), whether a grid, a `--set`
+    /// or the default gave it, so that Fig. 5 can set the tuned β of Table I's runs beside a
+    /// sweep of the others.
+    pub beta: Option<f64>,
 }
 
 impl RunResult {
@@ -107,16 +111,26 @@ pub fn load(sweep: &SweepDir, metric: Metric) -> Result<Vec<RunResult>, ReportEr
                 .ok()
                 .and_then(|text| serde_json::from_str::<Provenance>(&text).ok())
                 .map(|provenance| provenance.git_commit);
-            let planned_steps = planned_steps(&run_dir.config_path());
-            Ok(RunResult { run, state, curve, commit, planned_steps })
+            let config = configuration(&run_dir.config_path());
+            let planned_steps = config.as_ref().and_then(planned_steps);
+            let beta = config.as_ref().and_then(beta);
+            Ok(RunResult { run, state, curve, commit, planned_steps, beta })
         })
         .collect()
 }
 
-/// The `steps` of a run's `config.toml`, where it reads.
-fn planned_steps(config: &std::path::Path) -> Option<usize> {
-    let table: toml::Table = toml::from_str(&std::fs::read_to_string(config).ok()?).ok()?;
-    usize::try_from(table.get("steps")?.as_integer()?).ok()
+/// A run's `config.toml`, where it reads.
+fn configuration(config: &std::path::Path) -> Option<toml::Table> {
+    toml::from_str(&std::fs::read_to_string(config).ok()?).ok()
+}
+
+fn planned_steps(config: &toml::Table) -> Option<usize> {
+    usize::try_from(config.get("steps")?.as_integer()?).ok()
+}
+
+fn beta(config: &toml::Table) -> Option<f64> {
+    let beta = config.get("agent")?.get("beta")?;
+    beta.as_float().or_else(|| beta.as_integer().map(|b| b as f64))
 }
 
 /// The (step, success rate) rows of a metrics file that have `metric`: a file that does not

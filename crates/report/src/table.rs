@@ -353,6 +353,7 @@ mod tests {
             curve: curve.to_vec(),
             commit: None,
             planned_steps: Some(200),
+            beta: None,
         }
     }
 
