@@ -39,7 +39,8 @@ report table1 "${table1[@]}" -- --fractions 2/3,1 --paper 1M,5M --format md,csv,
 report table1-train "${table1[@]}" -- --fractions 2/3,1 --metric train
 
 # Figs. 3b, 5 and 6 on the two benchmarks of the figures stage, each with Table I's PI-Goal runs
-# (seeds 0–9 at the tuned β) beside the figure's own sweeps.
+# (seeds 0–9 at the tuned β) beside the figure's own sweeps. Fig. 6 reads the ε-greedy training
+# success, as the paper's Fig. 6 ("training performance") does.
 for env in object-manipulation embodied-qa; do
   mapfile -t variants < <(for v in "${VARIANTS[@]}"; do existing "study/figures/$env-$v"; done)
   mapfile -t betas < <(existing "study/figures/$env-pi-goal-beta")
