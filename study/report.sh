@@ -31,17 +31,13 @@ report() { # NAME SWEEPS… -- FLAGS…
 # 1M and 5M; with the ε-greedy training success (the paper's "training performance") beside it.
 table1=()
 for env in "${ENVS[@]}"; do
-  for method in "${PAPER_ORDER[@]}"; do
-    mapfile -t -O "${#table1[@]}" table1 < <(existing "study/table1/$env-$method")
-  done
+  mapfile -t sweeps < <(for method in "${PAPER_ORDER[@]}"; do existing "study/table1/$env-$method"; done)
+  table1+=("${sweeps[@]}")
+  # One benchmark alone, as the plan's statistics ask: its own IQMs and P(PI-Goal > X).
+  report "table1-$env" "${sweeps[@]}" -- --fractions 2/3,1
 done
 report table1 "${table1[@]}" -- --fractions 2/3,1 --paper 1M,5M --format md,csv,latex
 report table1-train "${table1[@]}" -- --fractions 2/3,1 --metric train
-# Per benchmark, as the plan's statistics ask: the IQMs and P(PI-Goal > X) of one benchmark alone.
-for env in "${ENVS[@]}"; do
-  mapfile -t sweeps < <(for method in "${PAPER_ORDER[@]}"; do existing "study/table1/$env-$method"; done)
-  report "table1-$env" "${sweeps[@]}" -- --fractions 2/3,1
-done
 
 # Figs. 3b, 5 and 6 on the two benchmarks of the figures stage, each with Table I's PI-Goal runs
 # (seeds 0–9 at the tuned β) beside the figure's own sweeps. Fig. 6 reads the ε-greedy training
