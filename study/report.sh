@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # The generated half of study/RESULTS.md: `pigoal report` over the study's committed runs, into
 # study/report/ (one folder per table or figure, each a report.md with its figures). The written
-# analysis in RESULTS.md reads these. Sweeps that do not exist yet are left out, so the report
-# can be made while the study is running; each report.md counts its finished runs.
+# analysis in RESULTS.md reads these. It reads only finished runs, the ones study/add-finished.sh
+# commits, so that a clean clone makes the same report while the study is still running here:
+# a view of each sweep under a temporary folder holds its manifest and links to its finished
+# runs, and a sweep with none yet is left out. Each report.md counts the runs it read.
 #
 #   study/report.sh
 #
@@ -10,12 +12,32 @@
 # the same files, and each report names the commit its runs were built from.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-PIGOAL=${PIGOAL:-target/release/pigoal}
+root=$PWD
+PIGOAL=$(realpath "${PIGOAL:-target/release/pigoal}")
 ENVS=(object-manipulation object-search embodied-qa)
 PAPER_ORDER=(pi-goal ib vae rad curl dqn)   # the paper's Table I columns
 VARIANTS=(pi-goal-shared pi-goal-mean pi-goal-no-infomin pi-goal-no-infomax)
 
-existing() { for sweep in "$@"; do [ -f "$sweep/manifest.tsv" ] && echo "$sweep"; done; true; }
+view=$(mktemp -d)
+trap 'rm -rf "$view"' EXIT
+rm -rf study/report   # all of it is made again below, so no report outlives its sweeps
+
+# The sweeps among SWEEP… that have a finished run, each made in $view with only those runs.
+existing() {
+  for sweep in "$@"; do
+    [ -f "$sweep/manifest.tsv" ] || continue
+    local finished=()
+    mapfile -t finished < <(grep -l '"state": *"finished"' "$sweep"/runs/*/status.json 2>/dev/null)
+    [ ${#finished[@]} -gt 0 ] || continue
+    mkdir -p "$view/$sweep/runs"
+    cp "$sweep/manifest.tsv" "$view/$sweep/"
+    for status in "${finished[@]}"; do
+      ln -sfn "$PWD/$(dirname "$status")" "$view/$sweep/runs/"
+    done
+    echo "$sweep"
+  done
+  true
+}
 
 report() { # NAME SWEEPS… -- FLAGS…
   local name=$1 sweeps=()
@@ -23,8 +45,7 @@ report() { # NAME SWEEPS… -- FLAGS…
   while [ "$1" != -- ]; do sweeps+=("$1"); shift; done
   shift
   [ ${#sweeps[@]} -gt 0 ] || return 0
-  rm -rf "study/report/$name"
-  "$PIGOAL" report "${sweeps[@]}" --out "study/report/$name" "$@"
+  (cd "$view" && "$PIGOAL" report "${sweeps[@]}" --out "$root/study/report/$name" "$@")
 }
 
 # Table I: every benchmark's six methods, in the paper's order, at B1 and B2 beside the paper's
@@ -45,10 +66,10 @@ report table1-train "${table1[@]}" -- --fractions 2/3,1 --metric train
 for env in object-manipulation embodied-qa; do
   mapfile -t variants < <(for v in "${VARIANTS[@]}"; do existing "study/figures/$env-$v"; done)
   mapfile -t betas < <(existing "study/figures/$env-pi-goal-beta")
-  if [ -f "study/figures/$env-pi-goal-shared/manifest.tsv" ]; then
-    report "fig3b-$env" "study/table1/$env-pi-goal" "study/figures/$env-pi-goal-shared" -- --fractions 2/3,1
-  fi
-  if [ ${#betas[@]} -gt 0 ]; then report "fig5-$env" "study/table1/$env-pi-goal" "${betas[@]}" --; fi
-  if [ ${#variants[@]} -gt 0 ]; then report "fig6-$env" "study/table1/$env-pi-goal" "${variants[@]}" -- --metric train; fi
+  mapfile -t shared < <(existing "study/figures/$env-pi-goal-shared")
+  mapfile -t pi_goal < <(existing "study/table1/$env-pi-goal")
+  if [ ${#shared[@]} -gt 0 ]; then report "fig3b-$env" "${pi_goal[@]}" "${shared[@]}" -- --fractions 2/3,1; fi
+  if [ ${#betas[@]} -gt 0 ]; then report "fig5-$env" "${pi_goal[@]}" "${betas[@]}" --; fi
+  if [ ${#variants[@]} -gt 0 ]; then report "fig6-$env" "${pi_goal[@]}" "${variants[@]}" -- --metric train; fi
 done
 echo "study/report/ holds: $(ls study/report | paste -sd' ')"
