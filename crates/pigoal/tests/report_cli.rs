@@ -97,24 +97,35 @@ fn a_report_tabulates_and_plots_a_sweep_and_marks_a_missing_seed() {
     let svg = std::fs::read_to_string(figures.join("curves-object-manipulation-tiny.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("pi-goal-mean"), "the SVG has the legend");
 
-    let beta =
-        [&["sweep", "--methods", "ib", "--seeds", "0", "--grid", "beta=0,0.1", "--out", "b"][..], &SHORT]
-            .concat();
+    let beta = [
+        &["sweep", "--methods", "pi-goal", "--seeds", "0", "--grid", "beta=0.001,0.1", "--out", "b"][..],
+        &SHORT,
+    ]
+    .concat();
     pigoal(&beta, dir.path());
     pigoal(&["report", "b"], dir.path());
     let report = std::fs::read_to_string(dir.path().join("b/report/report.md")).unwrap();
     assert!(report.contains("## Success against β (Fig. 5)"), "{report}");
-    assert!(report.contains("| ib beta=0.1 | "), "{report}");
-    assert!(png_size(&dir.path().join("b/report/beta-object-manipulation-tiny-ib.png")).0 >= 520);
-    // A β set without a grid (Table I's tuned β) joins the figure of a sweep over the others.
+    assert!(report.contains("| pi-goal beta=0.1 | "), "{report}");
+    assert!(png_size(&dir.path().join("b/report/beta-object-manipulation-tiny-pi-goal.png")).0 >= 520);
+    // A β set without a grid (Table I's tuned β) joins the figure of a sweep over the others,
+    // and so does pi-goal-no-infomin, as β = 0.
     let tuned =
-        [&["sweep", "--methods", "ib", "--seeds", "0", "--set", "beta=0.5", "--out", "t"][..], &SHORT]
+        [&["sweep", "--methods", "pi-goal", "--seeds", "0", "--set", "beta=0.5", "--out", "t"][..], &SHORT]
             .concat();
     pigoal(&tuned, dir.path());
-    pigoal(&["report", "b", "t", "--out", "bt"], dir.path());
-    let svg = std::fs::read_to_string(dir.path().join("bt/beta-object-manipulation-tiny-ib.svg")).unwrap();
+    pigoal(
+        &[&["sweep", "--methods", "pi-goal-no-infomin", "--seeds", "0", "--out", "n"][..], &SHORT].concat(),
+        dir.path(),
+    );
+    pigoal(&["report", "b", "t", "n", "--out", "bt"], dir.path());
+    let svg =
+        std::fs::read_to_string(dir.path().join("bt/beta-object-manipulation-tiny-pi-goal.svg")).unwrap();
     let labels: Vec<&str> = svg.lines().map(str::trim).filter(|l| l.starts_with("β=")).collect();
-    assert_eq!(labels, ["β=0", "β=0.1", "β=0.5"], "the bars' labels");
+    assert_eq!(labels, ["β=0", "β=0.001", "β=0.1", "β=0.5"], "the bars' labels");
+    // On its own, one β, it makes no β figure.
+    pigoal(&["report", "n"], dir.path());
+    assert!(!dir.path().join("n/report/beta-object-manipulation-tiny-pi-goal-no-infomin.png").exists());
 
     // The tidy CSV and the LaTeX table, beside report.md.
     let output = pigoal(&["report", "s", "--steps", "400", "--format", "md,csv,latex"], dir.path());
@@ -160,7 +171,7 @@ fn a_report_tabulates_and_plots_a_sweep_and_marks_a_missing_seed() {
     );
 
     // Two sweeps together, one run of them from another build: the report says so.
-    let provenance = dir.path().join("b/runs/object-manipulation-tiny-ib-beta=0-s0/provenance.json");
+    let provenance = dir.path().join("b/runs/object-manipulation-tiny-pi-goal-beta=0.001-s0/provenance.json");
     let text = std::fs::read_to_string(&provenance).unwrap();
     let commit = text.split("\"git_commit\"").nth(1).unwrap().split('"').nth(1).unwrap().to_string();
     std::fs::write(&provenance, text.replace(&commit, "0ther")).unwrap();
@@ -173,7 +184,7 @@ fn a_report_tabulates_and_plots_a_sweep_and_marks_a_missing_seed() {
         "from the 8 runs of `s`, `b`",
         "**Warning: these runs come from 2 different builds**: ",
         "(7 runs), `0ther` (1 run)",
-        "| ib beta=0.1 | ",
+        "| pi-goal beta=0.1 | ",
     ] {
         assert!(report.contains(expected), "report.md lacks '{expected}':\n{report}");
     }

@@ -226,7 +226,8 @@ fn builds(results: &[RunResult]) -> String {
 
 /// Fig. 5: the final success per β value, per task and method, wherever a method's runs on a
 /// task differ in their configured β (a grid over β, or Table I's runs at the tuned β beside
-/// such a grid's runs at the others).
+/// such a grid's runs at the others). PI-Goal's figure also takes the runs of
+/// `pi-goal-no-infomin`, which is PI-Goal at β = 0, as its β = 0 bar.
 fn beta_figures(
     results: &[RunResult],
     options: &ReportOptions,
@@ -235,14 +236,15 @@ fn beta_figures(
     let mut written = Vec::new();
     for task in &distinct(results, RunResult::task) {
         for method in &distinct(results, |r| r.run.method.clone()) {
-            let runs: Vec<&RunResult> =
-                results.iter().filter(|r| &r.task() == task && &r.run.method == method).collect();
-            let mut betas: Vec<f64> = runs.iter().filter_map(|r| r.beta).collect();
-            betas.sort_by(f64::total_cmp);
-            betas.dedup();
-            if betas.len() < 2 {
+            let on_task = results.iter().filter(|r| &r.task() == task);
+            let mut runs: Vec<&RunResult> = on_task.clone().filter(|r| &r.run.method == method).collect();
+            if betas_of(&runs).len() < 2 {
                 continue;
             }
+            if method == "pi-goal" {
+                runs.extend(on_task.filter(|r| r.run.method == "pi-goal-no-infomin"));
+            }
+            let betas = betas_of(&runs);
             if written.is_empty() {
                 md.push_str(
                     "## Success against β (Fig. 5)\n\nEach run's last evaluation, mean ± std over seeds.\n\n",
@@ -266,6 +268,14 @@ fn beta_figures(
         }
     }
     Ok(written)
+}
+
+/// The distinct configured β of `runs`, ascending.
+fn betas_of(runs: &[&RunResult]) -> Vec<f64> {
+    let mut betas: Vec<f64> = runs.iter().filter_map(|r| r.beta).collect();
+    betas.sort_by(f64::total_cmp);
+    betas.dedup();
+    betas
 }
 
 /// Fig. 6: where the sweep holds PI-Goal and its ablations, their final success per task.

@@ -64,7 +64,7 @@ pub struct RunResult {
     pub planned_steps: Option<usize>,
     /// PI-Goal's β as configured (its `config.toml`'s `agent.beta`), whether a grid, a `--set`
     /// or the default gave it, so that Fig. 5 can set the tuned β of Table I's runs beside a
-    /// sweep of the others.
+    /// sweep of the others; 0 for `pi-goal-no-infomin`, which drops the terms β weighs.
     pub beta: Option<f64>,
 }
 
@@ -113,7 +113,8 @@ pub fn load(sweep: &SweepDir, metric: Metric) -> Result<Vec<RunResult>, ReportEr
                 .map(|provenance| provenance.git_commit);
             let config = configuration(&run_dir.config_path());
             let planned_steps = config.as_ref().and_then(planned_steps);
-            let beta = config.as_ref().and_then(beta);
+            let beta =
+                if run.method == "pi-goal-no-infomin" { Some(0.0) } else { config.as_ref().and_then(beta) };
             Ok(RunResult { run, state, curve, commit, planned_steps, beta })
         })
         .collect()
