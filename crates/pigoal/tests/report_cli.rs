@@ -91,6 +91,13 @@ fn a_report_tabulates_and_plots_a_sweep_and_marks_a_missing_seed() {
         assert!(report.contains(expected), "report.md lacks '{expected}':\n{report}");
     }
     assert_eq!(report.matches("**").count() % 2, 0);
+    // The training success is not kept per goal; the greedy success is.
+    assert!(!report.contains("## Success per goal"), "{report}");
+    pigoal(&["report", "s"], dir.path());
+    let report = std::fs::read_to_string(dir.path().join("s/report/report.md")).unwrap();
+    let goals = report.split("## Success per goal").nth(1).unwrap_or_else(|| panic!("{report}"));
+    assert!(goals.contains("| goal | pi-goal | pi-goal-mean | dqn |"), "{goals}");
+    assert!(goals.lines().any(|l| l.starts_with("| yaw ")), "a row per pose goal:\n{goals}");
     let figures = dir.path().join("s/report");
     assert_eq!(png_size(&figures.join("curves-object-manipulation-tiny.png")), (800, 520));
     assert!(png_size(&figures.join("ablations-object-manipulation-tiny.png")).0 >= 520);

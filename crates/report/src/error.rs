@@ -13,7 +13,8 @@ pub enum ReportError {
     Invalid(String),
     #[error(transparent)]
     Sweep(#[from] SweepError),
-    /// A run's `metrics.csv` that does not parse, lacks a column, or holds a rate outside [0, 1].
+    /// A run's `metrics.csv` that does not parse, lacks a column, or holds a rate outside
+    /// [0, 1]; or its `evaluations.jsonl` that does not parse.
     #[error("{}: {reason}", path.display())]
     Metrics { path: PathBuf, reason: String },
     /// A sweep whose manifest lists no runs.

@@ -12,6 +12,7 @@ use pigoal_experiment::sweep::SweepDir;
 use crate::ReportError;
 use crate::formats::{self, Format};
 use crate::paper::PaperColumn;
+use crate::per_goal;
 use crate::plots::{self, Bar, colour, mean_curve};
 use crate::results::{self, Metric, RunResult, distinct};
 use crate::table::{BOOTSTRAP_REPLICATES, StepTable, TableStep};
@@ -174,12 +175,39 @@ fn markdown_report(
         figures.extend([png, svg]);
     }
 
+    per_goal_tables(results, &methods, &mut md);
     let beta_figures = beta_figures(results, options, &mut md).map_err(io)?;
     figures.extend(beta_figures);
     let ablation_figures = ablation_figures(results, options, &mut md, &colour_of).map_err(io)?;
     figures.extend(ablation_figures);
 
     Ok((md, figures))
+}
+
+/// The success of every goal of each task, per method, where the metric is kept per goal.
+fn per_goal_tables(results: &[RunResult], methods: &[String], md: &mut String) {
+    let tables: Vec<(String, String)> = distinct(results, RunResult::task)
+        .into_iter()
+        .filter_map(|task| per_goal::per_goal_markdown(results, &task, methods).map(|table| (task, table)))
+        .collect();
+    if tables.is_empty() {
+        return;
+    }
+    md.push_str(
+        "## Success per goal
+
+Each finished run's last evaluation, mean over seeds; per row the best in **bold**.
+
+",
+    );
+    for (task, table) in tables {
+        md.push_str(&format!(
+            "### {task}
+
+{table}
+"
+        ));
+    }
 }
 
 fn header(sweeps: &[SweepDir], results: &[RunResult], options: &ReportOptions) -> String {

@@ -1,9 +1,9 @@
-//! A sweep's results as the report needs them: for every run of the manifest, where it stands
-//! and its learning curve, grouped by task (benchmark and preset) and by method (with the
-//! run's grid values), seeds as replicates.
+//! A sweep's results as the report needs them: for every run of the manifest, where it stands,
+//! its learning curve and its success per goal, grouped by task (benchmark and preset) and by
+//! method (with the run's grid values), seeds as replicates.
 
 use pigoal_experiment::RunState;
-use pigoal_experiment::run_dir::Provenance;
+use pigoal_experiment::run_dir::{Provenance, RunDir};
 use pigoal_experiment::sweep::{PlannedRun, SweepDir};
 use pigoal_experiment::{FileError, MetricsTable};
 
@@ -26,6 +26,16 @@ impl Metric {
             Metric::Eval => "eval_success_rate",
             Metric::Train => "train_success_rate",
             Metric::HeldOut => "held_out_success_rate",
+        }
+    }
+
+    /// The goal pool of `evaluations.jsonl` that holds this metric per goal; `None` for the
+    /// training success, which is not kept per goal.
+    pub fn pool(self) -> Option<&'static str> {
+        match self {
+            Metric::Eval => Some("train"),
+            Metric::Train => None,
+            Metric::HeldOut => Some("held-out"),
         }
     }
 
@@ -66,6 +76,17 @@ pub struct RunResult {
     /// or the default gave it, so that Fig. 5 can set the tuned β of Table I's runs beside a
     /// sweep of the others; 0 for `pi-goal-no-infomin`, which drops the terms β weighs.
     pub beta: Option<f64>,
+    /// The success per goal at the run's last evaluation of the metric's pool, in the
+    /// evaluation's goal order; empty before one, or for the training success.
+    pub per_goal: Vec<GoalSuccess>,
+}
+
+/// One goal's greedy success at an evaluation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GoalSuccess {
+    /// The goal as the benchmark names it (a pose, an instruction, a question).
+    pub label: String,
+    pub rate: f64,
 }
 
 impl RunResult {
@@ -115,9 +136,30 @@ pub fn load(sweep: &SweepDir, metric: Metric) -> Result<Vec<RunResult>, ReportEr
             let planned_steps = config.as_ref().and_then(planned_steps);
             let beta =
                 if run.method == "pi-goal-no-infomin" { Some(0.0) } else { config.as_ref().and_then(beta) };
-            Ok(RunResult { run, state, curve, commit, planned_steps, beta })
+            let per_goal = match metric.pool() {
+                Some(pool) => last_per_goal(&run_dir, pool)?,
+                None => Vec::new(),
+            };
+            Ok(RunResult { run, state, curve, commit, planned_steps, beta, per_goal })
         })
         .collect()
+}
+
+/// The success per goal at the last evaluation of `pool` in the run's `evaluations.jsonl`; a
+/// file that does not parse is refused, naming it.
+fn last_per_goal(run_dir: &RunDir, pool: &str) -> Result<Vec<GoalSuccess>, ReportError> {
+    let evaluations = run_dir
+        .read_evaluations()
+        .map_err(|e| ReportError::Metrics { path: run_dir.evaluations_path(), reason: e.to_string() })?;
+    let Some(last) = evaluations.into_iter().rev().find(|e| e.pool == pool) else {
+        return Ok(Vec::new());
+    };
+    Ok(last
+        .per_goal
+        .into_iter()
+        .filter(|g| g.episodes > 0)
+        .map(|g| GoalSuccess { rate: g.successes as f64 / g.episodes as f64, label: g.label })
+        .collect())
 }
 
 /// A run's `config.toml`, where it reads.

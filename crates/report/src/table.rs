@@ -354,6 +354,7 @@ mod tests {
             commit: None,
             planned_steps: Some(200),
             beta: None,
+            per_goal: Vec::new(),
         }
     }
 
