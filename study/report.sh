@@ -71,7 +71,7 @@ for env in object-manipulation embodied-qa; do
   mapfile -t no_infomin < <(existing "study/figures/$env-pi-goal-no-infomin")   # Fig. 5's β = 0
   mapfile -t pi_goal < <(existing "study/table1/$env-pi-goal")
   if [ ${#shared[@]} -gt 0 ]; then report "fig3b-$env" "${pi_goal[@]}" "${shared[@]}" -- --fractions 2/3,1; fi
-  if [ ${#betas[@]} -gt 0 ]; then report "fig5-$env" "${pi_goal[@]}" "${betas[@]}" "${no_infomin[@]}" --; fi
+  if [ ${#betas[@]} -gt 0 ]; then report "fig5-$env" "${pi_goal[@]}" "${betas[@]}" "${no_infomin[@]}" -- --fractions 2/3,1; fi
   if [ ${#variants[@]} -gt 0 ]; then report "fig6-$env" "${pi_goal[@]}" "${variants[@]}" -- --metric train; fi
 done
 echo "study/report/ holds: $(ls study/report | paste -sd' ')"

@@ -125,9 +125,11 @@ fn a_report_tabulates_and_plots_a_sweep_and_marks_a_missing_seed() {
         &[&["sweep", "--methods", "pi-goal-no-infomin", "--seeds", "0", "--out", "n"][..], &SHORT].concat(),
         dir.path(),
     );
-    pigoal(&["report", "b", "t", "n", "--out", "bt"], dir.path());
-    let svg =
-        std::fs::read_to_string(dir.path().join("bt/beta-object-manipulation-tiny-pi-goal.svg")).unwrap();
+    // One panel per table step, as the paper's Fig. 5 has 1M and 5M.
+    pigoal(&["report", "b", "t", "n", "--out", "bt", "--steps", "200,400"], dir.path());
+    assert!(png_size(&dir.path().join("bt/beta-object-manipulation-tiny-pi-goal-at-200.png")).0 >= 520);
+    let svg = std::fs::read_to_string(dir.path().join("bt/beta-object-manipulation-tiny-pi-goal-at-400.svg"))
+        .unwrap();
     let labels: Vec<&str> = svg.lines().map(str::trim).filter(|l| l.starts_with("β=")).collect();
     assert_eq!(labels, ["β=0", "β=0.001", "β=0.1", "β=0.5"], "the bars' labels");
     // On its own, one β, it makes no β figure.

@@ -252,10 +252,11 @@ fn builds(results: &[RunResult]) -> String {
     }
 }
 
-/// Fig. 5: the final success per β value, per task and method, wherever a method's runs on a
-/// task differ in their configured β (a grid over β, or Table I's runs at the tuned β beside
-/// such a grid's runs at the others). PI-Goal's figure also takes the runs of
-/// `pi-goal-no-infomin`, which is PI-Goal at β = 0, as its β = 0 bar.
+/// Fig. 5: the success per β value at each of the report's table steps (the paper's 1M and
+/// 5M), per task and method, wherever a method's runs on a task differ in their configured β
+/// (a grid over β, or Table I's runs at the tuned β beside such a grid's runs at the others).
+/// PI-Goal's figure also takes the runs of `pi-goal-no-infomin`, which is PI-Goal at β = 0, as
+/// its β = 0 bar.
 fn beta_figures(
     results: &[RunResult],
     options: &ReportOptions,
@@ -272,30 +273,45 @@ fn beta_figures(
             if method == "pi-goal" {
                 runs.extend(on_task.filter(|r| r.run.method == "pi-goal-no-infomin"));
             }
-            let betas = betas_of(&runs);
             if written.is_empty() {
-                md.push_str(
-                    "## Success against β (Fig. 5)\n\nEach run's last evaluation, mean ± std over seeds.\n\n",
-                );
+                md.push_str("## Success against β (Fig. 5)\n\nMean ± std over seeds.\n\n");
             }
-            let bars: Vec<Bar> = betas
-                .iter()
-                .enumerate()
-                .map(|(i, &beta)| {
-                    let values: Vec<f64> =
-                        runs.iter().filter(|r| r.beta == Some(beta)).filter_map(|r| r.last()).collect();
-                    let (mean, std) = mean_and_std(&values);
-                    Bar { label: format!("β={beta}"), colour: colour(i), mean, std, runs: values.len() }
-                })
-                .collect();
-            let stem = options.out.join(format!("beta-{}-{}", slug(task), slug(method)));
-            let title = format!("{method} on {task}");
-            let (png, svg) = plots::bars(&stem, &title, "β", &y_label(options.metric), &bars)?;
-            md.push_str(&format!("![{title}]({}) ([SVG]({}))\n\n", file_name(&png), file_name(&svg)));
-            written.extend([png, svg]);
+            for step in table_steps(options) {
+                let (title, png, svg) = beta_figure(&runs, step, task, method, options)?;
+                md.push_str(&format!("![{title}]({}) ([SVG]({}))\n\n", file_name(&png), file_name(&svg)));
+                written.extend([png, svg]);
+            }
         }
     }
     Ok(written)
+}
+
+/// One Fig. 5 panel, `runs`' success at `step` with a bar per β: its title and files.
+fn beta_figure(
+    runs: &[&RunResult],
+    step: TableStep,
+    task: &str,
+    method: &str,
+    options: &ReportOptions,
+) -> std::io::Result<(String, PathBuf, PathBuf)> {
+    let bars: Vec<Bar> = betas_of(runs)
+        .into_iter()
+        .enumerate()
+        .map(|(i, beta)| {
+            let values: Vec<f64> =
+                runs.iter().filter(|r| r.beta == Some(beta)).filter_map(|r| step.value_of(r)).collect();
+            let (mean, std) = mean_and_std(&values);
+            Bar { label: format!("β={beta}"), colour: colour(i), mean, std, runs: values.len() }
+        })
+        .collect();
+    let (suffix, when) = match runs.iter().find_map(|r| step.step_of(r)) {
+        Some(at) => (format!("-at-{at}"), format!("at step {at}")),
+        _ => (String::new(), "at the last evaluation".to_string()),
+    };
+    let stem = options.out.join(format!("beta-{}-{}{suffix}", slug(task), slug(method)));
+    let title = format!("{method} on {task}, {when}");
+    let (png, svg) = plots::bars(&stem, &title, "β", &y_label(options.metric), &bars)?;
+    Ok((title, png, svg))
 }
 
 /// The distinct configured β of `runs`, ascending.

@@ -50,7 +50,7 @@ impl TableStep {
 
     /// The step this table reads `run` at; `None` for its last evaluation, or where a fraction's
     /// run has no planned steps.
-    fn step_of(self, run: &RunResult) -> Option<usize> {
+    pub(crate) fn step_of(self, run: &RunResult) -> Option<usize> {
         match self {
             Self::Last => None,
             Self::At(step) => Some(step),
@@ -60,7 +60,7 @@ impl TableStep {
         }
     }
 
-    fn value_of(self, run: &RunResult) -> Option<f64> {
+    pub(crate) fn value_of(self, run: &RunResult) -> Option<f64> {
         match (self, self.step_of(run)) {
             (Self::Last, _) => run.last(),
             (_, Some(step)) => run.at(step),
