@@ -2,8 +2,10 @@
 //! hide that a method fails one goal of a pair worded alike, or one pose of many, and the
 //! other methods do not; the table sets each goal's success beside every method's.
 
-use crate::results::RunResult;
 use pigoal_experiment::RunState;
+use pigoal_experiment::statistics::mean_and_std;
+
+use crate::results::RunResult;
 
 /// The per-goal table of `task`: a row per goal, in the evaluations' order, and a column per
 /// method, each cell the mean success over the method's finished runs at their last
@@ -36,7 +38,7 @@ pub fn per_goal_markdown(results: &[RunResult], task: &str, methods: &[String]) 
                     .filter(|r| &&r.method() == method)
                     .filter_map(|r| r.per_goal.iter().find(|g| g.label == label).map(|g| g.rate))
                     .collect();
-                (!rates.is_empty()).then(|| rates.iter().sum::<f64>() / rates.len() as f64)
+                (!rates.is_empty()).then(|| mean_and_std(&rates).0)
             })
             .collect();
         let best = means.iter().flatten().copied().fold(f64::NEG_INFINITY, f64::max);
