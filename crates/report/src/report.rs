@@ -194,19 +194,10 @@ fn per_goal_tables(results: &[RunResult], methods: &[String], md: &mut String) {
         return;
     }
     md.push_str(
-        "## Success per goal
-
-Each finished run's last evaluation, mean over seeds; per row the best in **bold**.
-
-",
+        "## Success per goal\n\nEach finished run's last evaluation, mean over seeds; per row the best in **bold**.\n\n",
     );
     for (task, table) in tables {
-        md.push_str(&format!(
-            "### {task}
-
-{table}
-"
-        ));
+        md.push_str(&format!("### {task}\n\n{table}\n"));
     }
 }
 
@@ -271,7 +262,7 @@ fn beta_figures(
                 continue;
             }
             if method == "pi-goal" {
-                runs.extend(on_task.filter(|r| r.run.method == "pi-goal-no-infomin"));
+                runs.extend(on_task.filter(|r| r.run.method == results::WITHOUT_INFOMIN));
             }
             if written.is_empty() {
                 md.push_str("## Success against β (Fig. 5)\n\nMean ± std over seeds.\n\n");

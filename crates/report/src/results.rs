@@ -59,6 +59,9 @@ impl Metric {
     }
 }
 
+/// The PI-Goal variant without its infomin terms: PI-Goal at β = 0, as Fig. 5 reads it.
+pub const WITHOUT_INFOMIN: &str = "pi-goal-no-infomin";
+
 /// One run of the sweep and what it has written.
 #[derive(Clone, Debug)]
 pub struct RunResult {
@@ -134,8 +137,7 @@ pub fn load(sweep: &SweepDir, metric: Metric) -> Result<Vec<RunResult>, ReportEr
                 .map(|provenance| provenance.git_commit);
             let config = configuration(&run_dir.config_path());
             let planned_steps = config.as_ref().and_then(planned_steps);
-            let beta =
-                if run.method == "pi-goal-no-infomin" { Some(0.0) } else { config.as_ref().and_then(beta) };
+            let beta = if run.method == WITHOUT_INFOMIN { Some(0.0) } else { config.as_ref().and_then(beta) };
             let per_goal = match metric.pool() {
                 Some(pool) => last_per_goal(&run_dir, pool)?,
                 None => Vec::new(),
