@@ -10,6 +10,7 @@ use std::collections::BTreeMap;
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use pigoal_agents::Method;
 use pigoal_envs::world_file;
 
 use crate::FileError;
@@ -425,18 +426,22 @@ impl MeasuredSpeeds {
         entry.1 += seconds;
     }
 
-    /// Adds what every run directory under `dir` (itself included, two levels down at most:
-    /// a run, a sweep's `runs/` or a sweep) has measured; returns how many runs added speeds.
+    /// Adds what every run directory under `dir` (itself included, three levels down at most:
+    /// a run, a sweep's `runs/`, a sweep or a folder of sweeps); returns how many runs added
+    /// speeds.
     pub fn add_runs_under(&mut self, dir: &Path) -> usize {
+        self.add_runs_within(dir, 3)
+    }
+
+    fn add_runs_within(&mut self, dir: &Path, depth: usize) -> usize {
         if self.add_run(&RunDir::new(dir)) {
             return 1;
         }
-        [dir.to_path_buf(), dir.join("runs")]
-            .iter()
-            .filter_map(|parent| fs::read_dir(parent).ok())
-            .flat_map(|entries| entries.flatten())
-            .filter(|entry| self.add_run(&RunDir::new(entry.path())))
-            .count()
+        let Some(depth) = depth.checked_sub(1) else { return 0 };
+        let Ok(entries) = fs::read_dir(dir) else { return 0 };
+        let mut children: Vec<PathBuf> = entries.flatten().map(|entry| entry.path()).collect();
+        children.sort(); // the same sums, so the same estimate, on every file system
+        children.iter().map(|child| self.add_runs_within(child, depth)).sum()
     }
 
     /// Adds what `run_dir` has measured, if it is a run that has written metrics.
@@ -449,9 +454,17 @@ impl MeasuredSpeeds {
     }
 
     /// Environment steps per second of `run`'s benchmark, preset and method, where measured.
-    pub fn of(&self, run: &PlannedRun) -> Option<f64> {
-        let key = (run.env.clone(), run.preset.clone(), run.method.clone());
-        self.measured.get(&key).map(|(steps, seconds)| steps / seconds)
+    /// A variant that has none of its own takes its base method's (Figs. 3b and 6 vary PI-Goal
+    /// and cost about what it does); the second field names that method then.
+    pub fn of(&self, run: &PlannedRun) -> Option<(f64, Option<Method>)> {
+        let measured = |method: &str| {
+            let key = (run.env.clone(), run.preset.clone(), method.to_string());
+            self.measured.get(&key).map(|(steps, seconds)| steps / seconds)
+        };
+        let base = Method::parse(&run.method).ok().and_then(Method::variant_of);
+        measured(&run.method)
+            .map(|speed| (speed, None))
+            .or_else(|| base.and_then(|base| Some((measured(base.name())?, Some(base)))))
     }
 
     /// Adds the speeds of `other` that this one has no measurement of.
@@ -534,6 +547,25 @@ mod tests {
         );
         assert_eq!(parse_grid("beta=0,0.01").unwrap(), ("beta".to_string(), vec!["0".into(), "0.01".into()]));
         assert!(parse_grid("beta").is_err());
+    }
+
+    #[test]
+    fn a_variant_without_a_speed_of_its_own_takes_its_base_methods() {
+        let run = |method: &str| PlannedRun {
+            name: format!("object-search-small-{method}-s0"),
+            env: "object-search".into(),
+            preset: "small".into(),
+            method: method.into(),
+            seed: 0,
+            grid: vec![],
+        };
+        let mut speeds = MeasuredSpeeds::default();
+        speeds.add("object-search", "small", "pi-goal", 600.0, 20.0);
+        speeds.add("object-search", "small", "pi-goal-mean", 600.0, 30.0);
+        assert_eq!(speeds.of(&run("pi-goal")), Some((30.0, None)));
+        assert_eq!(speeds.of(&run("pi-goal-mean")), Some((20.0, None)), "its own speed first");
+        assert_eq!(speeds.of(&run("pi-goal-shared")), Some((30.0, Some(Method::PiGoal))));
+        assert_eq!(speeds.of(&run("ib")), None, "a method that is no variant borrows nothing");
     }
 
     #[test]

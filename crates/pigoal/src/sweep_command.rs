@@ -59,8 +59,8 @@ pub struct SweepArgs {
     /// List what would run and estimate its machine-hours from measured speeds; run nothing.
     #[arg(long)]
     dry_run: bool,
-    /// --dry-run: also take speeds from the runs under DIR (a run, or a sweep such as a short
-    /// pilot), before the table shipped with pigoal (repeatable).
+    /// --dry-run: also take speeds from the runs under DIR (a run, a sweep such as a short
+    /// pilot, or a folder of sweeps), before the table shipped with pigoal (repeatable).
     #[arg(long, value_name = "DIR", requires = "dry_run")]
     speeds_from: Vec<PathBuf>,
     /// Where the networks run.
@@ -241,7 +241,7 @@ fn dry_run(
         let found = speeds.add_runs_under(dir);
         if found == 0 {
             bail!(
-                "--speeds-from {}: no run there has written metrics yet (accepted: a run or sweep directory)",
+                "--speeds-from {}: no run there has written metrics yet (accepted: a run, a sweep or a folder of sweeps)",
                 dir.display()
             );
         }
@@ -260,9 +260,10 @@ fn dry_run(
         let left = config.steps - done;
         let time = match speeds.of(run) {
             _ if left == 0 => String::new(),
-            Some(sps) => {
+            Some((sps, borrowed)) => {
                 seconds += left as f64 / sps;
-                format!("{left} steps, ~{}", duration(left as f64 / sps))
+                let from = borrowed.map_or(String::new(), |base| format!(" at {base}'s speed"));
+                format!("{left} steps, ~{}{from}", duration(left as f64 / sps))
             }
             None => {
                 unmeasured.push(run.name.as_str());

@@ -70,6 +70,11 @@ fn a_sweep_isolates_failures_and_skips_finished_runs_when_run_again() {
     // The estimate comes from the speeds this sweep's own runs measured.
     assert!(listed.contains("estimate: ") && listed.contains("speeds from 4 runs measured here"), "{listed}");
     assert!(!listed.contains("no measured speed"), "{listed}");
+    // Another sweep's dry run finds those speeds in the folder that holds the sweep.
+    let other = ["sweep", "--methods", "dqn", "--steps", "400", "--out", "other", "--dry-run"];
+    let dry = pigoal(&[&other[..], &["--speeds-from", "."]].concat(), dir.path());
+    let listed = String::from_utf8_lossy(&dry.stdout);
+    assert!(listed.contains("speeds from 4 runs measured here"), "{listed}");
 
     let log = std::fs::read_to_string(good.join("train.log")).unwrap();
     let again = pigoal(&SWEEP, dir.path());

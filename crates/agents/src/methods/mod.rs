@@ -107,6 +107,16 @@ impl Method {
             .ok_or_else(|| UnknownMethod { name: name.to_string() })
     }
 
+    /// The method this one is a variant of (Figs. 3b and 6 vary PI-Goal), if it is one.
+    pub fn variant_of(self) -> Option<Method> {
+        match self {
+            Method::PiGoalShared | Method::PiGoalMean | Method::PiGoalNoInfomin | Method::PiGoalNoInfomax => {
+                Some(Method::PiGoal)
+            }
+            Method::PiGoal | Method::Dqn | Method::Vae | Method::Rad | Method::Curl | Method::Ib => None,
+        }
+    }
+
     /// The names of the losses the method logs, in order.
     pub fn loss_names(self) -> &'static [&'static str] {
         self.build(&mut BuildContext::probe()).loss_names()
