@@ -63,7 +63,7 @@ report table1-train "${table1[@]}" -- --fractions 2/3,1 --metric train
 # Figs. 3b, 5 and 6 on the two benchmarks of the figures stage, each with Table I's PI-Goal runs
 # (seeds 0–9 at the tuned β) beside the figure's own sweeps; Fig. 5 also takes the no-infomin
 # variant's runs as β = 0 (PLAN.md, "Tier 2"). Fig. 6 reads the ε-greedy training
-# success, as the paper's Fig. 6 ("training performance") does.
+# success, as the paper's Fig. 6 ("training performance") does, with the greedy success beside it.
 for env in object-manipulation embodied-qa; do
   mapfile -t variants < <(for v in "${VARIANTS[@]}"; do existing "study/figures/$env-$v"; done)
   mapfile -t betas < <(existing "study/figures/$env-pi-goal-beta")
@@ -72,6 +72,9 @@ for env in object-manipulation embodied-qa; do
   mapfile -t pi_goal < <(existing "study/table1/$env-pi-goal")
   if [ ${#shared[@]} -gt 0 ]; then report "fig3b-$env" "${pi_goal[@]}" "${shared[@]}" -- --fractions 2/3,1; fi
   if [ ${#betas[@]} -gt 0 ]; then report "fig5-$env" "${pi_goal[@]}" "${betas[@]}" "${no_infomin[@]}" -- --fractions 2/3,1; fi
-  if [ ${#variants[@]} -gt 0 ]; then report "fig6-$env" "${pi_goal[@]}" "${variants[@]}" -- --metric train; fi
+  if [ ${#variants[@]} -gt 0 ]; then
+    report "fig6-$env" "${pi_goal[@]}" "${variants[@]}" -- --metric train
+    report "fig6-$env-greedy" "${pi_goal[@]}" "${variants[@]}" -- --fractions 2/3,1   # Table I's metric
+  fi
 done
 echo "study/report/ holds: $(ls study/report | paste -sd' ')"

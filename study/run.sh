@@ -3,7 +3,12 @@
 # benchmark and method. Every sweep resumes where it stopped and skips its finished runs, so
 # running a stage again continues it.
 #
-#   study/run.sh STAGE [--dry-run]      STAGE: tune | table1 | figures | extras
+#   study/run.sh STAGE [--jobs N] [--dry-run]      STAGE: tune | table1 | figures | extras
+#
+# --jobs N (default: the cores) is how many runs train at once. The stage runs N sweeps at a
+# time, one run each (one thread a run, as a sweep at --jobs N on N cores gives it), rather
+# than one sweep at a time with N runs: a sweep of 3 seeds at --jobs 2 would leave a core idle
+# while its third run trained alone. Each sweep's lines in the output name their runs.
 #
 # PIGOAL is the study's pinned build (study/build.sh makes it); the runs' provenance.json
 # records its commit. table1, figures and extras take each method's tuned setting from
@@ -13,9 +18,23 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PIGOAL=${PIGOAL:-study/bin/pigoal}
-STAGE=${1:?usage: study/run.sh tune|table1|figures|extras [--dry-run]}
+STAGE=${1:?usage: study/run.sh tune|table1|figures|extras [--jobs N] [--dry-run]}
 shift
-EXTRA=("$@")
+JOBS=$(nproc)
+DRY_RUN=false
+EXTRA=()   # the flags passed on to every `pigoal sweep`
+while [ $# -gt 0 ]; do
+  case $1 in
+    --jobs) JOBS=${2:-}; shift $(($# > 1 ? 2 : 1)) ;;
+    --jobs=*) JOBS=${1#--jobs=}; shift ;;
+    --dry-run) DRY_RUN=true; EXTRA+=("$1"); shift ;;
+    *) EXTRA+=("$1"); shift ;;
+  esac
+done
+if ! [[ $JOBS =~ ^[1-9][0-9]*$ ]]; then
+  echo "--jobs '$JOBS' is not a number of runs at a time (accepted: a whole number from 1)" >&2
+  exit 2
+fi
 
 # Budgets (PLAN.md, "Benchmarks and budgets"): B1, B2 = 1.5 × B1, an evaluation every B1 / 10.
 b1() { case $1 in object-manipulation) echo 20000 ;; *) echo 40000 ;; esac; }
@@ -33,13 +52,29 @@ coefficient() {
   esac
 }
 
+# One sweep of the stage: at once for --dry-run, otherwise in the background in one of the
+# --jobs slots (waiting for a free one), one run at a time. After a sweep fails, none starts.
+FAILED=0
 sweep() { # OUT ENV STEPS ARGS…
   local out=$1 env=$2 steps=$3
   shift 3
   # shellcheck disable=SC2046
-  "$PIGOAL" sweep --envs "$env" --presets small --steps "$steps" $(schedule "$env") "$@" \
-    --out "study/$out" "${EXTRA[@]}"
+  local command=("$PIGOAL" sweep --envs "$env" --presets small --steps "$steps" $(schedule "$env") "$@"
+    --out "study/$out" "${EXTRA[@]}")
+  if $DRY_RUN; then
+    "${command[@]}" --jobs "$JOBS"
+    return
+  fi
+  while [ "$(jobs -rp | wc -l)" -ge "$JOBS" ]; do wait -n || FAILED=1; done
+  [ $FAILED -eq 0 ] || return 0
+  RAYON_NUM_THREADS=1 "${command[@]}" --jobs 1 &
 }
+# Waits for the stage's sweeps; its exit status says whether all of them finished.
+wait_for_sweeps() {
+  while [ -n "$(jobs -rp)" ]; do wait -n || FAILED=1; done
+  [ $FAILED -eq 0 ] || { echo "study/run.sh $STAGE: a sweep failed (its lines above say which run)" >&2; exit 1; }
+}
+trap 'kill $(jobs -rp) 2> /dev/null; wait; exit 130' INT TERM
 
 METHODS=(dqn vae rad curl ib pi-goal)
 VARIANTS=(pi-goal-shared pi-goal-mean pi-goal-no-infomin pi-goal-no-infomax)
@@ -83,14 +118,15 @@ case $STAGE in
   figures)
     tuned pi-goal > /dev/null
     for env in object-manipulation embodied-qa; do
-      for variant in "${VARIANTS[@]}"; do
-        # shellcheck disable=SC2046
-        sweep "figures/$env-$variant" "$env" "$(b2 $env)" --methods "$variant" --seeds 0..3 $(tuned pi-goal)
-      done
+      # The β sweep (12 runs) first, so that the variants' sweeps (3 runs each) fill the other slots.
       betas=$(printf '%s\n' "${BETAS[@]}" | grep -vx "$(tuned_beta)" | paste -sd,)
       # shellcheck disable=SC2046
       sweep "figures/$env-pi-goal-beta" "$env" "$(b2 $env)" --methods pi-goal --seeds 0..3 \
         $(tuned_without_beta) --grid "beta=$betas"
+      for variant in "${VARIANTS[@]}"; do
+        # shellcheck disable=SC2046
+        sweep "figures/$env-$variant" "$env" "$(b2 $env)" --methods "$variant" --seeds 0..3 $(tuned pi-goal)
+      done
     done
     ;;
   extras)
@@ -123,3 +159,4 @@ case $STAGE in
     exit 2
     ;;
 esac
+wait_for_sweeps
