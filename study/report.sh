@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The generated half of study/RESULTS.md: `pigoal report` over the study's committed runs, into
-# study/report/ (one folder per table or figure, each a report.md with its figures). The written
+# study/report/ (one folder per table or figure, each a report.md with its figures), and the
+# machine time the runs took (machine-hours.md, by study/machine_hours.py). The written
 # analysis in RESULTS.md reads these. It reads only finished runs, the ones study/add-finished.sh
 # commits, so that a clean clone makes the same report while the study is still running here:
 # a view of each sweep under a temporary folder holds its manifest and links to its finished
@@ -86,4 +87,6 @@ for extra in om-goals96 om-goals384 eqa-goals8 eqa-goals32 om-heldout eqa-heldou
   report "extras-$extra" "${sweeps[@]}" -- --fractions 2/3,1
   if [[ $extra == *heldout ]]; then report "extras-$extra-held-out" "${sweeps[@]}" -- --fractions 2/3,1 --metric held-out; fi
 done
+# The machine time the finished runs took, beside PLAN.md's estimate.
+python3 study/machine_hours.py > study/report/machine-hours.md
 echo "study/report/ holds: $(ls study/report | paste -sd' ')"

@@ -1,0 +1,55 @@
+"""The machine time the study's finished runs took, beside PLAN.md's estimate ("Machine-hours").
+
+A run's wall time is its status.json's `updated` (when it finished) less its provenance.json's
+`started`; only finished runs count, and each ran in one go (an interrupted run is removed and
+started again, PLAN.md). Machine-hours are run-hours over the runs trained at once, two on the
+study's 2-core machine. Printed as a Markdown table, one row per part of the study.
+
+    python3 study/machine_hours.py [RUNS_AT_ONCE]
+"""
+
+import json
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+PARTS = {
+    "tuning": "tuning (1 seed)",
+    "table1": "Table I",
+    "figures": "Tier 2 (Figs. 3b, 5, 6)",
+    "extras": "Tier 3 (the extras)",
+}
+
+
+def run_hours(run):
+    """The run's wall time in hours, or None while it has not finished."""
+    status = json.loads((run / "status.json").read_text())
+    if status.get("state") != "finished":
+        return None
+    started = json.loads((run / "provenance.json").read_text())["started"]
+    return (status["updated"] - started) / 3600
+
+
+def main():
+    runs_at_once = int(sys.argv[1]) if len(sys.argv) > 1 else 2
+    study = Path(__file__).parent
+    hours, runs = defaultdict(float), defaultdict(int)
+    for status in sorted(study.glob("*/*/runs/*/status.json")):
+        part = status.relative_to(study).parts[0]
+        if part not in PARTS:
+            continue
+        run = run_hours(status.parent)
+        if run is not None:
+            hours[part] += run
+            runs[part] += 1
+    print(f"| part | finished runs | run-hours | machine-hours ({runs_at_once} runs at once) |")
+    print("|---|---|---|---|")
+    for part, name in PARTS.items():
+        if runs[part]:
+            print(f"| {name} | {runs[part]} | {hours[part]:.1f} | {hours[part] / runs_at_once:.1f} |")
+    total = sum(hours.values())
+    print(f"| **all** | {sum(runs.values())} | {total:.1f} | **{total / runs_at_once:.1f}** |")
+
+
+if __name__ == "__main__":
+    main()
