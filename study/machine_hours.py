@@ -30,9 +30,8 @@ def run_hours(run):
     return (status["updated"] - started) / 3600
 
 
-def main():
-    runs_at_once = int(sys.argv[1]) if len(sys.argv) > 1 else 2
-    study = Path(__file__).parent
+def tally(study):
+    """Per part of the study under `study`: its finished runs and their run-hours."""
     hours, runs = defaultdict(float), defaultdict(int)
     for status in sorted(study.glob("*/*/runs/*/status.json")):
         part = status.relative_to(study).parts[0]
@@ -42,6 +41,12 @@ def main():
         if run is not None:
             hours[part] += run
             runs[part] += 1
+    return runs, hours
+
+
+def main():
+    runs_at_once = int(sys.argv[1]) if len(sys.argv) > 1 else 2
+    runs, hours = tally(Path(__file__).parent)
     print(f"| part | finished runs | run-hours | machine-hours ({runs_at_once} runs at once) |")
     print("|---|---|---|---|")
     for part, name in PARTS.items():

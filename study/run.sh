@@ -54,7 +54,7 @@ coefficient() {
 
 # One sweep of the stage: at once for --dry-run, otherwise in the background in one of the
 # --jobs slots (waiting for a free one), one run at a time. After a sweep fails, none starts.
-FAILED=0
+SWEEPS=()   # the PIDs of the sweeps started in the background
 sweep() { # OUT ENV STEPS ARGS…
   local out=$1 env=$2 steps=$3
   shift 3
@@ -65,14 +65,28 @@ sweep() { # OUT ENV STEPS ARGS…
     "${command[@]}" --jobs "$JOBS"
     return
   fi
-  while [ "$(jobs -rp | wc -l)" -ge "$JOBS" ]; do wait -n || FAILED=1; done
-  [ $FAILED -eq 0 ] || return 0
+  while [ "$(jobs -rp | wc -l)" -ge "$JOBS" ]; do wait -n || true; done
+  if a_sweep_failed; then return 0; fi
   RAYON_NUM_THREADS=1 "${command[@]}" --jobs 1 &
+  SWEEPS+=($!)
+}
+# Whether a sweep that has ended failed (bash keeps each background PID's exit status).
+a_sweep_failed() {
+  local pid
+  for pid in "${SWEEPS[@]}"; do
+    if kill -0 "$pid" 2> /dev/null; then continue; fi
+    wait "$pid" || return 0
+  done
+  return 1
 }
 # Waits for the stage's sweeps; its exit status says whether all of them finished.
 wait_for_sweeps() {
-  while [ -n "$(jobs -rp)" ]; do wait -n || FAILED=1; done
-  [ $FAILED -eq 0 ] || { echo "study/run.sh $STAGE: a sweep failed (its lines above say which run)" >&2; exit 1; }
+  local pid failed=0
+  for pid in "${SWEEPS[@]}"; do wait "$pid" || failed=1; done
+  if [ $failed -ne 0 ]; then
+    echo "study/run.sh $STAGE: a sweep failed (its lines above say which run)" >&2
+    exit 1
+  fi
 }
 trap 'kill $(jobs -rp) 2> /dev/null; wait; exit 130' INT TERM
 

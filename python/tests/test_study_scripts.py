@@ -1,0 +1,112 @@
+"""The study's own scripts: study/run.sh runs its sweeps --jobs at a time, one run each, and stops
+starting them after one fails; study/machine_hours.py sums the finished runs' wall times. run.sh
+runs against a stand-in for pigoal that logs its calls, so nothing under study/ is written."""
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import textwrap
+import unittest
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "study"))
+
+from machine_hours import tally  # noqa: E402
+
+# Logs "start OUT JOBS THREADS" and "end OUT" with a clock and holds each sweep a moment; the
+# sweep whose --out contains $FAIL_ON fails at once (exit 3).
+FAKE_PIGOAL = textwrap.dedent(
+    """\
+    #!/usr/bin/env bash
+    out=$(echo "$@" | grep -o -- '--out [^ ]*' | cut -d' ' -f2)
+    jobs=$(echo "$@" | grep -o -- '--jobs [0-9]*' | cut -d' ' -f2)
+    echo "$(date +%s.%N) start $out $jobs ${RAYON_NUM_THREADS:-unset}" >> "$LOG"
+    if [ -n "${FAIL_ON:-}" ] && [[ $out == *"$FAIL_ON"* ]]; then exit 3; fi
+    sleep 0.3
+    echo "$(date +%s.%N) end $out" >> "$LOG"
+    """
+)
+
+
+class RunShPool(unittest.TestCase):
+    def run_stage(self, *flags, fail_on=""):
+        with tempfile.TemporaryDirectory() as tmp:
+            fake, log = Path(tmp) / "pigoal", Path(tmp) / "log"
+            fake.write_text(FAKE_PIGOAL)
+            fake.chmod(0o755)
+            env = dict(os.environ, PIGOAL=str(fake), LOG=str(log), FAIL_ON=fail_on)
+            done = subprocess.run(
+                ["bash", str(ROOT / "study/run.sh"), "figures", *flags], env=env, capture_output=True, text=True
+            )
+            events = [line.split() for line in log.read_text().splitlines()] if log.exists() else []
+            return done, events
+
+    def test_runs_jobs_sweeps_at_a_time_with_one_run_each(self):
+        done, events = self.run_stage("--jobs", "2")
+        self.assertEqual(done.returncode, 0, done.stderr)
+        starts = [e for e in events if e[1] == "start"]
+        # Two benchmarks × (the β sweep and four variants), the β sweep first on each.
+        self.assertEqual(len(starts), 10)
+        self.assertTrue(starts[0][2].endswith("object-manipulation-pi-goal-beta"))
+        self.assertEqual({(e[3], e[4]) for e in starts}, {("1", "1")})
+        running = most = 0
+        for event in sorted(events, key=lambda e: float(e[0])):
+            running += 1 if event[1] == "start" else -1
+            most = max(most, running)
+        self.assertEqual(most, 2)
+
+    def test_a_failed_sweep_stops_the_stage(self):
+        done, events = self.run_stage("--jobs", "1", fail_on="object-manipulation-pi-goal-shared")
+        self.assertEqual(done.returncode, 1)
+        self.assertIn("a sweep failed", done.stderr)
+        started = [e[2] for e in events if e[1] == "start"]
+        # At one sweep at a time, none starts after the failed one.
+        self.assertTrue(started[-1].endswith("object-manipulation-pi-goal-shared"), started)
+
+    def test_a_failed_sweep_fails_the_stage_whenever_it_ends(self):
+        for failing in ("object-manipulation-pi-goal-beta", "embodied-qa-pi-goal-no-infomax"):
+            done, events = self.run_stage("--jobs", "2", fail_on=failing)
+            self.assertEqual(done.returncode, 1, failing)
+            if failing.startswith("object"):
+                # It ended beside the sweep started with it, and none started after.
+                self.assertEqual(len([e for e in events if e[1] == "start"]), 2)
+
+    def test_dry_run_runs_each_sweep_at_once_at_the_stage_jobs(self):
+        done, events = self.run_stage("--jobs=3", "--dry-run")
+        self.assertEqual(done.returncode, 0, done.stderr)
+        self.assertEqual({(e[3], e[4]) for e in events if e[1] == "start"}, {("3", "unset")})
+
+    def test_bad_jobs_is_a_one_line_error(self):
+        done, events = self.run_stage("--jobs", "two")
+        self.assertEqual(done.returncode, 2)
+        self.assertEqual(done.stderr.strip().count("\n"), 0)
+        self.assertIn("--jobs 'two'", done.stderr)
+        self.assertEqual(events, [])
+
+
+class MachineHours(unittest.TestCase):
+    def test_sums_finished_runs_by_part(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            study = Path(tmp)
+
+            def run(part, sweep, name, seconds, state="finished"):
+                folder = study / part / sweep / "runs" / name
+                folder.mkdir(parents=True)
+                (folder / "provenance.json").write_text(json.dumps({"started": 1000}))
+                (folder / "status.json").write_text(json.dumps({"state": state, "updated": 1000 + seconds}))
+
+            run("table1", "om-dqn", "s0", 3600)
+            run("table1", "om-dqn", "s1", 1800)
+            run("table1", "om-dqn", "s2", 900, state="running")
+            run("figures", "om-beta", "s0", 7200)
+            run("fig4", "om", "s0", 60)  # not a part of the study's machine time
+            runs, hours = tally(study)
+            self.assertEqual(dict(runs), {"table1": 2, "figures": 1})
+            self.assertEqual(dict(hours), {"table1": 1.5, "figures": 2.0})
+
+
+if __name__ == "__main__":
+    unittest.main()
