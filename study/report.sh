@@ -72,7 +72,10 @@ for env in object-manipulation embodied-qa; do
   mapfile -t no_infomin < <(existing "study/figures/$env-pi-goal-no-infomin")   # Fig. 5's β = 0
   mapfile -t pi_goal < <(existing "study/table1/$env-pi-goal")
   if [ ${#shared[@]} -gt 0 ]; then report "fig3b-$env" "${pi_goal[@]}" "${shared[@]}" -- --fractions 2/3,1; fi
-  if [ ${#betas[@]} -gt 0 ]; then report "fig5-$env" "${pi_goal[@]}" "${betas[@]}" "${no_infomin[@]}" -- --fractions 2/3,1; fi
+  if [ ${#betas[@]} -gt 0 ]; then
+    report "fig5-$env" "${pi_goal[@]}" "${betas[@]}" "${no_infomin[@]}" -- --fractions 2/3,1
+    python3 study/fig5_pairs.py "$env" > "study/report/fig5-$env/seeds-0-2.md"   # the plan's seeds
+  fi
   if [ ${#variants[@]} -gt 0 ]; then
     report "fig6-$env" "${pi_goal[@]}" "${variants[@]}" -- --metric train
     report "fig6-$env-greedy" "${pi_goal[@]}" "${variants[@]}" -- --fractions 2/3,1   # Table I's metric

@@ -1,6 +1,7 @@
 """The study's own scripts: study/run.sh runs its sweeps --jobs at a time, one run each, and stops
-starting them after one fails; study/machine_hours.py sums the finished runs' wall times. run.sh
-runs against a stand-in for pigoal that logs its calls, so nothing under study/ is written."""
+starting them after one fails; study/machine_hours.py sums the finished runs' wall times;
+study/fig5_pairs.py reads Fig. 5 at the plan's seeds. run.sh runs against a stand-in for pigoal
+that logs its calls, so nothing under study/ is written."""
 
 import json
 import os
@@ -14,6 +15,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "study"))
 
+from fig5_pairs import arms, improvement, success  # noqa: E402
 from machine_hours import tally  # noqa: E402
 
 # Logs "start OUT JOBS THREADS" and "end OUT" with a clock and holds each sweep a moment; the
@@ -106,6 +108,36 @@ class MachineHours(unittest.TestCase):
             runs, hours = tally(study)
             self.assertEqual(dict(runs), {"table1": 2, "figures": 1})
             self.assertEqual(dict(hours), {"table1": 1.5, "figures": 2.0})
+
+
+class Fig5Pairs(unittest.TestCase):
+    def test_improvement_counts_pairs_and_half_ties(self):
+        self.assertEqual(improvement([0.9, 0.5], [0.5]), 0.75)
+        self.assertEqual(improvement([0.1], [0.2, 0.3]), 0.0)
+
+    def test_arms_take_seeds_0_to_2_of_finished_runs_and_the_tuned_beta_from_table1(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            study = Path(tmp)
+
+            def run(sweep, name, seed, rate, state="finished"):
+                folder = study / sweep / "runs" / f"{name}-s{seed}"
+                folder.mkdir(parents=True)
+                (folder / "status.json").write_text(json.dumps({"state": state}))
+                row = {"env_steps": 100, "pool": "train", "episodes": 4, "successes": int(rate * 4)}
+                held_out = dict(row, pool="held-out", successes=0)
+                (folder / "evaluations.jsonl").write_text(json.dumps(row) + "\n" + json.dumps(held_out) + "\n")
+
+            for seed in range(4):  # seed 3 is not one of the plan's
+                run("table1/om-pi-goal", "om-small-pi-goal", seed, 0.75)
+            run("figures/om-pi-goal-no-infomin", "om-small-pi-goal-no-infomin", 0, 1.0)
+            run("figures/om-pi-goal-beta", "om-small-pi-goal-beta=0.1", 0, 0.25)
+            run("figures/om-pi-goal-beta", "om-small-pi-goal-beta=0.1", 1, 0.5, state="running")
+            found = arms(study, "om", "0.001")
+            self.assertEqual(list(found), ["0", "0.001", "0.1"])
+            self.assertEqual([r.name for r in found["0.001"]], [f"om-small-pi-goal-s{s}" for s in range(3)])
+            self.assertEqual(len(found["0.1"]), 1)
+            self.assertEqual(success(found["0"][0], 100), 1.0)
+            self.assertIsNone(success(found["0"][0], 200))
 
 
 if __name__ == "__main__":
