@@ -90,6 +90,7 @@ for extra in om-goals96 om-goals384 eqa-goals8 eqa-goals32 om-heldout eqa-heldou
   report "extras-$extra" "${sweeps[@]}" -- --fractions 2/3,1
   if [[ $extra == *heldout ]]; then report "extras-$extra-held-out" "${sweeps[@]}" -- --fractions 2/3,1 --metric held-out; fi
 done
+python3 study/extras_pairs.py > study/report/extras-seeds-0-2.md   # the plan's seeds, every count
 # The machine time the finished runs took, beside PLAN.md's estimate.
 python3 study/machine_hours.py > study/report/machine-hours.md
 echo "study/report/ holds: $(ls study/report | paste -sd' ')"

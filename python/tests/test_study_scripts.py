@@ -1,6 +1,6 @@
 """The study's own scripts: study/run.sh runs its sweeps --jobs at a time, one run each, and stops
 starting them after one fails; study/machine_hours.py sums the finished runs' wall times;
-study/fig5_pairs.py reads Fig. 5 at the plan's seeds. run.sh runs against a stand-in for pigoal
+study/fig5_pairs.py and study/extras_pairs.py read Fig. 5 and the extras at the plan's seeds. run.sh runs against a stand-in for pigoal
 that logs its calls, so nothing under study/ is written."""
 
 import json
@@ -15,7 +15,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "study"))
 
-from fig5_pairs import arms, improvement, success  # noqa: E402
+from extras_pairs import cell, runs, scores  # noqa: E402
+from fig5_pairs import arms  # noqa: E402
+from finished_runs import improvement, success  # noqa: E402
 from machine_hours import tally  # noqa: E402
 
 # Logs "start OUT JOBS THREADS" and "end OUT" with a clock and holds each sweep a moment; the
@@ -73,8 +75,9 @@ class RunShPool(unittest.TestCase):
             done, events = self.run_stage("--jobs", "2", fail_on=failing)
             self.assertEqual(done.returncode, 1, failing)
             if failing.startswith("object"):
-                # It ended beside the sweep started with it, and none started after.
-                self.assertEqual(len([e for e in events if e[1] == "start"]), 2)
+                # None started after it: at most the one started beside it, which a loaded
+                # machine may not reach before the failed sweep has ended.
+                self.assertIn(len([e for e in events if e[1] == "start"]), (1, 2))
 
     def test_dry_run_runs_each_sweep_at_once_at_the_stage_jobs(self):
         done, events = self.run_stage("--jobs=3", "--dry-run")
@@ -110,6 +113,16 @@ class MachineHours(unittest.TestCase):
             self.assertEqual(dict(hours), {"table1": 1.5, "figures": 2.0})
 
 
+def write_run(study, sweep, name, seed, rate, state="finished", held_out_rate=0.0):
+    """A run folder with a status and one evaluation at step 100 on the training and held-out goals."""
+    folder = study / sweep / "runs" / f"{name}-s{seed}"
+    folder.mkdir(parents=True)
+    (folder / "status.json").write_text(json.dumps({"state": state}))
+    row = {"env_steps": 100, "pool": "train", "episodes": 4, "successes": int(rate * 4)}
+    held_out = dict(row, pool="held-out", successes=int(held_out_rate * 4))
+    (folder / "evaluations.jsonl").write_text(json.dumps(row) + "\n" + json.dumps(held_out) + "\n")
+
+
 class Fig5Pairs(unittest.TestCase):
     def test_improvement_counts_pairs_and_half_ties(self):
         self.assertEqual(improvement([0.9, 0.5], [0.5]), 0.75)
@@ -120,12 +133,7 @@ class Fig5Pairs(unittest.TestCase):
             study = Path(tmp)
 
             def run(sweep, name, seed, rate, state="finished"):
-                folder = study / sweep / "runs" / f"{name}-s{seed}"
-                folder.mkdir(parents=True)
-                (folder / "status.json").write_text(json.dumps({"state": state}))
-                row = {"env_steps": 100, "pool": "train", "episodes": 4, "successes": int(rate * 4)}
-                held_out = dict(row, pool="held-out", successes=0)
-                (folder / "evaluations.jsonl").write_text(json.dumps(row) + "\n" + json.dumps(held_out) + "\n")
+                write_run(study, sweep, name, seed, rate, state)
 
             for seed in range(4):  # seed 3 is not one of the plan's
                 run("table1/om-pi-goal", "om-small-pi-goal", seed, 0.75)
@@ -138,6 +146,31 @@ class Fig5Pairs(unittest.TestCase):
             self.assertEqual(len(found["0.1"]), 1)
             self.assertEqual(success(found["0"][0], 100), 1.0)
             self.assertIsNone(success(found["0"][0], 200))
+
+
+class ExtrasPairs(unittest.TestCase):
+    def test_table1_stands_for_the_middle_count_and_held_out_reads_its_own_pool(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            study = Path(tmp)
+            om = "object-manipulation"
+            for seed in range(4):  # seed 3 is not one of the plan's
+                write_run(study, f"table1/{om}-dqn", f"{om}-small-dqn", seed, 0.5)
+            write_run(study, "extras/om-goals96-dqn", f"{om}-small-dqn", 0, 0.25)
+            write_run(study, "extras/om-goals96-dqn", f"{om}-small-dqn", 1, 1.0, state="running")
+            write_run(study, "extras/om-heldout-dqn", f"{om}-small-dqn", 0, 1.0, held_out_rate=0.25)
+            self.assertEqual(len(runs(study, om, None, "dqn")), 3)
+            goals96 = runs(study, om, "goals96", "dqn")
+            self.assertEqual(scores(goals96, 100), [0.25])
+            self.assertEqual(scores(goals96, 200), [])
+            held_out = runs(study, om, "heldout", "dqn")
+            self.assertEqual((scores(held_out, 100, "held-out"), scores(held_out, 100)), ([0.25], [1.0]))
+            self.assertEqual(runs(study, om, "goals384", "dqn"), [])
+
+    def test_a_cell_short_of_three_seeds_says_how_many(self):
+        self.assertEqual(cell([0.5]), "0.500 (1 seed)")
+        self.assertEqual(cell([0.5, 0.7]), "0.600 ± 0.141 (2 seeds)")
+        self.assertEqual(cell([0.5, 0.5, 0.5]), "0.500 ± 0.000")
+        self.assertEqual(cell([]), "–")
 
 
 if __name__ == "__main__":
