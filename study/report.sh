@@ -61,15 +61,18 @@ done
 report table1 "${table1[@]}" -- --fractions 2/3,1 --paper 1M,5M --format md,csv,latex
 report table1-train "${table1[@]}" -- --fractions 2/3,1 --metric train
 
+# A Tier 2 sweep and its seeds 3-9 (study/run.sh figures-seeds-3-9), where they have runs.
+tier2() { existing "study/figures/$1" "study/figures/$1-seeds-3-9"; }
+
 # Figs. 3b, 5 and 6 on the two benchmarks of the figures stage, each with Table I's PI-Goal runs
 # (seeds 0–9 at the tuned β) beside the figure's own sweeps; Fig. 5 also takes the no-infomin
 # variant's runs as β = 0 (PLAN.md, "Tier 2"). Fig. 6 reads the ε-greedy training
 # success, as the paper's Fig. 6 ("training performance") does, with the greedy success beside it.
 for env in object-manipulation embodied-qa; do
-  mapfile -t variants < <(for v in "${VARIANTS[@]}"; do existing "study/figures/$env-$v"; done)
-  mapfile -t betas < <(existing "study/figures/$env-pi-goal-beta")
-  mapfile -t shared < <(existing "study/figures/$env-pi-goal-shared")
-  mapfile -t no_infomin < <(existing "study/figures/$env-pi-goal-no-infomin")   # Fig. 5's β = 0
+  mapfile -t variants < <(for v in "${VARIANTS[@]}"; do tier2 "$env-$v"; done)
+  mapfile -t betas < <(tier2 "$env-pi-goal-beta")
+  mapfile -t shared < <(tier2 "$env-pi-goal-shared")
+  mapfile -t no_infomin < <(tier2 "$env-pi-goal-no-infomin")   # Fig. 5's β = 0
   mapfile -t pi_goal < <(existing "study/table1/$env-pi-goal")
   if [ ${#shared[@]} -gt 0 ]; then report "fig3b-$env" "${pi_goal[@]}" "${shared[@]}" -- --fractions 2/3,1; fi
   if [ ${#betas[@]} -gt 0 ]; then

@@ -3,7 +3,8 @@
 # benchmark and method. Every sweep resumes where it stopped and skips its finished runs, so
 # running a stage again continues it.
 #
-#   study/run.sh STAGE [--jobs N] [--dry-run]      STAGE: tune | table1 | figures | extras
+#   study/run.sh STAGE [--jobs N] [--dry-run]
+#   STAGE: tune | table1 | figures | figures-seeds-3-9 | extras
 #
 # --jobs N (default: the cores) is how many runs train at once. The stage runs N sweeps at a
 # time, one run each (one thread a run, as a sweep at --jobs N on N cores gives it), rather
@@ -19,7 +20,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PIGOAL=${PIGOAL:-study/bin/pigoal}
-STAGE=${1:?usage: study/run.sh tune|table1|figures|extras [--jobs N] [--dry-run]}
+STAGE=${1:?usage: study/run.sh tune|table1|figures|figures-seeds-3-9|extras [--jobs N] [--dry-run]}
 shift
 JOBS=$(nproc)
 DRY_RUN=false
@@ -112,6 +113,23 @@ tuned_without_beta() { tuned pi-goal | sed -E 's/--set beta=[^ ]+ ?//'; }
 # The best other method of Table I, by its IQM over the three benchmarks at B2.
 best_baseline() { awk -F'\t' '$1 == "best-baseline" {print $2}' "$TUNED"; }
 
+# Tier 2 (Figs. 3b, 5 and 6) at SEEDS, each sweep's folder named with SUFFIX after it.
+figures_stage() { # SEEDS SUFFIX
+  local seeds=$1 suffix=$2 env betas variant
+  tuned pi-goal > /dev/null
+  for env in object-manipulation embodied-qa; do
+    # The β sweep (4 β values a seed) first, so that the variants' sweeps fill the other slots.
+    betas=$(printf '%s\n' "${BETAS[@]}" | grep -vx "$(tuned_beta)" | paste -sd,)
+    # shellcheck disable=SC2046
+    sweep "figures/$env-pi-goal-beta$suffix" "$env" "$(b2 $env)" --methods pi-goal --seeds "$seeds" \
+      $(tuned_without_beta) --grid "beta=$betas"
+    for variant in "${VARIANTS[@]}"; do
+      # shellcheck disable=SC2046
+      sweep "figures/$env-$variant$suffix" "$env" "$(b2 $env)" --methods "$variant" --seeds "$seeds" $(tuned pi-goal)
+    done
+  done
+}
+
 case $STAGE in
   tune)
     for method in "${METHODS[@]}"; do
@@ -130,20 +148,8 @@ case $STAGE in
       done
     done
     ;;
-  figures)
-    tuned pi-goal > /dev/null
-    for env in object-manipulation embodied-qa; do
-      # The β sweep (12 runs) first, so that the variants' sweeps (3 runs each) fill the other slots.
-      betas=$(printf '%s\n' "${BETAS[@]}" | grep -vx "$(tuned_beta)" | paste -sd,)
-      # shellcheck disable=SC2046
-      sweep "figures/$env-pi-goal-beta" "$env" "$(b2 $env)" --methods pi-goal --seeds 0..3 \
-        $(tuned_without_beta) --grid "beta=$betas"
-      for variant in "${VARIANTS[@]}"; do
-        # shellcheck disable=SC2046
-        sweep "figures/$env-$variant" "$env" "$(b2 $env)" --methods "$variant" --seeds 0..3 $(tuned pi-goal)
-      done
-    done
-    ;;
+  figures) figures_stage 0..3 "" ;;
+  figures-seeds-3-9) figures_stage 3..10 -seeds-3-9 ;;   # PLAN.md, amendment of 2026-12-21
   extras)
     best=$(best_baseline)
     if [ -z "$best" ]; then
@@ -170,7 +176,7 @@ case $STAGE in
     done
     ;;
   *)
-    echo "unknown stage '$STAGE' (accepted: tune, table1, figures, extras)" >&2
+    echo "unknown stage '$STAGE' (accepted: tune, table1, figures, figures-seeds-3-9, extras)" >&2
     exit 2
     ;;
 esac

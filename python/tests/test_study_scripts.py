@@ -20,14 +20,15 @@ from fig5_pairs import arms  # noqa: E402
 from finished_runs import improvement, success  # noqa: E402
 from machine_hours import tally  # noqa: E402
 
-# Logs "start OUT JOBS THREADS" and "end OUT" with a clock and holds each sweep a moment; the
+# Logs "start OUT JOBS THREADS SEEDS" and "end OUT" with a clock and holds each sweep a moment; the
 # sweep whose --out contains $FAIL_ON fails at once (exit 3).
 FAKE_PIGOAL = textwrap.dedent(
     """\
     #!/usr/bin/env bash
     out=$(echo "$@" | grep -o -- '--out [^ ]*' | cut -d' ' -f2)
     jobs=$(echo "$@" | grep -o -- '--jobs [0-9]*' | cut -d' ' -f2)
-    echo "$(date +%s.%N) start $out $jobs ${RAYON_NUM_THREADS:-unset}" >> "$LOG"
+    seeds=$(echo "$@" | grep -o -- '--seeds [^ ]*' | cut -d' ' -f2)
+    echo "$(date +%s.%N) start $out $jobs ${RAYON_NUM_THREADS:-unset} $seeds" >> "$LOG"
     if [ -n "${FAIL_ON:-}" ] && [[ $out == *"$FAIL_ON"* ]]; then exit 3; fi
     sleep 0.3
     echo "$(date +%s.%N) end $out" >> "$LOG"
@@ -36,14 +37,14 @@ FAKE_PIGOAL = textwrap.dedent(
 
 
 class RunShPool(unittest.TestCase):
-    def run_stage(self, *flags, fail_on=""):
+    def run_stage(self, *flags, fail_on="", stage="figures"):
         with tempfile.TemporaryDirectory() as tmp:
             fake, log = Path(tmp) / "pigoal", Path(tmp) / "log"
             fake.write_text(FAKE_PIGOAL)
             fake.chmod(0o755)
             env = dict(os.environ, PIGOAL=str(fake), LOG=str(log), FAIL_ON=fail_on)
             done = subprocess.run(
-                ["bash", str(ROOT / "study/run.sh"), "figures", *flags], env=env, capture_output=True, text=True
+                ["bash", str(ROOT / "study/run.sh"), stage, *flags], env=env, capture_output=True, text=True
             )
             events = [line.split() for line in log.read_text().splitlines()] if log.exists() else []
             return done, events
@@ -61,6 +62,17 @@ class RunShPool(unittest.TestCase):
             running += 1 if event[1] == "start" else -1
             most = max(most, running)
         self.assertEqual(most, 2)
+
+    def test_tier_2_seeds_3_to_9_run_the_same_sweeps_beside_seeds_0_to_2(self):
+        _, first = self.run_stage("--jobs", "2")
+        done, rest = self.run_stage("--jobs", "2", stage="figures-seeds-3-9")
+        self.assertEqual(done.returncode, 0, done.stderr)
+        starts = [e for e in rest if e[1] == "start"]
+        self.assertEqual({e[5] for e in starts}, {"3..10"})
+        self.assertEqual({e[5] for e in first if e[1] == "start"}, {"0..3"})
+        self.assertEqual(
+            sorted(e[2] for e in starts), sorted(e[2] + "-seeds-3-9" for e in first if e[1] == "start")
+        )
 
     def test_a_failed_sweep_stops_the_stage(self):
         done, events = self.run_stage("--jobs", "1", fail_on="object-manipulation-pi-goal-shared")
