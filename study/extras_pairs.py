@@ -10,7 +10,7 @@ that PI-Goal's lead over DQN grows with the count. Printed as Markdown.
 
 from pathlib import Path
 
-from finished_runs import SEEDS, budgets, improvement, mean_sd, seed_runs, success, tuned
+from finished_runs import SEEDS, best_baseline, budgets, improvement, mean_sd, seed_runs, success
 
 STUDY = Path(__file__).parent
 # Each benchmark's short name in the extras' sweeps, and its goal counts: (count, sweep stem),
@@ -85,7 +85,7 @@ def held_out_table(study, methods):
 
 
 def main():
-    methods = ["pi-goal", "dqn", tuned(STUDY, "best-baseline")]
+    methods = ["pi-goal", "dqn", best_baseline(STUDY)]
     print(f"The extras read at seeds 0-2; {METHOD_NAMES[methods[2]]} is Table I's best other method (study/tuned.tsv).")
     print("A dash is an arm with no finished run yet.")
     goal_count_table(STUDY, methods)

@@ -55,11 +55,20 @@ def mean_sd(values):
     return f"{statistics.mean(values):.3f} ± {statistics.stdev(values):.3f}"
 
 
-def tuned(study, method):
-    """The row of study/tuned.tsv for `method`: a setting → value mapping, or for
-    `best-baseline` the method it names."""
+def tuned_row(study, name):
+    """The text after the tab on study/tuned.tsv's row `name`."""
     for line in (study / "tuned.tsv").read_text().splitlines():
-        name, _, settings = line.partition("\t")
-        if name == method:
-            return settings if method == "best-baseline" else dict(kv.split("=") for kv in settings.split())
-    raise SystemExit(f"study/tuned.tsv has no {method} row")
+        row, _, settings = line.partition("\t")
+        if row == name:
+            return settings
+    raise SystemExit(f"study/tuned.tsv has no {name} row")
+
+
+def tuned(study, method):
+    """`method`'s tuned setting in study/tuned.tsv, as a setting → value mapping."""
+    return dict(kv.split("=") for kv in tuned_row(study, method).split())
+
+
+def best_baseline(study):
+    """Table I's best other method, which study/tuned.tsv's best-baseline row names."""
+    return tuned_row(study, "best-baseline")
