@@ -66,7 +66,7 @@ def goal_count_table(study, methods):
 
 
 def held_out_table(study, methods):
-    rivals = methods[1:]
+    ours = methods[0]
     print("\nHeld-out goals at B2 (seeds 0-2): greedy success on the goals never commanded in training,")
     print("beside the success on the training goals, and P(PI-Goal > X) on each:\n")
     header = ["benchmark", "method", "held-out goals", "training goals", "P(PI-Goal > X), held-out", "P(PI-Goal > X), training"]
@@ -78,7 +78,6 @@ def held_out_table(study, methods):
         held = {m: scores(found[m], step, "held-out") for m in methods}
         train = {m: scores(found[m], step) for m in methods}
         for method in methods:
-            ours = methods[0]
             versus = ["", ""] if method == ours else [pairs(held[ours], held[method]), pairs(train[ours], train[method])]
             cells = [BENCHMARK_NAMES[env], METHOD_NAMES[method], cell(held[method]), cell(train[method]), *versus]
             print("| " + " | ".join(cells) + " |")
