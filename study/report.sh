@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The generated half of study/RESULTS.md: `pigoal report` over the study's committed runs, into
 # study/report/ (one folder per table or figure, each a report.md with its figures), and the
-# machine time the runs took (machine-hours.md, by study/machine_hours.py). The written
+# machine time the runs took (machine-hours.md, by study/machine_hours.py) and the random policy's
+# success in the extras' worlds (random-policy.md, by study/random_policy.py). The written
 # analysis in RESULTS.md reads these. It reads only finished runs, the ones study/add-finished.sh
 # commits, so that a clean clone makes the same report while the study is still running here:
 # a view of each sweep under a temporary folder holds its manifest and links to its finished
@@ -94,6 +95,7 @@ for extra in om-goals96 om-goals384 eqa-goals8 eqa-goals32 om-heldout eqa-heldou
   if [[ $extra == *heldout ]]; then report "extras-$extra-held-out" "${sweeps[@]}" -- --fractions 2/3,1 --metric held-out; fi
 done
 python3 study/extras_pairs.py > study/report/extras-seeds-0-2.md   # the plan's seeds, every count
+python3 study/random_policy.py "$PIGOAL" > study/report/random-policy.md   # the floor they read against
 # The machine time the finished runs took, beside PLAN.md's estimate.
 python3 study/machine_hours.py > study/report/machine-hours.md
 echo "study/report/ holds: $(ls study/report | paste -sd' ')"

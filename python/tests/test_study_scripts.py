@@ -1,8 +1,12 @@
 """The study's own scripts: study/run.sh runs its sweeps --jobs at a time, one run each, and stops
 starting them after one fails; study/machine_hours.py sums the finished runs' wall times;
-study/fig5_pairs.py and study/extras_pairs.py read Fig. 5 and the extras at the plan's seeds. run.sh runs against a stand-in for pigoal
-that logs its calls, so nothing under study/ is written."""
+study/fig5_pairs.py and study/extras_pairs.py read Fig. 5 and the extras at the plan's seeds;
+study/random_policy.py asks `pigoal env check` for the random policy's success in the extras' worlds.
+run.sh and random_policy.py run against stand-ins for pigoal that log their calls, so nothing under
+study/ is written."""
 
+import contextlib
+import io
 import json
 import os
 import subprocess
@@ -11,6 +15,7 @@ import tempfile
 import textwrap
 import unittest
 from pathlib import Path
+from unittest import mock
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "study"))
@@ -19,6 +24,7 @@ from extras_pairs import cell, runs, scores  # noqa: E402
 from fig5_pairs import arms  # noqa: E402
 from finished_runs import improvement, success  # noqa: E402
 from machine_hours import tally  # noqa: E402
+from random_policy import table  # noqa: E402
 
 # Logs "start OUT JOBS THREADS SEEDS" and "end OUT" with a clock and holds each sweep a moment; the
 # sweep whose --out contains $FAIL_ON fails at once (exit 3).
@@ -183,6 +189,55 @@ class ExtrasPairs(unittest.TestCase):
         self.assertEqual(cell([0.5, 0.7]), "0.600 ± 0.141 (2 seeds)")
         self.assertEqual(cell([0.5, 0.5, 0.5]), "0.500 ± 0.000")
         self.assertEqual(cell([]), "–")
+
+
+# Logs its arguments and prints env check's random-policy line, a held-out figure when it is asked
+# for held-out goals.
+FAKE_ENV_CHECK = textwrap.dedent(
+    """\
+    #!/usr/bin/env bash
+    echo "$@" >> "$LOG"
+    held=-; [[ "$*" == *held_out_goals=6* ]] && held=0.2500
+    echo "  random policy success rate (exact, absorbing Markov chain): train 0.1728, held-out $held"
+    """
+)
+
+
+class RandomPolicy(unittest.TestCase):
+    def test_asks_env_check_for_each_world_a_finished_run_describes(self):
+        om = "object-manipulation"
+        world = '[env]\nenv = "object-manipulation"\ngoals = {goals}\nheld_out_goals = {held}\ngoal_texts = ""\n'
+        with tempfile.TemporaryDirectory() as tmp:
+            study, fake, log = Path(tmp) / "study", Path(tmp) / "pigoal", Path(tmp) / "log"
+            fake.write_text(FAKE_ENV_CHECK)
+            fake.chmod(0o755)
+            for sweep, goals, held, state in [
+                (f"table1/{om}-pi-goal", 24, 0, "finished"),
+                ("extras/om-goals96-pi-goal", 96, 0, "running"),  # no finished run: no row
+                ("extras/om-heldout-pi-goal", 24, 6, "finished"),
+            ]:
+                write_run(study, sweep, f"{om}-small-pi-goal", 0, 1.0, state=state)
+                config = study / sweep / "runs" / f"{om}-small-pi-goal-s0" / "config.toml"
+                config.write_text(world.format(goals=goals, held=held))
+            printed = io.StringIO()
+            with mock.patch.dict(os.environ, LOG=str(log)), contextlib.redirect_stdout(printed):
+                table(study, str(fake))
+            calls = log.read_text().splitlines()
+            self.assertEqual(
+                calls,
+                [
+                    f"env check --env {om} --preset small --set goals=24 --set held_out_goals=0",
+                    f"env check --env {om} --preset small --set goals=24 --set held_out_goals=6",
+                ],
+            )
+            rows = [line for line in printed.getvalue().splitlines() if line.startswith("| Object")]
+            self.assertEqual(
+                rows,
+                [
+                    "| Object Manipulation | 24 goals (Table I) | 24 + 0 | 0.173 | – |",
+                    "| Object Manipulation | held-out goals | 18 + 6 | 0.173 | 0.250 |",
+                ],
+            )
 
 
 if __name__ == "__main__":
