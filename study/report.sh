@@ -62,27 +62,36 @@ done
 report table1 "${table1[@]}" -- --fractions 2/3,1 --paper 1M,5M --format md,csv,latex
 report table1-train "${table1[@]}" -- --fractions 2/3,1 --metric train
 
-# A Tier 2 sweep and its seeds 3-9 (study/run.sh figures-seeds-3-9), where they have runs.
-tier2() { existing "study/figures/$1" "study/figures/$1-seeds-3-9"; }
-
 # Figs. 3b, 5 and 6 on the two benchmarks of the figures stage, each with Table I's PI-Goal runs
 # (seeds 0–9 at the tuned β) beside the figure's own sweeps; Fig. 5 also takes the no-infomin
 # variant's runs as β = 0 (PLAN.md, "Tier 2"). Fig. 6 reads the ε-greedy training
 # success, as the paper's Fig. 6 ("training performance") does, with the greedy success beside it.
-for env in object-manipulation embodied-qa; do
-  mapfile -t variants < <(for v in "${VARIANTS[@]}"; do tier2 "$env-$v"; done)
-  mapfile -t betas < <(tier2 "$env-pi-goal-beta")
-  mapfile -t shared < <(tier2 "$env-pi-goal-shared")
-  mapfile -t no_infomin < <(tier2 "$env-pi-goal-no-infomin")   # Fig. 5's β = 0
-  mapfile -t pi_goal < <(existing "study/table1/$env-pi-goal")
-  if [ ${#shared[@]} -gt 0 ]; then report "fig3b-$env" "${pi_goal[@]}" "${shared[@]}" -- --fractions 2/3,1; fi
-  if [ ${#betas[@]} -gt 0 ]; then
-    report "fig5-$env" "${pi_goal[@]}" "${betas[@]}" "${no_infomin[@]}" -- --fractions 2/3,1
-    python3 study/fig5_pairs.py "$env" > "study/report/fig5-$env/seeds-0-2.md"   # the plan's seeds
-  fi
-  if [ ${#variants[@]} -gt 0 ]; then
-    report "fig6-$env" "${pi_goal[@]}" "${variants[@]}" -- --metric train
-    report "fig6-$env-greedy" "${pi_goal[@]}" "${variants[@]}" -- --fractions 2/3,1   # Table I's metric
+# Each comes twice: over every seed the figure's sweeps have, seeds 3-9 (study/run.sh
+# figures-seeds-3-9) among them; and as the plan first read it, seeds 0-2 alone (-seeds-0-2).
+tier2() { # SWEEP: its runs at the seeds $suffix reads
+  existing "study/figures/$1"
+  if [ -z "$suffix" ]; then existing "study/figures/$1-seeds-3-9"; fi
+}
+for suffix in "" -seeds-0-2; do
+  for env in object-manipulation embodied-qa; do
+    mapfile -t variants < <(for v in "${VARIANTS[@]}"; do tier2 "$env-$v"; done)
+    mapfile -t betas < <(tier2 "$env-pi-goal-beta")
+    mapfile -t shared < <(tier2 "$env-pi-goal-shared")
+    mapfile -t no_infomin < <(tier2 "$env-pi-goal-no-infomin")   # Fig. 5's β = 0
+    mapfile -t pi_goal < <(existing "study/table1/$env-pi-goal")
+    if [ ${#shared[@]} -gt 0 ]; then report "fig3b-$env$suffix" "${pi_goal[@]}" "${shared[@]}" -- --fractions 2/3,1; fi
+    if [ ${#betas[@]} -gt 0 ]; then
+      report "fig5-$env$suffix" "${pi_goal[@]}" "${betas[@]}" "${no_infomin[@]}" -- --fractions 2/3,1
+    fi
+    if [ ${#variants[@]} -gt 0 ]; then
+      report "fig6-$env$suffix" "${pi_goal[@]}" "${variants[@]}" -- --metric train
+      report "fig6-$env-greedy$suffix" "${pi_goal[@]}" "${variants[@]}" -- --fractions 2/3,1   # Table I's metric
+    fi
+  done
+done
+for env in object-manipulation embodied-qa; do   # Fig. 5 at seeds 0-2, seed pair by seed pair
+  if [ -d "study/report/fig5-$env-seeds-0-2" ]; then
+    python3 study/fig5_pairs.py "$env" > "study/report/fig5-$env-seeds-0-2/pairs.md"
   fi
 done
 # Tier 3, the extras: PI-Goal, DQN and the best other method of Table I (study/tuned.tsv's
