@@ -1,5 +1,6 @@
 """The extras (PLAN.md, "Tier 3") at the plan's seeds 0-2: PI-Goal, DQN and Table I's best other
-method, in greedy success at B1 and B2 against the number of goals, and on held-out goals. The
+method, in greedy success at B1 and B2 against the number of goals (with the ε-greedy training
+success at B2 beside it, the plan's second metric), and on held-out goals. The
 middle goal count of each benchmark (24 goals, 16 questions) is Table I's runs at seeds 0-2, so
 every count has the same seeds. P(PI-Goal > X) is the share of seed pairs in which PI-Goal's run
 beats X's, as in fig5_pairs.py. The paper's explanation, goals that share goal states, predicts
@@ -10,7 +11,7 @@ that PI-Goal's lead over DQN grows with the count. Printed as Markdown.
 
 from pathlib import Path
 
-from finished_runs import SEEDS, best_baseline, budgets, improvement, mean_sd, seed_runs, success
+from finished_runs import SEEDS, best_baseline, budgets, improvement, mean_sd, seed_runs, success, train_success
 
 STUDY = Path(__file__).parent
 # Each benchmark's short name in the extras' sweeps, and its goal counts: (count, sweep stem),
@@ -33,9 +34,11 @@ def runs(study, env, stem, method):
     return seed_runs(sweep, f"{env}-small-{method}")
 
 
-def scores(found, step, pool="train"):
-    """The runs' greedy success on `pool` at `step`, leaving out runs that never evaluated there."""
-    return [score for score in (success(run, step, pool) for run in found) if score is not None]
+def scores(found, step, pool="train", read=None):
+    """The runs' greedy success on `pool` at `step` (or `read(run, step)` where given), leaving out
+    runs that never got there."""
+    read = read or (lambda run, step: success(run, step, pool))
+    return [score for score in (read(run, step) for run in found) if score is not None]
 
 
 def cell(values):
@@ -49,20 +52,22 @@ def pairs(ours, theirs):
     return f"{improvement(ours, theirs):.2f}" if ours and theirs else "–"
 
 
-def goal_count_table(study, methods):
+def goal_count_table(study, methods, what, budget, read):
+    """`what` at `budget` ("B1" or "B2") against the number of goals, each run's figure
+    `read(run, step)`."""
     names = [METHOD_NAMES[m] for m in methods]
     rivals = methods[1:]
-    for index, budget in enumerate(("B1", "B2")):
-        print(f"\nGreedy success at {budget} against the number of goals (seeds 0-2):\n")
-        header = ["benchmark", "goals", *names, *(f"P(PI-Goal > {METHOD_NAMES[r]})" for r in rivals)]
-        print("| " + " | ".join(header) + " |")
-        print("|---" * len(header) + "|")
-        for env, (_, counts) in GOAL_COUNTS.items():
-            step = budgets(env)[index]
-            for count, stem in counts:
-                arm = {m: scores(runs(study, env, stem, m), step) for m in methods}
-                cells = [cell(arm[m]) for m in methods] + [pairs(arm[methods[0]], arm[r]) for r in rivals]
-                print(f"| {BENCHMARK_NAMES[env]} | {count} | " + " | ".join(cells) + " |")
+    index = ("B1", "B2").index(budget)
+    print(f"\n{what} at {budget} against the number of goals (seeds 0-2):\n")
+    header = ["benchmark", "goals", *names, *(f"P(PI-Goal > {METHOD_NAMES[r]})" for r in rivals)]
+    print("| " + " | ".join(header) + " |")
+    print("|---" * len(header) + "|")
+    for env, (_, counts) in GOAL_COUNTS.items():
+        step = budgets(env)[index]
+        for count, stem in counts:
+            arm = {m: scores(runs(study, env, stem, m), step, read=read) for m in methods}
+            cells = [cell(arm[m]) for m in methods] + [pairs(arm[methods[0]], arm[r]) for r in rivals]
+            print(f"| {BENCHMARK_NAMES[env]} | {count} | " + " | ".join(cells) + " |")
 
 
 def held_out_table(study, methods):
@@ -87,7 +92,9 @@ def main():
     methods = ["pi-goal", "dqn", best_baseline(STUDY)]
     print(f"The extras read at seeds 0-2; {METHOD_NAMES[methods[2]]} is Table I's best other method (study/tuned.tsv).")
     print("A dash is an arm with no finished run yet.")
-    goal_count_table(STUDY, methods)
+    goal_count_table(STUDY, methods, "Greedy success", "B1", success)
+    goal_count_table(STUDY, methods, "Greedy success", "B2", success)
+    goal_count_table(STUDY, methods, "ε-greedy training success", "B2", train_success)
     held_out_table(STUDY, methods)
 
 

@@ -1,5 +1,5 @@
 """What the study's Python scripts read from its committed runs: whether a run finished, its
-greedy success at an evaluation, the tuned settings in study/tuned.tsv, and the share of seed
+greedy success at an evaluation and its ε-greedy training success, the tuned settings in study/tuned.tsv, and the share of seed
 pairs in which one arm beats another.
 
 Three seeds a side make rliable's bootstrap interval meaningless, so the scripts that read the
@@ -7,6 +7,7 @@ plan's 3-seed tiers at seeds 0-2 (fig5_pairs.py, extras_pairs.py) report the pai
 alone; `pigoal report` gives the intervals over every seed it reads.
 """
 
+import csv
 import json
 import statistics
 
@@ -32,6 +33,16 @@ def success(run, step, pool="train"):
         row = json.loads(line)
         if row["env_steps"] == step and row["pool"] == pool:
             return row["successes"] / row["episodes"]
+    return None
+
+
+def train_success(run, step):
+    """The run's ε-greedy training success (its last 100 training episodes, the paper's "training
+    performance") at `step`, or None before it gets there."""
+    with open(run / "metrics.csv", newline="") as metrics:
+        for row in csv.DictReader(metrics):
+            if int(row["env_steps"]) == step and row["train_success_rate"]:
+                return float(row["train_success_rate"])
     return None
 
 

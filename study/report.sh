@@ -96,11 +96,13 @@ for env in object-manipulation embodied-qa; do   # Fig. 5 at seeds 0-2, seed pai
 done
 # Tier 3, the extras: PI-Goal, DQN and the best other method of Table I (study/tuned.tsv's
 # best-baseline row) at one goal count a report (Table I holds 24 goals and 16 questions), and
-# on the held-out goals, in greedy success on the held-out and on the training goals.
+# on the held-out goals, in greedy success on the held-out and on the training goals; each also
+# in ε-greedy training success (-train).
 best=$(awk -F'\t' '$1 == "best-baseline" {print $2}' study/tuned.tsv)
 for extra in om-goals96 om-goals384 eqa-goals8 eqa-goals32 om-heldout eqa-heldout; do
   mapfile -t sweeps < <(for method in pi-goal dqn $best; do existing "study/extras/$extra-$method"; done)
   report "extras-$extra" "${sweeps[@]}" -- --fractions 2/3,1
+  report "extras-$extra-train" "${sweeps[@]}" -- --fractions 2/3,1 --metric train   # the plan's second metric
   if [[ $extra == *heldout ]]; then report "extras-$extra-held-out" "${sweeps[@]}" -- --fractions 2/3,1 --metric held-out; fi
 done
 python3 study/extras_pairs.py > study/report/extras-seeds-0-2.md   # the plan's seeds, every count
