@@ -3,7 +3,7 @@
 //! ```text
 //! RUN/
 //!   config.toml        the fully resolved configuration
-//!   provenance.json    pigoal version, git commit, command line, start time
+//!   provenance.json    pigoal version, git commit, command line, start time, machine
 //!   metrics.csv        one row per logging interval
 //!   evaluations.jsonl  one line per evaluation: success overall and per goal
 //!   checkpoints/       the newest two checkpoints
@@ -166,6 +166,25 @@ pub struct Provenance {
     pub command: Vec<String>,
     /// Seconds since the Unix epoch.
     pub started: u64,
+    /// The machine the run started on, as [`this_machine`] names it: a sweep's runs may land on
+    /// machines whose speeds differ several times over (docs/performance.md). Absent in runs
+    /// from builds that did not record it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub machine: Option<String>,
+}
+
+/// This machine's processor (`/proc/cpuinfo`'s model name, where it has one) and its logical
+/// cores, e.g. `AMD EPYC, 2 cores`.
+pub fn this_machine() -> String {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let model = fs::read_to_string("/proc/cpuinfo").ok().and_then(|info| {
+        let line = info.lines().find(|line| line.starts_with("model name"))?;
+        Some(line.split_once(':')?.1.trim().to_string())
+    });
+    match model {
+        Some(model) => format!("{model}, {cores} cores"),
+        None => format!("{cores} cores"),
+    }
 }
 
 /// One evaluation as `evaluations.jsonl` stores it.

@@ -391,6 +391,7 @@ fn write_fresh(run_dir: &RunDir, config: &RunConfig) -> Result<()> {
         git_commit: GIT_COMMIT.into(),
         command: std::env::args().collect(),
         started: unix_now(),
+        machine: Some(pigoal_experiment::run_dir::this_machine()),
     };
     write_atomically(&run_dir.provenance_path(), serde_json::to_string_pretty(&provenance)?.as_bytes())?;
     let header = pigoal_experiment::metrics_header(config.method.loss_names()) + "\n";

@@ -54,7 +54,10 @@ fn a_short_run_writes_its_resolved_config_and_one_metrics_row_per_interval() {
     let run = dir.path().join("run");
     let status = std::fs::read_to_string(run.join("status.json")).unwrap();
     assert!(status.contains("\"state\": \"finished\""), "{status}");
-    assert!(std::fs::read_to_string(run.join("provenance.json")).unwrap().contains("\"git_commit\""));
+    let provenance = std::fs::read_to_string(run.join("provenance.json")).unwrap();
+    assert!(provenance.contains("\"git_commit\""), "{provenance}");
+    // The machine it ran on: its logical cores at least, and the processor where Linux names it.
+    assert!(provenance.contains("\"machine\": \"") && provenance.contains(" cores\""), "{provenance}");
     let evaluation = std::fs::read_to_string(run.join("evaluations.jsonl")).unwrap();
     assert!(evaluation.starts_with("{\"env_steps\":400,\"pool\":\"train\""), "{evaluation}");
     assert!(run.join("checkpoints/step-000000000400.safetensors").exists());
