@@ -1,6 +1,6 @@
 """What the study's Python scripts read from its committed runs: whether a run finished, its
-greedy success at an evaluation and its ε-greedy training success, the tuned settings in study/tuned.tsv, and the share of seed
-pairs in which one arm beats another.
+greedy success at an evaluation and its ε-greedy training success, the tuned settings in
+study/tuned.tsv, and the share of seed pairs in which one arm beats another.
 
 Three seeds a side make rliable's bootstrap interval meaningless, so the scripts that read the
 plan's 3-seed tiers at seeds 0-2 (fig5_pairs.py, extras_pairs.py) report the pairwise share

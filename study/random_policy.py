@@ -34,7 +34,7 @@ def worlds(study, env):
 
 def world_of(sweep):
     """The [env] table of a finished run of `sweep`, or None while it has none."""
-    for run in sorted((sweep / "runs").glob("*")) if (sweep / "runs").is_dir() else []:
+    for run in sorted((sweep / "runs").glob("*")):  # none where the sweep has not started
         if finished(run):
             return tomllib.loads((run / "config.toml").read_text())["env"]
     return None
