@@ -22,7 +22,10 @@ done
 printf '%s\n' "${jobs[@]}" | RAYON_NUM_THREADS=1 xargs -P "$JOBS" -L 1 sh -c \
   '"$0" train --env "$1" --preset "$2" --method "$3" --steps '"$STEPS"' --log-interval 500 --out '"$work"'/"$1-$2-$3" > /dev/null' "$PIGOAL"
 echo "# env_steps_per_second, one thread per run, $JOBS runs at a time, rows after step 1000 of $STEPS"
-echo "# measured $(date -u +%F) on $(nproc) cores of $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs) by bench/measure-speeds.sh"
+echo "# measured $(date -u +%F) by bench/measure-speeds.sh"
+# The machine in the words of provenance.json's "machine", which `--dry-run` compares it with.
+cores=$(nproc)
+echo "# machine: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), $cores core$([ "$cores" = 1 ] || echo s)"
 for job in "${jobs[@]}"; do
   read -r env preset method <<< "$job"
   awk -F, -v env="$env" -v preset="$preset" -v method="$method" \

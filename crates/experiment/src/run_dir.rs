@@ -176,14 +176,17 @@ pub struct Provenance {
 /// This machine's processor (`/proc/cpuinfo`'s model name, where it has one) and its logical
 /// cores, e.g. `AMD EPYC, 2 cores`.
 pub fn this_machine() -> String {
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let cores = match std::thread::available_parallelism().map_or(1, |n| n.get()) {
+        1 => "1 core".to_string(),
+        n => format!("{n} cores"),
+    };
     let model = fs::read_to_string("/proc/cpuinfo").ok().and_then(|info| {
         let line = info.lines().find(|line| line.starts_with("model name"))?;
         Some(line.split_once(':')?.1.trim().to_string())
     });
     match model {
-        Some(model) => format!("{model}, {cores} cores"),
-        None => format!("{cores} cores"),
+        Some(model) => format!("{model}, {cores}"),
+        None => cores,
     }
 }
 

@@ -390,15 +390,21 @@ impl SweepDir {
 pub struct MeasuredSpeeds {
     /// (env, preset, method) → (environment steps, seconds) summed over the runs measured.
     measured: BTreeMap<(String, String, String), (f64, f64)>,
+    /// The machine a table was measured on, as its `# machine: ` line names it (in
+    /// [`this_machine`](crate::run_dir::this_machine)'s words), where it has one.
+    machine: Option<String>,
 }
 
 impl MeasuredSpeeds {
     /// Reads a table of `env<TAB>preset<TAB>method<TAB>env_steps_per_second` lines (`#` starts
-    /// a comment), as `bench/measure-speeds.sh` writes it.
+    /// a comment; `# machine: ` names the machine), as `bench/measure-speeds.sh` writes it.
     pub fn parse_table(text: &str) -> Result<Self, SweepError> {
         let mut speeds = Self::default();
         for (number, line) in text.lines().enumerate() {
             let line = line.trim();
+            if let Some(machine) = line.strip_prefix("# machine:") {
+                speeds.machine = Some(machine.trim().to_string());
+            }
             if line.is_empty() || line.starts_with('#') {
                 continue;
             }
@@ -465,6 +471,11 @@ impl MeasuredSpeeds {
         measured(&run.method)
             .map(|speed| (speed, None))
             .or_else(|| base.and_then(|base| Some((measured(base.name())?, Some(base)))))
+    }
+
+    /// The machine the table was measured on, where its `# machine: ` line names one.
+    pub fn machine(&self) -> Option<&str> {
+        self.machine.as_deref()
     }
 
     /// Adds the speeds of `other` that this one has no measurement of.
@@ -566,6 +577,18 @@ mod tests {
         assert_eq!(speeds.of(&run("pi-goal-mean")), Some((20.0, None)), "its own speed first");
         assert_eq!(speeds.of(&run("pi-goal-shared")), Some((30.0, Some(Method::PiGoal))));
         assert_eq!(speeds.of(&run("ib")), None, "a method that is no variant borrows nothing");
+    }
+
+    #[test]
+    fn a_speed_table_names_its_machine_and_refuses_a_bad_line() {
+        let table = "# measured by bench/measure-speeds.sh\n# machine: AMD EPYC, 2 cores\n\
+                     object-search\tsmall\tdqn\t124.8\n";
+        let speeds = MeasuredSpeeds::parse_table(table).unwrap();
+        assert_eq!(speeds.machine(), Some("AMD EPYC, 2 cores"));
+        assert_eq!(speeds.measured.len(), 1);
+        assert_eq!(MeasuredSpeeds::parse_table("object-search\tsmall\tdqn\t1\n").unwrap().machine(), None);
+        let error = MeasuredSpeeds::parse_table("# machine: x\nobject-search\tsmall\tdqn\t-1\n").unwrap_err();
+        assert!(error.to_string().contains("line 2: 'object-search\tsmall\tdqn\t-1' is not"), "{error}");
     }
 
     #[test]

@@ -11,7 +11,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use pigoal_experiment::launcher::{Launcher, cores, threads_per_run, train_one};
-use pigoal_experiment::run_dir::count_states;
+use pigoal_experiment::run_dir::{count_states, this_machine};
 use pigoal_experiment::slurm::{self, JobArray, SlurmOptions, Submission, TaskState};
 use pigoal_experiment::sweep::{
     MeasuredSpeeds, PlannedRun, SlurmView, Standing, SweepDir, SweepSpec, parse_grid, parse_seeds, standing,
@@ -224,7 +224,8 @@ pub fn run(args: SweepArgs) -> Result<ExitCode> {
     Ok(ExitCode::FAILURE)
 }
 
-/// The speeds measured on a 2-core Xeon by `bench/measure-speeds.sh`, one thread per run.
+/// The speeds `bench/measure-speeds.sh` measured, one thread per run, on the machine its
+/// `# machine: ` line names.
 const SHIPPED_SPEEDS: &str = include_str!("measured_speeds.tsv");
 
 /// `--dry-run`: what each run would do and how long it should take, from the speeds this
@@ -248,9 +249,10 @@ fn dry_run(
         measured_runs += found;
     }
     let shipped = MeasuredSpeeds::parse_table(SHIPPED_SPEEDS).context("measured_speeds.tsv")?;
+    let measured_here = speeds.clone();
     let speeds = speeds.or(&shipped);
     println!("{} runs in {}:", runs.len(), sweep.path().display());
-    let (mut seconds, mut unmeasured) = (0.0, Vec::new());
+    let (mut seconds, mut unmeasured, mut from_table) = (0.0, Vec::new(), 0);
     for (run, config) in runs.iter().zip(configs) {
         let (action, done) = match sweep.run_dir(run).read_status() {
             Some(status) if status.state == RunState::Finished => ("skip (finished)", config.steps),
@@ -258,6 +260,9 @@ fn dry_run(
             None => ("start", 0),
         };
         let left = config.steps - done;
+        if left > 0 && measured_here.of(run).is_none() && shipped.of(run).is_some() {
+            from_table += 1;
+        }
         let time = match speeds.of(run) {
             _ if left == 0 => String::new(),
             Some((sps, borrowed)) => {
@@ -273,13 +278,21 @@ fn dry_run(
         println!("  {action:<16} {:<48} {time}", run.name);
     }
     let jobs = args.jobs.min(runs.len()).max(1);
+    let table_machine = shipped.machine().unwrap_or("an unnamed machine");
     println!(
-        "estimate: {:.2} run-hours, so about {} of wall clock at --jobs {} ({:.2} machine-hours); speeds from {measured_runs} runs measured here and the table shipped with pigoal (2-core Xeon, one thread per run)",
+        "estimate: {:.2} run-hours, so about {} of wall clock at --jobs {} ({:.2} machine-hours); speeds from {measured_runs} runs measured here and, for {from_table} of {}, the table shipped with pigoal ({table_machine}, one thread per run)",
         seconds / 3600.0,
         duration(seconds / jobs as f64),
         args.jobs,
-        seconds / jobs as f64 / 3600.0
+        seconds / jobs as f64 / 3600.0,
+        runs.len()
     );
+    let machine = this_machine();
+    if from_table > 0 && machine != table_machine {
+        println!(
+            "this machine is {machine}, not the table's, and 2-core machines were measured 2.2-3.6 times apart (docs/performance.md): a pilot sweep (--steps 3000 --seeds 0) passed to --speeds-from measures this one"
+        );
+    }
     if !unmeasured.is_empty() {
         println!(
             "{} runs have no measured speed and are not in the estimate (first: {}); a short pilot sweep (--steps 2000 --seeds 0) measures them for --speeds-from",
