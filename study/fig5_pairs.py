@@ -1,25 +1,31 @@
-"""Fig. 5 at the plan's seeds: each β's greedy success at B1 and B2 over seeds 0-2, and the share of
-seed pairs in which one β's run beats another's (rliable's probability of improvement without its
-interval, which three seeds a side would not make meaningful), from the finished runs' committed
-evaluations.jsonl. PLAN.md, "Tier 2": β = 0 is `pi-goal-no-infomin`, and the tuned β is Table I's
-PI-Goal at seeds 0-2. `pigoal report` sets all ten of Table I's seeds beside the sweep instead.
-Printed as Markdown.
+"""Fig. 5 seed pair by seed pair: each β's greedy success at B1 and B2, and the share of seed pairs
+in which one β's run beats another's (rliable's probability of improvement), from the finished
+runs' committed evaluations.jsonl. PLAN.md, "Tier 2": β = 0 is `pi-goal-no-infomin`, and the tuned
+β is Table I's PI-Goal. By default it reads the plan's seeds 0-2, where the share stands without an
+interval, which three seeds a side would not make meaningful. `--seeds 0-9` reads Tier 2's seeds
+3-9 too (the amendment of 2026-12-21) and adds P(β = 0.01 > X), the paper's best against each
+other β, with its 95% stratified-bootstrap interval. Printed as Markdown.
 
-    python3 study/fig5_pairs.py ENV        ENV: object-manipulation | embodied-qa
+    python3 study/fig5_pairs.py ENV [--seeds 0-2|0-9]        ENV: object-manipulation | embodied-qa
 """
 
 import sys
 from pathlib import Path
 
-from finished_runs import B1, budgets, improvement, mean_sd, seed_runs, success, tuned
+from finished_runs import B1, SEEDS, budgets, improvement, improvement_interval, mean_sd, seed_runs, success, tuned
 
 STUDY = Path(__file__).parent
+# What --seeds accepts: the plan's first reading, and every Tier 2 seed.
+READINGS = {"0-2": SEEDS, "0-9": range(10)}
+PAPER_BEST = "0.01"
 
 
-def arms(study, env, tuned_beta):
-    """β (as written) → its runs at seeds 0-2, finished ones only."""
+def arms(study, env, tuned_beta, seeds=SEEDS):
+    """β (as written) → its finished runs at `seeds`. Seeds 3-9 of the figures' sweeps are in
+    their own `-seeds-3-9` folders; Table I's PI-Goal holds all ten."""
     def runs(sweep, name):
-        return seed_runs(study / sweep, name)
+        folders = [study / sweep, study / f"{sweep}-seeds-3-9"] if sweep.startswith("figures/") else [study / sweep]
+        return [run for folder in folders for run in seed_runs(folder, name, seeds)]
 
     found = {"0": runs(f"figures/{env}-pi-goal-no-infomin", f"{env}-small-pi-goal-no-infomin")}
     for beta in ("0.0001", "0.001", "0.01", "0.1", "1"):
@@ -27,21 +33,37 @@ def arms(study, env, tuned_beta):
             found[beta] = runs(f"table1/{env}-pi-goal", f"{env}-small-pi-goal")
         else:
             found[beta] = runs(f"figures/{env}-pi-goal-beta", f"{env}-small-pi-goal-beta={beta}")
-    return {beta: found[beta] for beta in sorted(found, key=float) if found[beta]}
+    return {beta: sorted(found[beta]) for beta in sorted(found, key=float) if found[beta]}
+
+
+def arguments(argv):
+    """(ENV, the --seeds reading); ValueError names what is wrong and what is accepted."""
+    env = argv[0] if argv else ""
+    if env not in B1:
+        raise ValueError(f"unknown benchmark '{env}' (accepted: {', '.join(B1)})")
+    reading = "0-2"
+    if argv[1:2] == ["--seeds"] and len(argv) == 3:
+        reading = argv[2]
+    elif len(argv) > 1:
+        raise ValueError(f"'{' '.join(argv[1:])}' is not understood (accepted: --seeds 0-2 or --seeds 0-9)")
+    if reading not in READINGS:
+        raise ValueError(f"--seeds '{reading}' is not a reading of Fig. 5 (accepted: {', '.join(READINGS)})")
+    return env, reading
 
 
 def main():
-    env = sys.argv[1] if len(sys.argv) > 1 else ""
-    if env not in B1:
-        print(f"unknown benchmark '{env}' (accepted: {', '.join(B1)})", file=sys.stderr)
+    try:
+        env, reading = arguments(sys.argv[1:])
+    except ValueError as error:
+        print(error, file=sys.stderr)
         sys.exit(2)
     steps = budgets(env)
     tuned_beta = tuned(STUDY, "pi-goal")["beta"]
     scores = {
         beta: [[success(run, step) for run in runs] for step in steps]
-        for beta, runs in arms(STUDY, env, tuned_beta).items()
+        for beta, runs in arms(STUDY, env, tuned_beta, READINGS[reading]).items()
     }
-    print(f"Greedy success over seeds 0-2 (β = {tuned_beta} is Table I's PI-Goal; β = 0 is pi-goal-no-infomin):\n")
+    print(f"Greedy success over seeds {reading} (β = {tuned_beta} is Table I's PI-Goal; β = 0 is pi-goal-no-infomin):\n")
     print("| β | seeds | at B1 | at B2 |")
     print("|---|---|---|---|")
     for beta, (at_b1, at_b2) in scores.items():
@@ -53,6 +75,21 @@ def main():
         for row, row_scores in scores.items():
             cells = [f"{improvement(row_scores[index], column[index]):.2f}" for column in scores.values()]
             print(f"| {row} | " + " | ".join(cells) + " |")
+    if reading != "0-2" and PAPER_BEST in scores:
+        print(f"\nP(β = {PAPER_BEST} > X), the paper's best β against each other, with its 95% stratified-bootstrap")
+        print("interval (10000 replicates):\n")
+        print("| β X | at B1 | at B2 |")
+        print("|---|---|---|")
+        best = scores[PAPER_BEST]
+        for beta, other in scores.items():
+            if beta != PAPER_BEST:
+                cells = [interval_cell(best[index], other[index]) for index in range(2)]
+                print(f"| {beta} | " + " | ".join(cells) + " |")
+
+
+def interval_cell(xs, ys):
+    low, high = improvement_interval(xs, ys)
+    return f"{improvement(xs, ys):.3f} [{low:.3f}, {high:.3f}]"
 
 
 if __name__ == "__main__":

@@ -89,9 +89,12 @@ for suffix in "" -seeds-0-2; do
     fi
   done
 done
-for env in object-manipulation embodied-qa; do   # Fig. 5 at seeds 0-2, seed pair by seed pair
+for env in object-manipulation embodied-qa; do   # Fig. 5 seed pair by seed pair, both readings
   if [ -d "study/report/fig5-$env-seeds-0-2" ]; then
     python3 study/fig5_pairs.py "$env" > "study/report/fig5-$env-seeds-0-2/pairs.md"
+  fi
+  if [ -d "study/report/fig5-$env" ]; then
+    python3 study/fig5_pairs.py "$env" --seeds 0-9 > "study/report/fig5-$env/pairs.md"
   fi
 done
 # Tier 3, the extras: PI-Goal, DQN and the best other method of Table I (study/tuned.tsv's
