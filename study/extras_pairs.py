@@ -34,11 +34,15 @@ def runs(study, env, stem, method):
     return seed_runs(sweep, f"{env}-small-{method}")
 
 
-def scores(found, step, pool="train", read=None):
-    """The runs' greedy success on `pool` at `step` (or `read(run, step)` where given), leaving out
-    runs that never got there."""
-    read = read or (lambda run, step: success(run, step, pool))
+def scores(found, step, read=success):
+    """Each run's `read(run, step)` (its greedy success on the training goals unless told),
+    leaving out runs that never got there."""
     return [score for score in (read(run, step) for run in found) if score is not None]
+
+
+def held_out_success(run, step):
+    """The run's greedy success on the goals never commanded in training."""
+    return success(run, step, "held-out")
 
 
 def cell(values):
@@ -65,7 +69,7 @@ def goal_count_table(study, methods, what, budget, read):
     for env, (_, counts) in GOAL_COUNTS.items():
         step = budgets(env)[index]
         for count, stem in counts:
-            arm = {m: scores(runs(study, env, stem, m), step, read=read) for m in methods}
+            arm = {m: scores(runs(study, env, stem, m), step, read) for m in methods}
             cells = [cell(arm[m]) for m in methods] + [pairs(arm[methods[0]], arm[r]) for r in rivals]
             print(f"| {BENCHMARK_NAMES[env]} | {count} | " + " | ".join(cells) + " |")
 
@@ -80,7 +84,7 @@ def held_out_table(study, methods):
     for env in GOAL_COUNTS:
         step = budgets(env)[1]
         found = {m: runs(study, env, "heldout", m) for m in methods}
-        held = {m: scores(found[m], step, "held-out") for m in methods}
+        held = {m: scores(found[m], step, held_out_success) for m in methods}
         train = {m: scores(found[m], step) for m in methods}
         for method in methods:
             versus = ["", ""] if method == ours else [pairs(held[ours], held[method]), pairs(train[ours], train[method])]

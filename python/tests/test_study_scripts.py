@@ -20,7 +20,7 @@ from unittest import mock
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "study"))
 
-from extras_pairs import cell, runs, scores  # noqa: E402
+from extras_pairs import cell, held_out_success, runs, scores  # noqa: E402
 from fig5_pairs import arms  # noqa: E402
 from finished_runs import improvement, improvement_interval, success, train_success  # noqa: E402
 from machine_hours import tally  # noqa: E402
@@ -194,7 +194,7 @@ class ExtrasPairs(unittest.TestCase):
             self.assertEqual(scores(goals96, 100), [0.25])
             self.assertEqual(scores(goals96, 200), [])
             held_out = runs(study, om, "heldout", "dqn")
-            self.assertEqual((scores(held_out, 100, "held-out"), scores(held_out, 100)), ([0.25], [1.0]))
+            self.assertEqual((scores(held_out, 100, held_out_success), scores(held_out, 100)), ([0.25], [1.0]))
             self.assertEqual(runs(study, om, "goals384", "dqn"), [])
 
     def test_training_success_is_metrics_csv_row_at_the_step(self):
@@ -204,7 +204,7 @@ class ExtrasPairs(unittest.TestCase):
                 "env_steps,episodes,train_success_rate,eval_success_rate\n100,5,0.25,\n200,9,0.75,0.5\n300,12,,\n"
             )
             self.assertEqual([train_success(run, step) for step in (100, 200, 300, 400)], [0.25, 0.75, None, None])
-            self.assertEqual(scores([run, run], 200, read=train_success), [0.75, 0.75])
+            self.assertEqual(scores([run, run], 200, train_success), [0.75, 0.75])
 
     def test_a_cell_short_of_three_seeds_says_how_many(self):
         self.assertEqual(cell([0.5]), "0.500 (1 seed)")
