@@ -33,7 +33,7 @@ def arms(study, env, tuned_beta, seeds=SEEDS):
             found[beta] = runs(f"table1/{env}-pi-goal", f"{env}-small-pi-goal")
         else:
             found[beta] = runs(f"figures/{env}-pi-goal-beta", f"{env}-small-pi-goal-beta={beta}")
-    return {beta: sorted(found[beta]) for beta in sorted(found, key=float) if found[beta]}
+    return {beta: found[beta] for beta in sorted(found, key=float) if found[beta]}
 
 
 def arguments(argv):
