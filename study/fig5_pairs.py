@@ -3,8 +3,9 @@ in which one β's run beats another's (rliable's probability of improvement), fr
 runs' committed evaluations.jsonl. PLAN.md, "Tier 2": β = 0 is `pi-goal-no-infomin`, and the tuned
 β is Table I's PI-Goal. By default it reads the plan's seeds 0-2, where the share stands without an
 interval, which three seeds a side would not make meaningful. `--seeds 0-9` reads Tier 2's seeds
-3-9 too (the amendment of 2026-12-21) and adds P(β = 0.01 > X), the paper's best against each
-other β, with its 95% stratified-bootstrap interval. Printed as Markdown.
+3-9 too (the amendment of 2026-12-21). P(β = 0.01 > X), the paper's best against each other β,
+with its 95% stratified-bootstrap interval, is in the Fig. 5 report itself (study/report.sh asks
+`pigoal report` for it with --reference). Printed as Markdown.
 
     python3 study/fig5_pairs.py ENV [--seeds 0-2|0-9]        ENV: object-manipulation | embodied-qa
 """
@@ -12,12 +13,11 @@ other β, with its 95% stratified-bootstrap interval. Printed as Markdown.
 import sys
 from pathlib import Path
 
-from finished_runs import B1, SEEDS, budgets, improvement, improvement_interval, mean_sd, seed_runs, success, tuned
+from finished_runs import B1, SEEDS, budgets, improvement, mean_sd, seed_runs, success, tuned
 
 STUDY = Path(__file__).parent
 # What --seeds accepts: the plan's first reading, and every Tier 2 seed.
 READINGS = {"0-2": SEEDS, "0-9": range(10)}
-PAPER_BEST = "0.01"
 
 
 def arms(study, env, tuned_beta, seeds=SEEDS):
@@ -75,21 +75,6 @@ def main():
         for row, row_scores in scores.items():
             cells = [f"{improvement(row_scores[index], column[index]):.2f}" for column in scores.values()]
             print(f"| {row} | " + " | ".join(cells) + " |")
-    if reading != "0-2" and PAPER_BEST in scores:
-        print(f"\nP(β = {PAPER_BEST} > X), the paper's best β against each other, with its 95% stratified-bootstrap")
-        print("interval (10000 replicates):\n")
-        print("| β X | at B1 | at B2 |")
-        print("|---|---|---|")
-        best = scores[PAPER_BEST]
-        for beta, other in scores.items():
-            if beta != PAPER_BEST:
-                cells = [interval_cell(best[index], other[index]) for index in range(2)]
-                print(f"| {beta} | " + " | ".join(cells) + " |")
-
-
-def interval_cell(xs, ys):
-    low, high = improvement_interval(xs, ys)
-    return f"{improvement(xs, ys):.3f} [{low:.3f}, {high:.3f}]"
 
 
 if __name__ == "__main__":

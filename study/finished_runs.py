@@ -4,13 +4,11 @@ study/tuned.tsv, and the share of seed pairs in which one arm beats another.
 
 Three seeds a side make rliable's bootstrap interval meaningless, so the scripts that read the
 plan's 3-seed tiers at seeds 0-2 (fig5_pairs.py, extras_pairs.py) report the pairwise share
-alone; at ten seeds a side (Tier 2's seeds 0-9) fig5_pairs.py adds the interval, by the same
-stratified bootstrap as `pigoal report`'s.
+alone. The intervals, where the study reads them, come from `pigoal report`.
 """
 
 import csv
 import json
-import random
 import statistics
 
 # Each benchmark's study budget B1 in environment steps (PLAN.md); B2 is 1.5 × B1 (amendment).
@@ -57,25 +55,6 @@ def seed_runs(sweep, name, seeds=SEEDS):
 def improvement(xs, ys):
     """P(X > Y) over all pairs, ties counting half."""
     return sum((x > y) + 0.5 * (x == y) for x in xs for y in ys) / (len(xs) * len(ys))
-
-
-def improvement_interval(xs, ys, replicates=10000, seed=0):
-    """The 95% percentile interval of improvement(xs, ys) under rliable's stratified bootstrap of
-    one task: each side's runs resampled with replacement, `replicates` times, from a seeded
-    generator, so the same runs give the same interval. The percentiles interpolate between
-    ranks, as `pigoal report`'s do."""
-    rng = random.Random(seed)
-    draws = sorted(
-        improvement(rng.choices(xs, k=len(xs)), rng.choices(ys, k=len(ys))) for _ in range(replicates)
-    )
-
-    def percentile(q):
-        rank = q * (len(draws) - 1)
-        below = int(rank)
-        above = min(below + 1, len(draws) - 1)
-        return draws[below] + (draws[above] - draws[below]) * (rank - below)
-
-    return percentile(0.025), percentile(0.975)
 
 
 def mean_sd(values):

@@ -81,7 +81,9 @@ for suffix in "" -seeds-0-2; do
     mapfile -t pi_goal < <(existing "study/table1/$env-pi-goal")
     if [ ${#shared[@]} -gt 0 ]; then report "fig3b-$env$suffix" "${pi_goal[@]}" "${shared[@]}" -- --fractions 2/3,1; fi
     if [ ${#betas[@]} -gt 0 ]; then
-      report "fig5-$env$suffix" "${pi_goal[@]}" "${betas[@]}" "${no_infomin[@]}" -- --fractions 2/3,1
+      # P against the tuned β (Table I's pi-goal) and against the paper's best, β = 0.01.
+      report "fig5-$env$suffix" "${pi_goal[@]}" "${betas[@]}" "${no_infomin[@]}" -- --fractions 2/3,1 \
+        --reference "pi-goal,pi-goal beta=0.01"
     fi
     if [ ${#variants[@]} -gt 0 ]; then
       report "fig6-$env$suffix" "${pi_goal[@]}" "${variants[@]}" -- --metric train

@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT / "study"))
 
 from extras_pairs import cell, held_out_success, runs, scores  # noqa: E402
 from fig5_pairs import arms  # noqa: E402
-from finished_runs import improvement, improvement_interval, success, train_success  # noqa: E402
+from finished_runs import improvement, success, train_success  # noqa: E402
 from machine_hours import tally  # noqa: E402
 from random_policy import table  # noqa: E402
 
@@ -169,14 +169,6 @@ class Fig5Pairs(unittest.TestCase):
             every = arms(study, "om", "0.001", range(10))
             self.assertEqual([r.parent.parent.name for r in every["0.1"]], ["om-pi-goal-beta", "om-pi-goal-beta-seeds-3-9"])
             self.assertEqual(len(every["0.001"]), 4)
-
-    def test_the_interval_brackets_the_share_and_is_the_same_each_time(self):
-        xs, ys = [0.9, 0.8, 0.7, 0.6, 0.5], [0.75, 0.65, 0.55, 0.45, 0.35]
-        low, high = improvement_interval(xs, ys)
-        self.assertLess(low, improvement(xs, ys))
-        self.assertLess(improvement(xs, ys), high)
-        self.assertEqual((low, high), improvement_interval(xs, ys))
-        self.assertEqual(improvement_interval([1.0, 0.9], [0.1, 0.2]), (1.0, 1.0))
 
 
 class ExtrasPairs(unittest.TestCase):

@@ -36,6 +36,11 @@ pub struct ReportArgs {
     /// benchmark, method, seed, step, metric, value), latex (table1.tex, Table I as a tabular).
     #[arg(long, value_delimiter = ',', default_value = "md")]
     format: Vec<String>,
+    /// The methods, as the tables name them, that the probability of improvement measures every
+    /// other against, comma-separated, one table each (e.g. --reference "pi-goal,pi-goal
+    /// beta=0.01") [default: pi-goal].
+    #[arg(long, value_delimiter = ',')]
+    reference: Vec<String>,
 }
 
 pub fn run(args: ReportArgs) -> Result<ExitCode> {
@@ -53,7 +58,7 @@ pub fn run(args: ReportArgs) -> Result<ExitCode> {
         args.fractions.iter().map(|f| TableStep::parse_fraction(f)).collect::<Result<Vec<_>, _>>()?
     };
     let paper = args.paper.iter().map(|p| PaperColumn::parse(p)).collect::<Result<Vec<_>, _>>()?;
-    let options = ReportOptions { tables, paper, metric, out, formats };
+    let options = ReportOptions { tables, paper, metric, out, formats, references: args.reference };
     let written = write_report(&sweeps, &options)?;
     if let Some(report) = &written.report {
         println!("wrote {} and {} figures beside it", report.display(), written.figures.len());

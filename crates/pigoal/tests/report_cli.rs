@@ -115,6 +115,16 @@ fn a_report_tabulates_and_plots_a_sweep_and_marks_a_missing_seed() {
     assert!(report.contains("## Success against β (Fig. 5)"), "{report}");
     assert!(report.contains("| pi-goal beta=0.1 | "), "{report}");
     assert!(png_size(&dir.path().join("b/report/beta-object-manipulation-tiny-pi-goal.png")).0 >= 520);
+    // The probability of improvement against a β of the grid, in place of pi-goal.
+    pigoal(&["report", "b", "--reference", "pi-goal beta=0.1", "--out", "b-ref"], dir.path());
+    let report = std::fs::read_to_string(dir.path().join("b-ref/report.md")).unwrap();
+    assert!(report.contains("| method X | P(pi-goal beta=0.1 > X) | 95% CI | tasks |"), "{report}");
+    assert!(report.contains("| pi-goal beta=0.001 | "), "{report}");
+    assert_eq!(
+        pigoal_fails(&["report", "b", "--reference", "pi-goal beta=0.5", "--out", "b-bad"], dir.path()),
+        "error: --reference 'pi-goal beta=0.5' is none of the runs' methods (accepted: pi-goal beta=0.001, pi-goal beta=0.1)"
+    );
+    assert!(!dir.path().join("b-bad").exists(), "a refused report writes nothing");
     // A β set without a grid (Table I's tuned β) joins the figure of a sweep over the others,
     // and so does pi-goal-no-infomin, as β = 0.
     let tuned =

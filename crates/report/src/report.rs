@@ -33,6 +33,9 @@ pub struct ReportOptions {
     pub out: PathBuf,
     /// What to write; at least one.
     pub formats: Vec<Format>,
+    /// The methods, as the tables name them, that the probability of improvement measures every
+    /// other method against, one table each; empty: `pi-goal`, where the runs hold it.
+    pub references: Vec<String>,
 }
 
 /// What was written.
@@ -45,8 +48,8 @@ pub struct Written {
     pub tables: Vec<PathBuf>,
 }
 
-/// The method the probability-of-improvement table compares every other method against.
-const REFERENCE_METHOD: &str = "pi-goal";
+/// The method the probability of improvement is measured against where none is asked for.
+const DEFAULT_REFERENCE: &str = "pi-goal";
 
 /// Writes the report of the runs of `sweeps`, taken together, into `options.out`, in each of
 /// `options.formats`.
@@ -59,6 +62,7 @@ pub fn write_report(sweeps: &[SweepDir], options: &ReportOptions) -> Result<Writ
         )));
     }
     let results = load_all(sweeps, options.metric)?;
+    check_references(&options.references, &results)?;
     fs::create_dir_all(&options.out).map_err(FileError::of("create", &options.out))?;
     let write = |name: &str, text: String| {
         let path = options.out.join(name);
@@ -106,9 +110,30 @@ fn load_all(sweeps: &[SweepDir], metric: Metric) -> Result<Vec<RunResult>, Repor
     Ok(results)
 }
 
+/// An error naming the first of `references` that no run's method is, with the methods there are.
+fn check_references(references: &[String], results: &[RunResult]) -> Result<(), ReportError> {
+    let methods = distinct(results, RunResult::method);
+    match references.iter().find(|r| !methods.contains(r)) {
+        None => Ok(()),
+        Some(unknown) => Err(ReportError::Invalid(format!(
+            "--reference '{unknown}' is none of the runs' methods (accepted: {})",
+            methods.join(", ")
+        ))),
+    }
+}
+
 /// Where the tables read the runs: as asked, or each run's last evaluation.
 fn table_steps(options: &ReportOptions) -> Vec<TableStep> {
     if options.tables.is_empty() { vec![TableStep::Last] } else { options.tables.clone() }
+}
+
+/// The methods the probability of improvement is measured against: as asked, or `pi-goal`.
+fn references(options: &ReportOptions) -> Vec<&str> {
+    if options.references.is_empty() {
+        vec![DEFAULT_REFERENCE]
+    } else {
+        options.references.iter().map(String::as_str).collect()
+    }
 }
 
 /// report.md's text and the figures written beside it.
@@ -140,10 +165,12 @@ fn markdown_report(
             "Interquartile mean over every run of every task, with its 95% stratified-bootstrap confidence interval ({BOOTSTRAP_REPLICATES} replicates):\n\n{}\n",
             table.iqm_markdown()
         ));
-        if let Some(improvement) = table.improvement_markdown(REFERENCE_METHOD) {
-            md.push_str(&format!(
-                "Probability of improvement, as rliable computes it: the chance that a run of {REFERENCE_METHOD} beats a run of X on the same task, averaged over tasks, with its 95% stratified-bootstrap interval:\n\n{improvement}\n"
-            ));
+        for reference in references(options) {
+            if let Some(improvement) = table.improvement_markdown(reference) {
+                md.push_str(&format!(
+                    "Probability of improvement, as rliable computes it: the chance that a run of {reference} beats a run of X on the same task, averaged over tasks, with its 95% stratified-bootstrap interval:\n\n{improvement}\n"
+                ));
+            }
         }
         if !table.missing.is_empty() {
             md.push_str("Runs without a value here (counted in the seeds above, not in the means):\n\n");
