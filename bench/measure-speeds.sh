@@ -4,7 +4,7 @@
 # JOBS runs at a time (as `pigoal sweep --jobs 2` runs them on 2 cores), over the rows after
 # learning starts (evaluation included). Writes the table to stdout.
 #
-#   bench/measure-speeds.sh [METHODS] [ENV/PRESET,...] [STEPS] [JOBS] > crates/pigoal/src/measured_speeds.tsv
+#   bench/measure-speeds.sh [METHODS] [ENV/PRESET,...] [STEPS] [JOBS] > crates/pigoal/src/measured_speeds/MACHINE.tsv
 set -euo pipefail
 cd "$(dirname "$0")/.."
 METHODS=${1:-dqn,vae,rad,curl,ib,pi-goal}

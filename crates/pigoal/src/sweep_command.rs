@@ -224,9 +224,26 @@ pub fn run(args: SweepArgs) -> Result<ExitCode> {
     Ok(ExitCode::FAILURE)
 }
 
-/// The speeds `bench/measure-speeds.sh` measured, one thread per run, on the machine its
-/// `# machine: ` line names.
-const SHIPPED_SPEEDS: &str = include_str!("measured_speeds.tsv");
+/// The speeds `bench/measure-speeds.sh` measured, one thread per run, each on the machine its
+/// `# machine: ` line names; the first is the one a machine none of them names falls back on.
+const SHIPPED_SPEEDS: [(&str, &str); 2] = [
+    ("measured_speeds/intel-xeon.tsv", include_str!("measured_speeds/intel-xeon.tsv")),
+    ("measured_speeds/amd-epyc.tsv", include_str!("measured_speeds/amd-epyc.tsv")),
+];
+
+/// The shipped table measured on `machine`, or the first where none was; and whether it was.
+/// 2-core machines were measured 2.2-3.6 times apart (docs/performance.md), so the machine's
+/// own table is the better guess.
+fn shipped_speeds(machine: &str) -> Result<(MeasuredSpeeds, bool)> {
+    let mut tables = Vec::new();
+    for (name, text) in SHIPPED_SPEEDS {
+        tables.push(MeasuredSpeeds::parse_table(text).context(name)?);
+    }
+    match tables.iter().position(|table| table.machine() == Some(machine)) {
+        Some(index) => Ok((tables.swap_remove(index), true)),
+        None => Ok((tables.swap_remove(0), false)),
+    }
+}
 
 /// `--dry-run`: what each run would do and how long it should take, from the speeds this
 /// sweep's own runs, any `--speeds-from` runs and the shipped table have measured.
@@ -248,7 +265,8 @@ fn dry_run(
         }
         measured_runs += found;
     }
-    let shipped = MeasuredSpeeds::parse_table(SHIPPED_SPEEDS).context("measured_speeds.tsv")?;
+    let machine = this_machine();
+    let (shipped, of_this_machine) = shipped_speeds(&machine)?;
     let measured_here = speeds.clone();
     let speeds = speeds.or(&shipped);
     println!("{} runs in {}:", runs.len(), sweep.path().display());
@@ -287,8 +305,7 @@ fn dry_run(
         seconds / jobs as f64 / 3600.0,
         runs.len()
     );
-    let machine = this_machine();
-    if from_table > 0 && machine != table_machine {
+    if from_table > 0 && !of_this_machine {
         println!(
             "this machine is {machine}, not the table's, and 2-core machines were measured 2.2-3.6 times apart (docs/performance.md): a pilot sweep (--steps 3000 --seeds 0) passed to --speeds-from measures this one"
         );
@@ -444,5 +461,29 @@ fn task(sweep: &SweepDir, index: usize, device: DeviceChoice) -> Result<ExitCode
             eprintln!("FAILED {}: {}", run.name, failure.reason);
             Ok(ExitCode::from(failure.exit_code.and_then(|c| u8::try_from(c).ok()).unwrap_or(1)))
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_machine_gets_its_own_shipped_table_and_another_the_first() {
+        let run = PlannedRun {
+            name: "object-search-small-dqn-s0".into(),
+            env: "object-search".into(),
+            preset: "small".into(),
+            method: "dqn".into(),
+            seed: 0,
+            grid: vec![],
+        };
+        let (epyc, matched) = shipped_speeds("AMD EPYC, 2 cores").unwrap();
+        assert!(matched);
+        assert_eq!(epyc.of(&run), Some((124.8, None)));
+        let (fallback, matched) = shipped_speeds("Some CPU, 8 cores").unwrap();
+        assert!(!matched);
+        assert_eq!(fallback.machine(), Some("Intel(R) Xeon(R) Processor @ 2.00GHz, 2 cores"));
+        assert_eq!(fallback.of(&run), Some((45.1, None)));
     }
 }

@@ -75,17 +75,18 @@ fn a_sweep_isolates_failures_and_skips_finished_runs_when_run_again() {
     let dry = pigoal(&[&other[..], &["--speeds-from", "."]].concat(), dir.path());
     let listed = String::from_utf8_lossy(&dry.stdout);
     assert!(listed.contains("speeds from 4 runs measured here and, for 0 of 3, the table"), "{listed}");
-    // With no runs to go by, it falls back on the shipped table, which names its machine, and
-    // says so where this machine is another.
+    // With no runs to go by, it falls back on the shipped table of this machine, or on the
+    // Xeon's, which names its machine, and says so where this machine is another.
     let fresh = tempfile::tempdir().unwrap();
     let dry = pigoal(&other, fresh.path());
     let listed = String::from_utf8_lossy(&dry.stdout);
-    let table = "Intel(R) Xeon(R) Processor @ 2.00GHz, 2 cores";
+    let machine = pigoal_experiment::run_dir::this_machine();
+    let shipped = ["Intel(R) Xeon(R) Processor @ 2.00GHz, 2 cores", "AMD EPYC, 2 cores"];
+    let table = if shipped.contains(&machine.as_str()) { machine.as_str() } else { shipped[0] };
     let fallback =
         format!("speeds from 0 runs measured here and, for 3 of 3, the table shipped with pigoal ({table},");
     assert!(listed.contains(&fallback), "{listed}");
-    let elsewhere = pigoal_experiment::run_dir::this_machine() != table;
-    assert_eq!(listed.contains("not the table's"), elsewhere, "{listed}");
+    assert_eq!(listed.contains("not the table's"), machine != table, "{listed}");
 
     let log = std::fs::read_to_string(good.join("train.log")).unwrap();
     let again = pigoal(&SWEEP, dir.path());
