@@ -77,10 +77,16 @@ impl TableStep {
                 let per_task: Vec<String> = distinct(results, RunResult::task)
                     .into_iter()
                     .map(|task| {
-                        let steps = distinct(results.iter().filter(|r| r.task() == task), |r| {
-                            self.step_of(r).map_or("?".to_string(), |s| s.to_string())
-                        });
-                        format!("{} on {task}", steps.join(" or "))
+                        // A run with no readable configuration yet (one not started) has no
+                        // step of its own; the missing runs under the table say so.
+                        let steps: Vec<String> =
+                            distinct(results.iter().filter(|r| r.task() == task), |r| self.step_of(r))
+                                .into_iter()
+                                .flatten()
+                                .map(|step| step.to_string())
+                                .collect();
+                        let steps = if steps.is_empty() { "?".to_string() } else { steps.join(" or ") };
+                        format!("{steps} on {task}")
                     })
                     .collect();
                 let fraction =
@@ -402,9 +408,14 @@ mod tests {
         assert_eq!(table.cells[0][1].values, [0.4]);
         assert_eq!(
             two_thirds.describe(&results),
-            "2/3 of each run's planned steps (200 or ? on object-manipulation / tiny; 400 on object-search / tiny)"
+            "2/3 of each run's planned steps (200 on object-manipulation / tiny; 400 on object-search / tiny)"
         );
         assert!(table.missing[0].1.contains("no readable config.toml"), "{:?}", table.missing);
+        // A task none of whose runs has planned steps yet says so.
+        assert_eq!(
+            two_thirds.describe(&results[2..]),
+            "2/3 of each run's planned steps (? on object-manipulation / tiny)"
+        );
         assert_eq!(
             TableStep::parse_fraction("1").unwrap(),
             TableStep::Fraction { numerator: 1, denominator: 1 }
