@@ -194,11 +194,14 @@ fn draw_bars<DB: DrawingBackend>(
         .margin(12)
         .x_label_area_size(48)
         .y_label_area_size(56)
-        .build_cartesian_2d(-0.5..n as f64 - 0.5, 0.0..1.0)?;
+        // Headroom above a success rate of 1 for the label over a bar's whisker, which would
+        // otherwise run into the caption; the axis is labelled only up to 1.
+        .build_cartesian_2d(-0.5..n as f64 - 0.5, 0.0..1.1)?;
     chart
         .configure_mesh()
         .disable_x_mesh()
         .x_labels(n.max(2) * 2 + 1)
+        .y_label_formatter(&|y| if *y <= 1.0 + 1e-9 { format!("{y:.1}") } else { String::new() })
         .x_desc(x_label)
         .y_desc(y_label)
         .label_style(("sans-serif", 14))
