@@ -1,7 +1,8 @@
 """The numerics check's expected values, computed by the PyTorch reference
 (pigoal_reference.py) from pigoal's own initial weights, minibatch and random draws: each
-method's first round of losses and the gradient of their sum, and the losses of a few rounds
-with their Adam steps and every trained parameter's change over them.
+update step of each method's first round, its losses and the gradient of their sum (taken
+after the Adam steps of the steps before it), and the losses of a few rounds with their Adam
+steps and every trained parameter's change over them.
 
     cargo run --release -p pigoal-agents --example numerics_cases -- /tmp/cases
     python bench/reference/numerics.py /tmp/cases bench/reference/fixtures/numerics.json
@@ -10,8 +11,8 @@ The cases (crates/agents/src/numerics.rs) hold, per method and goal form, the we
 freshly seeded agent (`nets.*`, `method.*`, burn's layout: a Linear weight is [in, out]), the
 minibatch (`batch.*`), Eq. (4)'s goal-state pairs (`pairs.*`), and every draw of the round in
 order (`draw.N.normal`, `draw.N.augmented_goals`; the first round's come first). The fixture
-records, per case, the first round's losses and, per parameter, the gradient's norm, sum and
-values (all of them for tensors of up to 256 elements, else the 64 at indices k·n/64), in
+records, per case and per step of the first round, the step's losses and, per parameter, the
+gradient's norm, sum and values (all of them for tensors of up to 256 elements, else the 64 at indices k·n/64), in
 burn's layout; and under `rounds`, every round's losses and each trained parameter's change,
 summarised the same way. crates/agents/tests/numerics.rs
 compares pigoal against it, so CI needs no torch.
@@ -153,30 +154,38 @@ def replayed_draws(arrays):
 
 
 def first_round(directory, case):
-    """The first round's losses and the gradient of their sum for every trained parameter."""
-    _, arrays, args, batch, online, target, method, owners = load_case(directory, case)
-    losses, _ = method.round_losses(args, online, target, batch, replayed_draws(arrays))
-    sum(losses.values()).backward()
-    gradients = {}
-    for name, _ in trained_names(arrays, owners):
-        param = parameter(owners[name.split(".")[0]], torch_path(name))
-        grad = param.grad if param.grad is not None else torch.zeros_like(param)
-        gradients[name] = summary(in_burn_layout(owners, name, grad))
-    return {"losses": {k: float(v.detach()) for k, v in losses.items()}, "gradients": gradients}
+    """Each step of the first round: its losses and the gradient of their sum for every trained
+    parameter (zeros where the step does not reach it), each step's taken at the parameters
+    the Adam steps of the steps before it left."""
+    description, arrays, args, batch, online, target, method, owners = load_case(directory, case)
+    parameters = ref.trained_parameters(online, method)
+    optimizers = ref.make_optimizers(args, parameters, method)
+    steps = []
+
+    def record(step, losses):
+        gradients = {}
+        for name, _ in trained_names(arrays, owners):
+            param = parameter(owners[name.split(".")[0]], torch_path(name))
+            grad = param.grad if param.grad is not None else torch.zeros_like(param)
+            gradients[name] = summary(in_burn_layout(owners, name, grad))
+        steps.append({"step": step, "losses": {k: float(v.detach()) for k, v in losses.items()}, "gradients": gradients})
+
+    ref.update(args, optimizers, parameters, method, online, target, batch, replayed_draws(arrays), record)
+    return steps
 
 
 def rounds(directory, case):
-    """The case's rounds through the reference's training step (`update`: one Adam over every
-    trained parameter, each tensor's gradient clipped, then the method's after-step), the
-    target networks held at the initial weights: each round's losses, and every trained
-    parameter's change over all rounds (its value after the last minus its initial value)."""
+    """The case's rounds through the reference's training step (`update`: the method's steps,
+    each with its Adam step, each tensor's gradient clipped, and the after-steps), the target
+    networks held at the initial weights: each round's losses, and every trained parameter's
+    change over all rounds (its value after the last minus its initial value)."""
     description, arrays, args, batch, online, target, method, owners = load_case(directory, case)
     parameters = ref.trained_parameters(online, method)
-    optimizer = torch.optim.Adam(parameters, lr=args.learning_rate, eps=args.adam_epsilon)
+    optimizers = ref.make_optimizers(args, parameters, method)
     draws = replayed_draws(arrays)
     losses_per_round = []
     for _ in range(description["rounds"]):
-        losses = ref.update(args, optimizer, parameters, method, online, target, batch, draws)
+        losses = ref.update(args, optimizers, parameters, method, online, target, batch, draws)
         losses_per_round.append({k: float(v.detach()) for k, v in losses.items()})
     assert not draws.draws, f"{case}: the reference left {len(draws.draws)} of pigoal's draws unused"
     changes = {}
@@ -187,7 +196,7 @@ def rounds(directory, case):
 
 
 def run_case(directory, case):
-    return {**first_round(directory, case), "rounds": rounds(directory, case)}
+    return {"steps": first_round(directory, case), "rounds": rounds(directory, case)}
 
 
 def main():

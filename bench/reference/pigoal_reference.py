@@ -13,22 +13,25 @@ hyper-parameters and schedule (crates/agents/src/config.rs):
   one round of updates per 2 environment steps; target copy every 500 steps; ε from 1 to 0.05
   over the first 20% of the steps; γ 0.9; Huber loss (δ = 1); truncation is not terminal.
 
-A round sums the method's losses and takes one backward pass and one Adam step over every
-network (pigoal's crates/agents/src/methods/mod.rs says why). The methods:
+A round is the method's update steps in order, each its losses at the parameters the step
+before left, one backward pass of their sum and one Adam step (an Adam per step, or one for
+all with `step_optimizers = "shared"`), as pigoal's crates/agents/src/methods/mod.rs declares
+them. The methods and their steps:
 
-  dqn      the TD loss, z = μ_φ(g)
-  rad      the TD loss on an augmented view of g (shift ±4 px for images, ×U(0.6, 1.4) for
+  dqn      td: the TD loss, z = μ_φ(g)
+  rad      td: the TD loss on an augmented view of g (shift ±4 px for images, ×U(0.6, 1.4) for
            vectors), online and target alike
-  ib       the TD loss on z ~ φ(g), + β_IB KL(φ(g) ‖ N(0, I)), β_IB = 3e-6
-  vae      the TD loss, + the negative ELBO of g: a Gaussian likelihood summed over g's
-           dimensions with the calibrated variance σ² = the batch's mean squared error (held
-           fixed), + β_vae KL, β_vae = 1
-  curl     the TD loss, + InfoNCE between φ(aug₁ g) and a momentum key encoder's φ_key(aug₂ g)
-           (k ← 0.95 k + 0.05 q after each step) with a bilinear critic
-  pi-goal  Eq. (3) β KL(ψ(s)) + InfoNCE(z_s, z_{s'}) on ψ; Eq. (4) β KL(φ(g)) +
-           InfoNCE(z, ψ(s_g) held fixed) on (g, s_g) pairs of reached goals; the TD loss on
-           z ~ φ(g); β = 0.01. Variants: -shared (the policy's state encoder is ψ), -mean (TD on
-           μ_φ), -no-infomin (no KL terms), -no-infomax (no InfoNCE terms).
+  ib       td: the TD loss on z ~ φ(g), + β_IB KL(φ(g) ‖ N(0, I)), β_IB = 3e-6
+  vae      td: the TD loss on μ_φ(g) held fixed (RIG); elbo: the negative ELBO of g, a
+           Gaussian likelihood summed over g's dimensions with the calibrated variance σ² = the
+           batch's mean squared error (held fixed), + β_vae KL, β_vae = 1, on φ and the decoder
+  curl     td: the TD loss, then the momentum update k ← 0.95 k + 0.05 q of the key encoder;
+           contrastive: InfoNCE between φ(aug₁ g) and φ_key(aug₂ g) with a bilinear critic
+  pi-goal  eq3: β KL(ψ(s)) + InfoNCE(z_s, z_{s'}) on ψ; eq4: β KL(φ(g)) + InfoNCE(z, ψ(s_g)
+           held fixed) on (g, s_g) pairs of reached goals, skipped until there are some; td:
+           the TD loss on z ~ φ(g); β = 0.01 (Algorithm 1). Variants: -shared (the policy's
+           state encoder is ψ), -mean (TD on μ_φ), -no-infomin (no KL terms), -no-infomax (no
+           InfoNCE terms), -joint (one step over the sum of all five losses).
 
 Every InfoNCE masks the candidates whose anchor or positive input equals the anchor's own
 (false negatives: copies of the same goal, goal state or frame).
@@ -67,7 +70,7 @@ MIN_STD = 1e-4
 MASKED_SCORE = -1e9
 MIN_VARIANCE = 1e-8
 METHODS = ["pi-goal", "dqn", "vae", "rad", "curl", "ib",
-           "pi-goal-shared", "pi-goal-mean", "pi-goal-no-infomin", "pi-goal-no-infomax"]
+           "pi-goal-shared", "pi-goal-mean", "pi-goal-no-infomin", "pi-goal-no-infomax", "pi-goal-joint"]
 
 
 class Args:
@@ -92,6 +95,7 @@ class Args:
     curl_momentum = 0.05
     augment_shift = 4
     augment_amplitude = (0.6, 1.4)
+    step_optimizers = "per-step"
 
 
 # --- networks ---------------------------------------------------------------------------------
@@ -214,10 +218,12 @@ def sample(gaussian, noise):
     return mean + std * noise
 
 
-def td_loss(args, online, target, batch, goals, sample_goal, draws):
+def td_loss(args, online, target, batch, goals, sample_goal, draws, fixed_goal=False):
     z_s = online.state_encoder(batch["states"])[0]
     phi = online.goal_encoder_phi(goals)
     z = sample(phi, draws.normal(len(goals))) if sample_goal else phi[0]
+    if fixed_goal:
+        z = z.detach()
     q_taken = online.q_network(z_s, z).gather(1, batch["actions"][:, None]).squeeze(1)
     with torch.no_grad():
         target_q = target(batch["next_states"], goals)
@@ -232,64 +238,81 @@ def td_loss(args, online, target, batch, goals, sample_goal, draws):
 # --- methods: each one's networks and round of losses ----------------------------------------
 
 class Dqn(nn.Module):
-    def round_losses(self, args, online, target, batch, draws):
+    steps = ["td"]
+
+    def step_losses(self, step, args, online, target, batch, draws):
         return td_loss(args, online, target, batch, batch["goals"], False, draws)
 
 
 class Rad(nn.Module):
-    def round_losses(self, args, online, target, batch, draws):
+    steps = ["td"]
+
+    def step_losses(self, step, args, online, target, batch, draws):
         return td_loss(args, online, target, batch, draws.augmented_goals(), False, draws)
 
 
 class Ib(nn.Module):
-    def round_losses(self, args, online, target, batch, draws):
+    steps = ["td"]
+
+    def step_losses(self, step, args, online, target, batch, draws):
         losses, q_mean = td_loss(args, online, target, batch, batch["goals"], True, draws)
         losses["goal_infomin"] = args.ib_beta * kl_to_standard_normal(*online.goal_encoder_phi(batch["goals"]))
         return losses, q_mean
 
 
 class Vae(nn.Module):
+    """RIG: the TD loss reads φ's mean as a fixed input; the VAE has its own step."""
+    steps = ["td", "elbo"]
+
     def __init__(self, args, online, goal_shape):
         super().__init__()
         self.decoder = Decoder(args.latent_dim, goal_shape)
 
-    def round_losses(self, args, online, target, batch, draws):
+    def step_losses(self, step, args, online, target, batch, draws):
         goals = batch["goals"]
+        if step == "td":
+            return td_loss(args, online, target, batch, goals, False, draws, fixed_goal=True)
         posterior = online.goal_encoder_phi(goals)
         reconstructed = self.decoder(sample(posterior, draws.normal(len(goals))))
         squared_error = (reconstructed - goals).pow(2)
         variance = squared_error.mean().detach().clamp_min(MIN_VARIANCE)
         nll = squared_error.sum(1).mean() / (2 * variance) + goals.shape[1] * 0.5 * torch.log(2 * math.pi * variance)
-        losses, q_mean = td_loss(args, online, target, batch, goals, False, draws)
-        losses["reconstruction"] = nll
-        losses["vae_kl"] = args.vae_beta * kl_to_standard_normal(*posterior)
-        return losses, q_mean
+        return {"reconstruction": nll, "vae_kl": args.vae_beta * kl_to_standard_normal(*posterior)}, None
 
 
 class Curl(nn.Module):
+    """CURL's order (curl_sac.py): the critic's step, the key encoder's momentum update, then
+    the contrastive step."""
+    steps = ["td", "contrastive"]
+
     def __init__(self, args, online, goal_shape):
         super().__init__()
         self.critic = Bilinear(args.latent_dim)
         self.key_encoder = GaussianEncoder(goal_shape, args.latent_dim).requires_grad_(False)
         self.key_encoder.load_state_dict(online.goal_encoder_phi.state_dict())
 
-    def round_losses(self, args, online, target, batch, draws):
+    def step_losses(self, step, args, online, target, batch, draws):
+        if step == "td":
+            return td_loss(args, online, target, batch, batch["goals"], False, draws)
         query_view, key_view = draws.augmented_goals(), draws.augmented_goals()
         queries = online.goal_encoder_phi(query_view)[0]
         with torch.no_grad():
             keys = self.key_encoder(key_view)[0]
         mask = false_negatives(batch["goals"].numpy(), batch["goals"].numpy())
-        losses, q_mean = td_loss(args, online, target, batch, batch["goals"], False, draws)
-        losses["curl_infonce"] = info_nce(self.critic, queries, keys, mask)
-        return losses, q_mean
+        return {"curl_infonce": info_nce(self.critic, queries, keys, mask)}, None
 
     @torch.no_grad()
-    def after_step(self, args, online):
+    def after_step(self, step, args, online):
+        if step != "td":
+            return
         for key, query in zip(self.key_encoder.parameters(), online.goal_encoder_phi.parameters()):
             key.mul_(1.0 - args.curl_momentum).add_(args.curl_momentum * query)
 
 
 class PiGoal(nn.Module):
+    """Algorithm 1: eq3 (line 5), eq4 (line 7, once a commanded goal has been reached), td
+    (line 9); the joint variant sums all five losses in one step."""
+
     def __init__(self, args, online, obs_shape, variant):
         super().__init__()
         self.variant = variant
@@ -299,6 +322,7 @@ class PiGoal(nn.Module):
         self.goal_critic = Bilinear(args.latent_dim)
         self.infomin = variant != "no-infomin"
         self.infomax = variant != "no-infomax"
+        self.steps = ["joint"] if variant == "joint" else ["eq3", "eq4", "td"]
 
     def psi(self, online):
         return online.state_encoder if self.variant == "shared" else self.state_encoder_psi
@@ -316,15 +340,9 @@ class PiGoal(nn.Module):
             losses["state_infomax"] = info_nce(self.state_critic, z_s, z_next, mask)
         return losses
 
-    def round_losses(self, args, online, target, batch, draws):
-        losses = self.state_bottleneck(args, online, batch["states"], batch["next_states"], draws)
-        pairs = draws.goal_state_pairs()
-        # Until two commanded goals are reached, stand-in pairs (the minibatch's goals and next
-        # states) weighted 0: φ's critic gets a zero gradient, so that Adam counts its steps
-        # from the first round, as pigoal's does (crates/agents/src/methods/mod.rs).
-        weight = 1.0 if pairs is not None else 0.0
-        goals, goal_states = pairs if pairs is not None else (batch["goals"], batch["next_states"])
-        # Eq. (4): β KL(φ(g) ‖ N(0, I)) + InfoNCE(z, z_{s_g}), ψ held fixed.
+    def goal_bottleneck(self, args, online, goals, goal_states, weight, draws):
+        """Eq. (4): β KL(φ(g) ‖ N(0, I)) + InfoNCE(z, z_{s_g}), ψ held fixed."""
+        losses = {}
         goal = online.goal_encoder_phi(goals)
         if self.infomin:
             losses["goal_infomin"] = weight * args.beta * kl_to_standard_normal(*goal)
@@ -334,8 +352,30 @@ class PiGoal(nn.Module):
                 z_goal_state = sample(self.psi(online)(goal_states), draws.normal(len(goals)))
             mask = false_negatives(goals.numpy(), goal_states.numpy())
             losses["goal_infomax"] = weight * info_nce(self.goal_critic, z, z_goal_state, mask)
-        td, q_mean = td_loss(args, online, target, batch, batch["goals"], self.variant != "mean", draws)
+        return losses
+
+    def joint_losses(self, args, online, target, batch, draws):
+        losses = self.state_bottleneck(args, online, batch["states"], batch["next_states"], draws)
+        pairs = draws.goal_state_pairs()
+        # Until two commanded goals are reached, stand-in pairs (the minibatch's goals and next
+        # states) weighted 0, as the first edition's joint update did.
+        weight = 1.0 if pairs is not None else 0.0
+        goals, goal_states = pairs if pairs is not None else (batch["goals"], batch["next_states"])
+        losses.update(self.goal_bottleneck(args, online, goals, goal_states, weight, draws))
+        td, q_mean = td_loss(args, online, target, batch, batch["goals"], True, draws)
         return {**td, **losses}, q_mean
+
+    def step_losses(self, step, args, online, target, batch, draws):
+        if step == "joint":
+            return self.joint_losses(args, online, target, batch, draws)
+        if step == "eq3":
+            return self.state_bottleneck(args, online, batch["states"], batch["next_states"], draws), None
+        if step == "eq4":
+            pairs = draws.goal_state_pairs()
+            if pairs is None:
+                return None
+            return self.goal_bottleneck(args, online, *pairs, 1.0, draws), None
+        return td_loss(args, online, target, batch, batch["goals"], self.variant != "mean", draws)
 
 
 def build_method(name, args, online, obs_shape, goal_shape):
@@ -347,6 +387,14 @@ def build_method(name, args, online, obs_shape, goal_shape):
 
 def trained_parameters(online, method):
     return [p for p in [*online.parameters(), *method.parameters()] if p.requires_grad]
+
+
+def make_optimizers(args, parameters, method):
+    """An Adam per update step, or one for all (`step_optimizers`), each over every trained
+    parameter: a step steps only the parameters its losses reach (their gradients are None
+    otherwise, which torch's Adam skips)."""
+    count = len(method.steps) if args.step_optimizers == "per-step" else 1
+    return [torch.optim.Adam(parameters, lr=args.learning_rate, eps=args.adam_epsilon) for _ in range(count)]
 
 
 # --- training ---------------------------------------------------------------------------------
@@ -471,16 +519,28 @@ def clip_and_step(args, optimizer, parameters):
     optimizer.step()
 
 
-def update(args, optimizer, parameters, method, online, target, batch, draws):
-    """One round: the method's losses, one backward pass of their sum, one clipped Adam step,
-    then the method's after-step (CURL's momentum update). Returns the losses."""
-    losses, _ = method.round_losses(args, online, target, batch, draws)
-    optimizer.zero_grad(set_to_none=True)
-    sum(losses.values()).backward()
-    clip_and_step(args, optimizer, parameters)
-    if hasattr(method, "after_step"):
-        method.after_step(args, online)
-    return losses
+def update(args, optimizers, parameters, method, online, target, batch, draws, on_gradients=None):
+    """One round: the method's steps in order, each its losses at the parameters the step
+    before left, one backward pass of their sum, one clipped Adam step (its own, or the shared
+    one), then the method's after-step (CURL's momentum update after its TD step). Returns the
+    round's losses; `on_gradients(step, losses)` sees each step's gradients before its Adam
+    step."""
+    round_losses = {}
+    for index, step in enumerate(method.steps):
+        out = method.step_losses(step, args, online, target, batch, draws)
+        if out is None:
+            continue
+        losses, _ = out
+        for p in parameters:
+            p.grad = None
+        sum(losses.values()).backward()
+        if on_gradients is not None:
+            on_gradients(step, losses)
+        clip_and_step(args, optimizers[index if args.step_optimizers == "per-step" else 0], parameters)
+        if hasattr(method, "after_step"):
+            method.after_step(step, args, online)
+        round_losses.update(losses)
+    return round_losses
 
 
 def main():
@@ -506,7 +566,7 @@ def main():
     target.load_state_dict(online.state_dict())
     method = build_method(cli.method, args, online, obs_shape, goal_shape)
     parameters = trained_parameters(online, method)
-    optimizer = torch.optim.Adam(parameters, lr=args.learning_rate, eps=args.adam_epsilon)
+    optimizers = make_optimizers(args, parameters, method)
     goal_states = GoalStateBuffer(args.goal_state_capacity, obs_shape, goal_shape, mdp.goal_inputs.dtype) \
         if cli.method.startswith("pi-goal") else None
     replay = Replay(args.replay_capacity, obs_shape, goal_shape, mdp.goal_inputs.dtype)
@@ -547,7 +607,7 @@ def main():
             batch = {"states": as_input(s, True), "next_states": as_input(s2, True), "goals": as_input(g, goal_pixels),
                      "actions": torch.from_numpy(a), "rewards": reward, "terminal": reward}
             draws = TrainingDraws(args, rng, batch["goals"], goal_pixels, goal_shape, goal_states)
-            update(args, optimizer, parameters, method, online, target, batch, draws)
+            update(args, optimizers, parameters, method, online, target, batch, draws)
             updates += 1
         if env_steps // args.target_update_interval > before // args.target_update_interval:
             target.load_state_dict(online.state_dict())

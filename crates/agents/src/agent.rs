@@ -21,11 +21,11 @@ use crate::config::{AgentConfig, InvalidConfig};
 use crate::inputs::Inputs;
 use crate::methods::dqn::{QNets, Transitions};
 use crate::methods::{
-    BuildContext, Draws, GoalMethod, GoalStatePairs, Method, NamedLoss, OwnNetworks, Round, RoundLosses,
+    BuildContext, Draws, GoalMethod, GoalStatePairs, Method, NamedLoss, OwnNetworks, Round, StepLosses,
     Trained,
 };
 use crate::networks::{Init, MIN_IMAGE_SIDE};
-use crate::optimizer::Adam;
+use crate::optimizer::{Adam, FlatParameter};
 use crate::replay::{GoalStateBatch, TrajectoryReplay, TransitionBatch};
 
 /// Errors in setting up an agent for an environment.
@@ -62,10 +62,12 @@ pub struct Agent {
     /// κ, φ and Q of every seed, which every method trains by the TD loss.
     pub(crate) online: Trained<QNets>,
     pub(crate) target: QNets,
-    /// What the method adds: its networks and the losses of its round.
+    /// What the method adds: its networks and the losses of its steps.
     pub(crate) goal_method: Box<dyn GoalMethod>,
-    /// One Adam over every trained network, with per-seed, per-tensor gradient clipping.
-    pub(crate) optimizer: Adam,
+    /// The Adams of the method's update steps (one per step, or one for all:
+    /// [`crate::config::StepOptimizers`]), each over every trained network, with per-seed,
+    /// per-tensor gradient clipping.
+    pub(crate) optimizers: Vec<Adam>,
     /// What each seed has of its own.
     pub(crate) seeds: Vec<Seed>,
     pub(crate) num_envs: usize,
@@ -109,7 +111,9 @@ impl Agent {
             BuildContext { config: &config, spec: Some(&spec), online: Some(&online), init: Some(&mut init) };
         let goal_method = method.build(&mut context);
         let target = online.valid();
-        let optimizer = Adam::new(&config, seeds.len());
+        let steps = method.declaration().steps.len();
+        let optimizers =
+            (0..config.step_optimizers.count(steps)).map(|_| Adam::new(&config, seeds.len())).collect();
         let seeds = seeds
             .iter()
             .map(|&seed| {
@@ -140,7 +144,7 @@ impl Agent {
             online: Trained::new(online),
             target,
             goal_method,
-            optimizer,
+            optimizers,
             seeds,
             env_steps: 0,
             updates: 0,
@@ -280,35 +284,59 @@ impl Agent {
         stats
     }
 
-    /// One round of updates on a fresh minibatch per seed: the method's losses, one backward
-    /// pass of their sum, one Adam step of every trained network. Returns each seed's stats.
+    /// One round of updates on a fresh minibatch per seed: the method's declared steps in
+    /// order, each its losses at the parameters the step before left, its backward pass and
+    /// its Adam step. Returns each seed's stats, the losses in the declared column order.
     pub fn update(&mut self) -> Vec<UpdateStats> {
         for seed in &mut self.seeds {
             seed.replay.sample(self.config.batch_size, &mut seed.rng, &mut seed.transitions);
         }
         let batch = self.transition_tensors();
-        let RoundLosses { losses, q_mean } = {
-            let Self { online, target, goal_method, config, spec, device, seeds, .. } = self;
-            let mut draws = AgentDraws { seeds, spec, config, device };
-            let mut round = Round { online: online.get(), target, batch: &batch, config, draws: &mut draws };
-            goal_method.round_losses(&mut round)
-        };
-        let q_mean = q_mean.into_data().try_to_vec::<f32>().expect("f32 values");
-        let losses = self.step(losses);
-        self.goal_method.after_step(self.online.get());
+        let declaration = self.method.declaration();
+        let mut logged: Vec<Vec<(&'static str, f32)>> = vec![Vec::new(); self.seeds.len()];
+        let mut q_mean = vec![0.0; self.seeds.len()];
+        for (index, step) in declaration.steps.iter().enumerate() {
+            let losses = {
+                let Self { online, target, goal_method, config, spec, device, seeds, .. } = self;
+                let mut draws = AgentDraws { seeds, spec, config, device };
+                let mut round =
+                    Round { online: online.get(), target, batch: &batch, config, draws: &mut draws };
+                goal_method.step_losses(step, &mut round)
+            };
+            let Some(StepLosses { losses, q_mean: step_q_mean, seeds }) = losses else { continue };
+            if let Some(values) = step_q_mean {
+                q_mean = values.into_data().try_to_vec::<f32>().expect("f32 values");
+            }
+            let optimizer = self.config.step_optimizers.of_step(index);
+            for (all, values) in logged.iter_mut().zip(self.step(optimizer, losses, seeds.as_deref())) {
+                all.extend(values);
+            }
+            self.goal_method.after_step(step, self.online.get());
+        }
         self.updates += 1;
-        losses.into_iter().zip(q_mean).map(|(losses, q_mean)| UpdateStats { losses, q_mean }).collect()
+        let in_column_order = |losses: Vec<(&'static str, f32)>| {
+            let position = |name: &str| declaration.losses.iter().position(|n| *n == name);
+            let mut losses = losses;
+            losses.sort_by_key(|(name, _)| position(name));
+            losses
+        };
+        logged
+            .into_iter()
+            .zip(q_mean)
+            .map(|(losses, q_mean)| UpdateStats { losses: in_column_order(losses), q_mean })
+            .collect()
     }
 
     /// One update of ψ (and its critic) by Eq. (3) alone on the adjacent frames `states[i]` →
     /// `next_states[i]` (`u8` pixels, one row each), the same for every seed: pre-training on
-    /// pre-collected trajectories before reinforcement learning (section IV-D). Returns each
-    /// seed's losses.
+    /// pre-collected trajectories before reinforcement learning (section IV-D), by the Adam of
+    /// the step that trains Eq. (3) in a round. Returns each seed's losses.
     pub fn pretrain_state_encoder(
         &mut self,
         states: &[u8],
         next_states: &[u8],
     ) -> Result<Vec<Vec<(&'static str, f32)>>, AgentError> {
+        let step = self.method.declaration().pretrains.ok_or(AgentError::NoStateEncoder { method: self.method })?;
         let frames = [states, next_states].concat().repeat(self.seeds.len());
         let frames =
             Inputs::from_pixels(&frames, self.spec.observation.len(), self.seeds.len(), &self.device);
@@ -318,12 +346,18 @@ impl Agent {
             goal_method.pretraining_losses(online.get(), &frames, config, &mut draws)
         };
         let losses = losses.ok_or(AgentError::NoStateEncoder { method: self.method })?;
-        Ok(self.step(losses))
+        Ok(self.step(self.config.step_optimizers.of_step(step), losses, None))
     }
 
-    /// The sum of `losses` over losses and seeds, one backward pass, one Adam step of the
-    /// Q-learner and of the method's own networks. Returns each seed's logged losses.
-    fn step(&mut self, losses: Vec<NamedLoss>) -> Vec<Vec<(&'static str, f32)>> {
+    /// The sum of `losses` over losses and seeds, one backward pass, one step of Adam
+    /// `optimizer` over the Q-learner and the method's own networks (leaving out the seeds
+    /// marked false in `seeds`). Returns each seed's logged losses.
+    fn step(
+        &mut self,
+        optimizer: usize,
+        losses: Vec<NamedLoss>,
+        seeds: Option<&[bool]>,
+    ) -> Vec<Vec<(&'static str, f32)>> {
         let mut gradients: Gradients = NamedLoss::total(&losses).backward();
         let mut values = vec![Vec::with_capacity(losses.len()); self.seeds.len()];
         for loss in losses {
@@ -336,11 +370,12 @@ impl Agent {
         }
         let learning_rate = self.config.learning_rate;
         adam_step(
-            &mut self.optimizer,
+            &mut self.optimizers[optimizer],
             learning_rate,
             &mut self.online,
             self.goal_method.as_mut(),
             &mut gradients,
+            seeds,
         );
         values
     }
@@ -366,21 +401,39 @@ impl Agent {
 }
 
 /// One Adam step of the Q-learner's online networks and of `method`'s own networks, on the
-/// gradients of a round's backward pass. The numerics check against PyTorch steps through this
-/// same function ([`crate::numerics`]).
+/// gradients of a step's backward pass, for the seeds marked in `seeds` (all where `None`).
+/// The numerics check against PyTorch steps through the same two halves ([`crate::numerics`]).
 pub(crate) fn adam_step(
     optimizer: &mut Adam,
     learning_rate: f64,
     online: &mut Trained<QNets>,
     method: &mut dyn GoalMethod,
     gradients: &mut Gradients,
+    seeds: Option<&[bool]>,
 ) {
+    let parameters = trained_parameters(online, method, gradients);
+    let updated = optimizer.step(learning_rate, parameters, seeds);
+    assign_trained(online, method, updated);
+}
+
+/// Every trained parameter, flat, with its gradient taken out of `gradients`: the online
+/// Q-learner's, then the method's own, in Adam's order.
+pub(crate) fn trained_parameters(
+    online: &Trained<QNets>,
+    method: &dyn GoalMethod,
+    gradients: &mut Gradients,
+) -> Vec<FlatParameter> {
     let mut parameters = Vec::new();
     online.parameters(gradients, &mut parameters);
     if let Some(own) = method.own_networks_ref() {
         own.parameters(gradients, &mut parameters);
     }
-    let mut updated = optimizer.step(learning_rate, parameters).into_iter();
+    parameters
+}
+
+/// Puts back the values Adam returned for [`trained_parameters`], in the same order.
+pub(crate) fn assign_trained(online: &mut Trained<QNets>, method: &mut dyn GoalMethod, updated: Vec<Tensor<1>>) {
+    let mut updated = updated.into_iter();
     online.assign(&mut updated);
     if let Some(own) = method.own_networks() {
         own.assign(&mut updated);
@@ -421,6 +474,19 @@ impl Draws for AgentDraws<'_> {
             .seeds
             .iter_mut()
             .flat_map(|seed| (0..rows * cols).map(|_| seed.rng.sample(StandardNormal)).collect::<Vec<f32>>())
+            .collect();
+        Tensor::from_data(TensorData::new(values, [self.seeds.len(), rows, cols]), self.device)
+    }
+
+    fn normal_for(&mut self, rows: usize, drawn: &[bool]) -> Tensor<3> {
+        let cols = self.config.latent_dim;
+        let values: Vec<f32> = self
+            .seeds
+            .iter_mut()
+            .zip(drawn)
+            .flat_map(|(seed, &drawn)| {
+                (0..rows * cols).map(|_| if drawn { seed.rng.sample(StandardNormal) } else { 0.0 }).collect::<Vec<f32>>()
+            })
             .collect();
         Tensor::from_data(TensorData::new(values, [self.seeds.len(), rows, cols]), self.device)
     }

@@ -72,6 +72,42 @@ pub struct AgentConfig {
     pub augment_shift: usize,
     /// RAD and CURL: vector goals are scaled by a factor drawn uniformly from this range (RAD's).
     pub augment_amplitude: (f32, f32),
+    /// The Adam of a method's update steps (methods with more than one: PI-Goal, CURL, VAE):
+    /// `per-step`, an Adam of its own for each step, as PI-SAC, CURL and RIG step theirs; or
+    /// `shared`, one Adam state per parameter, stepped by every step that reaches it
+    /// (docs/decisions.md has both measured).
+    pub step_optimizers: StepOptimizers,
+}
+
+/// Whether each update step of a round has an Adam of its own.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StepOptimizers {
+    /// One Adam per step: a parameter that two steps reach (φ under Eq. (4) and the TD loss)
+    /// has two sets of moments.
+    #[default]
+    PerStep,
+    /// One Adam for every step: each parameter has one set of moments and one step count,
+    /// advanced by every step that reaches it.
+    Shared,
+}
+
+impl StepOptimizers {
+    /// The optimiser that steps step `step` of a round.
+    pub fn of_step(self, step: usize) -> usize {
+        match self {
+            StepOptimizers::PerStep => step,
+            StepOptimizers::Shared => 0,
+        }
+    }
+
+    /// How many optimisers a round of `steps` steps has.
+    pub fn count(self, steps: usize) -> usize {
+        match self {
+            StepOptimizers::PerStep => steps,
+            StepOptimizers::Shared => 1,
+        }
+    }
 }
 
 impl Default for AgentConfig {
@@ -99,6 +135,7 @@ impl Default for AgentConfig {
             curl_momentum: 0.05,
             augment_shift: 4,
             augment_amplitude: (0.6, 1.4),
+            step_optimizers: StepOptimizers::PerStep,
         }
     }
 }

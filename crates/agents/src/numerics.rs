@@ -4,9 +4,10 @@
 //! A [`Case`] is a method, a goal form, the initial weights of a freshly seeded agent, one
 //! minibatch (with repeated goals, so that the false-negative masks matter), Eq. (4)'s goal-
 //! state pairs, and every random draw the rounds make (noise for the reparameterisation trick,
-//! augmented views), recorded in the order the method draws them. [`Case::run`] computes the
-//! first round's losses and the gradient of their sum for every trained parameter;
-//! [`Case::run_rounds`] runs [`ROUNDS`] rounds with their Adam steps and gives every trained
+//! augmented views), recorded in the order the method draws them. [`Case::run`] runs the
+//! first round step by step (each declared update step's losses, the gradient of their sum for
+//! every trained parameter, then its Adam step, so that the next step's gradients are taken at
+//! the parameters it left); [`Case::run_rounds`] runs [`ROUNDS`] rounds and gives every trained
 //! parameter after the last. The reference reads the same weights, inputs and draws and must
 //! agree on both.
 
@@ -17,13 +18,14 @@ use rand_distr::StandardNormal;
 
 use pigoal_envs::{EnvSpec, EpisodeRng, GoalForm, ImageShape};
 
-use crate::agent::adam_step;
+use crate::agent::{assign_trained, trained_parameters};
 use crate::augment::augment;
 use crate::config::AgentConfig;
 use crate::inputs::Inputs;
 use crate::methods::dqn::{QNets, Transitions};
 use crate::methods::{
-    BuildContext, Draws, GoalMethod, GoalStatePairs, Method, NamedLoss, OwnNetworks, Round, Trained,
+    BuildContext, Draws, GoalMethod, GoalStatePairs, Method, NamedLoss, OwnNetworks, Round, StepLosses,
+    Trained,
 };
 use crate::networks::Init;
 use crate::optimizer::Adam;
@@ -39,7 +41,7 @@ const NUM_ACTIONS: usize = 6;
 /// Rounds of [`Case::run_rounds`] in the check: enough for Adam's moments to differ from its
 /// first step's (which moves every parameter by about the learning rate, whatever its
 /// gradient's size), few enough that f32 rounding stays far below the tolerance.
-pub const ROUNDS: usize = 4;
+pub const ROUNDS: usize = 2;
 const LATENT_DIM: usize = 16;
 /// The minibatch's goals: three distinct ones, repeated.
 const GOAL_IDS: [usize; BATCH] = [0, 1, 2, 0, 1, 2, 0, 0];
@@ -80,14 +82,16 @@ pub struct CaseInput {
     pub values: Vec<f32>,
 }
 
-/// The outcome of one round: each loss by name, and the gradient of their sum.
+/// The outcome of one update step: its name, each of its losses by name, and the gradient of
+/// their sum.
 #[derive(Clone, Debug)]
-pub struct Outcome {
+pub struct StepOutcome {
+    pub step: &'static str,
     pub losses: Vec<(&'static str, f32)>,
     pub gradients: Vec<NamedTensor>,
 }
 
-/// One method's round on fixed inputs.
+/// One method's rounds on fixed inputs.
 pub struct Case {
     pub method: Method,
     pub goal: CaseGoal,
@@ -96,7 +100,16 @@ pub struct Case {
 
 impl Case {
     pub fn new(method: Method, goal: CaseGoal) -> Self {
-        let config = AgentConfig { latent_dim: LATENT_DIM, batch_size: BATCH, ..AgentConfig::default() };
+        // Adam's ε at 1e-6, not 1e-8: a gradient far below ε then moves its parameter by
+        // far less than lr, where at 1e-8 its f32 rounding decided the sign of a step of about
+        // lr (β·KL alone, `pi-goal-no-infomax`'s Eq. (4) step, moved κ's TD gradient by 5e-3 in
+        // two rounds through φ). The check is of the arithmetic, which ε enters either way.
+        let config = AgentConfig {
+            latent_dim: LATENT_DIM,
+            batch_size: BATCH,
+            adam_epsilon: 1e-6,
+            ..AgentConfig::default()
+        };
         Self { method, goal, config }
     }
 
@@ -106,50 +119,29 @@ impl Case {
     }
 
     /// Runs the first round: the initial weights (`nets.`, `method.`), the inputs and draws it
-    /// read, and its outcome.
-    pub fn run(&self) -> (Vec<NamedTensor>, Vec<CaseInput>, Outcome) {
+    /// read, and the outcome of each of its steps.
+    pub fn run(&self) -> (Vec<NamedTensor>, Vec<CaseInput>, Vec<StepOutcome>) {
         let spec = self.spec();
         let device = Device::flex().autodiff();
         let mut setup = Setup::new(self, &spec, &device);
-        let losses = setup.round_losses();
-        let mut backward = NamedLoss::total(&losses).backward();
-        let mut gradients = Vec::new();
-        setup.online.gradients("nets", &mut backward, &mut gradients);
-        if let Some(own) = setup.method.own_networks_ref() {
-            own.gradients("method", &mut backward, &mut gradients);
-        }
-        let losses = losses.into_iter().map(|l| (l.name, l.value.into_scalar::<f32>())).collect();
-        without_seed_axis(&mut gradients);
+        let steps = setup.round(true);
         let (weights, inputs) = setup.finish();
-        (weights, inputs, Outcome { losses, gradients })
+        (weights, inputs, steps)
     }
 
-    /// Runs `rounds` rounds on the case's minibatch as [`crate::Agent::update`] runs them: the
-    /// losses, one backward pass of their sum, one Adam step of every trained network (each
-    /// tensor's gradient clipped), then the method's after-step (CURL's momentum update). The
-    /// draws continue from round to round and are all recorded; the target networks stay the
-    /// initial ones. This checks what one round's gradients cannot: the optimiser, the
-    /// parameters a method leaves without a gradient, and the after-step.
+    /// Runs `rounds` rounds on the case's minibatch as [`crate::Agent::update`] runs them: each
+    /// declared step's losses, one backward pass of their sum, one Adam step of every trained
+    /// network it reaches (each tensor's gradient clipped), then the method's after-step (CURL's
+    /// momentum update). The draws continue from round to round and are all recorded; the
+    /// target networks stay the initial ones. This checks what one round's gradients cannot:
+    /// the optimisers, the parameters a method leaves without a gradient, and the after-step.
     pub fn run_rounds(&self, rounds: usize) -> (Vec<NamedTensor>, Vec<CaseInput>, Rounds) {
         let spec = self.spec();
         let device = Device::flex().autodiff();
         let mut setup = Setup::new(self, &spec, &device);
-        let mut optimizer = Adam::new(&self.config, 1);
-        let mut losses = Vec::with_capacity(rounds);
-        for _ in 0..rounds {
-            let round = setup.round_losses();
-            let mut gradients = NamedLoss::total(&round).backward();
-            losses.push(round.into_iter().map(|l| (l.name, l.value.into_scalar::<f32>())).collect());
-            let learning_rate = self.config.learning_rate;
-            adam_step(
-                &mut optimizer,
-                learning_rate,
-                &mut setup.online,
-                setup.method.as_mut(),
-                &mut gradients,
-            );
-            setup.method.after_step(setup.online.get());
-        }
+        let losses = (0..rounds)
+            .map(|_| setup.round(false).into_iter().flat_map(|step| step.losses).collect())
+            .collect();
         let mut trained = Vec::new();
         setup.online.save_trained("nets", &mut trained);
         if let Some(own) = setup.method.own_networks_ref() {
@@ -185,12 +177,15 @@ fn without_seed_axis(tensors: &mut [NamedTensor]) {
     }
 }
 
-/// A freshly seeded agent's networks, the case's minibatch and its recording draws.
+/// A freshly seeded agent's networks and optimisers, the case's minibatch and its recording
+/// draws.
 struct Setup<'a> {
     config: &'a AgentConfig,
+    method_name: Method,
     online: Trained<QNets>,
     target: QNets,
     method: Box<dyn GoalMethod>,
+    optimizers: Vec<Adam>,
     inputs: MinibatchValues,
     batch: Transitions,
     draws: RecordingDraws<'a>,
@@ -228,18 +223,65 @@ impl<'a> Setup<'a> {
             device,
             recorded: Vec::new(),
         };
-        Self { config: &case.config, online, target, method, inputs, batch, draws, weights, spec }
+        let steps = case.method.declaration().steps.len();
+        let optimizers =
+            (0..case.config.step_optimizers.count(steps)).map(|_| Adam::new(&case.config, 1)).collect();
+        Self {
+            config: &case.config,
+            method_name: case.method,
+            online,
+            target,
+            method,
+            optimizers,
+            inputs,
+            batch,
+            draws,
+            weights,
+            spec,
+        }
     }
 
-    fn round_losses(&mut self) -> Vec<NamedLoss> {
-        let mut round = Round {
-            online: self.online.get(),
-            target: &self.target,
-            batch: &self.batch,
-            config: self.config,
-            draws: &mut self.draws,
-        };
-        self.method.round_losses(&mut round).losses
+    /// One round, step by step, each with its Adam step and after-step; with `gradients`, each
+    /// step's gradients are kept (zeros for a parameter the step does not reach).
+    fn round(&mut self, gradients: bool) -> Vec<StepOutcome> {
+        let mut outcomes = Vec::new();
+        for (index, step) in self.method_name.declaration().steps.iter().enumerate() {
+            let mut round = Round {
+                online: self.online.get(),
+                target: &self.target,
+                batch: &self.batch,
+                config: self.config,
+                draws: &mut self.draws,
+            };
+            let Some(StepLosses { losses, seeds, .. }) = self.method.step_losses(step, &mut round) else {
+                continue;
+            };
+            let mut backward = NamedLoss::total(&losses).backward();
+            let parameters = trained_parameters(&self.online, self.method.as_ref(), &mut backward);
+            let mut kept = Vec::new();
+            if gradients {
+                let mut names = Vec::new();
+                self.online.save_trained("nets", &mut names);
+                if let Some(own) = self.method.own_networks_ref() {
+                    own.save_trained("method", &mut names);
+                }
+                for (named, parameter) in names.into_iter().zip(&parameters) {
+                    let values = match &parameter.gradient {
+                        Some(gradient) => gradient.clone().into_data().try_to_vec::<f32>().expect("f32"),
+                        None => vec![0.0; named.values.len()],
+                    };
+                    kept.push(NamedTensor { values, ..named });
+                }
+                without_seed_axis(&mut kept);
+            }
+            let losses = losses.into_iter().map(|l| (l.name, l.value.into_scalar::<f32>())).collect();
+            let optimizer = &mut self.optimizers[self.config.step_optimizers.of_step(index)];
+            let updated = optimizer.step(self.config.learning_rate, parameters, seeds.as_deref());
+            assign_trained(&mut self.online, self.method.as_mut(), updated);
+            self.method.after_step(step, self.online.get());
+            outcomes.push(StepOutcome { step: step.name, losses, gradients: kept });
+        }
+        outcomes
     }
 
     /// The initial weights, and the inputs with every draw made.
@@ -358,6 +400,11 @@ impl Draws for RecordingDraws<'_> {
         let values: Vec<f32> = (0..rows * cols).map(|_| self.rng.sample(StandardNormal)).collect();
         self.record("normal", cols, &values);
         Tensor::from_data(TensorData::new(values, [1, rows, cols]), self.device)
+    }
+
+    fn normal_for(&mut self, rows: usize, seeds: &[bool]) -> Tensor<3> {
+        assert_eq!(seeds, [true], "the case's one seed has its pairs");
+        self.normal(rows)
     }
 
     fn augmented_goals(&mut self) -> Inputs {

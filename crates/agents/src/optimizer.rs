@@ -11,7 +11,8 @@
 //! It computes what burn's Adam with `GradientClippingConfig::Norm` computes, operation for
 //! operation: each *segment* (one parameter tensor; one seed's slice of it when seeds are
 //! batched) has its gradient clipped to `max_norm` by its own L2 norm, its own step count and
-//! bias correction, and is left untouched in a round where it received no gradient.
+//! bias correction, and is left untouched in a step where it received no gradient, or where
+//! its seed is left out of the step (Eq. (4) for a seed that has not reached a goal yet).
 
 use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
 
@@ -103,13 +104,19 @@ impl Adam {
         Ok(())
     }
 
-    /// One step of every parameter: returns their new values, flat, in order.
-    pub fn step(&mut self, learning_rate: f64, parameters: Vec<FlatParameter>) -> Vec<Tensor<1>> {
+    /// One step of every parameter: returns their new values, flat, in order. Where `seeds` is
+    /// given, the segments of the seeds marked false stay as they are, values and moments.
+    pub fn step(
+        &mut self,
+        learning_rate: f64,
+        parameters: Vec<FlatParameter>,
+        seeds: Option<&[bool]>,
+    ) -> Vec<Tensor<1>> {
         let device = parameters[0].value.device();
         let lengths: Vec<usize> = parameters.iter().map(|p| p.value.dims()[0]).collect();
         let state = self.state.take().unwrap_or_else(|| self.fresh_state(lengths.clone(), &device));
         assert_eq!(state.lengths, lengths, "Adam steps the same parameters every round");
-        let active = self.active_segments(&parameters);
+        let active = self.active_segments(&parameters, seeds);
         let (values, gradients): (Vec<_>, Vec<_>) = parameters
             .into_iter()
             .map(|p| {
@@ -227,10 +234,11 @@ impl Adam {
         Tensor::from_data(TensorData::new(index, [total]), device)
     }
 
-    fn active_segments(&self, parameters: &[FlatParameter]) -> Vec<bool> {
+    fn active_segments(&self, parameters: &[FlatParameter], seeds: Option<&[bool]>) -> Vec<bool> {
+        let seed_steps = |segment: usize| seeds.is_none_or(|seeds| seeds[segment]);
         parameters
             .iter()
-            .flat_map(|p| std::iter::repeat_n(p.gradient.is_some(), self.segments_per_tensor))
+            .flat_map(|p| (0..self.segments_per_tensor).map(move |s| p.gradient.is_some() && seed_steps(s)))
             .collect()
     }
 
@@ -307,7 +315,7 @@ mod tests {
                 parameters.iter().filter(|p| p.gradient.is_none()).count(),
                 if through_b { 0 } else { 2 }
             );
-            mine.assign(&mut ours.step(1e-2, parameters).into_iter());
+            mine.assign(&mut ours.step(1e-2, parameters, None).into_iter());
             for (i, (a, b)) in values(&theirs).into_iter().zip(values(mine.get())).enumerate() {
                 assert!(
                     (a - b).abs() <= 1e-6 * a.abs().max(1.0),

@@ -1,5 +1,5 @@
 //! An agent's whole state, so that a run can stop and continue exactly where it was: the
-//! parameters of every network, Adam's moments (by the path of their parameter) and step
+//! parameters of every network, each Adam's moments (by the path of their parameter) and step
 //! counts, the replay memory, the generator and the counters.
 //!
 //! A snapshot is plain data (named `f32` tensors and byte strings); the experiment crate
@@ -28,8 +28,9 @@ pub struct NamedTensor {
 #[derive(Clone, Debug)]
 pub struct AgentSnapshot {
     /// The parameters of the online Q-learner (`nets.`), its target (`target.`) and the
-    /// method's own networks (`method.`), and Adam's first and second moments of every trained
-    /// parameter (`adam.moment_1.nets.…`, `adam.moment_2.method.…`) once it has stepped.
+    /// method's own networks (`method.`), and each Adam's first and second moments of every
+    /// trained parameter once it has stepped: the first Adam's as `adam.moment_1.nets.…`, the
+    /// k-th's (k ≥ 1, one per update step) as `adam{k}.moment_2.method.…`.
     pub tensors: Vec<NamedTensor>,
     /// The replay memory, the generator, Adam's step counts and the counters (postcard).
     pub state: Vec<u8>,
@@ -44,8 +45,8 @@ pub struct SnapshotError(pub String);
 struct Counters {
     method: Method,
     rng: EpisodeRng,
-    /// Adam's steps of each trained parameter tensor; `None` before its first step.
-    adam_steps: Option<Vec<usize>>,
+    /// Each Adam's steps of each trained parameter tensor; `None` before its first step.
+    adam_steps: Vec<Option<Vec<usize>>>,
     actions: Vec<usize>,
     env_steps: usize,
     updates: usize,
@@ -62,15 +63,16 @@ impl Agent {
             own.save("method", &mut tensors);
         }
         Trained::new(self.target.clone()).save("target", &mut tensors);
-        let adam = self.optimizer.state();
-        if let Some(adam) = adam {
-            let trained = self.trained_parameters();
-            let moments = |name: &str, moment: &burn::tensor::Tensor<1>| {
-                let values = moment.clone().into_data().try_to_vec::<f32>().expect("f32 moments");
-                split_like(&trained, &format!("{MOMENTS}{name}."), &values)
-            };
-            tensors.extend(moments("moment_1", &adam.moment_1));
-            tensors.extend(moments("moment_2", &adam.moment_2));
+        let trained = self.trained_parameters();
+        for (index, adam) in self.optimizers.iter().enumerate() {
+            if let Some(adam) = adam.state() {
+                let moments = |name: &str, moment: &burn::tensor::Tensor<1>| {
+                    let values = moment.clone().into_data().try_to_vec::<f32>().expect("f32 moments");
+                    split_like(&trained, &format!("{}{name}.", moments_prefix(index)), &values)
+                };
+                tensors.extend(moments("moment_1", &adam.moment_1));
+                tensors.extend(moments("moment_2", &adam.moment_2));
+            }
         }
         let seeds = self.seeds.len();
         let tensors = tensors.into_iter().map(|t| seed_slice(t, seed, seeds)).collect();
@@ -78,7 +80,11 @@ impl Agent {
         let counters = Counters {
             method: self.method,
             rng: own.rng.clone(),
-            adam_steps: adam.map(|a| a.steps.iter().skip(seed).step_by(seeds).copied().collect()),
+            adam_steps: self
+                .optimizers
+                .iter()
+                .map(|adam| adam.state().map(|a| a.steps.iter().skip(seed).step_by(seeds).copied().collect()))
+                .collect(),
             actions: own.actions.clone(),
             env_steps: self.env_steps,
             updates: self.updates,
@@ -147,8 +153,18 @@ impl Agent {
         if let Some(own) = self.goal_method.own_networks() {
             own.load("method", &mut tensors)?;
         }
-        let steps: Option<Vec<Vec<usize>>> = counters.iter().map(|c| c.adam_steps.clone()).collect();
-        self.restore_adam(steps, &mut tensors)?;
+        if let Some(other) = counters.iter().find(|c| c.adam_steps.len() != self.optimizers.len()) {
+            return Err(SnapshotError(format!(
+                "the snapshot has {} optimisers, this agent {} (another `step_optimizers`)",
+                other.adam_steps.len(),
+                self.optimizers.len()
+            )));
+        }
+        for index in 0..self.optimizers.len() {
+            let steps: Option<Vec<Vec<usize>>> =
+                counters.iter().map(|c| c.adam_steps[index].clone()).collect();
+            self.restore_adam(index, steps, &mut tensors)?;
+        }
         if let Some(name) = tensors.keys().next() {
             return Err(SnapshotError(format!("the snapshot has a parameter '{name}' this agent lacks")));
         }
@@ -158,10 +174,11 @@ impl Agent {
         Ok(())
     }
 
-    /// Loads Adam's moments (removed from `tensors`) and each seed's step counts, for the
-    /// trained parameters as restored.
+    /// Loads Adam `index`'s moments (removed from `tensors`) and each seed's step counts, for
+    /// the trained parameters as restored.
     fn restore_adam(
         &mut self,
+        index: usize,
         steps: Option<Vec<Vec<usize>>>,
         tensors: &mut HashMap<String, NamedTensor>,
     ) -> Result<(), SnapshotError> {
@@ -173,7 +190,7 @@ impl Agent {
                 let mut joined = |moment: &str| -> Result<Vec<f32>, SnapshotError> {
                     let mut values = Vec::new();
                     for parameter in &parameters {
-                        let name = format!("{MOMENTS}{moment}.{}", parameter.name);
+                        let name = format!("{}{moment}.{}", moments_prefix(index), parameter.name);
                         let saved = tensors
                             .remove(&name)
                             .filter(|saved| saved.shape == parameter.shape)
@@ -193,12 +210,16 @@ impl Agent {
                 Some((joined("moment_1")?, joined("moment_2")?, steps))
             }
         };
-        self.optimizer.load_state(moments, lengths, &self.base_device.clone()).map_err(|e| SnapshotError(e.0))
+        let device = self.base_device.clone();
+        self.optimizers[index].load_state(moments, lengths, &device).map_err(|e| SnapshotError(e.0))
     }
 }
 
-/// The prefix of Adam's moments in a snapshot.
-const MOMENTS: &str = "adam.";
+/// The prefix of Adam `index`'s moments in a snapshot: `adam.` for the first, `adam{k}.` for
+/// the others.
+fn moments_prefix(index: usize) -> String {
+    if index == 0 { "adam.".to_string() } else { format!("adam{index}.") }
+}
 
 /// Seed `seed`'s slice of a group's tensor [S, …]: the tensor of a group of one, without the
 /// seed axis.

@@ -1,6 +1,7 @@
 //! Every method's rounds of updates against the PyTorch reference: from the same initial
 //! weights, minibatch and draws, each loss and the gradient of their sum for every trained
-//! parameter of the first round, and every round's losses and each parameter's change over
+//! parameter of each update step of the first round (each step's after the Adam steps of
+//! the steps before it), and every round's losses and each parameter's change over
 //! [`ROUNDS`] rounds with their Adam steps, agree with `bench/reference/fixtures/numerics.json`
 //! (written by bench/reference/numerics.py with torch; README there says how to regenerate it).
 
@@ -10,8 +11,13 @@ use pigoal_agents::Method;
 use pigoal_agents::numerics::{Case, CaseGoal, ROUNDS};
 use serde::Deserialize;
 
-/// Relative agreement required of every loss and every gradient (f32 on both sides).
+/// Relative agreement required of every loss and every gradient of a round's first step (f32
+/// on both sides).
 const TOLERANCE: f64 = 1e-5;
+/// The same for a step after another in the round: its parameters have moved by an Adam step,
+/// lr·m/√v, which magnifies f32 rounding where a gradient is near 0 (its sign decides a step
+/// of about lr). Measured at most 3.7e-5 (CURL's contrastive step, image goals).
+const LATER_STEP_TOLERANCE: f64 = 1e-4;
 /// Relative agreement required of the losses of later rounds and of the parameters' changes
 /// over all rounds: Adam divides by the root of the second moment, which magnifies a gradient's
 /// f32 rounding where the gradient is small (measured: at most 2.5e-4). What it must catch is
@@ -26,9 +32,16 @@ struct Fixture {
 
 #[derive(Deserialize)]
 struct Expected {
+    /// The first round's update steps, in order.
+    steps: Vec<ExpectedStep>,
+    rounds: ExpectedRounds,
+}
+
+#[derive(Deserialize)]
+struct ExpectedStep {
+    step: String,
     losses: BTreeMap<String, f64>,
     gradients: BTreeMap<String, Summary>,
-    rounds: ExpectedRounds,
 }
 
 #[derive(Deserialize)]
@@ -113,17 +126,30 @@ impl Comparison<'_> {
     }
 }
 
-/// Checks one case's first round; returns its worst relative difference.
+/// Checks one case's first round, step by step; returns its worst relative difference.
 fn check_first_round(case: &Case, expected: &Expected, failures: &mut Vec<String>) -> f64 {
-    let (_, _, outcome) = case.run();
+    let (_, _, steps) = case.run();
+    let ours: Vec<&str> = steps.iter().map(|s| s.step).collect();
+    let theirs: Vec<&str> = expected.steps.iter().map(|s| s.step.as_str()).collect();
+    assert_eq!(ours, theirs, "{}: the first round's steps differ", case.name());
     let mut comparison = Comparison { case: case.name(), tolerance: TOLERANCE, worst: 0.0, failures };
-    comparison.losses("loss", &outcome.losses, &expected.losses);
-    let trained: Vec<_> =
-        outcome.gradients.iter().filter(|g| expected.gradients.contains_key(&g.name)).collect();
-    assert_eq!(trained.len(), expected.gradients.len(), "{}: the trained parameters differ", case.name());
-    for gradient in trained {
-        let values: Vec<f64> = gradient.values.iter().map(|&v| v as f64).collect();
-        comparison.tensor(&gradient.name, &values, &gradient.shape, &expected.gradients[&gradient.name]);
+    for (index, (outcome, expected)) in steps.iter().zip(&expected.steps).enumerate() {
+        comparison.tolerance = if index == 0 { TOLERANCE } else { LATER_STEP_TOLERANCE };
+        comparison.losses(&format!("step {} loss", outcome.step), &outcome.losses, &expected.losses);
+        let trained: Vec<_> =
+            outcome.gradients.iter().filter(|g| expected.gradients.contains_key(&g.name)).collect();
+        assert_eq!(
+            trained.len(),
+            expected.gradients.len(),
+            "{} step {}: the trained parameters differ",
+            case.name(),
+            outcome.step
+        );
+        for gradient in trained {
+            let values: Vec<f64> = gradient.values.iter().map(|&v| v as f64).collect();
+            let name = format!("step {} {}", outcome.step, gradient.name);
+            comparison.tensor(&name, &values, &gradient.shape, &expected.gradients[&gradient.name]);
+        }
     }
     comparison.worst
 }

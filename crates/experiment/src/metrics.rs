@@ -14,7 +14,8 @@ pub struct MetricsRow {
     /// The same on the held-out goals, where the benchmark has them.
     pub held_out_success_rate: Option<f64>,
     pub epsilon: f64,
-    /// Each loss by name, averaged over the interval's updates (NaN before learning starts).
+    /// Each loss by name, averaged over the interval's updates that computed it; a loss none
+    /// did is absent (written as an empty cell).
     pub losses: Vec<(&'static str, f64)>,
     pub q_mean: f64,
     /// Environment steps per second over the interval, wall clock: updates and evaluation included.

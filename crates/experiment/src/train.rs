@@ -570,10 +570,14 @@ impl Interval {
             eval_success_rate: eval,
             held_out_success_rate: held_out,
             epsilon: agent.exploration_rate(),
+            // A loss no update of the interval computed (Eq. (4)'s before a commanded goal has
+            // been reached, every loss before learning starts) is absent: an empty CSV cell
+            // and no TensorBoard point, not NaN.
             losses: self
                 .loss_names
                 .iter()
                 .enumerate()
+                .filter(|&(i, _)| self.sums.counts[i] > 0)
                 .map(|(i, name)| (*name, self.sums.sums[i] / self.sums.counts[i] as f64))
                 .collect(),
             q_mean: self.sums.q_sum / self.sums.updates as f64,

@@ -1,8 +1,14 @@
 //! CURL [15]: contrastive learning on two augmented views of the goal input. The query
 //! q = φ(aug₁(g)) is scored against keys k = φ_key(aug₂(g)) of the whole minibatch with a
 //! bilinear critic qᵀ W k; InfoNCE picks each query's own key. φ_key is a momentum copy of φ
-//! (k ← (1 − τ) k + τ q after each step) and gets no gradient. The TD loss trains φ on the
-//! un-augmented goal inputs, as in CURL, where the RL loss reads the anchor's encoder.
+//! and gets no gradient. The TD loss trains φ on the un-augmented goal inputs, as in CURL,
+//! where the RL loss reads the anchor's encoder.
+//!
+//! Two steps a round, in the order of CURL's code (MishaLaskin/curl, `curl_sac.py`,
+//! `CurlSacAgent.update`): the TD step on κ, φ and Q (`update_critic`); the momentum update
+//! k ← (1 − τ) k + τ q of the key encoder from the φ that step left (`soft_update_params` of
+//! the target encoder); then the contrastive step on φ and W (`update_cpc`, which CURL steps
+//! with its own `encoder_optimizer` and `cpc_optimizer`).
 //!
 //! A minibatch of a few goals holds several copies of each goal input; their keys are
 //! positives of the same goal, not negatives, and are masked out of each query's InfoNCE
@@ -13,9 +19,24 @@ use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
 use burn::tensor::Tensor;
 
 use super::dqn::{GoalSampling, QNets, td_loss};
-use super::{BuildContext, GoalMethod, NamedLoss, OwnNetworks, Round, RoundLosses, Trained};
+use super::{
+    BuildContext, Declaration, GoalMethod, NamedLoss, OwnNetworks, Round, StepLosses, Trained, UpdateStep,
+};
 use crate::losses::{FalseNegatives, info_nce};
 use crate::networks::{BilinearCritic, GaussianEncoder};
+
+/// The TD step, then the contrastive step.
+pub const DECLARATION: Declaration = Declaration {
+    losses: &["td", "curl_infonce"],
+    steps: &[
+        UpdateStep { name: "td", losses: &["td"], trains: &["kappa", "phi", "q"] },
+        UpdateStep { name: "contrastive", losses: &["curl_infonce"], trains: &["phi", "critic"] },
+    ],
+    trains_goal_std: false,
+    td_trains_goal_encoder: true,
+    needs_goal_states: false,
+    pretrains: None,
+};
 
 #[derive(Module, Debug)]
 pub struct CurlNets {
@@ -43,22 +64,20 @@ impl Curl {
 }
 
 impl GoalMethod for Curl {
-    fn loss_names(&self) -> &'static [&'static str] {
-        &["td", "curl_infonce"]
-    }
-
-    fn round_losses(&self, round: &mut Round<'_>) -> RoundLosses {
+    fn step_losses(&self, step: &UpdateStep, round: &mut Round<'_>) -> Option<StepLosses> {
+        if step.name == "td" {
+            let goals = round.batch.goals.clone();
+            let (td, q_mean) = td_loss(round, &goals, GoalSampling::Mean);
+            return Some(StepLosses::with_q_mean(vec![td], q_mean));
+        }
         let (query_view, key_view) = (round.draws.augmented_goals(), round.draws.augmented_goals());
         let nets = self.nets.get();
         let queries = query_view.encode(&round.online.goal_encoder_phi).mean;
         let keys = key_view.encode(&nets.key_encoder).mean.detach();
         let goal_ids = round.batch.goals.row_ids();
         let false_negatives = FalseNegatives::new(goal_ids, goal_ids);
-        let contrastive =
-            NamedLoss::new("curl_infonce", info_nce(&nets.critic, queries, keys, &false_negatives));
-        let goals = round.batch.goals.clone();
-        let (td, q_mean) = td_loss(round, &goals, GoalSampling::Mean);
-        RoundLosses { losses: vec![td, contrastive], q_mean }
+        let contrastive = info_nce(&nets.critic, queries, keys, &false_negatives);
+        Some(StepLosses::new(vec![NamedLoss::new("curl_infonce", contrastive)]))
     }
 
     fn own_networks(&mut self) -> Option<&mut dyn OwnNetworks> {
@@ -69,7 +88,12 @@ impl GoalMethod for Curl {
         Some(&self.nets)
     }
 
-    fn after_step(&mut self, online: &QNets) {
+    /// The momentum update after the TD step, as CURL's `soft_update_params` follows
+    /// `update_critic`.
+    fn after_step(&mut self, step: &UpdateStep, online: &QNets) {
+        if step.name != "td" {
+            return;
+        }
         let tau = self.momentum;
         let query = online.goal_encoder_phi.valid();
         self.nets
@@ -137,7 +161,7 @@ mod tests {
     fn copies_of_the_same_goal_are_not_negatives() {
         let fixture = crate::methods::tests::Fixture::one_goal();
         let method = fixture.curl();
-        let losses = fixture.round_losses(&method);
+        let losses = fixture.step_losses(crate::Method::Curl, &method, "contrastive");
         let infonce = losses.iter().find(|l| l.name == "curl_infonce").unwrap().value.clone();
         assert!(infonce.into_scalar::<f32>().abs() < 1e-6);
     }

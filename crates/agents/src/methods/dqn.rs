@@ -12,7 +12,7 @@ use burn::tensor::{Int, Tensor};
 
 use pigoal_envs::{EnvSpec, GoalForm};
 
-use super::{BuildContext, GoalMethod, NamedLoss, Round, RoundLosses};
+use super::{BuildContext, Declaration, GoalMethod, NamedLoss, Round, StepLosses, UpdateStep};
 use crate::inputs::Inputs;
 use crate::losses::{huber, per_seed_mean, td_target};
 use crate::networks::{Gaussian, GaussianEncoder, Init, QNetwork};
@@ -54,6 +54,8 @@ impl QNets {
 pub enum GoalSampling {
     Mean,
     Sample,
+    /// φ's mean as a fixed input: the TD loss's gradient stops there (the VAE, as RIG).
+    DetachedMean,
 }
 
 /// One minibatch of transitions per seed as tensors: actions [S, rows, 1], rewards and
@@ -76,6 +78,7 @@ pub fn td_loss(round: &mut Round<'_>, goals: &Inputs, sampling: GoalSampling) ->
     let phi = goals.encode(&online.goal_encoder_phi);
     let z = match sampling {
         GoalSampling::Mean => phi.mean,
+        GoalSampling::DetachedMean => phi.mean.detach(),
         GoalSampling::Sample => {
             let rows = goals.batch_len();
             phi.sample(draws.normal(rows))
@@ -108,6 +111,20 @@ pub fn td_loss(round: &mut Round<'_>, goals: &Inputs, sampling: GoalSampling) ->
     (NamedLoss::new("td", huber(q_taken, target_values)), q_mean)
 }
 
+/// The one step of DQN, RAD and IB: the TD loss (Algorithm 1, line 9) and whatever the
+/// method adds to the same objective.
+pub const TD_STEP: UpdateStep = UpdateStep { name: "td", losses: &["td"], trains: &["kappa", "phi", "q"] };
+
+/// DQN: one step a round, the TD loss on κ, φ and Q.
+pub const DECLARATION: Declaration = Declaration {
+    losses: &["td"],
+    steps: &[TD_STEP],
+    trains_goal_std: false,
+    td_trains_goal_encoder: true,
+    needs_goal_states: false,
+    pretrains: None,
+};
+
 /// DQN: the TD loss on the minibatch as sampled, with φ's mean.
 pub struct Dqn;
 
@@ -118,13 +135,9 @@ impl Dqn {
 }
 
 impl GoalMethod for Dqn {
-    fn loss_names(&self) -> &'static [&'static str] {
-        &["td"]
-    }
-
-    fn round_losses(&self, round: &mut Round<'_>) -> RoundLosses {
+    fn step_losses(&self, _step: &UpdateStep, round: &mut Round<'_>) -> Option<StepLosses> {
         let goals = round.batch.goals.clone();
         let (td, q_mean) = td_loss(round, &goals, GoalSampling::Mean);
-        RoundLosses { losses: vec![td], q_mean }
+        Some(StepLosses::with_q_mean(vec![td], q_mean))
     }
 }

@@ -1,6 +1,7 @@
 //! IB [27]: an information bottleneck on the goal representation alone, whose task
 //! information comes from the sparse reward only: L_TD(z ~ φ(g)) + β_IB KL(φ(g) ‖ N(0, I)),
-//! the variational bound of I(z; g) [34] beside the TD loss, under one Adam.
+//! the variational bound of I(z; g) [34] beside the TD loss: one objective, one step a round,
+//! as the variational information bottleneck is one loss (Alemi et al., the VIB).
 //!
 //! β_IB is IB's own coefficient (`ib_beta`), not PI-Goal's β: PI-Goal's β weighs the infomin
 //! term against an InfoNCE of about log B ≈ 3.5 nats, IB's against a Huber TD loss of 0/1
@@ -9,8 +10,18 @@
 //! ignores its goal (`results/object-manipulation-small-seed0/ib.csv`; README, "The methods").
 
 use super::dqn::{GoalSampling, td_loss};
-use super::{BuildContext, GoalMethod, NamedLoss, Round, RoundLosses};
+use super::{BuildContext, Declaration, GoalMethod, NamedLoss, Round, StepLosses, UpdateStep};
 use crate::losses::kl_to_standard_normal;
+
+/// IB: one step a round over the TD loss and β_IB KL on κ, φ and Q.
+pub const DECLARATION: Declaration = Declaration {
+    losses: &["td", "goal_infomin"],
+    steps: &[UpdateStep { name: "td", losses: &["td", "goal_infomin"], trains: &["kappa", "phi", "q"] }],
+    trains_goal_std: true,
+    td_trains_goal_encoder: true,
+    needs_goal_states: false,
+    pretrains: None,
+};
 
 pub struct Ib;
 
@@ -21,21 +32,13 @@ impl Ib {
 }
 
 impl GoalMethod for Ib {
-    fn loss_names(&self) -> &'static [&'static str] {
-        &["td", "goal_infomin"]
-    }
-
-    fn round_losses(&self, round: &mut Round<'_>) -> RoundLosses {
+    fn step_losses(&self, _step: &UpdateStep, round: &mut Round<'_>) -> Option<StepLosses> {
         let goals = round.batch.goals.clone();
         let (td, q_mean) = td_loss(round, &goals, GoalSampling::Sample);
         let phi = goals.encode(&round.online.goal_encoder_phi);
         // β_IB I(z; g) ≤ β_IB KL(φ(g) ‖ N(0, I)).
         let infomin = kl_to_standard_normal(&phi).mul_scalar(round.config.ib_beta);
-        RoundLosses { losses: vec![td, NamedLoss::new("goal_infomin", infomin)], q_mean }
-    }
-
-    fn trains_goal_std(&self) -> bool {
-        true
+        Some(StepLosses::with_q_mean(vec![td, NamedLoss::new("goal_infomin", infomin)], q_mean))
     }
 }
 

@@ -1,26 +1,25 @@
 //! The goal-representation methods of section V, one file each. Each file owns what makes its
-//! method: the networks it adds to DQN, the losses of its round of updates (with the equation
-//! numbers on the lines that compute them), its loss names and its tests. The shared DQN —
-//! κ, φ, the Q-network, the TD loss — is in [`dqn`]; the agent ([`crate::agent`]) acts,
-//! stores, samples and steps the optimiser, and never asks which method it runs.
+//! method: the networks it adds to DQN, its [`Declaration`] (the update steps of a round, the
+//! losses each computes, what it logs), the losses of each step with the equation numbers on
+//! the lines that compute them, and its tests. The shared DQN — κ, φ, the Q-network, the TD
+//! loss — is in [`dqn`]; the agent ([`crate::agent`]) acts, stores, samples, runs the declared
+//! steps in order and steps their optimisers, and never asks which method it runs.
 //!
-//! Adding a method is one new file with a [`GoalMethod`] implementation and one line in
-//! [`methods!`] below.
+//! # A round is the method's update steps, in order
 //!
-//! # One backward pass and one Adam step per round, for every method
+//! Each step computes its own losses on the parameters as the previous step left them, takes
+//! its own backward pass and its own Adam step. PI-Goal has Algorithm 1's three: Eq. (3) for ψ
+//! (line 5), Eq. (4) for φ (line 7, skipped until a commanded goal has been reached), the TD
+//! loss for φ, κ and Q (line 9). CURL steps its contrastive loss after the TD step, as CURL's
+//! code does; the VAE steps its evidence lower bound apart from the TD step, as RIG does; DQN,
+//! RAD and IB have one step. `pi-goal-joint` keeps the first edition's one step over the sum
+//! of all of PI-Goal's losses. docs/methods.md tabulates every method's steps with sources.
 //!
-//! A round sums all of a method's losses, takes one backward pass and one Adam step (each
-//! parameter tensor's gradient clipped to `max_grad_norm`). Adam normalises each parameter by
-//! its own gradient statistics, so losses that train disjoint networks (Eq. (3) on ψ, the
-//! critics) are stepped exactly as by separate Adams; where losses share a network (φ under
-//! the TD loss and an auxiliary loss), the sum makes every coefficient a real weight:
-//! - a loss that would stand alone in its own Adam is scale-free: `pi-goal-no-infomax`'s
-//!   β·KL(φ(g) ‖ N(0, I)) would pull φ to the prior at the full learning rate whatever β is;
-//! - every network gets exactly one Adam step per round in every method, where separate steps
-//!   would give φ two in PI-Goal, VAE and CURL and one in DQN, RAD and IB.
+//! # Adding a method
 //!
-//! Algorithm 1's lines 5, 7 and 9 are then one update of their joint objective: Eq. (4) and
-//! the TD loss see ψ and φ as they were at the start of the round, not after line 5's step.
+//! One new file with a [`Declaration`] and a [`GoalMethod`] implementation (its networks and
+//! the losses of each declared step), and one line in [`methods!`] below. Nothing else reads
+//! a method's name.
 
 pub mod curl;
 pub mod dqn;
@@ -45,10 +44,12 @@ use crate::optimizer::FlatParameter;
 use crate::snapshot::{NamedTensor, SnapshotError};
 use dqn::{QNets, Transitions};
 
-/// Declares the methods once: the [`Method`] enum, its names, and how each is built.
+/// Declares the methods once: the [`Method`] enum, its names, declarations, what each is a
+/// variant of, and how each is built.
 macro_rules! methods {
-    ($($(#[$doc:meta])* $variant:ident = $name:literal => $build:expr,)+) => {
-        /// The methods of section V: PI-Goal, the five baselines and the four ablations.
+    ($($(#[$doc:meta])* $variant:ident = $name:literal, $declaration:expr, variant of $base:expr
+        => $build:expr,)+) => {
+        /// The methods of section V: PI-Goal, the five baselines and the five variants.
         #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
         #[serde(rename_all = "kebab-case")]
         pub enum Method {
@@ -64,7 +65,22 @@ macro_rules! methods {
                 }
             }
 
-            /// The method's own part of an agent: its networks and its round of losses.
+            /// What the method declares of itself: its update steps, its losses and what
+            /// they reach.
+            pub fn declaration(self) -> &'static Declaration {
+                match self {
+                    $(Method::$variant => &$declaration,)+
+                }
+            }
+
+            /// The method this one is a variant of (Figs. 3b and 6 vary PI-Goal), if it is one.
+            pub fn variant_of(self) -> Option<Method> {
+                match self {
+                    $(Method::$variant => $base,)+
+                }
+            }
+
+            /// The method's own part of an agent: its networks and the losses of its steps.
             pub fn build(self, context: &mut BuildContext<'_>) -> Box<dyn GoalMethod> {
                 match self {
                     $(Method::$variant => Box::new($build(context)),)+
@@ -75,26 +91,36 @@ macro_rules! methods {
 }
 
 methods! {
-    /// PI-Goal: Eq. (3) for ψ, Eq. (4) for φ, DQN for φ, κ and Q (Algorithm 1).
-    PiGoal = "pi-goal" => |c| pi_goal::PiGoal::new(c, pi_goal::Variant::Full),
+    /// PI-Goal as Algorithm 1 states it: Eq. (3) for ψ, then Eq. (4) for φ, then DQN for φ, κ
+    /// and Q, three steps a round.
+    PiGoal = "pi-goal", pi_goal::ALGORITHM_1, variant of None
+        => |c| pi_goal::PiGoal::new(c, pi_goal::Variant::Full),
     /// DQN alone: the goal encoder learns from the TD loss only.
-    Dqn = "dqn" => dqn::Dqn::new,
-    /// VAE: the goal representation also reconstructs the goal input.
-    Vae = "vae" => vae::Vae::new,
+    Dqn = "dqn", dqn::DECLARATION, variant of None => dqn::Dqn::new,
+    /// VAE: the goal encoder is a VAE's, trained by its evidence lower bound (RIG).
+    Vae = "vae", vae::DECLARATION, variant of None => vae::Vae::new,
     /// RAD: the goal input is augmented in the TD loss.
-    Rad = "rad" => rad::Rad::new,
+    Rad = "rad", rad::DECLARATION, variant of None => rad::Rad::new,
     /// CURL: InfoNCE between two augmented views of the goal input, momentum key encoder.
-    Curl = "curl" => curl::Curl::new,
+    Curl = "curl", curl::DECLARATION, variant of None => curl::Curl::new,
     /// IB: KL of the goal representation to N(0, I) beside the TD loss.
-    Ib = "ib" => ib::Ib::new,
+    Ib = "ib", ib::DECLARATION, variant of None => ib::Ib::new,
     /// PI-Goal with a shared state encoder: the policy uses ψ in place of κ (Fig. 3b).
-    PiGoalShared = "pi-goal-shared" => |c| pi_goal::PiGoal::new(c, pi_goal::Variant::SharedStateEncoder),
+    PiGoalShared = "pi-goal-shared", pi_goal::ALGORITHM_1, variant of Some(Method::PiGoal)
+        => |c| pi_goal::PiGoal::new(c, pi_goal::Variant::SharedStateEncoder),
     /// PI-Goal (mean): the policy takes the mean of φ(g) (Fig. 6).
-    PiGoalMean = "pi-goal-mean" => |c| pi_goal::PiGoal::new(c, pi_goal::Variant::Mean),
+    PiGoalMean = "pi-goal-mean", pi_goal::ALGORITHM_1, variant of Some(Method::PiGoal)
+        => |c| pi_goal::PiGoal::new(c, pi_goal::Variant::Mean),
     /// PI-Goal without the infomin terms (β = 0) (Fig. 6).
-    PiGoalNoInfomin = "pi-goal-no-infomin" => |c| pi_goal::PiGoal::new(c, pi_goal::Variant::NoInfomin),
+    PiGoalNoInfomin = "pi-goal-no-infomin", pi_goal::NO_INFOMIN, variant of Some(Method::PiGoal)
+        => |c| pi_goal::PiGoal::new(c, pi_goal::Variant::NoInfomin),
     /// PI-Goal without the infomax terms (no InfoNCE) (Fig. 6).
-    PiGoalNoInfomax = "pi-goal-no-infomax" => |c| pi_goal::PiGoal::new(c, pi_goal::Variant::NoInfomax),
+    PiGoalNoInfomax = "pi-goal-no-infomax", pi_goal::NO_INFOMAX, variant of Some(Method::PiGoal)
+        => |c| pi_goal::PiGoal::new(c, pi_goal::Variant::NoInfomax),
+    /// The first edition's PI-Goal: one step a round over the sum of the TD loss, Eq. (3) and
+    /// Eq. (4), which Algorithm 1 does not describe.
+    PiGoalJoint = "pi-goal-joint", pi_goal::JOINT, variant of Some(Method::PiGoal)
+        => |c| pi_goal::PiGoal::new(c, pi_goal::Variant::Joint),
 }
 
 impl Method {
@@ -107,30 +133,59 @@ impl Method {
             .ok_or_else(|| UnknownMethod { name: name.to_string() })
     }
 
-    /// The method this one is a variant of (Figs. 3b and 6 vary PI-Goal), if it is one.
-    pub fn variant_of(self) -> Option<Method> {
-        match self {
-            Method::PiGoalShared | Method::PiGoalMean | Method::PiGoalNoInfomin | Method::PiGoalNoInfomax => {
-                Some(Method::PiGoal)
-            }
-            Method::PiGoal | Method::Dqn | Method::Vae | Method::Rad | Method::Curl | Method::Ib => None,
-        }
-    }
-
-    /// The names of the losses the method logs, in order.
+    /// The names of the losses the method logs, in the order of metrics.csv's columns.
     pub fn loss_names(self) -> &'static [&'static str] {
-        self.build(&mut BuildContext::probe()).loss_names()
+        self.declaration().losses
     }
 
     /// Whether the method learns ψ by Eq. (3), which `--pretrain-psi` can pre-train.
     pub fn learns_state_encoder_psi(self) -> bool {
-        self.build(&mut BuildContext::probe()).learns_state_encoder_psi()
+        self.declaration().pretrains.is_some()
     }
 
     /// Whether any loss of the method reaches σ of φ(g), so that φ(g) is a learned
     /// distribution rather than its mean and an untrained σ (Fig. 4 draws samples only then).
     pub fn trains_goal_std(self) -> bool {
-        self.build(&mut BuildContext::probe()).trains_goal_std()
+        self.declaration().trains_goal_std
+    }
+}
+
+/// What a method declares of itself, in its own file: the agent, the training loop and the
+/// reports read this and never a method's name.
+#[derive(Debug, PartialEq, Eq)]
+pub struct Declaration {
+    /// The losses it logs, in the order of metrics.csv's columns ("td" first).
+    pub losses: &'static [&'static str],
+    /// The update steps of one round, in order.
+    pub steps: &'static [UpdateStep],
+    /// Whether a loss reaches σ of φ(g): a sampled goal code z ~ φ(g) or a KL on φ(g). Where
+    /// none does, σ keeps its initial value and the goal code is φ's mean alone.
+    pub trains_goal_std: bool,
+    /// Whether the TD loss's gradient reaches φ.
+    pub td_trains_goal_encoder: bool,
+    /// Whether a step reads (g, s_g) pairs of the goal-state buffer (Eq. (4)).
+    pub needs_goal_states: bool,
+    /// The step whose losses pre-training ψ runs alone (Eq. (3), section IV-D), if any.
+    pub pretrains: Option<usize>,
+}
+
+/// One update step of a round: its losses, one backward pass of their sum, one Adam step of
+/// what they reach.
+#[derive(Debug, PartialEq, Eq)]
+pub struct UpdateStep {
+    /// The step's name, which the method's file matches on.
+    pub name: &'static str,
+    /// The losses it sums, by name.
+    pub losses: &'static [&'static str],
+    /// The networks it trains, for the docs and the tests ("phi", "kappa", "q", and the
+    /// method's own networks by their field names).
+    pub trains: &'static [&'static str],
+}
+
+impl Declaration {
+    /// The index of the step named `name`.
+    pub fn step(&self, name: &str) -> Option<usize> {
+        self.steps.iter().position(|s| s.name == name)
     }
 }
 
@@ -149,21 +204,12 @@ impl std::fmt::Display for Method {
 
 /// What a method's constructor may read: the environment's spec, the configuration, the
 /// Q-learner's online networks, and the generators of the group's initial weights (on the
-/// device of the trained networks). Without a spec and networks ([`BuildContext::probe`]) a
-/// method builds no networks: only its loss names are asked for.
+/// device of the trained networks).
 pub struct BuildContext<'a> {
     pub config: &'a AgentConfig,
     pub spec: Option<&'a EnvSpec>,
     pub online: Option<&'a QNets>,
     pub init: Option<&'a mut Init>,
-}
-
-static PROBE_CONFIG: std::sync::LazyLock<AgentConfig> = std::sync::LazyLock::new(AgentConfig::default);
-
-impl BuildContext<'static> {
-    fn probe() -> Self {
-        Self { config: &PROBE_CONFIG, spec: None, online: None, init: None }
-    }
 }
 
 impl BuildContext<'_> {
@@ -180,16 +226,14 @@ impl BuildContext<'_> {
     }
 }
 
-/// One method's part of an agent: the networks it adds to DQN and the losses of its round.
+/// One method's part of an agent: the networks it adds to DQN and the losses of its steps.
 pub trait GoalMethod: Send {
-    /// The names of the losses it logs, in order ("td" first).
-    fn loss_names(&self) -> &'static [&'static str];
+    /// The losses of `step` (one of its [`Declaration::steps`]) on the minibatch of `round`,
+    /// at the parameters as the previous step left them; `None` where the step has nothing
+    /// to train on this round (Eq. (4) before any commanded goal has been reached).
+    fn step_losses(&self, step: &UpdateStep, round: &mut Round<'_>) -> Option<StepLosses>;
 
-    /// The losses of one round of updates on the minibatch of `round` (Algorithm 1, lines
-    /// 4–9, for PI-Goal); the agent sums them, takes one backward pass and one Adam step.
-    fn round_losses(&self, round: &mut Round<'_>) -> RoundLosses;
-
-    /// The networks the method adds to DQN, trained by the same Adam; `None` if it adds none.
+    /// The networks the method adds to DQN; `None` if it adds none.
     fn own_networks(&mut self) -> Option<&mut dyn OwnNetworks> {
         None
     }
@@ -199,19 +243,8 @@ pub trait GoalMethod: Send {
         None
     }
 
-    /// After each optimiser step: CURL moves its key encoder towards φ.
-    fn after_step(&mut self, _online: &QNets) {}
-
-    /// Whether the method learns ψ by Eq. (3) (and so has [`Self::pretraining_losses`]).
-    fn learns_state_encoder_psi(&self) -> bool {
-        false
-    }
-
-    /// Whether a loss reaches σ of φ(g): a sampled goal code z ~ φ(g) or a KL on φ(g). Where
-    /// none does, σ keeps its initial value and the goal code is φ's mean alone.
-    fn trains_goal_std(&self) -> bool {
-        false
-    }
+    /// After `step`'s optimiser step: CURL moves its key encoder towards φ.
+    fn after_step(&mut self, _step: &UpdateStep, _online: &QNets) {}
 
     /// Eq. (3) alone on adjacent frames (`frames`: every s_t, then every s_{t+1}), for
     /// pre-training ψ (section IV-D); `None` for methods without ψ.
@@ -226,7 +259,7 @@ pub trait GoalMethod: Send {
     }
 }
 
-/// What one round's losses read: the online and target Q-learners, the minibatch, the
+/// What one step's losses read: the online and target Q-learners, the minibatch, the
 /// configuration, and the source of its random draws.
 pub struct Round<'a> {
     pub online: &'a QNets,
@@ -236,10 +269,26 @@ pub struct Round<'a> {
     pub draws: &'a mut dyn Draws,
 }
 
-/// A round's losses and each seed's mean Q(s, a) of its minibatch, [S], for logging.
-pub struct RoundLosses {
+/// A step's losses, each seed's mean Q(s, a) of its minibatch [S] where the step has the TD
+/// loss, and the seeds it trains (`None`: all).
+pub struct StepLosses {
     pub losses: Vec<NamedLoss>,
-    pub q_mean: Tensor<1>,
+    pub q_mean: Option<Tensor<1>>,
+    /// Where `Some`, a seed marked false gets no optimiser step (its Adam state stays as it
+    /// was), as if the step were skipped for it alone.
+    pub seeds: Option<Vec<bool>>,
+}
+
+impl StepLosses {
+    /// Losses that train every seed.
+    pub fn new(losses: Vec<NamedLoss>) -> Self {
+        Self { losses, q_mean: None, seeds: None }
+    }
+
+    /// Losses with the TD loss's mean Q(s, a).
+    pub fn with_q_mean(losses: Vec<NamedLoss>, q_mean: Tensor<1>) -> Self {
+        Self { losses, q_mean: Some(q_mean), seeds: None }
+    }
 }
 
 /// The random inputs of a round: the agent's generator and replay memory in training,
@@ -248,6 +297,9 @@ pub struct RoundLosses {
 pub trait Draws {
     /// ε ~ N(0, I), [S, `rows`, d_z], for one reparameterised sample per seed.
     fn normal(&mut self, rows: usize) -> Tensor<3>;
+    /// As [`Self::normal`], drawn only for the seeds marked in `seeds` (zeros for the others,
+    /// whose generators are left as they were).
+    fn normal_for(&mut self, rows: usize, seeds: &[bool]) -> Tensor<3>;
     /// A fresh augmented view of the minibatch's goal inputs (section V-B's augmentations).
     fn augmented_goals(&mut self) -> Inputs;
     /// A minibatch of Eq. (4)'s (g, s_g) pairs per seed from its goal-state buffer.
@@ -257,10 +309,9 @@ pub trait Draws {
 /// Eq. (4)'s (g, s_g) pairs of every seed: the goal inputs and their goal states.
 ///
 /// A seed has pairs once two of its commanded goals have been reached. Until then it gets
-/// stand-in pairs (its minibatch's goals and next states) whose losses are weighted 0, so that
-/// its Eq. (4) networks get a zero gradient, the same whether the seed trains alone or in a
-/// group beside seeds that have pairs: Adam then steps every parameter of every seed in every
-/// round (a zero gradient leaves a parameter where it is).
+/// stand-in pairs (its minibatch's goals and next states), which draw nothing from its
+/// generator. Algorithm 1's Eq. (4) step leaves such a seed out (no noise drawn, no Adam
+/// step); `pi-goal-joint` weighs its losses 0 inside the round's one step.
 pub struct GoalStatePairs {
     pub goals: Inputs,
     pub goal_states: Inputs,
@@ -277,9 +328,14 @@ impl GoalStatePairs {
         let seeds = weights.len();
         loss.clone() * Tensor::from_data(TensorData::new(weights, [seeds]), &loss.device())
     }
+
+    /// Whether any seed has real pairs.
+    pub fn any_real(&self) -> bool {
+        self.real.iter().any(|&r| r)
+    }
 }
 
-/// A named loss, one value per seed ([S]); the agent sums them, and logs each by name.
+/// A named loss, one value per seed ([S]); the agent sums a step's, and logs each by name.
 pub struct NamedLoss {
     pub name: &'static str,
     pub value: Tensor<1>,
@@ -293,19 +349,18 @@ impl NamedLoss {
         Self { name, value, logged: None }
     }
 
-    /// The sum of `losses` over losses and seeds: what a round's one backward pass
-    /// differentiates.
+    /// The sum of `losses` over losses and seeds: what a step's backward pass differentiates.
     pub fn total(losses: &[NamedLoss]) -> Tensor<1> {
-        losses.iter().map(|l| l.value.clone()).reduce(|a, b| a + b).expect("a round has losses").sum()
+        losses.iter().map(|l| l.value.clone()).reduce(|a, b| a + b).expect("a step has losses").sum()
     }
 
-    /// The loss, logged only for the seeds of `pairs` whose pairs are real.
+    /// The loss, weighed and logged only for the seeds of `pairs` whose pairs are real.
     pub fn of_pairs(name: &'static str, value: Tensor<1>, pairs: &GoalStatePairs) -> Self {
         Self { name, value: pairs.weigh(value), logged: Some(pairs.real.clone()) }
     }
 }
 
-/// A method's own trained networks (one burn module), stepped in place by the round's Adam
+/// A method's own trained networks (one burn module), stepped in place by the steps' Adams
 /// and saved by parameter path in snapshots.
 pub trait OwnNetworks {
     /// Every parameter, flattened, with its gradient taken out of `gradients`, in the order in
@@ -324,8 +379,8 @@ pub trait OwnNetworks {
     fn gradients(&self, prefix: &str, gradients: &mut Gradients, out: &mut Vec<NamedTensor>);
 }
 
-/// A burn module held so that the optimiser can update it in place. Empty only in a
-/// [`BuildContext::probe`] build, which never trains.
+/// A burn module held so that the optimiser can update it in place. Empty only where a
+/// [`BuildContext`] has no spec or networks, which never trains.
 pub struct Trained<M>(Option<M>);
 
 impl<M: Module> Trained<M> {
@@ -618,7 +673,10 @@ pub(crate) mod tests {
             Inputs::new(&rows.concat(), self.spec.observation.len(), 1, &self.device)
         }
 
-        pub fn round_losses(&self, method: &dyn GoalMethod) -> Vec<NamedLoss> {
+        /// The losses of `method`'s step named `step`, at the fixture's initial parameters.
+        pub fn step_losses(&self, method: Method, built: &dyn GoalMethod, step: &str) -> Vec<NamedLoss> {
+            let declaration = method.declaration();
+            let step = &declaration.steps[declaration.step(step).expect("a declared step")];
             let mut draws = self.draws();
             let mut round = Round {
                 online: &self.online,
@@ -627,7 +685,7 @@ pub(crate) mod tests {
                 config: &self.config,
                 draws: &mut draws,
             };
-            method.round_losses(&mut round).losses
+            built.step_losses(step, &mut round).expect("the fixture's pairs are real").losses
         }
     }
 
@@ -640,6 +698,11 @@ pub(crate) mod tests {
         fn normal(&mut self, rows: usize) -> Tensor<3> {
             let values: Vec<f32> = (0..rows * D_Z).map(|_| self.rng.sample(StandardNormal)).collect();
             Tensor::from_data(TensorData::new(values, [1, rows, D_Z]), &self.fixture.device)
+        }
+
+        fn normal_for(&mut self, rows: usize, seeds: &[bool]) -> Tensor<3> {
+            assert_eq!(seeds, [true]);
+            self.normal(rows)
         }
 
         fn augmented_goals(&mut self) -> Inputs {
@@ -690,6 +753,12 @@ pub(crate) mod tests {
     /// A group of `seeds`; the replay memory of seed 3 holds what [`filled_agent`]'s does, the
     /// others' hold other frames, with fewer goals and more distinct frames.
     pub fn group_agent(method: Method, beta: f32, seeds: &[u64]) -> Agent {
+        agent_with_episodes(method, beta, seeds, true)
+    }
+
+    /// [`group_agent`]'s, with episodes that reach their goals or, where `reach` is false,
+    /// end at the same steps by truncation, leaving the goal-state buffer empty.
+    pub fn agent_with_episodes(method: Method, beta: f32, seeds: &[u64], reach: bool) -> Agent {
         let shape = ImageShape::new(SIDE, SIDE);
         let spec =
             EnvSpec { observation: shape, goal: GoalForm::Image(shape), num_actions: 6, max_steps: 10 };
@@ -703,13 +772,13 @@ pub(crate) mod tests {
                 let goal = frame(2000 + frames + episode % goals);
                 state.replay.start_episode(0, &frame(frames + episode * 10), GoalInput::Image(&goal));
                 for step in 1..=length {
-                    let reached = step == length;
+                    let done = step == length;
                     state.replay.record_step(
                         0,
                         step % 6,
                         &frame(frames + episode * 10 + step),
-                        reached,
-                        reached,
+                        done && reach,
+                        done,
                     );
                 }
             }
@@ -778,7 +847,8 @@ pub(crate) mod tests {
     }
 
     /// `trains_goal_std` says what the round does: φ's σ half of its output layer gets a
-    /// gradient exactly in the methods that claim to train it (PI-Goal, its variants, VAE, IB).
+    /// gradient exactly in the methods that declare that they train it (PI-Goal, its variants,
+    /// VAE, IB).
     #[test]
     fn the_goal_std_gets_a_gradient_exactly_where_the_method_says_it_trains_it() {
         use crate::numerics::{Case, CaseGoal};
@@ -793,19 +863,158 @@ pub(crate) mod tests {
                 "pi-goal-shared",
                 "pi-goal-mean",
                 "pi-goal-no-infomin",
-                "pi-goal-no-infomax"
+                "pi-goal-no-infomax",
+                "pi-goal-joint"
             ]
         );
         for &method in Method::ALL {
-            let (_, _, outcome) = Case::new(method, CaseGoal::Vector).run();
-            let bias = outcome
-                .gradients
-                .iter()
-                .find(|g| g.name == "nets.goal_encoder_phi.head.bias")
-                .expect("φ's head");
-            let sigma_half = &bias.values[bias.values.len() / 2..];
-            let reached = sigma_half.iter().any(|g| *g != 0.0);
-            assert_eq!(reached, method.trains_goal_std(), "{method}: σ's gradient {sigma_half:?}");
+            let (_, _, steps) = Case::new(method, CaseGoal::Vector).run();
+            let reached = steps.iter().any(|step| {
+                let bias = step
+                    .gradients
+                    .iter()
+                    .find(|g| g.name == "nets.goal_encoder_phi.head.bias")
+                    .expect("φ's head");
+                bias.values[bias.values.len() / 2..].iter().any(|g| *g != 0.0)
+            });
+            assert_eq!(reached, method.trains_goal_std(), "{method}");
         }
+    }
+
+    /// Each declared step trains what it declares, and the TD loss reaches φ exactly where the
+    /// method says so: the docs' table of steps is read from these declarations.
+    #[test]
+    fn every_step_trains_the_networks_it_declares() {
+        use crate::numerics::{Case, CaseGoal};
+        for &method in Method::ALL {
+            let declaration = method.declaration();
+            let (_, _, steps) = Case::new(method, CaseGoal::Image).run();
+            assert_eq!(steps.len(), declaration.steps.len(), "{method}");
+            for (outcome, step) in steps.iter().zip(declaration.steps) {
+                let mut trained: Vec<String> = Vec::new();
+                for gradient in outcome.gradients.iter().filter(|g| g.values.iter().any(|&v| v != 0.0)) {
+                    let field = gradient.name.split('.').nth(1).expect("a path");
+                    let field = match field {
+                        "state_encoder" if method == Method::PiGoalShared => "psi",
+                        "state_encoder" => "kappa",
+                        "goal_encoder_phi" => "phi",
+                        "q_network" => "q",
+                        "state_encoder_psi" => "psi",
+                        other => other,
+                    };
+                    if !trained.iter().any(|t| t == field) {
+                        trained.push(field.to_string());
+                    }
+                }
+                let mut declared: Vec<&str> = step.trains.to_vec();
+                if method == Method::PiGoalShared {
+                    // The policy's state encoder is ψ: the TD loss trains it as κ.
+                    declared = declared.iter().map(|&t| if t == "kappa" { "psi" } else { t }).collect();
+                    declared.dedup();
+                }
+                trained.sort();
+                declared.sort();
+                declared.dedup();
+                assert_eq!(trained, declared, "{method}, step {}", step.name);
+                let losses: Vec<&str> = outcome.losses.iter().map(|(name, _)| *name).collect();
+                assert_eq!(losses, step.losses, "{method}, step {}", step.name);
+            }
+            let td = declaration.steps.iter().position(|s| s.losses.contains(&"td")).expect("a TD step");
+            assert_eq!(
+                declaration.steps[td].trains.contains(&"phi"),
+                declaration.td_trains_goal_encoder,
+                "{method}"
+            );
+            let mut logged: Vec<&str> = declaration.steps.iter().flat_map(|s| s.losses.iter().copied()).collect();
+            let mut columns = declaration.losses.to_vec();
+            logged.sort();
+            columns.sort();
+            assert_eq!(logged, columns, "{method}: every step's losses are logged, once");
+        }
+    }
+
+    /// Algorithm 1: each step sees the parameters as the step before left them. ψ after a
+    /// round of `pi-goal` differs from ψ after `pi-goal-joint`'s one step, and Eq. (4)'s
+    /// losses are computed on a φ that Eq. (3)'s step did not move (it trains ψ alone), while
+    /// the TD loss is computed on the φ that Eq. (4)'s step moved.
+    #[test]
+    fn algorithm_1_takes_three_steps_each_at_the_parameters_the_one_before_left() {
+        let mut agent = filled_agent(Method::PiGoal, 0.01);
+        let declaration = Method::PiGoal.declaration();
+        assert_eq!(declaration.steps.iter().map(|s| s.name).collect::<Vec<_>>(), ["eq3", "eq4", "td"]);
+        let phi_before = parameter(&agent, "nets.goal_encoder_phi.head.weight");
+        let stats = agent.update();
+        let names: Vec<&str> = stats[0].losses.iter().map(|(n, _)| *n).collect();
+        assert_eq!(names, Method::PiGoal.loss_names());
+        // Three Adams, one step each; φ is stepped by Eq. (4)'s and by the TD step's.
+        let steps: Vec<usize> = agent.optimizers.iter().map(|a| a.state().unwrap().steps.len()).collect();
+        assert_eq!(steps.len(), 3);
+        let phi_after = parameter(&agent, "nets.goal_encoder_phi.head.weight");
+        assert_ne!(phi_before, phi_after);
+        let mut joint = filled_agent(Method::PiGoalJoint, 0.01);
+        joint.update();
+        assert_eq!(joint.optimizers.len(), 1);
+        assert_ne!(parameter(&joint, "nets.goal_encoder_phi.head.weight"), phi_after);
+    }
+
+    /// Until a commanded goal has been reached Eq. (4)'s step is skipped: its losses are
+    /// absent, not NaN, and φ's critic keeps its initial weights and an empty Adam state.
+    #[test]
+    fn before_any_goal_is_reached_the_eq4_step_is_skipped() {
+        let mut agent = agent_with_episodes(Method::PiGoal, 0.01, &[3], false);
+        let critic = parameter(&agent, "method.goal_critic.weight");
+        let stats = agent.update();
+        let names: Vec<&str> = stats[0].losses.iter().map(|(n, _)| *n).collect();
+        assert_eq!(names, ["td", "state_infomin", "state_infomax"]);
+        assert_eq!(parameter(&agent, "method.goal_critic.weight"), critic);
+        assert!(agent.optimizers[1].state().is_none(), "Eq. (4)'s Adam has not stepped");
+    }
+
+    /// A toy eleventh method with a schedule of its own: a file's worth of declaration and
+    /// losses, built as the table builds the others', runs through the agent's steps.
+    #[test]
+    fn a_new_method_with_a_schedule_of_its_own_needs_only_its_declaration_and_losses() {
+        /// Two TD steps a round: the second at the parameters the first left.
+        const TWICE: Declaration = Declaration {
+            losses: &["td"],
+            steps: &[
+                UpdateStep { name: "first", losses: &["td"], trains: &["kappa", "phi", "q"] },
+                UpdateStep { name: "second", losses: &["td"], trains: &["kappa", "phi", "q"] },
+            ],
+            trains_goal_std: false,
+            td_trains_goal_encoder: true,
+            needs_goal_states: false,
+            pretrains: None,
+        };
+        struct Twice;
+        impl GoalMethod for Twice {
+            fn step_losses(&self, _step: &UpdateStep, round: &mut Round<'_>) -> Option<StepLosses> {
+                let goals = round.batch.goals.clone();
+                let (td, q_mean) = dqn::td_loss(round, &goals, dqn::GoalSampling::Mean);
+                Some(StepLosses::with_q_mean(vec![td], q_mean))
+            }
+        }
+        let fixture = Fixture::new();
+        let method = Twice;
+        let mut online = Trained::new(fixture.online.clone());
+        let mut optimizers: Vec<crate::optimizer::Adam> =
+            (0..2).map(|_| crate::optimizer::Adam::new(&fixture.config, 1)).collect();
+        let mut td = Vec::new();
+        let mut built: Box<dyn GoalMethod> = Box::new(method);
+        for (index, step) in TWICE.steps.iter().enumerate() {
+            let mut draws = fixture.draws();
+            let mut round = Round {
+                online: online.get(),
+                target: &fixture.target,
+                batch: &fixture.batch,
+                config: &fixture.config,
+                draws: &mut draws,
+            };
+            let losses = built.step_losses(step, &mut round).unwrap().losses;
+            td.push(losses[0].value.clone().into_scalar::<f32>());
+            let mut gradients = NamedLoss::total(&losses).backward();
+            crate::agent::adam_step(&mut optimizers[index], 3e-4, &mut online, built.as_mut(), &mut gradients, None);
+        }
+        assert_ne!(td[0], td[1], "the second step saw the parameters the first left");
     }
 }

@@ -9,14 +9,31 @@
 //!   bounded by  β KL(φ(g) ‖ N(0, I)) + InfoNCE(z, z_{s_g}).
 //! - DQN on φ, κ and Q, with z ~ φ(g) sampled (Algorithm 1, line 9).
 //!
+//! A round is Algorithm 1's three steps, in its order, each with its own backward pass and
+//! Adam step on the parameters as the step before left them: Eq. (3) on ψ and its critic
+//! (line 5); Eq. (4) on φ and its critic (line 7), only for seeds that have reached a
+//! commanded goal (line 6); the TD loss on φ, κ and Q (line 9). So PI-SAC orders its own
+//! (google-research/pisac, `train_pisac.py`: the critic's step, then the predictive-information
+//! loss with its own optimiser), with the critic's gradient reaching the encoder.
+//! `pi-goal-joint` is the first edition's variant: one step over the sum of all five losses.
+//!
+//! Within its own step a term has no other loss to be weighed against: β weighs KL against
+//! the InfoNCE of the same equation, as the paper's β = 0.01 (PI-SAC's `ceb_beta`). Without
+//! the infomax terms (`pi-goal-no-infomax`), each bottleneck step is β·KL alone, which Adam
+//! makes scale-free: β no longer matters there, and φ and ψ are pulled to the prior at the
+//! learning rate. That is what Algorithm 1 without its infomax term is.
+//!
 //! Each InfoNCE masks its false negatives: candidates whose anchor or positive input equals
 //! the anchor's own ([`crate::losses::FalseNegatives`]).
 
 use burn::module::Module;
 
+use burn::tensor::Tensor;
+
 use super::dqn::{GoalSampling, QNets, td_loss};
 use super::{
-    BuildContext, Draws, GoalMethod, GoalStatePairs, NamedLoss, OwnNetworks, Round, RoundLosses, Trained,
+    BuildContext, Declaration, Draws, GoalMethod, GoalStatePairs, NamedLoss, OwnNetworks, Round, StepLosses,
+    Trained, UpdateStep,
 };
 use crate::config::AgentConfig;
 use crate::inputs::Inputs;
@@ -37,7 +54,58 @@ pub enum Variant {
     NoInfomin,
     /// Both infomax terms removed (Fig. 6, "no infomax").
     NoInfomax,
+    /// The first edition's one step over the sum of all five losses (`pi-goal-joint`).
+    Joint,
 }
+
+const TD: UpdateStep = UpdateStep { name: "td", losses: &["td"], trains: &["kappa", "phi", "q"] };
+const ALL_LOSSES: &[&str] = &["td", "state_infomin", "state_infomax", "goal_infomin", "goal_infomax"];
+
+/// Algorithm 1: Eq. (3), Eq. (4), then the TD loss (`pi-goal`, `-shared`, `-mean`).
+pub const ALGORITHM_1: Declaration = Declaration {
+    losses: ALL_LOSSES,
+    steps: &[
+        UpdateStep { name: "eq3", losses: &["state_infomin", "state_infomax"], trains: &["psi", "state_critic"] },
+        UpdateStep { name: "eq4", losses: &["goal_infomin", "goal_infomax"], trains: &["phi", "goal_critic"] },
+        TD,
+    ],
+    trains_goal_std: true,
+    td_trains_goal_encoder: true,
+    needs_goal_states: true,
+    pretrains: Some(0),
+};
+
+/// Algorithm 1 without the KL terms.
+pub const NO_INFOMIN: Declaration = Declaration {
+    losses: &["td", "state_infomax", "goal_infomax"],
+    steps: &[
+        UpdateStep { name: "eq3", losses: &["state_infomax"], trains: &["psi", "state_critic"] },
+        UpdateStep { name: "eq4", losses: &["goal_infomax"], trains: &["phi", "goal_critic"] },
+        TD,
+    ],
+    ..ALGORITHM_1
+};
+
+/// Algorithm 1 without the InfoNCE terms: each bottleneck step is β·KL alone.
+pub const NO_INFOMAX: Declaration = Declaration {
+    losses: &["td", "state_infomin", "goal_infomin"],
+    steps: &[
+        UpdateStep { name: "eq3", losses: &["state_infomin"], trains: &["psi"] },
+        UpdateStep { name: "eq4", losses: &["goal_infomin"], trains: &["phi"] },
+        TD,
+    ],
+    ..ALGORITHM_1
+};
+
+/// The first edition's update: one step over the sum of the TD loss, Eq. (3) and Eq. (4).
+pub const JOINT: Declaration = Declaration {
+    steps: &[UpdateStep {
+        name: "joint",
+        losses: ALL_LOSSES,
+        trains: &["kappa", "phi", "q", "psi", "state_critic", "goal_critic"],
+    }],
+    ..ALGORITHM_1
+};
 
 /// ψ and the two InfoNCE critics.
 #[derive(Module, Debug)]
@@ -116,7 +184,9 @@ impl PiGoal {
         losses
     }
 
-    /// Eq. (4) on the pairs (g, s_g): trains φ and its critic; ψ(s_g) is held fixed.
+    /// Eq. (4) on the pairs (g, s_g): trains φ and its critic; ψ(s_g) is held fixed. Its
+    /// noise is drawn for the seeds with real pairs alone, except in the joint variant, which
+    /// draws it for every seed, as the first edition did.
     fn goal_bottleneck(
         &self,
         online: &QNets,
@@ -124,6 +194,9 @@ impl PiGoal {
         terms: Terms,
         draws: &mut dyn Draws,
     ) -> Vec<NamedLoss> {
+        let noise = |draws: &mut dyn Draws, rows: usize| -> Tensor<3> {
+            if self.variant == Variant::Joint { draws.normal(rows) } else { draws.normal_for(rows, &pairs.real) }
+        };
         let GoalStatePairs { goals, goal_states, .. } = pairs;
         let rows = goals.batch_len();
         let goal = goals.encode(&online.goal_encoder_phi);
@@ -134,8 +207,8 @@ impl PiGoal {
             losses.push(NamedLoss::of_pairs("goal_infomin", infomin, pairs));
         }
         if terms.infomax {
-            let z = goal.sample(draws.normal(rows));
-            let z_goal_state = goal_states.encode(self.psi(online)).sample(draws.normal(rows)).detach();
+            let z = goal.sample(noise(draws, rows));
+            let z_goal_state = goal_states.encode(self.psi(online)).sample(noise(draws, rows)).detach();
             let false_negatives = FalseNegatives::new(goals.row_ids(), goal_states.row_ids());
             // Eq. (4), goal infomax: −I(z; z_{s_g}) ≤ InfoNCE(z, z_{s_g}) − log B.
             let infomax = info_nce(&self.nets.get().goal_critic, z, z_goal_state, &false_negatives);
@@ -145,32 +218,54 @@ impl PiGoal {
     }
 }
 
-impl GoalMethod for PiGoal {
-    fn loss_names(&self) -> &'static [&'static str] {
-        match self.variant {
-            Variant::NoInfomin => &["td", "state_infomax", "goal_infomax"],
-            Variant::NoInfomax => &["td", "state_infomin", "goal_infomin"],
-            _ => &["td", "state_infomin", "state_infomax", "goal_infomin", "goal_infomax"],
-        }
-    }
-
-    /// Algorithm 1, lines 4–9, on one minibatch; lines 1–3 (goal, start, roll-out) are the
-    /// training loop's, which stores the trajectories that the minibatch is sampled from.
-    fn round_losses(&self, round: &mut Round<'_>) -> RoundLosses {
+impl PiGoal {
+    /// The first edition's round, one step: Algorithm 1's lines 4–9 as one objective, at the
+    /// parameters of the round's start.
+    fn joint_losses(&self, round: &mut Round<'_>) -> StepLosses {
         let terms = self.terms(round.config.beta);
-        // Line 4: temporally adjacent pairs (s_t, s_{t+1}) of the stored trajectories.
         let frames = Inputs::concat(&round.batch.states, &round.batch.next_states);
-        // Line 5: ψ via Eq. (3).
         let mut losses = self.state_bottleneck(round.online, &frames, terms, round.draws);
-        // Lines 6–8: φ via Eq. (4), once goal states of commanded goals have been reached.
         let pairs = round.draws.goal_state_pairs();
         losses.extend(self.goal_bottleneck(round.online, &pairs, terms, round.draws));
-        // Line 9: φ, π and κ by DQN, on z ~ φ(g) (its mean for the "mean" variant).
-        let sampling = if self.variant == Variant::Mean { GoalSampling::Mean } else { GoalSampling::Sample };
         let goals = round.batch.goals.clone();
-        let (td, q_mean) = td_loss(round, &goals, sampling);
+        let (td, q_mean) = td_loss(round, &goals, GoalSampling::Sample);
         losses.insert(0, td);
-        RoundLosses { losses, q_mean }
+        StepLosses::with_q_mean(losses, q_mean)
+    }
+}
+
+impl GoalMethod for PiGoal {
+    /// Algorithm 1, lines 4–9, one step at a time on one minibatch; lines 1–3 (goal, start,
+    /// roll-out) are the training loop's, which stores the trajectories that the minibatch is
+    /// sampled from.
+    fn step_losses(&self, step: &UpdateStep, round: &mut Round<'_>) -> Option<StepLosses> {
+        let terms = self.terms(round.config.beta);
+        match step.name {
+            "joint" => Some(self.joint_losses(round)),
+            "eq3" => {
+                // Line 4: temporally adjacent pairs (s_t, s_{t+1}) of the stored trajectories.
+                let frames = Inputs::concat(&round.batch.states, &round.batch.next_states);
+                // Line 5: ψ via Eq. (3).
+                Some(StepLosses::new(self.state_bottleneck(round.online, &frames, terms, round.draws)))
+            }
+            "eq4" => {
+                // Lines 6–8: φ via Eq. (4), for the seeds whose commanded goals have been reached.
+                let pairs = round.draws.goal_state_pairs();
+                if !pairs.any_real() {
+                    return None;
+                }
+                let losses = self.goal_bottleneck(round.online, &pairs, terms, round.draws);
+                Some(StepLosses { losses, q_mean: None, seeds: Some(pairs.real) })
+            }
+            _ => {
+                // Line 9: φ, π and κ by DQN, on z ~ φ(g) (its mean for the "mean" variant).
+                let sampling =
+                    if self.variant == Variant::Mean { GoalSampling::Mean } else { GoalSampling::Sample };
+                let goals = round.batch.goals.clone();
+                let (td, q_mean) = td_loss(round, &goals, sampling);
+                Some(StepLosses::with_q_mean(vec![td], q_mean))
+            }
+        }
     }
 
     fn own_networks(&mut self) -> Option<&mut dyn OwnNetworks> {
@@ -179,15 +274,6 @@ impl GoalMethod for PiGoal {
 
     fn own_networks_ref(&self) -> Option<&dyn OwnNetworks> {
         Some(&self.nets)
-    }
-
-    fn learns_state_encoder_psi(&self) -> bool {
-        true
-    }
-
-    /// Every variant keeps Eq. (4)'s KL or the sampled z of Eq. (5), or both.
-    fn trains_goal_std(&self) -> bool {
-        true
     }
 
     fn pretraining_losses(
@@ -261,11 +347,10 @@ mod tests {
     }
 
     #[test]
-    fn the_round_trains_kappa_by_td_alone_and_psi_by_eq3_alone() {
+    fn the_td_step_trains_kappa_phi_and_q_alone() {
         let fixture = Fixture::new();
         let method = fixture.pi_goal(Variant::Full);
-        let losses = fixture.round_losses(&method);
-        let td: Vec<NamedLoss> = losses.into_iter().filter(|l| l.name == "td").collect();
+        let td = fixture.step_losses(crate::Method::PiGoal, &method, "td");
         assert_eq!(trained_by(&fixture.online, &method.nets, td), ["kappa", "phi", "q"]);
     }
 
@@ -282,24 +367,37 @@ mod tests {
 
     #[test]
     fn the_variants_log_only_the_terms_they_keep() {
-        let names = |variant| Fixture::new().pi_goal(variant).loss_names();
-        assert_eq!(names(Variant::NoInfomin), ["td", "state_infomax", "goal_infomax"]);
-        assert_eq!(names(Variant::NoInfomax), ["td", "state_infomin", "goal_infomin"]);
-        assert_eq!(names(Variant::Mean).len(), 5);
+        assert_eq!(NO_INFOMIN.losses, ["td", "state_infomax", "goal_infomax"]);
+        assert_eq!(NO_INFOMAX.losses, ["td", "state_infomin", "goal_infomin"]);
+        assert_eq!(ALGORITHM_1.losses.len(), 5);
+        assert_eq!(JOINT.losses, ALGORITHM_1.losses);
     }
 
-    /// The ablation without infomax keeps β·KL(φ(g) ‖ N(0, I)) beside the TD loss under one
-    /// Adam, so that β weighs the infomin term against the TD loss. With an Adam of its own
-    /// the term would be scale-free: Adam's first step is lr·sign(g) whatever β is.
+    /// Without infomax, Algorithm 1's Eq. (4) step is β·KL(φ(g) ‖ N(0, I)) alone under an
+    /// Adam of its own, which is scale-free: Adam's step is lr·m/√v whatever β is, so φ after
+    /// two rounds is the same under β 0.01 and 0.02 but where a gradient is as small as Adam's
+    /// ε. Under `shared` optimisers the TD step's moments mix in, and β matters.
     #[test]
-    fn without_infomax_beta_changes_the_goal_encoders_update() {
-        let phi_after_one_round = |beta: f32| {
+    fn without_infomax_beta_is_scale_free_under_per_step_adams() {
+        use crate::config::StepOptimizers;
+        let phi_after_one_round = |beta: f32, optimizers: StepOptimizers| {
             let mut agent = crate::methods::tests::filled_agent(crate::Method::PiGoalNoInfomax, beta);
+            agent.config.step_optimizers = optimizers;
+            agent.optimizers = (0..optimizers.count(3))
+                .map(|_| crate::optimizer::Adam::new(&agent.config, 1))
+                .collect();
+            agent.update();
             agent.update();
             crate::methods::tests::parameter(&agent, "nets.goal_encoder_phi.head.weight")
         };
-        let (small, large) = (phi_after_one_round(0.01), phi_after_one_round(0.02));
-        let moved = small.iter().zip(&large).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
-        assert!(moved > 1e-7, "φ moved the same under β 0.01 and 0.02 (largest difference {moved})");
+        // The mean difference: where a gradient is as small as ε (1e-8) ε decides, not β.
+        let mean_difference = |optimizers| {
+            let (small, large) = (phi_after_one_round(0.01, optimizers), phi_after_one_round(0.02, optimizers));
+            small.iter().zip(&large).map(|(a, b)| (a - b).abs()).sum::<f32>() / small.len() as f32
+        };
+        let per_step = mean_difference(StepOptimizers::PerStep);
+        let shared = mean_difference(StepOptimizers::Shared);
+        eprintln!("mean |Δφ| between β 0.01 and 0.02: per-step {per_step:e}, shared {shared:e}");
+        assert!(per_step * 10.0 < shared, "per-step {per_step:e}, shared {shared:e}");
     }
 }

@@ -3,8 +3,19 @@
 //! vector goal (section V-B, [`crate::augment`]) — online and target alike, and nothing else
 //! changes.
 
-use super::dqn::{GoalSampling, td_loss};
-use super::{BuildContext, GoalMethod, Round, RoundLosses};
+use super::dqn::{GoalSampling, TD_STEP, td_loss};
+use super::{BuildContext, Declaration, GoalMethod, Round, StepLosses, UpdateStep};
+
+/// RAD: the TD loss alone, one step a round, as RAD's code trains its SAC critic on the
+/// augmented observations and nothing else (MishaLaskin/rad, `update_critic`).
+pub const DECLARATION: Declaration = Declaration {
+    losses: &["td"],
+    steps: &[TD_STEP],
+    trains_goal_std: false,
+    td_trains_goal_encoder: true,
+    needs_goal_states: false,
+    pretrains: None,
+};
 
 pub struct Rad;
 
@@ -15,13 +26,9 @@ impl Rad {
 }
 
 impl GoalMethod for Rad {
-    fn loss_names(&self) -> &'static [&'static str] {
-        &["td"]
-    }
-
-    fn round_losses(&self, round: &mut Round<'_>) -> RoundLosses {
+    fn step_losses(&self, _step: &UpdateStep, round: &mut Round<'_>) -> Option<StepLosses> {
         let view = round.draws.augmented_goals();
         let (td, q_mean) = td_loss(round, &view, GoalSampling::Mean);
-        RoundLosses { losses: vec![td], q_mean }
+        Some(StepLosses::with_q_mean(vec![td], q_mean))
     }
 }

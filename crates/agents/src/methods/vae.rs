@@ -11,17 +11,39 @@
 //! dimension — and the optimum would be a constant code. With the calibrated σ the
 //! likelihood is invariant to the scale of the input, for pixels and sentence vectors alike.
 //! β_vae = 1 is the evidence lower bound itself.
+//!
+//! Two steps a round, as RIG trains its VAE (rail-berkeley/rlkit, `OnlineVaeAlgorithm`): the
+//! TD step on κ and Q, reading φ's mean as a fixed input, so that the RL gradient does not
+//! reach the VAE's encoder (rlkit's `VAEWrappedEnv` hands the policy the VAE's latent means);
+//! then the VAE's own step, the negative ELBO on φ and the decoder, with its own Adam
+//! (rlkit's `ConvVAETrainer`).
 
 use burn::module::Module;
 use burn::tensor::Tensor;
 
 use super::dqn::{GoalSampling, td_loss};
-use super::{BuildContext, GoalMethod, NamedLoss, OwnNetworks, Round, RoundLosses, Trained};
+use super::{
+    BuildContext, Declaration, GoalMethod, NamedLoss, OwnNetworks, Round, StepLosses, Trained, UpdateStep,
+};
 use crate::losses::{kl_to_standard_normal, per_seed_mean};
 use crate::networks::{Decoder, Gaussian};
 
 /// The floor of the decoder's variance σ², so that a perfect reconstruction stays finite.
 const MIN_VARIANCE: f64 = 1e-8;
+
+/// The TD step on κ and Q (φ's mean held fixed), then the ELBO on φ and the decoder.
+pub const DECLARATION: Declaration = Declaration {
+    losses: &["td", "reconstruction", "vae_kl"],
+    steps: &[
+        UpdateStep { name: "td", losses: &["td"], trains: &["kappa", "q"] },
+        UpdateStep { name: "elbo", losses: &["reconstruction", "vae_kl"], trains: &["phi", "decoder"] },
+    ],
+    // The decoder reads a sample of the posterior φ(g), and the KL is on it.
+    trains_goal_std: true,
+    td_trains_goal_encoder: false,
+    needs_goal_states: false,
+    pretrains: None,
+};
 
 #[derive(Module, Debug)]
 pub struct VaeNets {
@@ -64,20 +86,17 @@ pub fn negative_elbo(
 }
 
 impl GoalMethod for Vae {
-    fn loss_names(&self) -> &'static [&'static str] {
-        &["td", "reconstruction", "vae_kl"]
-    }
-
-    fn round_losses(&self, round: &mut Round<'_>) -> RoundLosses {
+    fn step_losses(&self, step: &UpdateStep, round: &mut Round<'_>) -> Option<StepLosses> {
         let goals = round.batch.goals.clone();
+        if step.name == "td" {
+            let (td, q_mean) = td_loss(round, &goals, GoalSampling::DetachedMean);
+            return Some(StepLosses::with_q_mean(vec![td], q_mean));
+        }
         let posterior = goals.encode(&round.online.goal_encoder_phi);
         let z = posterior.sample(round.draws.normal(goals.batch_len()));
         let reconstructed = self.nets.get().decoder.forward(z);
         let elbo = negative_elbo(reconstructed, goals.batch(), &posterior, round.config.vae_beta);
-        let (td, q_mean) = td_loss(round, &goals, GoalSampling::Mean);
-        let mut losses = vec![td];
-        losses.extend(elbo);
-        RoundLosses { losses, q_mean }
+        Some(StepLosses::new(elbo.into()))
     }
 
     fn own_networks(&mut self) -> Option<&mut dyn OwnNetworks> {
@@ -86,11 +105,6 @@ impl GoalMethod for Vae {
 
     fn own_networks_ref(&self) -> Option<&dyn OwnNetworks> {
         Some(&self.nets)
-    }
-
-    /// The decoder reads a sample of the posterior φ(g), and the KL is on it.
-    fn trains_goal_std(&self) -> bool {
-        true
     }
 }
 
