@@ -6,7 +6,8 @@
 #   results/algorithm-1/run.sh BIN ENV STEPS ARM...
 #
 # ARM is `METHOD` or `METHOD:shared` (step_optimizers = "shared"). Each arm trains its three
-# seeds as one grouped computation (`--seeds`), into results/algorithm-1/ENV/ARM/; an arm whose
+# seeds as one grouped computation (`--seeds`), into results/algorithm-1/ENV/ARM/, checkpointed every
+# 2,000 steps so that a stopped arm resumes where it was (`--resume`); an arm whose
 # three runs are finished is skipped. A greedy evaluation of 200 episodes every 2,000 steps.
 # results/algorithm-1/summary.py prints the tables of README.md from the runs.
 set -euo pipefail
@@ -24,6 +25,6 @@ for arm in "$@"; do
   mkdir -p "$out"
   RAYON_NUM_THREADS=1 "$bin" train --env "$env" --preset small --layout-seed 1 --method "$method" \
     --seeds 100,101,102 --steps "$steps" --eval-interval 2000 --log-interval 2000 \
-    --checkpoint-interval "$steps" --out "$out" --resume "${sets[@]}" > "$out/train.log" 2>&1
+    --checkpoint-interval 2000 --out "$out" --resume "${sets[@]}" > "$out/train.log" 2>&1
   echo "$env $arm: done"
 done

@@ -336,7 +336,8 @@ impl Agent {
         states: &[u8],
         next_states: &[u8],
     ) -> Result<Vec<Vec<(&'static str, f32)>>, AgentError> {
-        let step = self.method.declaration().pretrains.ok_or(AgentError::NoStateEncoder { method: self.method })?;
+        let step =
+            self.method.declaration().pretrains.ok_or(AgentError::NoStateEncoder { method: self.method })?;
         let frames = [states, next_states].concat().repeat(self.seeds.len());
         let frames =
             Inputs::from_pixels(&frames, self.spec.observation.len(), self.seeds.len(), &self.device);
@@ -432,7 +433,11 @@ pub(crate) fn trained_parameters(
 }
 
 /// Puts back the values Adam returned for [`trained_parameters`], in the same order.
-pub(crate) fn assign_trained(online: &mut Trained<QNets>, method: &mut dyn GoalMethod, updated: Vec<Tensor<1>>) {
+pub(crate) fn assign_trained(
+    online: &mut Trained<QNets>,
+    method: &mut dyn GoalMethod,
+    updated: Vec<Tensor<1>>,
+) {
     let mut updated = updated.into_iter();
     online.assign(&mut updated);
     if let Some(own) = method.own_networks() {
@@ -485,7 +490,9 @@ impl Draws for AgentDraws<'_> {
             .iter_mut()
             .zip(drawn)
             .flat_map(|(seed, &drawn)| {
-                (0..rows * cols).map(|_| if drawn { seed.rng.sample(StandardNormal) } else { 0.0 }).collect::<Vec<f32>>()
+                (0..rows * cols)
+                    .map(|_| if drawn { seed.rng.sample(StandardNormal) } else { 0.0 })
+                    .collect::<Vec<f32>>()
             })
             .collect();
         Tensor::from_data(TensorData::new(values, [self.seeds.len(), rows, cols]), self.device)

@@ -925,7 +925,8 @@ pub(crate) mod tests {
                 declaration.td_trains_goal_encoder,
                 "{method}"
             );
-            let mut logged: Vec<&str> = declaration.steps.iter().flat_map(|s| s.losses.iter().copied()).collect();
+            let mut logged: Vec<&str> =
+                declaration.steps.iter().flat_map(|s| s.losses.iter().copied()).collect();
             let mut columns = declaration.losses.to_vec();
             logged.sort();
             columns.sort();
@@ -1013,7 +1014,14 @@ pub(crate) mod tests {
             let losses = built.step_losses(step, &mut round).unwrap().losses;
             td.push(losses[0].value.clone().into_scalar::<f32>());
             let mut gradients = NamedLoss::total(&losses).backward();
-            crate::agent::adam_step(&mut optimizers[index], 3e-4, &mut online, built.as_mut(), &mut gradients, None);
+            crate::agent::adam_step(
+                &mut optimizers[index],
+                3e-4,
+                &mut online,
+                built.as_mut(),
+                &mut gradients,
+                None,
+            );
         }
         assert_ne!(td[0], td[1], "the second step saw the parameters the first left");
     }

@@ -65,8 +65,16 @@ const ALL_LOSSES: &[&str] = &["td", "state_infomin", "state_infomax", "goal_info
 pub const ALGORITHM_1: Declaration = Declaration {
     losses: ALL_LOSSES,
     steps: &[
-        UpdateStep { name: "eq3", losses: &["state_infomin", "state_infomax"], trains: &["psi", "state_critic"] },
-        UpdateStep { name: "eq4", losses: &["goal_infomin", "goal_infomax"], trains: &["phi", "goal_critic"] },
+        UpdateStep {
+            name: "eq3",
+            losses: &["state_infomin", "state_infomax"],
+            trains: &["psi", "state_critic"],
+        },
+        UpdateStep {
+            name: "eq4",
+            losses: &["goal_infomin", "goal_infomax"],
+            trains: &["phi", "goal_critic"],
+        },
         TD,
     ],
     trains_goal_std: true,
@@ -195,7 +203,11 @@ impl PiGoal {
         draws: &mut dyn Draws,
     ) -> Vec<NamedLoss> {
         let noise = |draws: &mut dyn Draws, rows: usize| -> Tensor<3> {
-            if self.variant == Variant::Joint { draws.normal(rows) } else { draws.normal_for(rows, &pairs.real) }
+            if self.variant == Variant::Joint {
+                draws.normal(rows)
+            } else {
+                draws.normal_for(rows, &pairs.real)
+            }
         };
         let GoalStatePairs { goals, goal_states, .. } = pairs;
         let rows = goals.batch_len();
@@ -383,16 +395,16 @@ mod tests {
         let phi_after_one_round = |beta: f32, optimizers: StepOptimizers| {
             let mut agent = crate::methods::tests::filled_agent(crate::Method::PiGoalNoInfomax, beta);
             agent.config.step_optimizers = optimizers;
-            agent.optimizers = (0..optimizers.count(3))
-                .map(|_| crate::optimizer::Adam::new(&agent.config, 1))
-                .collect();
+            agent.optimizers =
+                (0..optimizers.count(3)).map(|_| crate::optimizer::Adam::new(&agent.config, 1)).collect();
             agent.update();
             agent.update();
             crate::methods::tests::parameter(&agent, "nets.goal_encoder_phi.head.weight")
         };
         // The mean difference: where a gradient is as small as ε (1e-8) ε decides, not β.
         let mean_difference = |optimizers| {
-            let (small, large) = (phi_after_one_round(0.01, optimizers), phi_after_one_round(0.02, optimizers));
+            let (small, large) =
+                (phi_after_one_round(0.01, optimizers), phi_after_one_round(0.02, optimizers));
             small.iter().zip(&large).map(|(a, b)| (a - b).abs()).sum::<f32>() / small.len() as f32
         };
         let per_step = mean_difference(StepOptimizers::PerStep);
