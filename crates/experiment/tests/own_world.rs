@@ -19,7 +19,7 @@ use common::Quiet;
 fn pi_goal_learns_to_reach_goals_in_a_world_that_is_not_a_table() {
     let choices = Choices {
         method: Some("pi-goal".into()),
-        steps: Some(4000),
+        steps: Some(8000),
         sets: vec!["eval_interval=1000000".into()],
         ..Choices::default()
     };

@@ -115,7 +115,7 @@ fn a_resumed_run_repeats_the_uninterrupted_one_row_for_row() {
 }
 
 /// Seeds 4 and 5 trained as one group write what each writes trained alone: the same rows
-/// and evaluations until the first updates, then the same within f32 rounding. Not bit for
+/// and evaluations until the first updates, then the same within f32 rounding (1e-3 relative). Not bit for
 /// bit: a seed's minibatch in a group is padded to the group's largest number of distinct
 /// inputs, which lengthens the reduction of the encoders' weight-gradient matmuls, and gemm
 /// blocks a reduction of more than 512 terms by its length (gemm-common's `kernel_params`).
@@ -138,9 +138,13 @@ fn seeds_trained_as_a_group_write_the_rows_they_write_alone() {
             assert_eq!(grouped[0].1, alone[0].1, "{method}, seed {seed}: the rows before any update");
             let (a, b) = (&grouped[1].0, &alone[1].0);
             assert_eq!((a.env_steps, a.episodes), (b.env_steps, b.episodes), "{method}, seed {seed}");
+            // 1e-3 relative: Algorithm 1's three Adam steps a round magnify that rounding where a
+            // gradient is near 0 (measured 4.1e-4, PI-Goal's goal_infomin; 1e-4 held for the
+            // first edition's one step).
+            assert_eq!(a.losses.len(), b.losses.len(), "{method}, seed {seed}");
             for ((name, x), (_, y)) in a.losses.iter().zip(&b.losses) {
                 assert!(
-                    (x - y).abs() <= 1e-4 * y.abs().max(1e-3),
+                    (x - y).abs() <= 1e-3 * y.abs().max(1e-3),
                     "{method}, seed {seed}: {name} {x} vs {y}"
                 );
             }
