@@ -3,19 +3,12 @@
 //! vector goal (section V-B, [`crate::augment`]) — online and target alike, and nothing else
 //! changes.
 
-use super::dqn::{GoalSampling, TD_STEP, td_loss};
+use super::dqn::{GoalSampling, td_loss};
 use super::{BuildContext, Declaration, GoalMethod, Round, StepLosses, UpdateStep};
 
-/// RAD: the TD loss alone, one step a round, as RAD's code trains its SAC critic on the
-/// augmented observations and nothing else (MishaLaskin/rad, `update_critic`).
-pub const DECLARATION: Declaration = Declaration {
-    losses: &["td"],
-    steps: &[TD_STEP],
-    trains_goal_std: false,
-    td_trains_goal_encoder: true,
-    needs_goal_states: false,
-    pretrains: None,
-};
+/// RAD: DQN's one TD step, as RAD's code trains its SAC critic on the augmented observations
+/// and nothing else (MishaLaskin/rad, `update_critic`).
+pub const DECLARATION: Declaration = super::dqn::DECLARATION;
 
 pub struct Rad;
 
