@@ -432,11 +432,12 @@ pub(crate) fn trained_parameters(
     parameters
 }
 
-/// Puts back the values Adam returned for [`trained_parameters`], in the same order.
+/// Puts back the values Adam returned for [`trained_parameters`], in the same order (`None`
+/// for a parameter it did not step).
 pub(crate) fn assign_trained(
     online: &mut Trained<QNets>,
     method: &mut dyn GoalMethod,
-    updated: Vec<Tensor<1>>,
+    updated: Vec<Option<Tensor<1>>>,
 ) {
     let mut updated = updated.into_iter();
     online.assign(&mut updated);

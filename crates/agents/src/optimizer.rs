@@ -1,20 +1,26 @@
-//! Adam over every trained parameter of an agent as one flat computation.
+//! Adam over every trained parameter of an agent, fused: one pass over each parameter's
+//! values in host memory.
 //!
 //! burn's `ModuleOptimizer` steps parameter tensors one by one: about 13 tensor operations
-//! for Adam and 7 for its norm clipping, per tensor. An agent's networks are small (a few
-//! thousand to a few hundred thousand values per tensor) at batch 32, so an update spent more
-//! time issuing those operations than computing them (README, "Performance"). This Adam clips
-//! each tensor's gradient in five operations, for every seed of a group at once, then
-//! concatenates all parameters and gradients into one vector each and steps them in about a
-//! dozen operations in all, whatever the number of tensors.
+//! for Adam and 7 for its norm clipping, per tensor, each a fresh allocation and a pass over
+//! memory. An agent's networks are small (a few thousand to a few hundred thousand values per
+//! tensor) at batch 32, so an update spent more time issuing and allocating those operations
+//! than computing them (docs/performance.md). This Adam takes each gradient out of the
+//! backward pass once, and updates the parameter's values and both moments in one loop per
+//! segment: clip, moments, bias correction and step together, reading and writing each value
+//! once. A parameter that the step's losses did not reach is not touched at all, so an update
+//! step that trains one network (Eq. (3) on ψ) costs that network's values only.
 //!
 //! It computes what burn's Adam with `GradientClippingConfig::Norm` computes, operation for
-//! operation: each *segment* (one parameter tensor; one seed's slice of it when seeds are
-//! batched) has its gradient clipped to `max_norm` by its own L2 norm, its own step count and
-//! bias correction, and is left untouched in a step where it received no gradient, or where
-//! its seed is left out of the step (Eq. (4) for a seed that has not reached a goal yet).
+//! operation in f32: each *segment* (one parameter tensor; one seed's slice of it when seeds
+//! are batched) has its gradient clipped to `max_norm` by its own L2 norm, its own step count
+//! and bias correction, and is left untouched in a step where it received no gradient, or
+//! where its seed is left out of the step (Eq. (4) for a seed that has not reached a goal
+//! yet). The one difference is the order of the sum of squares in a norm (here in f64, one
+//! value after another; burn-flex sums f32 lanes), which changes a step only where a gradient
+//! is clipped, by the last bits of its scale.
 
-use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
+use burn::tensor::{Tensor, TensorData};
 
 use crate::config::AgentConfig;
 
@@ -40,13 +46,11 @@ pub struct Adam {
 /// Adam's moments, flat in the order of the parameters, and each segment's step count.
 #[derive(Clone, Debug)]
 pub struct AdamState {
-    pub moment_1: Tensor<1>,
-    pub moment_2: Tensor<1>,
+    pub moment_1: Vec<f32>,
+    pub moment_2: Vec<f32>,
     pub steps: Vec<usize>,
     /// The length of every parameter tensor, in order; fixed by the first step.
     lengths: Vec<usize>,
-    /// For every value of the flat vector, its segment.
-    segment_of: Tensor<1, Int>,
 }
 
 /// Why saved moments cannot be loaded.
@@ -72,12 +76,11 @@ impl Adam {
     }
 
     /// Replaces the state by moments and step counts saved from an Adam over parameters of
-    /// `lengths` (every tensor's number of values, in order) on `device`.
+    /// `lengths` (every tensor's number of values, in order).
     pub fn load_state(
         &mut self,
         moments: Option<(Vec<f32>, Vec<f32>, Vec<usize>)>,
         lengths: Vec<usize>,
-        device: &Device,
     ) -> Result<(), AdamStateError> {
         let Some((moment_1, moment_2, steps)) = moments else {
             self.state = None;
@@ -93,162 +96,105 @@ impl Adam {
                 steps.len()
             )));
         }
-        let flat = |values: Vec<f32>| Tensor::from_data(TensorData::new(values, [total]), device);
-        self.state = Some(AdamState {
-            moment_1: flat(moment_1),
-            moment_2: flat(moment_2),
-            steps,
-            segment_of: self.segment_index(&lengths, device),
-            lengths,
-        });
+        self.state = Some(AdamState { moment_1, moment_2, steps, lengths });
         Ok(())
     }
 
-    /// One step of every parameter: returns their new values, flat, in order. Where `seeds` is
-    /// given, the segments of the seeds marked false stay as they are, values and moments.
+    /// One step of every parameter: returns, in order, the new value (flat) of each parameter
+    /// that stepped, `None` for each that did not (no gradient, or none of its seeds in
+    /// `seeds`). Where `seeds` is given, the segments of the seeds marked false stay as they
+    /// are, values and moments.
     pub fn step(
         &mut self,
         learning_rate: f64,
         parameters: Vec<FlatParameter>,
         seeds: Option<&[bool]>,
-    ) -> Vec<Tensor<1>> {
-        let device = parameters[0].value.device();
+    ) -> Vec<Option<Tensor<1>>> {
         let lengths: Vec<usize> = parameters.iter().map(|p| p.value.dims()[0]).collect();
-        let state = self.state.take().unwrap_or_else(|| self.fresh_state(lengths.clone(), &device));
+        let mut state = self.state.take().unwrap_or_else(|| self.fresh_state(lengths.clone()));
         assert_eq!(state.lengths, lengths, "Adam steps the same parameters every round");
-        let active = self.active_segments(&parameters, seeds);
-        let (values, gradients): (Vec<_>, Vec<_>) = parameters
-            .into_iter()
-            .map(|p| {
-                let gradient = match p.gradient {
-                    Some(gradient) => self.clip(gradient),
-                    None => p.value.zeros_like(),
-                };
-                (p.value, gradient)
-            })
-            .unzip();
-        let value = Tensor::cat(values, 0);
-        let gradient = Tensor::cat(gradients, 0);
-        let (updated, state) = self.adam(learning_rate, value, gradient, state, &active);
-        self.state = Some(state);
+        let per_segment = self.segments_per_tensor;
         let mut offset = 0;
-        lengths
-            .iter()
-            .map(|&length| {
-                offset += length;
-                updated.clone().narrow(0, offset - length, length)
+        let updated = parameters
+            .into_iter()
+            .enumerate()
+            .map(|(tensor, parameter)| {
+                let start = offset;
+                offset += lengths[tensor];
+                let gradient = parameter.gradient?;
+                let stepped: Vec<bool> =
+                    (0..per_segment).map(|s| seeds.is_none_or(|seeds| seeds[s])).collect();
+                if !stepped.contains(&true) {
+                    return None;
+                }
+                let device = parameter.value.device();
+                let mut value = host_values(parameter.value);
+                let gradient = host_values(gradient);
+                let segment_len = lengths[tensor] / per_segment;
+                for segment in (0..per_segment).filter(|&s| stepped[s]) {
+                    let values = segment * segment_len..(segment + 1) * segment_len;
+                    let moments = start + values.start..start + values.end;
+                    let steps = &mut state.steps[tensor * per_segment + segment];
+                    *steps += 1;
+                    let segment = Segment {
+                        value: &mut value[values.clone()],
+                        gradient: &gradient[values],
+                        moment_1: &mut state.moment_1[moments.clone()],
+                        moment_2: &mut state.moment_2[moments],
+                    };
+                    self.step_segment(learning_rate as f32, *steps, segment);
+                }
+                let len = value.len();
+                Some(Tensor::from_data(TensorData::new(value, [len]), &device))
             })
-            .collect()
+            .collect();
+        self.state = Some(state);
+        updated
     }
 
-    /// One tensor's gradient (flat, its segments one after another), each segment scaled to a
-    /// norm of at most `max_norm` (burn's `clip_by_norm`): five operations per tensor, whatever
-    /// the number of seeds. A gather of per-segment factors over the whole flat vector would be
-    /// one operation for all tensors, but burn-flex gathers a 1-D tensor element by element with
-    /// index arithmetic, which took longer than all of Adam's arithmetic.
-    fn clip(&self, gradient: Tensor<1>) -> Tensor<1> {
-        let [length] = gradient.dims();
-        let segments = gradient.reshape([self.segments_per_tensor, length / self.segments_per_tensor]);
-        let norm = segments.clone().square().sum_dim(1).sqrt();
-        let coefficient = (self.max_norm / norm.add_scalar(f32::MIN_POSITIVE)).clamp_max(1.0);
-        (segments * coefficient).reshape([length])
-    }
-
-    /// burn's `AdaptiveMomentum::transform` and `Adam::step`, on every segment at once.
-    fn adam(
-        &self,
-        learning_rate: f64,
-        value: Tensor<1>,
-        gradient: Tensor<1>,
-        mut state: AdamState,
-        active: &[bool],
-    ) -> (Tensor<1>, AdamState) {
-        for (steps, &active) in state.steps.iter_mut().zip(active) {
-            *steps += usize::from(active);
+    /// burn's `clip_by_norm`, `AdaptiveMomentum::transform` and `Adam::step` on one segment at
+    /// its `steps`-th step, in one pass.
+    fn step_segment(&self, learning_rate: f32, steps: usize, segment: Segment) {
+        let Segment { value, gradient, moment_1, moment_2 } = segment;
+        let norm = gradient.iter().map(|&g| f64::from(g) * f64::from(g)).sum::<f64>().sqrt() as f32;
+        let clip = (self.max_norm / (norm + f32::MIN_POSITIVE)).min(1.0);
+        // Bias corrections in f32, as burn computes them.
+        let t = steps as i32;
+        let correction_2 = (1.0 - self.beta_2.powi(t)).sqrt();
+        let combined = correction_2 / (1.0 - self.beta_1.powi(t));
+        let epsilon = self.epsilon * correction_2;
+        let (keep_1, keep_2) = (1.0 - self.beta_1, 1.0 - self.beta_2);
+        for (((value, &gradient), m), v) in value.iter_mut().zip(gradient).zip(moment_1).zip(moment_2) {
+            let g = gradient * clip;
+            *m = *m * self.beta_1 + g * keep_1;
+            *v = *v * self.beta_2 + g * g * keep_2;
+            let delta = *m * combined / (v.sqrt() + epsilon);
+            *value -= delta * learning_rate;
         }
-        let moment_1 = state
-            .moment_1
-            .clone()
-            .mul_scalar(self.beta_1)
-            .add(gradient.clone().mul_scalar(1.0 - self.beta_1));
-        let moment_2 = state
-            .moment_2
-            .clone()
-            .mul_scalar(self.beta_2)
-            .add(gradient.square().mul_scalar(1.0 - self.beta_2));
-        // Bias corrections per segment, in f32 as burn computes them.
-        let (combined, epsilon): (Vec<f32>, Vec<f32>) = state
-            .steps
-            .iter()
-            .map(|&t| {
-                let t = t.max(1) as i32;
-                let correction_2 = (1.0 - self.beta_2.powi(t)).sqrt();
-                (correction_2 / (1.0 - self.beta_1.powi(t)), self.epsilon * correction_2)
-            })
-            .unzip();
-        let delta = if state.steps.iter().all(|&t| t == state.steps[0]) {
-            // Every segment at the same step: every round, once each has had a gradient.
-            moment_1.clone().mul_scalar(combined[0]).div(moment_2.clone().sqrt().add_scalar(epsilon[0]))
-        } else {
-            let per_value = |factors: Vec<f32>| {
-                let segments = factors.len();
-                Tensor::<1>::from_data(TensorData::new(factors, [segments]), &value.device())
-                    .select(0, state.segment_of.clone())
-            };
-            (moment_1.clone() * per_value(combined)).div(moment_2.clone().sqrt() + per_value(epsilon))
-        };
-        let mut updated = value.clone() - delta.mul_scalar(learning_rate);
-        if active.iter().all(|&a| a) {
-            (state.moment_1, state.moment_2) = (moment_1, moment_2);
-        } else {
-            // A segment that received no gradient keeps its value and its moments.
-            let mask = self.active_values(active, &state.segment_of);
-            updated = value.mask_where(mask.clone(), updated);
-            state.moment_1 = state.moment_1.mask_where(mask.clone(), moment_1);
-            state.moment_2 = state.moment_2.mask_where(mask, moment_2);
-        }
-        (updated, state)
     }
 
-    fn fresh_state(&self, lengths: Vec<usize>, device: &Device) -> AdamState {
+    fn fresh_state(&self, lengths: Vec<usize>) -> AdamState {
         let total: usize = lengths.iter().sum();
         AdamState {
-            moment_1: Tensor::zeros([total], device),
-            moment_2: Tensor::zeros([total], device),
+            moment_1: vec![0.0; total],
+            moment_2: vec![0.0; total],
             steps: vec![0; lengths.len() * self.segments_per_tensor],
-            segment_of: self.segment_index(&lengths, device),
             lengths,
         }
     }
+}
 
-    fn segment_index(&self, lengths: &[usize], device: &Device) -> Tensor<1, Int> {
-        let mut index = Vec::with_capacity(lengths.iter().sum());
-        for (tensor, &length) in lengths.iter().enumerate() {
-            let per_segment = length / self.segments_per_tensor;
-            for segment in 0..self.segments_per_tensor {
-                let id = (tensor * self.segments_per_tensor + segment) as i64;
-                index.extend(std::iter::repeat_n(id, per_segment));
-            }
-        }
-        let total = index.len();
-        Tensor::from_data(TensorData::new(index, [total]), device)
-    }
+/// One segment's values, gradient and moments.
+struct Segment<'a> {
+    value: &'a mut [f32],
+    gradient: &'a [f32],
+    moment_1: &'a mut [f32],
+    moment_2: &'a mut [f32],
+}
 
-    fn active_segments(&self, parameters: &[FlatParameter], seeds: Option<&[bool]>) -> Vec<bool> {
-        let seed_steps = |segment: usize| seeds.is_none_or(|seeds| seeds[segment]);
-        parameters
-            .iter()
-            .flat_map(|p| (0..self.segments_per_tensor).map(move |s| p.gradient.is_some() && seed_steps(s)))
-            .collect()
-    }
-
-    fn active_values(&self, active: &[bool], segment_of: &Tensor<1, Int>) -> Tensor<1, Bool> {
-        let flags: Vec<i64> = active.iter().map(|&a| i64::from(a)).collect();
-        let segments = flags.len();
-        Tensor::<1, Int>::from_data(TensorData::new(flags, [segments]), &segment_of.device())
-            .select(0, segment_of.clone())
-            .equal_elem(1)
-    }
+/// A flat tensor's values in host memory (without a copy where the tensor holds them alone).
+fn host_values(tensor: Tensor<1>) -> Vec<f32> {
+    tensor.into_data().try_into_vec::<f32>().expect("f32 parameters")
 }
 
 #[cfg(test)]
@@ -257,6 +203,7 @@ mod tests {
     use burn::nn::{Linear, LinearConfig};
     use burn::optim::grad_clipping::GradientClippingConfig;
     use burn::optim::{AdamConfig, GradientsParams};
+    use burn::tensor::Device;
 
     use super::*;
     use crate::methods::{OwnNetworks, Trained};

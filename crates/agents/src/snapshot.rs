@@ -66,9 +66,8 @@ impl Agent {
         let trained = self.trained_parameters();
         for (index, adam) in self.optimizers.iter().enumerate() {
             if let Some(adam) = adam.state() {
-                let moments = |name: &str, moment: &burn::tensor::Tensor<1>| {
-                    let values = moment.clone().into_data().try_to_vec::<f32>().expect("f32 moments");
-                    split_like(&trained, &format!("{}{name}.", moments_prefix(index)), &values)
+                let moments = |name: &str, values: &[f32]| {
+                    split_like(&trained, &format!("{}{name}.", moments_prefix(index)), values)
                 };
                 tensors.extend(moments("moment_1", &adam.moment_1));
                 tensors.extend(moments("moment_2", &adam.moment_2));
@@ -210,8 +209,7 @@ impl Agent {
                 Some((joined("moment_1")?, joined("moment_2")?, steps))
             }
         };
-        let device = self.base_device.clone();
-        self.optimizers[index].load_state(moments, lengths, &device).map_err(|e| SnapshotError(e.0))
+        self.optimizers[index].load_state(moments, lengths).map_err(|e| SnapshotError(e.0))
     }
 }
 

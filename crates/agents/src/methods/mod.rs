@@ -366,8 +366,9 @@ pub trait OwnNetworks {
     /// Every parameter, flattened, with its gradient taken out of `gradients`, in the order in
     /// which [`Self::assign`] takes them back.
     fn parameters(&self, gradients: &mut Gradients, out: &mut Vec<FlatParameter>);
-    /// Replaces every parameter by the next of `values` (flat, as [`Self::parameters`] gave).
-    fn assign(&mut self, values: &mut dyn Iterator<Item = Tensor<1>>);
+    /// Replaces every parameter by the next of `values` (flat, as [`Self::parameters`] gave),
+    /// keeping it where that is `None` (Adam did not step it).
+    fn assign(&mut self, values: &mut dyn Iterator<Item = Option<Tensor<1>>>);
     /// Every parameter, named `prefix.path`.
     fn save(&self, prefix: &str, out: &mut Vec<NamedTensor>);
     /// The parameters Adam steps (those of [`Self::parameters`]), named `prefix.path`.
@@ -404,7 +405,7 @@ impl<M: Module> OwnNetworks for Trained<M> {
         self.get().visit(&mut Flatten { gradients, out });
     }
 
-    fn assign(&mut self, values: &mut dyn Iterator<Item = Tensor<1>>) {
+    fn assign(&mut self, values: &mut dyn Iterator<Item = Option<Tensor<1>>>) {
         self.map(|module| module.map(&mut Assign { values }));
     }
 
@@ -469,9 +470,9 @@ impl ModuleVisitor for Flatten<'_> {
 }
 
 /// Replaces every trained parameter, in visiting order, by the next flat value, as a trained
-/// leaf.
+/// leaf; keeps it where the next is `None`.
 struct Assign<'a> {
-    values: &'a mut dyn Iterator<Item = Tensor<1>>,
+    values: &'a mut dyn Iterator<Item = Option<Tensor<1>>>,
 }
 
 impl ModuleMapper for Assign<'_> {
@@ -479,8 +480,8 @@ impl ModuleMapper for Assign<'_> {
         if !param.val().is_require_grad() {
             return param;
         }
+        let Some(value) = self.values.next().expect("one value per parameter") else { return param };
         let (id, tensor, mapper) = param.consume();
-        let value = self.values.next().expect("one value per parameter");
         let updated = Tensor::from_inner(value.reshape(tensor.shape())).require_grad();
         Param::from_mapped_value(id, updated, mapper)
     }
