@@ -9,10 +9,11 @@
 //! nothing about the goal space from it.
 
 use std::collections::HashMap;
+use std::sync::{Arc, OnceLock};
 
 use burn::tensor::{Device, Int, Tensor, TensorData};
 
-use crate::networks::{Gaussian, GaussianEncoder};
+use crate::networks::{FirstPatches, Gaussian, GaussianEncoder};
 
 /// A batch of network inputs for every seed of a group, the same number of rows each, held
 /// as each seed's distinct rows and which of them each row of its batch is.
@@ -28,6 +29,9 @@ pub struct Inputs {
     /// Each row's place in `distinct` flattened to [S·U, ·]. Gathered even where every row
     /// is distinct, so that a seed's graph is the same alone as in any group.
     rows: Tensor<1, Int>,
+    /// The distinct rows' first-convolution patches, cut once for every convolutional encoder
+    /// that reads these inputs (online, target, key); shared with [`Self::detach`]'s copy.
+    first_patches: Arc<OnceLock<(FirstPatches, Tensor<3>)>>,
 }
 
 impl Inputs {
@@ -50,13 +54,7 @@ impl Inputs {
             })
             .unzip();
         let most = distinct_values.iter().map(|v| v.len() / cols).max().unwrap_or(0);
-        let padded: Vec<f32> = distinct_values
-            .iter()
-            .flat_map(|seed| {
-                let padding = (most - seed.len() / cols) * cols;
-                seed.iter().copied().chain(seed[..cols].iter().copied().cycle().take(padding))
-            })
-            .collect();
+        let padded = padded(&distinct_values, cols, most);
         let distinct = Tensor::from_data(TensorData::new(padded, [seeds, most, cols]), device);
         let flat: Vec<i64> = ids
             .iter()
@@ -64,7 +62,7 @@ impl Inputs {
             .flat_map(|(seed, ids)| ids.iter().map(move |&id| (seed * most + id) as i64))
             .collect();
         let rows = Tensor::from_data(TensorData::new(flat, [seeds * batch]), device);
-        Self { distinct, distinct_values, ids, rows }
+        Self { distinct, distinct_values, ids, rows, first_patches: Arc::default() }
     }
 
     /// `pixels` (`u8`, `cols` per row, `seeds` blocks) as network input in [0, 1].
@@ -107,8 +105,23 @@ impl Inputs {
 
     /// `encoder` on every row of the batch, computed once per distinct row.
     pub fn encode(&self, encoder: &GaussianEncoder) -> Gaussian {
-        let Gaussian { mean, std } = encoder.forward(self.distinct.clone());
+        let [seeds, most, _] = self.distinct.dims();
+        let Gaussian { mean, std } = match encoder.first_patches() {
+            Some(first) => encoder.forward_from_first_patches(self.first_patches(first), seeds, most),
+            None => encoder.forward(self.distinct.clone()),
+        };
         Gaussian { mean: self.expand(mean), std: self.expand(std) }
+    }
+
+    /// The distinct rows' patches as `first` cuts them, cut on the first call.
+    fn first_patches(&self, first: FirstPatches) -> Tensor<3> {
+        let [seeds, most, cols] = self.distinct.dims();
+        let (cut_by, patches) = self.first_patches.get_or_init(|| {
+            let values = padded(&self.distinct_values, cols, most);
+            (first, first.of(&values, seeds, most, &self.distinct.device()))
+        });
+        assert_eq!(*cut_by, first, "the image encoders of one input share their first layer's shape");
+        patches.clone()
     }
 
     /// The same inputs outside the autodiff graph.
@@ -133,6 +146,17 @@ impl Inputs {
         let flat = per_distinct.reshape([seeds * most, cols]).select(0, self.rows.clone());
         flat.reshape([seeds, self.batch_len(), cols])
     }
+}
+
+/// Each seed's distinct rows, padded to `most` rows with copies of its first.
+fn padded(distinct_values: &[Vec<f32>], cols: usize, most: usize) -> Vec<f32> {
+    distinct_values
+        .iter()
+        .flat_map(|seed| {
+            let padding = (most - seed.len() / cols) * cols;
+            seed.iter().copied().chain(seed[..cols].iter().copied().cycle().take(padding))
+        })
+        .collect()
 }
 
 /// Pixels as network input: `u8` scaled to [0, 1].

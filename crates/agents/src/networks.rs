@@ -150,19 +150,95 @@ impl ConvTorso {
 
     /// `pixels`: [S, rows, H·W] in [0, 1].
     pub fn forward(&self, pixels: Tensor<3>) -> Tensor<3> {
-        let input = Plane { height: self.height, width: self.width };
-        let (x, plane) = self.conv1.forward(pixels, input);
-        let (x, plane) = self.conv2.forward(relu(x), plane);
+        let [seeds, rows, _] = pixels.dims();
+        let patches = self.conv1.patches(pixels, self.input());
+        self.forward_from_first_patches(patches, seeds, rows)
+    }
+
+    /// The torso on the first convolution's patches of `rows` inputs per seed, as
+    /// [`FirstPatches::of`] cuts them from input values.
+    pub fn forward_from_first_patches(&self, patches: Tensor<3>, seeds: usize, rows: usize) -> Tensor<3> {
+        let first = self.first_patches();
+        let x = self.conv1.apply(patches, seeds, rows, first.output());
+        let (x, plane) = self.conv2.forward(relu(x), first.output());
         let (x, _) = self.conv3.forward(relu(x), plane);
         relu(self.linear.forward(relu(x)))
     }
+
+    /// How the first convolution cuts its input into patches.
+    pub fn first_patches(&self) -> FirstPatches {
+        FirstPatches { input: self.input(), kernel: self.conv1.kernel(), stride: self.conv1.stride }
+    }
+
+    fn input(&self) -> Plane {
+        Plane { height: self.height, width: self.width }
+    }
+}
+
+/// The patches of a torso's first convolution, whose input is data (pixels, never a gradient's
+/// way): cut from the input values on the host, once per batch of inputs however many encoders
+/// read them ([`crate::inputs::Inputs::encode`]), by copying runs of `kernel` values, where the
+/// gather of [`Conv::patches`] reads an index per value (the gather and its index arithmetic
+/// took about a tenth of a DQN round). The same values in the same order as that gather.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FirstPatches {
+    input: Plane,
+    kernel: usize,
+    stride: usize,
+}
+
+impl FirstPatches {
+    /// The patches of `values` (`seeds` blocks of `rows` single-channel images, row-major) as
+    /// [S, rows·positions, k·k].
+    pub fn of(&self, values: &[f32], seeds: usize, rows: usize, device: &Device) -> Tensor<3> {
+        let image = self.input.height * self.input.width;
+        assert_eq!(values.len(), seeds * rows * image, "{seeds}×{rows} images of {image} values");
+        let runs = patch_runs(self.input, 1, self.kernel, self.stride);
+        let patch = self.kernel * self.kernel;
+        let positions = runs.len() / self.kernel;
+        let mut patches = Vec::with_capacity(seeds * rows * positions * patch);
+        for image_values in values.chunks_exact(image) {
+            for &start in &runs {
+                patches.extend_from_slice(&image_values[start..start + self.kernel]);
+            }
+        }
+        Tensor::from_data(TensorData::new(patches, [seeds, rows * positions, patch]), device)
+    }
+
+    fn output(&self) -> Plane {
+        self.input.convolved(self.kernel, self.stride)
+    }
+}
+
+/// Where each run of `kernel` contiguous input values of im2col's patches starts, in NCHW
+/// order: position by position (row-major), channel by channel, kernel row by kernel row.
+fn patch_runs(input: Plane, channels: usize, kernel: usize, stride: usize) -> Vec<usize> {
+    let output = input.convolved(kernel, stride);
+    let mut starts = Vec::with_capacity(output.height * output.width * channels * kernel);
+    for oy in 0..output.height {
+        for ox in 0..output.width {
+            for c in 0..channels {
+                for ky in 0..kernel {
+                    starts.push((c * input.height + oy * stride + ky) * input.width + ox * stride);
+                }
+            }
+        }
+    }
+    starts
 }
 
 /// The side lengths of one sample's feature maps, stored flat in NCHW order.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct Plane {
     height: usize,
     width: usize,
+}
+
+impl Plane {
+    /// The plane a valid convolution of `kernel` and `stride` makes of this one.
+    fn convolved(self, kernel: usize, stride: usize) -> Plane {
+        Plane { height: (self.height - kernel) / stride + 1, width: (self.width - kernel) / stride + 1 }
+    }
 }
 
 /// A valid (unpadded) square convolution per seed, weight [S, out, in, k, k] (burn's and
@@ -189,37 +265,42 @@ impl Conv {
         }
     }
 
+    fn kernel(&self) -> usize {
+        self.weight.dims()[3]
+    }
+
     /// `x`: [S, rows, C·H·W] (NCHW per row) → [S, rows, out·H'·W'].
     fn forward(&self, x: Tensor<3>, input: Plane) -> (Tensor<3>, Plane) {
+        let [seeds, rows, _] = x.dims();
+        let output = input.convolved(self.kernel(), self.stride);
+        (self.apply(self.patches(x, input), seeds, rows, output), output)
+    }
+
+    /// im2col of `x` ([S, rows, C·H·W]): [S, rows·positions, C·k·k], by a gather along the
+    /// rows of a 2-D view, whose backward pass is a scatter-add.
+    fn patches(&self, x: Tensor<3>, input: Plane) -> Tensor<3> {
         let [seeds, rows, input_len] = x.dims();
-        let [_, out_channels, channels, kernel, _] = self.weight.dims();
-        let stride = self.stride;
-        let output = Plane {
-            height: (input.height - kernel) / stride + 1,
-            width: (input.width - kernel) / stride + 1,
-        };
-        let positions = output.height * output.width;
-        let patch = channels * kernel * kernel;
-        let mut index = Vec::with_capacity(positions * patch);
-        for oy in 0..output.height {
-            for ox in 0..output.width {
-                for c in 0..channels {
-                    for ky in 0..kernel {
-                        let row = (c * input.height + oy * stride + ky) * input.width + ox * stride;
-                        index.extend((row..row + kernel).map(|i| i as i64));
-                    }
-                }
-            }
-        }
-        let index = Tensor::<1, Int>::from_data(TensorData::new(index, [positions * patch]), &x.device());
+        let [_, _, channels, kernel, _] = self.weight.dims();
+        let runs = patch_runs(input, channels, kernel, self.stride);
+        let index: Vec<i64> =
+            runs.iter().flat_map(|&start| (start..start + kernel).map(|i| i as i64)).collect();
+        let (len, patch) = (index.len(), channels * kernel * kernel);
+        let index = Tensor::<1, Int>::from_data(TensorData::new(index, [len]), &x.device());
         // A 2-D select: burn-flex gathers along the last axis of a 2-D tensor by rows, but of a
         // 3-D one element by element, with index arithmetic per element (4× slower in all).
-        let patches =
-            x.reshape([seeds * rows, input_len]).select(1, index).reshape([seeds, rows * positions, patch]);
-        let weight = self.weight.val().reshape([seeds, out_channels, patch]).swap_dims(1, 2);
+        x.reshape([seeds * rows, input_len]).select(1, index).reshape([seeds, rows * (len / patch), patch])
+    }
+
+    /// The convolution of `patches` ([S, rows·positions, C·k·k]) into an `output` plane:
+    /// [S, rows, out·H'·W'], NCHW per row.
+    fn apply(&self, patches: Tensor<3>, seeds: usize, rows: usize, output: Plane) -> Tensor<3> {
+        let [_, out_channels, channels, kernel, _] = self.weight.dims();
+        let positions = output.height * output.width;
+        let weight =
+            self.weight.val().reshape([seeds, out_channels, channels * kernel * kernel]).swap_dims(1, 2);
         let y = patches.matmul(weight) + self.bias.val().unsqueeze_dim(1);
         let nchw = y.reshape([seeds * rows, positions, out_channels]).swap_dims(1, 2);
-        (nchw.reshape([seeds, rows, out_channels * positions]), output)
+        nchw.reshape([seeds, rows, out_channels * positions])
     }
 }
 
@@ -279,7 +360,26 @@ impl GaussianEncoder {
 
     /// `x`: [S, rows, input] → N(μ, σ) of [S, rows, d_z].
     pub fn forward(&self, x: Tensor<3>) -> Gaussian {
-        let out = self.head.forward(self.torso.forward(x));
+        self.head_of(self.torso.forward(x))
+    }
+
+    /// How a convolutional torso's first layer cuts its input; `None` for an MLP.
+    pub fn first_patches(&self) -> Option<FirstPatches> {
+        match &self.torso {
+            Torso::Conv(torso) => Some(torso.first_patches()),
+            Torso::Mlp(_) => None,
+        }
+    }
+
+    /// The encoder on `rows` images per seed given as its first convolution's `patches`
+    /// ([`FirstPatches::of`]); only for a convolutional torso.
+    pub fn forward_from_first_patches(&self, patches: Tensor<3>, seeds: usize, rows: usize) -> Gaussian {
+        let Torso::Conv(torso) = &self.torso else { panic!("an MLP torso has no patches") };
+        self.head_of(torso.forward_from_first_patches(patches, seeds, rows))
+    }
+
+    fn head_of(&self, features: Tensor<3>) -> Gaussian {
+        let out = self.head.forward(features);
         let mean = out.clone().narrow(2, 0, self.latent_dim);
         let std = softplus(out.narrow(2, self.latent_dim, self.latent_dim), 1.0).add_scalar(MIN_STD);
         Gaussian { mean, std }
@@ -395,6 +495,22 @@ mod tests {
         }
         let head = |e: &GaussianEncoder, g: &burn::tensor::Gradients| e.head.weight.grad(g).unwrap();
         assert_eq!(bits(head(&group, &group_grads).narrow(0, 1, 1)), bits(head(&alone, &alone_grads)));
+    }
+
+    /// The first layer's patches cut on the host are the gather's, bit for bit, and so is the
+    /// torso's output from them.
+    #[test]
+    fn first_patches_cut_on_the_host_are_the_gathers() {
+        let device = Device::flex();
+        let shape = ImageShape { height: 48, width: 40 };
+        let torso = ConvTorso::new(shape, &mut Init::new(&[1, 2], &device));
+        let pixels = images(2, 3, shape, &device);
+        let values = pixels.clone().into_data().try_to_vec::<f32>().unwrap();
+        let bits = |t: Tensor<3>| t.into_data().iter::<f32>().map(f32::to_bits).collect::<Vec<_>>();
+        let host = torso.first_patches().of(&values, 2, 3, &device);
+        assert_eq!(host.dims(), [2, 3 * 11 * 9, 64]);
+        assert_eq!(bits(host.clone()), bits(torso.conv1.patches(pixels.clone(), torso.input())));
+        assert_eq!(bits(torso.forward_from_first_patches(host, 2, 3)), bits(torso.forward(pixels)));
     }
 
     #[test]

@@ -26,6 +26,13 @@ use clap::error::{ContextKind, ContextValue, ErrorKind};
 use clap::{CommandFactory, Parser, Subcommand};
 use pigoal_experiment::{CheckpointError, ResumeError, RunFilesError, TrainError};
 
+/// mimalloc instead of glibc's malloc: a training round allocates and frees a few hundred
+/// tensors of up to a few MB each, which glibc hands back to the kernel and faults in again
+/// (`brk` trims and page faults took about a tenth of a DQN run's time under perf; measured in
+/// docs/performance.md).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// `pigoal --version`: the version and the git commit of the build, as provenance.json has them.
 const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (commit ", env!("PIGOAL_GIT_COMMIT"), ")");
 
