@@ -97,6 +97,8 @@ pub fn td_loss(round: &mut Round<'_>, goals: &Inputs, sampling: GoalSampling) ->
             .q_network
             .forward(mean(&target.state_encoder, &next_states), mean(&target.goal_encoder_phi, &goals));
         let values = if config.double_dqn {
+            // Outside the autodiff graph: the argmax takes no gradient.
+            let online = online.valid();
             let online_q = online
                 .q_network
                 .forward(mean(&online.state_encoder, &next_states), mean(&online.goal_encoder_phi, &goals));
