@@ -1,8 +1,8 @@
 //! The learning agent, the same for every method: it acts ε-greedily on batches of
 //! [`ObservationBatch`] — which carry observations, goal inputs and "reached", and nothing
 //! about the goal space — stores trajectories in its replay memory, samples a minibatch per
-//! round, asks its method ([`crate::methods::GoalMethod`]) for the round's losses, and takes
-//! one backward pass and one Adam step over all of them (methods/mod.rs says why one).
+//! round, and runs its method's ([`crate::methods::GoalMethod`]) declared update steps in
+//! order, each the losses of the step, its own backward pass and its Adam step.
 //!
 //! An agent is a group of S independent seeds trained as one computation (the seed axis of
 //! [`crate::networks`]): each seed has its own environments' batches, replay memory,
@@ -27,6 +27,7 @@ use crate::methods::{
 use crate::networks::{Init, MIN_IMAGE_SIDE};
 use crate::optimizer::{Adam, FlatParameter};
 use crate::replay::{GoalStateBatch, TrajectoryReplay, TransitionBatch};
+use crate::work::{self, RoundWork};
 
 /// Errors in setting up an agent for an environment.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -74,6 +75,8 @@ pub struct Agent {
     pub(crate) env_steps: usize,
     pub(crate) updates: usize,
     pub(crate) total_steps: usize,
+    /// What this process's rounds of updates have cost.
+    work: RoundWork,
 }
 
 /// One seed's own state: its replay memory, its generator, its last actions and the buffers
@@ -149,6 +152,7 @@ impl Agent {
             env_steps: 0,
             updates: 0,
             total_steps,
+            work: RoundWork::default(),
         })
     }
 
@@ -168,6 +172,13 @@ impl Agent {
     /// Rounds of gradient updates so far.
     pub fn updates(&self) -> usize {
         self.updates
+    }
+
+    /// What this process's rounds of updates have cost so far (since the agent was built or
+    /// restored), all seeds together.
+    pub fn round_work(&self) -> RoundWork {
+        let stepped: u64 = self.optimizers.iter().map(Adam::stepped_values).sum();
+        RoundWork { adam_bytes: work::adam_bytes(stepped as usize), ..self.work }
     }
 
     /// The current exploration rate ε.
@@ -288,6 +299,7 @@ impl Agent {
     /// order, each its losses at the parameters the step before left, its backward pass and
     /// its Adam step. Returns each seed's stats, the losses in the declared column order.
     pub fn update(&mut self) -> Vec<UpdateStats> {
+        let (flops, mut lap) = (work::matmul_flops(), std::time::Instant::now());
         for seed in &mut self.seeds {
             seed.replay.sample(self.config.batch_size, &mut seed.rng, &mut seed.transitions);
         }
@@ -303,6 +315,7 @@ impl Agent {
                     Round { online: online.get(), target, batch: &batch, config, draws: &mut draws };
                 goal_method.step_losses(step, &mut round)
             };
+            lap = RoundWork::lap(&mut self.work.losses, lap);
             let Some(StepLosses { losses, q_mean: step_q_mean, seeds }) = losses else { continue };
             if let Some(values) = step_q_mean {
                 q_mean = values.into_data().try_to_vec::<f32>().expect("f32 values");
@@ -311,8 +324,14 @@ impl Agent {
             for (all, values) in logged.iter_mut().zip(self.step(optimizer, losses, seeds.as_deref())) {
                 all.extend(values);
             }
+            lap = std::time::Instant::now();
             self.goal_method.after_step(step, self.online.get());
         }
+        RoundWork::lap(&mut self.work.losses, lap);
+        let now = work::matmul_flops();
+        self.work.flops.forward += now.forward - flops.forward;
+        self.work.flops.backward += now.backward - flops.backward;
+        self.work.rounds += 1;
         self.updates += 1;
         let in_column_order = |losses: Vec<(&'static str, f32)>| {
             let position = |name: &str| declaration.losses.iter().position(|n| *n == name);
@@ -359,6 +378,7 @@ impl Agent {
         losses: Vec<NamedLoss>,
         seeds: Option<&[bool]>,
     ) -> Vec<Vec<(&'static str, f32)>> {
+        let start = std::time::Instant::now();
         let mut gradients: Gradients = NamedLoss::total(&losses).backward();
         let mut values = vec![Vec::with_capacity(losses.len()); self.seeds.len()];
         for loss in losses {
@@ -369,6 +389,7 @@ impl Agent {
                 }
             }
         }
+        let start = RoundWork::lap(&mut self.work.backward, start);
         let learning_rate = self.config.learning_rate;
         adam_step(
             &mut self.optimizers[optimizer],
@@ -378,6 +399,7 @@ impl Agent {
             &mut gradients,
             seeds,
         );
+        RoundWork::lap(&mut self.work.adam, start);
         values
     }
 

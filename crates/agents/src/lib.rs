@@ -27,8 +27,10 @@ pub mod numerics;
 pub mod optimizer;
 pub mod replay;
 pub mod snapshot;
+pub mod work;
 
 pub use agent::{Agent, AgentError, UpdateStats};
 pub use config::{AgentConfig, InvalidConfig};
 pub use methods::{Method, UnknownMethod};
 pub use snapshot::{AgentSnapshot, NamedTensor, SnapshotError};
+pub use work::{Flops, RoundWork};

@@ -23,6 +23,8 @@ use pigoal_envs::{GoalForm, ImageShape};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::work::matmul;
+
 /// Hidden width of every MLP layer and of the image features.
 pub const HIDDEN: usize = 256;
 /// The smallest image side the convolutional torso accepts.
@@ -120,7 +122,7 @@ impl Linear {
 
     /// `x`: [S, rows, in] → [S, rows, out].
     pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
-        x.matmul(self.weight.val()) + self.bias.val().unsqueeze_dim(1)
+        matmul(x, self.weight.val()) + self.bias.val().unsqueeze_dim(1)
     }
 }
 
@@ -298,7 +300,7 @@ impl Conv {
         let positions = output.height * output.width;
         let weight =
             self.weight.val().reshape([seeds, out_channels, channels * kernel * kernel]).swap_dims(1, 2);
-        let y = patches.matmul(weight) + self.bias.val().unsqueeze_dim(1);
+        let y = matmul(patches, weight) + self.bias.val().unsqueeze_dim(1);
         let nchw = y.reshape([seeds * rows, positions, out_channels]).swap_dims(1, 2);
         nchw.reshape([seeds, rows, out_channels * positions])
     }
@@ -447,7 +449,7 @@ impl BilinearCritic {
 
     /// Scores [S, batch, batch]: entry (s, i, j) = a_iᵀ W_s b_j of seed s's rows.
     pub fn scores(&self, anchors: Tensor<3>, candidates: Tensor<3>) -> Tensor<3> {
-        anchors.matmul(self.weight.val()).matmul(candidates.swap_dims(1, 2))
+        matmul(matmul(anchors, self.weight.val()), candidates.swap_dims(1, 2))
     }
 }
 

@@ -41,6 +41,8 @@ pub struct Adam {
     /// Segments per parameter tensor: its leading axis is split into this many equal parts.
     segments_per_tensor: usize,
     state: Option<AdamState>,
+    /// Values stepped so far, for the bytes of [`crate::work::RoundWork`].
+    stepped_values: u64,
 }
 
 /// Adam's moments, flat in the order of the parameters, and each segment's step count.
@@ -67,7 +69,13 @@ impl Adam {
             max_norm: config.max_grad_norm,
             segments_per_tensor,
             state: None,
+            stepped_values: 0,
         }
+    }
+
+    /// How many values (a segment's each time it steps) this Adam has stepped.
+    pub fn stepped_values(&self) -> u64 {
+        self.stepped_values
     }
 
     /// The moments and step counts, `None` before the first step.
@@ -136,6 +144,7 @@ impl Adam {
                     let moments = start + values.start..start + values.end;
                     let steps = &mut state.steps[tensor * per_segment + segment];
                     *steps += 1;
+                    self.stepped_values += segment_len as u64;
                     let segment = Segment {
                         value: &mut value[values.clone()],
                         gradient: &gradient[values],

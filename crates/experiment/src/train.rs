@@ -130,6 +130,10 @@ pub struct Timings {
     pub updates_per_second: f64,
     /// Mean time of one batched ε-greedy action selection for all environments.
     pub action_latency_ms: f64,
+    /// What the rounds of updates cost (all seeds of a group together): FLOPs, Adam's bytes
+    /// and the time of each part.
+    #[serde(skip)]
+    pub rounds: pigoal_agents::RoundWork,
 }
 
 struct Clock {
@@ -311,6 +315,7 @@ impl<W: World> Training<W> {
             env_steps_per_second: (self.agent.env_steps() - self.timings.start_steps) as f64 / seconds,
             updates_per_second: (self.agent.updates() - self.timings.start_updates) as f64 / seconds,
             action_latency_ms: 1e3 * self.timings.acting.as_secs_f64() / self.timings.act_calls.max(1) as f64,
+            rounds: self.agent.round_work(),
         }
     }
 

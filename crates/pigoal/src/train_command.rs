@@ -212,6 +212,9 @@ pub fn run(args: TrainArgs) -> Result<ExitCode> {
                     String::new()
                 }
             );
+            if let Some(line) = round_costs(&t) {
+                println!("{line}");
+            }
             Ok(ExitCode::SUCCESS)
         }
         Err(TrainError::Interrupted { step }) => {
@@ -514,4 +517,24 @@ impl Observer for RunObserver<'_> {
     fn stop_requested(&self) -> bool {
         self.stop.caught() != 0
     }
+}
+
+/// One round of updates on average (all seeds of a group together): its matmul FLOPs, Adam's
+/// bytes and the time of each part, for bench/roofline.sh; `None` before the first round.
+fn round_costs(timings: &pigoal_experiment::Timings) -> Option<String> {
+    let work = &timings.rounds;
+    let rounds = work.rounds.max(1) as f64;
+    let per_round_ms = |d: std::time::Duration| 1e3 * d.as_secs_f64() / rounds;
+    (work.rounds > 0).then(|| {
+        format!(
+            "rounds: {} | per round: forward {:.2} MFLOP, backward {:.2} MFLOP, Adam {:.3} MB | losses {:.3} ms, backward {:.3} ms, Adam {:.3} ms",
+            work.rounds,
+            work.flops.forward as f64 / rounds / 1e6,
+            work.flops.backward as f64 / rounds / 1e6,
+            work.adam_bytes as f64 / rounds / 1e6,
+            per_round_ms(work.losses),
+            per_round_ms(work.backward),
+            per_round_ms(work.adam),
+        )
+    })
 }
