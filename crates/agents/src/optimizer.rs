@@ -16,11 +16,11 @@
 //! are batched) has its gradient clipped to `max_norm` by its own L2 norm, its own step count
 //! and bias correction, and is left untouched in a step where it received no gradient, or
 //! where its seed is left out of the step (Eq. (4) for a seed that has not reached a goal
-//! yet). The one difference is the order of the sum of squares in a norm (here in f64, one
-//! value after another; burn-flex sums f32 lanes), which changes a step only where a gradient
-//! is clipped, by the last bits of its scale.
+//! yet). The one difference is the order of the sum of squares in a norm (here in f64, eight
+//! partial sums; burn-flex sums f32 lanes), which changes a step only where a gradient is
+//! clipped, by the last bits of its scale.
 
-use burn::tensor::{Tensor, TensorData};
+use burn::tensor::Tensor;
 
 use crate::config::AgentConfig;
 
@@ -136,8 +136,10 @@ impl Adam {
                     return None;
                 }
                 let device = parameter.value.device();
-                let mut value = host_values(parameter.value);
-                let gradient = host_values(gradient);
+                let mut data = parameter.value.into_data();
+                let value = data.as_mut_slice::<f32>().expect("f32 parameters");
+                let gradient = gradient.into_data();
+                let gradient = gradient.as_slice::<f32>().expect("f32 gradients");
                 let segment_len = lengths[tensor] / per_segment;
                 for segment in (0..per_segment).filter(|&s| stepped[s]) {
                     let values = segment * segment_len..(segment + 1) * segment_len;
@@ -153,8 +155,7 @@ impl Adam {
                     };
                     self.step_segment(learning_rate as f32, *steps, segment);
                 }
-                let len = value.len();
-                Some(Tensor::from_data(TensorData::new(value, [len]), &device))
+                Some(Tensor::from_data(data, &device))
             })
             .collect();
         self.state = Some(state);
@@ -162,23 +163,26 @@ impl Adam {
     }
 
     /// burn's `clip_by_norm`, `AdaptiveMomentum::transform` and `Adam::step` on one segment at
-    /// its `steps`-th step, in one pass.
+    /// its `steps`-th step, in one pass (indexed, so that it compiles to vector instructions).
     fn step_segment(&self, learning_rate: f32, steps: usize, segment: Segment) {
         let Segment { value, gradient, moment_1, moment_2 } = segment;
-        let norm = gradient.iter().map(|&g| f64::from(g) * f64::from(g)).sum::<f64>().sqrt() as f32;
-        let clip = (self.max_norm / (norm + f32::MIN_POSITIVE)).min(1.0);
+        let len = value.len();
+        let (gradient, moment_1, moment_2) = (&gradient[..len], &mut moment_1[..len], &mut moment_2[..len]);
+        let clip = (self.max_norm / (norm(gradient) + f32::MIN_POSITIVE)).min(1.0);
         // Bias corrections in f32, as burn computes them.
         let t = steps as i32;
         let correction_2 = (1.0 - self.beta_2.powi(t)).sqrt();
         let combined = correction_2 / (1.0 - self.beta_1.powi(t));
         let epsilon = self.epsilon * correction_2;
-        let (keep_1, keep_2) = (1.0 - self.beta_1, 1.0 - self.beta_2);
-        for (((value, &gradient), m), v) in value.iter_mut().zip(gradient).zip(moment_1).zip(moment_2) {
-            let g = gradient * clip;
-            *m = *m * self.beta_1 + g * keep_1;
-            *v = *v * self.beta_2 + g * g * keep_2;
-            let delta = *m * combined / (v.sqrt() + epsilon);
-            *value -= delta * learning_rate;
+        let (beta_1, beta_2) = (self.beta_1, self.beta_2);
+        let (keep_1, keep_2) = (1.0 - beta_1, 1.0 - beta_2);
+        for i in 0..len {
+            let g = gradient[i] * clip;
+            let m = moment_1[i] * beta_1 + g * keep_1;
+            let v = moment_2[i] * beta_2 + g * g * keep_2;
+            moment_1[i] = m;
+            moment_2[i] = v;
+            value[i] -= m * combined / (v.sqrt() + epsilon) * learning_rate;
         }
     }
 
@@ -201,9 +205,20 @@ struct Segment<'a> {
     moment_2: &'a mut [f32],
 }
 
-/// A flat tensor's values in host memory (without a copy where the tensor holds them alone).
-fn host_values(tensor: Tensor<1>) -> Vec<f32> {
-    tensor.into_data().try_into_vec::<f32>().expect("f32 parameters")
+/// The L2 norm of `values`, summed in f64 in eight interleaved partial sums (a fixed order, so
+/// that it vectorises and stays deterministic).
+fn norm(values: &[f32]) -> f32 {
+    const LANES: usize = 8;
+    let mut partial = [0.0f64; LANES];
+    let chunks = values.chunks_exact(LANES);
+    let rest = chunks.remainder();
+    for chunk in chunks {
+        for lane in 0..LANES {
+            partial[lane] += f64::from(chunk[lane]) * f64::from(chunk[lane]);
+        }
+    }
+    let tail: f64 = rest.iter().map(|&v| f64::from(v) * f64::from(v)).sum();
+    (partial.iter().sum::<f64>() + tail).sqrt() as f32
 }
 
 #[cfg(test)]
