@@ -227,7 +227,7 @@ mod tests {
     use burn::nn::{Linear, LinearConfig};
     use burn::optim::grad_clipping::GradientClippingConfig;
     use burn::optim::{AdamConfig, GradientsParams};
-    use burn::tensor::Device;
+    use burn::tensor::{Device, TensorData};
 
     use super::*;
     use crate::methods::{OwnNetworks, Trained};
