@@ -105,12 +105,23 @@ impl Inputs {
 
     /// `encoder` on every row of the batch, computed once per distinct row.
     pub fn encode(&self, encoder: &GaussianEncoder) -> Gaussian {
-        let [seeds, most, _] = self.distinct.dims();
-        let Gaussian { mean, std } = match encoder.first_patches() {
-            Some(first) => encoder.forward_from_first_patches(self.first_patches(first), seeds, most),
-            None => encoder.forward(self.distinct.clone()),
-        };
+        let Gaussian { mean, std } = encoder.head_of(self.features(encoder));
         Gaussian { mean: self.expand(mean), std: self.expand(std) }
+    }
+
+    /// The mean of `encoder` on every row of the batch (what [`Self::encode`] gives as the mean,
+    /// without the standard deviations), computed once per distinct row.
+    pub fn encode_mean(&self, encoder: &GaussianEncoder) -> Tensor<3> {
+        self.expand(encoder.mean_of(self.features(encoder)))
+    }
+
+    /// The torso features of `encoder` on the distinct rows.
+    fn features(&self, encoder: &GaussianEncoder) -> Tensor<3> {
+        let [seeds, most, _] = self.distinct.dims();
+        match encoder.first_patches() {
+            Some(first) => encoder.features_from_first_patches(self.first_patches(first), seeds, most),
+            None => encoder.features(self.distinct.clone()),
+        }
     }
 
     /// The distinct rows' patches as `first` cuts them, cut on the first call.

@@ -373,18 +373,31 @@ impl GaussianEncoder {
         }
     }
 
-    /// The encoder on `rows` images per seed given as its first convolution's `patches`
-    /// ([`FirstPatches::of`]); only for a convolutional torso.
-    pub fn forward_from_first_patches(&self, patches: Tensor<3>, seeds: usize, rows: usize) -> Gaussian {
-        let Torso::Conv(torso) = &self.torso else { panic!("an MLP torso has no patches") };
-        self.head_of(torso.forward_from_first_patches(patches, seeds, rows))
+    /// The torso's features of `x` ([S, rows, input] → [S, rows, HIDDEN]), for
+    /// [`Self::head_of`] or [`Self::mean_of`].
+    pub fn features(&self, x: Tensor<3>) -> Tensor<3> {
+        self.torso.forward(x)
     }
 
-    fn head_of(&self, features: Tensor<3>) -> Gaussian {
+    /// The torso's features of `rows` images per seed given as its first convolution's
+    /// `patches` ([`FirstPatches::of`]); only for a convolutional torso.
+    pub fn features_from_first_patches(&self, patches: Tensor<3>, seeds: usize, rows: usize) -> Tensor<3> {
+        let Torso::Conv(torso) = &self.torso else { panic!("an MLP torso has no patches") };
+        torso.forward_from_first_patches(patches, seeds, rows)
+    }
+
+    /// N(μ, σ) of the torso's `features`.
+    pub fn head_of(&self, features: Tensor<3>) -> Gaussian {
         let out = self.head.forward(features);
         let mean = out.clone().narrow(2, 0, self.latent_dim);
         let std = softplus(out.narrow(2, self.latent_dim, self.latent_dim), 1.0).add_scalar(MIN_STD);
         Gaussian { mean, std }
+    }
+
+    /// μ alone of the torso's `features`: what [`Self::head_of`] gives as the mean, without
+    /// computing σ.
+    pub fn mean_of(&self, features: Tensor<3>) -> Tensor<3> {
+        self.head.forward(features).narrow(2, 0, self.latent_dim)
     }
 }
 

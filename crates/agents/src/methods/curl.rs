@@ -72,8 +72,8 @@ impl GoalMethod for Curl {
         }
         let (query_view, key_view) = (round.draws.augmented_goals(), round.draws.augmented_goals());
         let nets = self.nets.get();
-        let queries = query_view.encode(&round.online.goal_encoder_phi).mean;
-        let keys = key_view.encode(&nets.key_encoder).mean.detach();
+        let queries = query_view.encode_mean(&round.online.goal_encoder_phi);
+        let keys = key_view.encode_mean(&nets.key_encoder).detach();
         let goal_ids = round.batch.goals.row_ids();
         let false_negatives = FalseNegatives::new(goal_ids, goal_ids);
         let contrastive = info_nce(&nets.critic, queries, keys, &false_negatives);

@@ -15,7 +15,7 @@ use pigoal_envs::{EnvSpec, GoalForm};
 use super::{BuildContext, Declaration, GoalMethod, NamedLoss, Round, StepLosses, UpdateStep};
 use crate::inputs::Inputs;
 use crate::losses::{huber, per_seed_mean, td_target};
-use crate::networks::{Gaussian, GaussianEncoder, Init, QNetwork};
+use crate::networks::{GaussianEncoder, Init, QNetwork};
 
 /// The networks of every method's Q-learner, online and target alike.
 #[derive(Module, Debug)]
@@ -40,8 +40,8 @@ impl QNets {
     /// Greedy actions: argmax_a Q(μ_κ(s), μ_φ(g)), one batched forward pass; seed by seed,
     /// row by row.
     pub fn greedy_actions(&self, observations: &Inputs, goals: &Inputs) -> Vec<usize> {
-        let z_s = observations.encode(&self.state_encoder).mean;
-        let z = goals.encode(&self.goal_encoder_phi).mean;
+        let z_s = observations.encode_mean(&self.state_encoder);
+        let z = goals.encode_mean(&self.goal_encoder_phi);
         let actions = self.q_network.forward(z_s, z).argmax(2).into_data();
         actions.iter::<i64>().map(|a| a as usize).collect()
     }
@@ -74,14 +74,14 @@ pub struct Transitions {
 /// RAD's augmented view), named "td", and each seed's mean Q(s, a) for logging.
 pub fn td_loss(round: &mut Round<'_>, goals: &Inputs, sampling: GoalSampling) -> (NamedLoss, Tensor<1>) {
     let Round { online, target, batch, config, draws } = round;
-    let z_s = batch.states.encode(&online.state_encoder).mean;
-    let phi = goals.encode(&online.goal_encoder_phi);
+    let z_s = batch.states.encode_mean(&online.state_encoder);
+    let phi = &online.goal_encoder_phi;
     let z = match sampling {
-        GoalSampling::Mean => phi.mean,
-        GoalSampling::DetachedMean => phi.mean.detach(),
+        GoalSampling::Mean => goals.encode_mean(phi),
+        GoalSampling::DetachedMean => goals.encode_mean(phi).detach(),
         GoalSampling::Sample => {
             let rows = goals.batch_len();
-            phi.sample(draws.normal(rows))
+            goals.encode(phi).sample(draws.normal(rows))
         }
     };
     let q_taken = online.q_network.forward(z_s, z).gather(2, batch.actions.clone()).squeeze_dim::<2>(2);
@@ -89,10 +89,7 @@ pub fn td_loss(round: &mut Round<'_>, goals: &Inputs, sampling: GoalSampling) ->
     let next_values = {
         let goals = goals.detach();
         let next_states = batch.next_states.detach();
-        let mean = |encoder: &GaussianEncoder, inputs: &Inputs| -> Tensor<3> {
-            let Gaussian { mean, .. } = inputs.encode(encoder);
-            mean
-        };
+        let mean = |encoder: &GaussianEncoder, inputs: &Inputs| inputs.encode_mean(encoder);
         let target_q = target
             .q_network
             .forward(mean(&target.state_encoder, &next_states), mean(&target.goal_encoder_phi, &goals));
