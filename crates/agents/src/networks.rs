@@ -158,13 +158,22 @@ impl ConvTorso {
     }
 
     /// The torso on the first convolution's patches of `rows` inputs per seed, as
-    /// [`FirstPatches::of`] cuts them from input values.
+    /// [`FirstPatches::of`] cuts them from input values. The feature maps stay channels last
+    /// (NHWC) from layer to layer, which each layer's patch gather reads as it is; only the
+    /// last is put in NCHW order, the order of the linear layer's inputs (PyTorch's flatten).
     pub fn forward_from_first_patches(&self, patches: Tensor<3>, seeds: usize, rows: usize) -> Tensor<3> {
         let first = self.first_patches();
-        let x = self.conv1.apply(patches, seeds, rows, first.output());
+        let x = self.conv1.apply(patches, seeds, rows);
         let (x, plane) = self.conv2.forward(relu(x), first.output());
-        let (x, _) = self.conv3.forward(relu(x), plane);
-        relu(self.linear.forward(relu(x)))
+        let (x, plane) = self.conv3.forward(relu(x), plane);
+        let positions = plane.height * plane.width;
+        let nchw = if positions == 1 {
+            x
+        } else {
+            let [_, _, len] = x.dims();
+            x.reshape([seeds * rows, positions, len / positions]).swap_dims(1, 2).reshape([seeds, rows, len])
+        };
+        relu(self.linear.forward(relu(nchw)))
     }
 
     /// How the first convolution cuts its input into patches.
@@ -195,7 +204,7 @@ impl FirstPatches {
     pub fn of(&self, values: &[f32], seeds: usize, rows: usize, device: &Device) -> Tensor<3> {
         let image = self.input.height * self.input.width;
         assert_eq!(values.len(), seeds * rows * image, "{seeds}×{rows} images of {image} values");
-        let runs = patch_runs(self.input, 1, self.kernel, self.stride);
+        let runs = patch_runs(self.input, self.kernel, self.stride);
         let patch = self.kernel * self.kernel;
         let positions = runs.len() / self.kernel;
         let mut patches = Vec::with_capacity(seeds * rows * positions * patch);
@@ -212,24 +221,22 @@ impl FirstPatches {
     }
 }
 
-/// Where each run of `kernel` contiguous input values of im2col's patches starts, in NCHW
-/// order: position by position (row-major), channel by channel, kernel row by kernel row.
-fn patch_runs(input: Plane, channels: usize, kernel: usize, stride: usize) -> Vec<usize> {
+/// Where each run of `kernel` contiguous values of a single-channel image's im2col patches
+/// starts: position by position (row-major), kernel row by kernel row.
+fn patch_runs(input: Plane, kernel: usize, stride: usize) -> Vec<usize> {
     let output = input.convolved(kernel, stride);
-    let mut starts = Vec::with_capacity(output.height * output.width * channels * kernel);
+    let mut starts = Vec::with_capacity(output.height * output.width * kernel);
     for oy in 0..output.height {
         for ox in 0..output.width {
-            for c in 0..channels {
-                for ky in 0..kernel {
-                    starts.push((c * input.height + oy * stride + ky) * input.width + ox * stride);
-                }
+            for ky in 0..kernel {
+                starts.push((oy * stride + ky) * input.width + ox * stride);
             }
         }
     }
     starts
 }
 
-/// The side lengths of one sample's feature maps, stored flat in NCHW order.
+/// The side lengths of one sample's feature maps.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct Plane {
     height: usize,
@@ -271,21 +278,31 @@ impl Conv {
         self.weight.dims()[3]
     }
 
-    /// `x`: [S, rows, C·H·W] (NCHW per row) → [S, rows, out·H'·W'].
+    /// `x`: [S, rows, H·W·C] (channels last per row) → [S, rows, H'·W'·out], channels last.
     fn forward(&self, x: Tensor<3>, input: Plane) -> (Tensor<3>, Plane) {
         let [seeds, rows, _] = x.dims();
         let output = input.convolved(self.kernel(), self.stride);
-        (self.apply(self.patches(x, input), seeds, rows, output), output)
+        (self.apply(self.patches(x, input), seeds, rows), output)
     }
 
-    /// im2col of `x` ([S, rows, C·H·W]): [S, rows·positions, C·k·k], by a gather along the
-    /// rows of a 2-D view, whose backward pass is a scatter-add.
+    /// im2col of `x` ([S, rows, H·W·C], channels last): [S, rows·positions, C·k·k], each patch
+    /// in the weight's order (channel, kernel row, kernel column), by a gather along the rows
+    /// of a 2-D view, whose backward pass is a scatter-add.
     fn patches(&self, x: Tensor<3>, input: Plane) -> Tensor<3> {
         let [seeds, rows, input_len] = x.dims();
         let [_, _, channels, kernel, _] = self.weight.dims();
-        let runs = patch_runs(input, channels, kernel, self.stride);
-        let index: Vec<i64> =
-            runs.iter().flat_map(|&start| (start..start + kernel).map(|i| i as i64)).collect();
+        let (stride, output) = (self.stride, input.convolved(kernel, self.stride));
+        let mut index = Vec::with_capacity(output.height * output.width * channels * kernel * kernel);
+        for oy in 0..output.height {
+            for ox in 0..output.width {
+                for c in 0..channels {
+                    for ky in 0..kernel {
+                        let row = (oy * stride + ky) * input.width + ox * stride;
+                        index.extend((row..row + kernel).map(|position| (position * channels + c) as i64));
+                    }
+                }
+            }
+        }
         let (len, patch) = (index.len(), channels * kernel * kernel);
         let index = Tensor::<1, Int>::from_data(TensorData::new(index, [len]), &x.device());
         // A 2-D select: burn-flex gathers along the last axis of a 2-D tensor by rows, but of a
@@ -293,16 +310,15 @@ impl Conv {
         x.reshape([seeds * rows, input_len]).select(1, index).reshape([seeds, rows * (len / patch), patch])
     }
 
-    /// The convolution of `patches` ([S, rows·positions, C·k·k]) into an `output` plane:
-    /// [S, rows, out·H'·W'], NCHW per row.
-    fn apply(&self, patches: Tensor<3>, seeds: usize, rows: usize, output: Plane) -> Tensor<3> {
+    /// The convolution of `patches` ([S, rows·positions, C·k·k]): [S, rows, positions·out],
+    /// channels last.
+    fn apply(&self, patches: Tensor<3>, seeds: usize, rows: usize) -> Tensor<3> {
         let [_, out_channels, channels, kernel, _] = self.weight.dims();
-        let positions = output.height * output.width;
         let weight =
             self.weight.val().reshape([seeds, out_channels, channels * kernel * kernel]).swap_dims(1, 2);
         let y = matmul(patches, weight) + self.bias.val().unsqueeze_dim(1);
-        let nchw = y.reshape([seeds * rows, positions, out_channels]).swap_dims(1, 2);
-        nchw.reshape([seeds, rows, out_channels * positions])
+        let [_, len, _] = y.dims();
+        y.reshape([seeds, rows, len / rows * out_channels])
     }
 }
 
@@ -528,6 +544,93 @@ mod tests {
         assert_eq!(bits(torso.forward_from_first_patches(host, 2, 3)), bits(torso.forward(pixels)));
     }
 
+    /// burn's own `Conv2d` and ReLU layers and a linear layer with one seed's weights, on NCHW
+    /// maps as in PyTorch; and the gradients of a weighted sum of its outputs.
+    fn burns_torso(
+        torso: &ConvTorso,
+        seed: usize,
+        pixels: Tensor<3>,
+        shape: ImageShape,
+    ) -> (Tensor<2>, Vec<Tensor<2>>) {
+        let of_seed =
+            |p: &Param<Tensor<5>>| p.val().narrow(0, seed, 1).squeeze_dim::<4>(0).detach().require_grad();
+        let conv = |layer: &Conv| {
+            let [_, out, channels, kernel, _] = layer.weight.dims();
+            let mut conv = Conv2dConfig::new([channels, out], [kernel, kernel])
+                .with_stride([layer.stride, layer.stride])
+                .init(&pixels.device());
+            conv.weight = Param::from_tensor(of_seed(&layer.weight));
+            let bias = layer.bias.val().narrow(0, seed, 1).squeeze_dim::<1>(0).detach().require_grad();
+            conv.bias = Some(Param::from_tensor(bias));
+            conv
+        };
+        let (conv1, conv2, conv3) = (conv(&torso.conv1), conv(&torso.conv2), conv(&torso.conv3));
+        let weight = torso.linear.weight.val().narrow(0, seed, 1).squeeze_dim::<2>(0).detach().require_grad();
+        let bias = torso.linear.bias.val().narrow(0, seed, 1).detach();
+        let [_, rows, _] = pixels.dims();
+        let x = pixels.narrow(0, seed, 1).reshape([rows, 1, shape.height, shape.width]);
+        let x = relu(conv3.forward(relu(conv2.forward(relu(conv1.forward(x))))));
+        let [_, channels, height, width] = x.dims();
+        let out = relu(x.reshape([rows, channels * height * width]).matmul(weight.clone()) + bias);
+        let grads = (loss_weights(rows, &out.device()) * out.clone()).sum().backward();
+        let flat = |t: Tensor<4>| {
+            let [out, ..] = t.dims();
+            t.reshape([out as i32, -1])
+        };
+        let gradients = vec![
+            flat(conv1.weight.grad(&grads).unwrap()),
+            flat(conv2.weight.grad(&grads).unwrap()),
+            flat(conv3.weight.grad(&grads).unwrap()),
+            weight.grad(&grads).unwrap(),
+        ];
+        (out.inner(), gradients)
+    }
+
+    /// Weights of the rows and features of a test loss, so that every output's gradient differs.
+    fn loss_weights(rows: usize, device: &Device) -> Tensor<2> {
+        let values = (0..rows * HIDDEN).map(|i| ((i * 37) % 11) as f32 / 5.0 - 1.0).collect();
+        Tensor::from_data(TensorData::new(values, [rows, HIDDEN]), device)
+    }
+
+    /// The torso (host patches, channels-last maps, gathers in the weights' order) computes
+    /// what burn's `Conv2d` layers compute on NCHW maps, forward and backward, for a seed of a
+    /// group: on 48×40 images, where every layer's output has several positions, and on 36×36
+    /// ones (the `small` presets), where the last convolution's has one.
+    #[test]
+    fn the_torso_computes_burns_conv2d_layers_forward_and_backward() {
+        let device = Device::flex().autodiff();
+        for shape in [ImageShape { height: 48, width: 40 }, ImageShape { height: 36, width: 36 }] {
+            let torso = ConvTorso::new(shape, &mut Init::new(&[1, 2], &device));
+            let pixels = images(2, 3, shape, &device);
+            let ours = torso.forward(pixels.clone());
+            let weights = loss_weights(3, &device).unsqueeze_dim::<3>(0).repeat_dim(0, 2);
+            let grads = (weights * ours.clone()).sum().backward();
+            let (theirs, their_gradients) = burns_torso(&torso, 1, pixels, shape);
+            let ours = ours.narrow(0, 1, 1).squeeze_dim::<2>(0).inner();
+            assert!(max_difference(ours, theirs) < 1e-5, "{shape:?}: outputs differ");
+            let conv_gradient = |conv: &Conv| {
+                let gradient = conv.weight.grad(&grads).unwrap().narrow(0, 1, 1);
+                let [_, out, ..] = gradient.dims();
+                gradient.reshape([out as i32, -1])
+            };
+            let linear = torso.linear.weight.grad(&grads).unwrap().narrow(0, 1, 1).squeeze_dim::<2>(0);
+            let ours = [
+                conv_gradient(&torso.conv1),
+                conv_gradient(&torso.conv2),
+                conv_gradient(&torso.conv3),
+                linear,
+            ];
+            for (layer, (ours, theirs)) in ours.into_iter().zip(their_gradients).enumerate() {
+                let scale = theirs.clone().abs().max().into_scalar::<f32>().max(1.0);
+                let difference = max_difference(ours, theirs);
+                assert!(
+                    difference <= 1e-5 * scale,
+                    "{shape:?}, layer {layer}: gradients differ by {difference}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn the_convolution_by_matmul_equals_burns_conv2d() {
         let device = Device::flex();
@@ -541,8 +644,8 @@ mod tests {
         conv.bias = Some(Param::from_tensor(torso.conv1.bias.val().narrow(0, 1, 1).squeeze_dim::<1>(0)));
         let burns = conv.forward(pixels.narrow(0, 1, 1).reshape([3, 1, 48, 40]));
         let [_, _, height, width] = burns.dims();
-        let ours = ours.narrow(0, 1, 1).reshape([3, 32 * height * width]);
-        assert!(max_difference(ours, burns.reshape([3, 32 * height * width])) < 1e-5);
+        let ours = ours.narrow(0, 1, 1).reshape([3, height, width, 32]).permute([0, 3, 1, 2]);
+        assert!(max_difference(ours, burns) < 1e-5, "channels last: position by position");
         assert_eq!(torso.conv1.weight.val().dims(), [2, 32, 1, 8, 8], "a seed's weight keeps Conv2d's shape");
     }
 }
