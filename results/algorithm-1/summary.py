@@ -1,6 +1,7 @@
 """The tables of results/algorithm-1/README.md, from the runs under results/algorithm-1/ENV/ARM/:
 for each benchmark, the greedy success at each evaluation (mean ± sd over seeds 100-102, the
-seeds that have reached that step), and each arm's logged losses over its last interval.
+seeds that have reached that step), the mean success over all evaluations, and each arm's
+logged losses over its last interval.
 
     python3 results/algorithm-1/summary.py
 """
@@ -38,6 +39,11 @@ def table(env):
             values = [float(r["eval_success_rate"]) for seed in runs[arm] for r in seed if int(r["env_steps"]) == step and r["eval_success_rate"]]
             cells.append(mean_sd(values))
         print(f"| {step} | " + " | ".join(cells) + " |")
+    print(f"\n{env}: mean greedy success over all evaluations (the area under each seed's curve, mean ± sd over seeds)\n")
+    for arm in arms:
+        areas = [statistics.mean(float(r["eval_success_rate"]) for r in seed if r["eval_success_rate"]) for seed in runs[arm] if seed]
+        last = min((int(seed[-1]["env_steps"]) for seed in runs[arm] if seed), default=0)
+        print(f"- {arm} (to {last} steps): {mean_sd(areas)}")
     print(f"\n{env}: losses over each arm's last logged interval (mean over seeds; empty: not computed)\n")
     for arm in arms:
         last = [seed[-1] for seed in runs[arm] if seed]
