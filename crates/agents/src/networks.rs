@@ -9,7 +9,7 @@
 //! s's rows meet only seed s's parameters: each layer is one batched matmul over the seed
 //! axis, so a group of seeds costs the tensor operations of one agent, each S times larger.
 //! The update of these small networks at batch 32 is bound by the number of operations, not
-//! by their size (README, "Performance"), so S seeds in one computation run much faster than
+//! by their size (docs/performance.md), so S seeds in one computation run much faster than
 //! S agents one after another. One agent is S = 1.
 //!
 //! Initialisation is PyTorch's and burn's default — weights and biases uniform in
