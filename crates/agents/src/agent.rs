@@ -175,10 +175,9 @@ impl Agent {
     }
 
     /// What this process's rounds of updates have cost so far (since the agent was built or
-    /// restored), all seeds together.
+    /// restored), all seeds together; pre-training ψ is not a round and is left out.
     pub fn round_work(&self) -> RoundWork {
-        let stepped: u64 = self.optimizers.iter().map(Adam::stepped_values).sum();
-        RoundWork { adam_bytes: work::adam_bytes(stepped as usize), ..self.work }
+        self.work
     }
 
     /// The current exploration rate ε.
@@ -366,7 +365,10 @@ impl Agent {
             goal_method.pretraining_losses(online.get(), &frames, config, &mut draws)
         };
         let losses = losses.ok_or(AgentError::NoStateEncoder { method: self.method })?;
-        Ok(self.step(self.config.step_optimizers.of_step(step), losses, None))
+        let round_work = self.work;
+        let losses = self.step(self.config.step_optimizers.of_step(step), losses, None);
+        self.work = round_work;
+        Ok(losses)
     }
 
     /// The sum of `losses` over losses and seeds, one backward pass, one step of Adam
@@ -390,6 +392,7 @@ impl Agent {
             }
         }
         let start = RoundWork::lap(&mut self.work.backward, start);
+        let stepped_before = self.optimizers[optimizer].stepped_values();
         let learning_rate = self.config.learning_rate;
         adam_step(
             &mut self.optimizers[optimizer],
@@ -400,6 +403,8 @@ impl Agent {
             seeds,
         );
         RoundWork::lap(&mut self.work.adam, start);
+        let stepped = self.optimizers[optimizer].stepped_values() - stepped_before;
+        self.work.adam_bytes += work::adam_bytes(stepped);
         values
     }
 

@@ -69,8 +69,8 @@ impl RoundWork {
 }
 
 /// Bytes Adam moves for `values` stepped values: four f32 read, three written.
-pub(crate) fn adam_bytes(values: usize) -> u64 {
-    (values * 7 * std::mem::size_of::<f32>()) as u64
+pub(crate) fn adam_bytes(values: u64) -> u64 {
+    values * 7 * std::mem::size_of::<f32>() as u64
 }
 
 #[cfg(test)]
