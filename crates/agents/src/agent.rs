@@ -27,6 +27,7 @@ use crate::methods::{
 use crate::networks::{Init, MIN_IMAGE_SIDE};
 use crate::optimizer::{Adam, FlatParameter};
 use crate::replay::{GoalStateBatch, TrajectoryReplay, TransitionBatch};
+use crate::target::Target;
 use crate::work::{self, RoundWork};
 
 /// Errors in setting up an agent for an environment.
@@ -62,7 +63,7 @@ pub struct Agent {
     device: Device,
     /// κ, φ and Q of every seed, which every method trains by the TD loss.
     pub(crate) online: Trained<QNets>,
-    pub(crate) target: QNets,
+    pub(crate) target: Target,
     /// What the method adds: its networks and the losses of its steps.
     pub(crate) goal_method: Box<dyn GoalMethod>,
     /// The Adams of the method's update steps (one per step, or one for all:
@@ -113,7 +114,7 @@ impl Agent {
         let mut context =
             BuildContext { config: &config, spec: Some(&spec), online: Some(&online), init: Some(&mut init) };
         let goal_method = method.build(&mut context);
-        let target = online.valid();
+        let target = Target::new(online.valid(), config.batch_size);
         let steps = method.declaration().steps.len();
         let optimizers =
             (0..config.step_optimizers.count(steps)).map(|_| Adam::new(&config, seeds.len())).collect();
@@ -289,7 +290,7 @@ impl Agent {
             stats = Some(self.update());
         }
         if self.env_steps / self.config.target_update_interval > before / self.config.target_update_interval {
-            self.target = self.online.get().valid();
+            self.target.replace(self.online.get().valid());
         }
         stats
     }

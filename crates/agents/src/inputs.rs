@@ -19,18 +19,22 @@ use crate::networks::{FirstPatches, Gaussian, GaussianEncoder};
 /// as each seed's distinct rows and which of them each row of its batch is.
 #[derive(Clone, Debug)]
 pub struct Inputs {
-    /// Each seed's distinct rows in the order of their first occurrence, [S, U, cols], padded
-    /// to the largest count U with copies of the seed's first row (which no row refers to).
-    distinct: Tensor<3>,
-    /// The distinct rows' values, seed by seed, for [`Inputs::concat`].
+    /// The distinct rows' values, seed by seed, in the order of their first occurrence.
     distinct_values: Vec<Vec<f32>>,
+    /// [S, U, cols]: seeds, the largest count U of distinct rows, values per row.
+    shape: [usize; 3],
+    device: Device,
+    /// `distinct_values` as one tensor [S, U, cols], each seed padded to U rows with copies of
+    /// its first row (which no row refers to); made on first use (an image encoder reads
+    /// [`Self::first_patches`] instead).
+    distinct: Arc<OnceLock<Tensor<3>>>,
     /// For each seed and each row of its batch, its distinct row.
     ids: Vec<Vec<usize>>,
     /// Each row's place in `distinct` flattened to [S·U, ·]. Gathered even where every row
     /// is distinct, so that a seed's graph is the same alone as in any group.
     rows: Tensor<1, Int>,
     /// The distinct rows' first-convolution patches, cut once for every convolutional encoder
-    /// that reads these inputs (online, target, key); shared with [`Self::detach`]'s copy.
+    /// that reads these inputs (online, target, key); shared by clones.
     first_patches: Arc<OnceLock<(FirstPatches, Tensor<3>)>>,
 }
 
@@ -49,20 +53,29 @@ impl Inputs {
             .chunks_exact(per_seed)
             .map(|seed_values| {
                 let (first_rows, ids) = distinct_rows(seed_values, cols);
-                let distinct = first_rows.iter().flat_map(|&row| &seed_values[row * cols..][..cols]).copied();
-                (distinct.collect(), ids)
+                let mut distinct = Vec::with_capacity(first_rows.len() * cols);
+                for &row in &first_rows {
+                    distinct.extend_from_slice(&seed_values[row * cols..][..cols]);
+                }
+                (distinct, ids)
             })
             .unzip();
         let most = distinct_values.iter().map(|v| v.len() / cols).max().unwrap_or(0);
-        let padded = padded(&distinct_values, cols, most);
-        let distinct = Tensor::from_data(TensorData::new(padded, [seeds, most, cols]), device);
         let flat: Vec<i64> = ids
             .iter()
             .enumerate()
             .flat_map(|(seed, ids)| ids.iter().map(move |&id| (seed * most + id) as i64))
             .collect();
         let rows = Tensor::from_data(TensorData::new(flat, [seeds * batch]), device);
-        Self { distinct, distinct_values, ids, rows, first_patches: Arc::default() }
+        Self {
+            distinct_values,
+            shape: [seeds, most, cols],
+            device: device.clone(),
+            distinct: Arc::default(),
+            ids,
+            rows,
+            first_patches: Arc::default(),
+        }
     }
 
     /// `pixels` (`u8`, `cols` per row, `seeds` blocks) as network input in [0, 1].
@@ -72,10 +85,13 @@ impl Inputs {
 
     /// Each seed's rows of `first`, then its rows of `second`, each distinct row stored once.
     pub fn concat(first: &Inputs, second: &Inputs) -> Self {
-        let values: Vec<f32> = (0..first.seeds())
-            .flat_map(|seed| first.batch_values(seed).chain(second.batch_values(seed)))
-            .collect();
-        Self::new(&values, first.cols(), first.seeds(), &first.distinct.device())
+        let mut values =
+            Vec::with_capacity(first.seeds() * (first.batch_len() + second.batch_len()) * first.cols());
+        for seed in 0..first.seeds() {
+            first.extend_with_batch(seed, &mut values);
+            second.extend_with_batch(seed, &mut values);
+        }
+        Self::new(&values, first.cols(), first.seeds(), &first.device)
     }
 
     pub fn seeds(&self) -> usize {
@@ -89,7 +105,7 @@ impl Inputs {
 
     /// How many distinct rows the seed with the most has.
     pub fn distinct_len(&self) -> usize {
-        self.distinct.dims()[1]
+        self.shape[1]
     }
 
     /// For each seed and each row of its batch, the index of its distinct row: rows of a seed
@@ -100,7 +116,7 @@ impl Inputs {
 
     /// The whole batch, [S, rows, cols].
     pub fn batch(&self) -> Tensor<3> {
-        self.expand(self.distinct.clone())
+        self.expand(self.distinct())
     }
 
     /// `encoder` on every row of the batch, computed once per distinct row.
@@ -117,38 +133,61 @@ impl Inputs {
 
     /// The torso features of `encoder` on the distinct rows.
     fn features(&self, encoder: &GaussianEncoder) -> Tensor<3> {
-        let [seeds, most, _] = self.distinct.dims();
+        let [seeds, most, _] = self.shape;
         match encoder.first_patches() {
             Some(first) => encoder.features_from_first_patches(self.first_patches(first), seeds, most),
-            None => encoder.features(self.distinct.clone()),
+            None => encoder.features(self.distinct()),
         }
+    }
+
+    /// The distinct rows as one tensor, made on the first call.
+    fn distinct(&self) -> Tensor<3> {
+        let make = || Tensor::from_data(TensorData::new(self.padded(), self.shape), &self.device);
+        self.distinct.get_or_init(make).clone()
     }
 
     /// The distinct rows' patches as `first` cuts them, cut on the first call.
     fn first_patches(&self, first: FirstPatches) -> Tensor<3> {
-        let [seeds, most, cols] = self.distinct.dims();
-        let (cut_by, patches) = self.first_patches.get_or_init(|| {
-            let values = padded(&self.distinct_values, cols, most);
-            (first, first.of(&values, seeds, most, &self.distinct.device()))
-        });
+        let [seeds, most, _] = self.shape;
+        let (cut_by, patches) =
+            self.first_patches.get_or_init(|| (first, first.of(&self.padded(), seeds, most, &self.device)));
         assert_eq!(*cut_by, first, "the image encoders of one input share their first layer's shape");
         patches.clone()
     }
 
-    /// The same inputs outside the autodiff graph.
-    pub fn detach(&self) -> Self {
-        Self { distinct: self.distinct.clone().detach(), ..self.clone() }
+    /// Values per row.
+    pub fn cols(&self) -> usize {
+        self.shape[2]
     }
 
-    fn cols(&self) -> usize {
-        self.distinct.dims()[2]
+    pub fn device(&self) -> Device {
+        self.device.clone()
     }
 
-    /// Seed `seed`'s batch values, row by row, on the host.
-    fn batch_values(&self, seed: usize) -> impl Iterator<Item = f32> + '_ {
+    /// Seed `seed`'s distinct rows, in the order of [`Self::row_ids`]' indices.
+    pub fn distinct_rows(&self, seed: usize) -> impl Iterator<Item = &[f32]> {
+        self.distinct_values[seed].chunks_exact(self.cols())
+    }
+
+    /// Appends seed `seed`'s batch, row by row.
+    fn extend_with_batch(&self, seed: usize, out: &mut Vec<f32>) {
         let cols = self.cols();
-        let distinct = &self.distinct_values[seed];
-        self.ids[seed].iter().flat_map(move |&id| distinct[id * cols..][..cols].iter().copied())
+        for &id in &self.ids[seed] {
+            out.extend_from_slice(&self.distinct_values[seed][id * cols..][..cols]);
+        }
+    }
+
+    /// Each seed's distinct rows, padded to U rows with copies of its first.
+    fn padded(&self) -> Vec<f32> {
+        let [seeds, most, cols] = self.shape;
+        let mut out = Vec::with_capacity(seeds * most * cols);
+        for seed in &self.distinct_values {
+            out.extend_from_slice(seed);
+            for _ in seed.len() / cols..most {
+                out.extend_from_slice(&seed[..cols]);
+            }
+        }
+        out
     }
 
     /// One row of the batch per row of `per_distinct`, which has one per distinct row.
@@ -157,17 +196,6 @@ impl Inputs {
         let flat = per_distinct.reshape([seeds * most, cols]).select(0, self.rows.clone());
         flat.reshape([seeds, self.batch_len(), cols])
     }
-}
-
-/// Each seed's distinct rows, padded to `most` rows with copies of its first.
-fn padded(distinct_values: &[Vec<f32>], cols: usize, most: usize) -> Vec<f32> {
-    distinct_values
-        .iter()
-        .flat_map(|seed| {
-            let padding = (most - seed.len() / cols) * cols;
-            seed.iter().copied().chain(seed[..cols].iter().copied().cycle().take(padding))
-        })
-        .collect()
 }
 
 /// Pixels as network input: `u8` scaled to [0, 1].
@@ -203,13 +231,13 @@ fn distinct_rows(values: &[f32], cols: usize) -> (Vec<usize>, Vec<usize>) {
 
 /// A fast multiplicative hash of every fourth value's bits; equal rows give equal hashes, and
 /// rows that collide are told apart by their whole contents.
-fn bits_hash(values: &[f32]) -> u64 {
+pub(crate) fn bits_hash(values: &[f32]) -> u64 {
     values.iter().step_by(4).fold(0xcbf2_9ce4_8422_2325, |hash: u64, value| {
         (hash.rotate_left(5) ^ u64::from(value.to_bits())).wrapping_mul(0x0100_0000_01b3)
     })
 }
 
-fn same_bits(a: &[f32], b: &[f32]) -> bool {
+pub(crate) fn same_bits(a: &[f32], b: &[f32]) -> bool {
     a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
 }
 

@@ -7,6 +7,7 @@
 //! - [`methods`]: one file per method, owning its networks and its round of updates;
 //! - [`replay`]: trajectories stored once, serving the TD loss, Eq. (3) and Eq. (4);
 //! - [`inputs`]: minibatches whose distinct inputs are encoded once;
+//! - [`target`]: the target Q-learner, its encoders' means kept per distinct input;
 //! - [`optimizer`]: Adam over all of an agent's parameters as one flat computation;
 //! - [`agent`]: acting and learning on batches of goal-conditioned environments;
 //! - [`config`]: every hyper-parameter with its default and its reason;
@@ -27,6 +28,7 @@ pub mod numerics;
 pub mod optimizer;
 pub mod replay;
 pub mod snapshot;
+pub mod target;
 pub mod work;
 
 pub use agent::{Agent, AgentError, UpdateStats};

@@ -381,6 +381,11 @@ impl GaussianEncoder {
         self.head_of(self.torso.forward(x))
     }
 
+    /// d_z, the dimension of the representation.
+    pub fn latent_dim(&self) -> usize {
+        self.latent_dim
+    }
+
     /// How a convolutional torso's first layer cuts its input; `None` for an MLP.
     pub fn first_patches(&self) -> Option<FirstPatches> {
         match &self.torso {

@@ -30,6 +30,7 @@ use crate::methods::{
 use crate::networks::Init;
 use crate::optimizer::Adam;
 use crate::snapshot::NamedTensor;
+use crate::target::Target;
 
 /// Rows of the case's minibatch and of its goal-state pairs.
 pub const BATCH: usize = 8;
@@ -183,7 +184,7 @@ struct Setup<'a> {
     config: &'a AgentConfig,
     method_name: Method,
     online: Trained<QNets>,
-    target: QNets,
+    target: Target,
     method: Box<dyn GoalMethod>,
     optimizers: Vec<Adam>,
     inputs: MinibatchValues,
@@ -205,7 +206,7 @@ impl<'a> Setup<'a> {
         };
         let method = case.method.build(&mut context);
         let online = Trained::new(online);
-        let target = online.get().valid();
+        let target = Target::new(online.get().valid(), case.config.batch_size);
         let mut weights = Vec::new();
         online.save("nets", &mut weights);
         if let Some(own) = method.own_networks_ref() {

@@ -62,7 +62,7 @@ impl Agent {
         if let Some(own) = self.goal_method.own_networks_ref() {
             own.save("method", &mut tensors);
         }
-        Trained::new(self.target.clone()).save("target", &mut tensors);
+        Trained::new(self.target.nets().clone()).save("target", &mut tensors);
         let trained = self.trained_parameters();
         for (index, adam) in self.optimizers.iter().enumerate() {
             if let Some(adam) = adam.state() {
@@ -146,9 +146,9 @@ impl Agent {
         }
         let mut tensors = stack_seeds(per_seed)?;
         self.online.load("nets", &mut tensors)?;
-        let mut target = Trained::new(self.target.clone());
+        let mut target = Trained::new(self.target.nets().clone());
         target.load("target", &mut tensors)?;
-        self.target = target.get().clone();
+        self.target.replace(target.get().clone());
         if let Some(own) = self.goal_method.own_networks() {
             own.load("method", &mut tensors)?;
         }

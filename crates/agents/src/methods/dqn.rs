@@ -78,7 +78,7 @@ pub fn td_loss(round: &mut Round<'_>, goals: &Inputs, sampling: GoalSampling) ->
     let phi = &online.goal_encoder_phi;
     let z = match sampling {
         GoalSampling::Mean => goals.encode_mean(phi),
-        GoalSampling::DetachedMean => goals.encode_mean(phi).detach(),
+        GoalSampling::DetachedMean => goals.encode_mean(&phi.valid()),
         GoalSampling::Sample => {
             let rows = goals.batch_len();
             goals.encode(phi).sample(draws.normal(rows))
@@ -87,18 +87,16 @@ pub fn td_loss(round: &mut Round<'_>, goals: &Inputs, sampling: GoalSampling) ->
     let q_taken = online.q_network.forward(z_s, z).gather(2, batch.actions.clone()).squeeze_dim::<2>(2);
 
     let next_values = {
-        let goals = goals.detach();
-        let next_states = batch.next_states.detach();
-        let mean = |encoder: &GaussianEncoder, inputs: &Inputs| inputs.encode_mean(encoder);
-        let target_q = target
-            .q_network
-            .forward(mean(&target.state_encoder, &next_states), mean(&target.goal_encoder_phi, &goals));
+        let target_q =
+            target.nets().q_network.forward(target.state_means(&batch.next_states), target.goal_means(goals));
         let values = if config.double_dqn {
             // Outside the autodiff graph: the argmax takes no gradient.
+            let mean = |encoder: &GaussianEncoder, inputs: &Inputs| inputs.encode_mean(encoder);
             let online = online.valid();
-            let online_q = online
-                .q_network
-                .forward(mean(&online.state_encoder, &next_states), mean(&online.goal_encoder_phi, &goals));
+            let online_q = online.q_network.forward(
+                mean(&online.state_encoder, &batch.next_states),
+                mean(&online.goal_encoder_phi, goals),
+            );
             target_q.gather(2, online_q.argmax(2))
         } else {
             target_q.max_dim(2)

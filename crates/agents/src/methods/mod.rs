@@ -42,6 +42,7 @@ use crate::inputs::Inputs;
 use crate::networks::Init;
 use crate::optimizer::FlatParameter;
 use crate::snapshot::{NamedTensor, SnapshotError};
+use crate::target::Target;
 use dqn::{QNets, Transitions};
 
 /// Declares the methods once: the [`Method`] enum, its names, declarations, what each is a
@@ -263,7 +264,7 @@ pub trait GoalMethod: Send {
 /// configuration, and the source of its random draws.
 pub struct Round<'a> {
     pub online: &'a QNets,
-    pub target: &'a QNets,
+    pub target: &'a Target,
     pub batch: &'a Transitions,
     pub config: &'a AgentConfig,
     pub draws: &'a mut dyn Draws,
@@ -594,7 +595,7 @@ pub(crate) mod tests {
         pub device: Device,
         init: std::cell::RefCell<Init>,
         pub online: QNets,
-        pub target: QNets,
+        pub target: Target,
         pub batch: Transitions,
         goal_values: Vec<f32>,
     }
@@ -618,7 +619,7 @@ pub(crate) mod tests {
             let device = Device::flex().autodiff();
             let mut init = Init::new(&[0], &device);
             let online = QNets::new(&spec, D_Z, &mut init);
-            let target = online.valid();
+            let target = Target::new(online.valid(), BATCH);
             let goal_values: Vec<f32> = goal_ids.iter().flat_map(|&g| pixels(1000 + g)).collect();
             let states: Vec<f32> = (0..BATCH).flat_map(pixels).collect();
             let next_states: Vec<f32> = (1..=BATCH).flat_map(pixels).collect();

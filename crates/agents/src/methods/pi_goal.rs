@@ -220,7 +220,8 @@ impl PiGoal {
         }
         if terms.infomax {
             let z = goal.sample(noise(draws, rows));
-            let z_goal_state = goal_states.encode(self.psi(online)).sample(noise(draws, rows)).detach();
+            // Outside the autodiff graph: ψ(s_g) is held fixed.
+            let z_goal_state = goal_states.encode(&self.psi(online).valid()).sample(noise(draws, rows));
             let false_negatives = FalseNegatives::new(goals.row_ids(), goal_states.row_ids());
             // Eq. (4), goal infomax: −I(z; z_{s_g}) ≤ InfoNCE(z, z_{s_g}) − log B.
             let infomax = info_nce(&self.nets.get().goal_critic, z, z_goal_state, &false_negatives);

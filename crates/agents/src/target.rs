@@ -1,0 +1,235 @@
+//! The target Q-learner, with its encoders' means kept per distinct input until it is replaced.
+//!
+//! The TD target reads κ̄(s') and φ̄(g) of the target networks, which change only every
+//! `target_update_interval` steps, while the minibatches of these benchmarks draw their next
+//! states and goals from a few dozen to a few hundred distinct frames and goal inputs. So the
+//! means of every input seen since the last replacement are kept, by content, and only the
+//! inputs not seen yet are encoded.
+//!
+//! A kept mean must be what encoding the input would give whenever it is asked for, or a run
+//! resumed from a checkpoint (which starts with nothing kept) would part from the run it
+//! continues. A matmul's rounding depends on its shape (the `gemm` crate picks its blocking
+//! and kernels by the row count), so the missing inputs are encoded in blocks of a fixed
+//! number of rows, padded with zeros: each input's mean is then a function of the target's
+//! parameters and the input alone, whichever minibatch first asked for it, and the cache
+//! decides only how often it is computed. That is why what is kept may be capped (in bytes,
+//! against inputs that never repeat) without changing a result.
+
+use std::collections::HashMap;
+use std::sync::Mutex;
+
+use burn::tensor::{Device, Tensor, TensorData};
+
+use crate::inputs::{Inputs, bits_hash, same_bits};
+use crate::methods::dqn::QNets;
+use crate::networks::GaussianEncoder;
+
+/// The most bytes of inputs and means one seed keeps for one encoder.
+const KEPT_BYTES: usize = 16 << 20;
+
+/// The target networks of every seed and the means of their encoders kept so far.
+pub struct Target {
+    nets: QNets,
+    /// Rows per block of missing inputs: the same for every block of a run.
+    block_rows: usize,
+    kept: Mutex<Kept>,
+}
+
+/// Per seed: the state encoder's and the goal encoder's kept means.
+#[derive(Default)]
+struct Kept {
+    states: Vec<Means>,
+    goals: Vec<Means>,
+}
+
+impl Target {
+    /// The target `nets`, encoding missing inputs `block_rows` at a time.
+    pub fn new(nets: QNets, block_rows: usize) -> Self {
+        assert!(block_rows > 0, "blocks of at least one row");
+        Self { nets, block_rows, kept: Mutex::default() }
+    }
+
+    pub fn nets(&self) -> &QNets {
+        &self.nets
+    }
+
+    /// The target becomes `nets`; nothing kept of the old one is used again.
+    pub fn replace(&mut self, nets: QNets) {
+        self.nets = nets;
+        *self.kept.get_mut().expect("not poisoned") = Kept::default();
+    }
+
+    /// κ̄'s means of every row of `states`, [S, rows, d_z].
+    pub fn state_means(&self, states: &Inputs) -> Tensor<3> {
+        let mut kept = self.kept.lock().expect("not poisoned");
+        means(&self.nets.state_encoder, states, self.block_rows, &mut kept.states)
+    }
+
+    /// φ̄'s means of every row of `goals`, [S, rows, d_z].
+    pub fn goal_means(&self, goals: &Inputs) -> Tensor<3> {
+        let mut kept = self.kept.lock().expect("not poisoned");
+        means(&self.nets.goal_encoder_phi, goals, self.block_rows, &mut kept.goals)
+    }
+}
+
+/// One seed's kept means of one encoder, by the input's bits.
+#[derive(Default)]
+struct Means {
+    by_hash: HashMap<u64, Vec<usize>>,
+    inputs: Vec<f32>,
+    means: Vec<f32>,
+}
+
+impl Means {
+    fn find(&self, input: &[f32], latent: usize) -> Option<&[f32]> {
+        let candidates = self.by_hash.get(&bits_hash(input))?;
+        let cols = input.len();
+        let entry = candidates.iter().find(|&&e| same_bits(&self.inputs[e * cols..][..cols], input))?;
+        Some(&self.means[entry * latent..][..latent])
+    }
+
+    /// Keeps `mean` of `input` unless that would pass [`KEPT_BYTES`].
+    fn keep(&mut self, input: &[f32], mean: &[f32]) {
+        if (self.inputs.len() + self.means.len() + input.len() + mean.len()) * 4 > KEPT_BYTES {
+            return;
+        }
+        let entry = self.means.len() / mean.len();
+        self.by_hash.entry(bits_hash(input)).or_default().push(entry);
+        self.inputs.extend_from_slice(input);
+        self.means.extend_from_slice(mean);
+    }
+}
+
+/// `encoder`'s means of every row of `inputs`: the kept ones, and the missing distinct rows
+/// encoded in blocks of `block_rows` (which are then kept).
+fn means(encoder: &GaussianEncoder, inputs: &Inputs, block_rows: usize, kept: &mut Vec<Means>) -> Tensor<3> {
+    let (seeds, cols, latent) = (inputs.seeds(), inputs.cols(), encoder.latent_dim());
+    kept.resize_with(seeds, Means::default);
+    let missing: Vec<Vec<&[f32]>> = (0..seeds)
+        .map(|seed| inputs.distinct_rows(seed).filter(|row| kept[seed].find(row, latent).is_none()).collect())
+        .collect();
+    let blocks = missing.iter().map(|rows| rows.len().div_ceil(block_rows)).max().unwrap_or(0);
+    let device = inputs.device();
+    for block in 0..blocks {
+        let mut values = vec![0.0; seeds * block_rows * cols];
+        for (seed, rows) in missing.iter().enumerate() {
+            for (slot, row) in rows.iter().skip(block * block_rows).take(block_rows).enumerate() {
+                values[(seed * block_rows + slot) * cols..][..cols].copy_from_slice(row);
+            }
+        }
+        let block_means = encode_block(encoder, values, [seeds, block_rows, cols], &device);
+        for (seed, rows) in missing.iter().enumerate() {
+            for (slot, row) in rows.iter().skip(block * block_rows).take(block_rows).enumerate() {
+                kept[seed].keep(row, &block_means[(seed * block_rows + slot) * latent..][..latent]);
+            }
+        }
+    }
+    let mut out = Vec::with_capacity(seeds * inputs.batch_len() * latent);
+    for (seed, ids) in inputs.row_ids().iter().enumerate() {
+        let distinct: Vec<&[f32]> = inputs.distinct_rows(seed).collect();
+        for &id in ids {
+            let mean = kept[seed].find(distinct[id], latent).map(<[f32]>::to_vec).unwrap_or_else(|| {
+                // Past the cap: encoded again, alone in its block (the same values).
+                let mut values = vec![0.0; seeds * block_rows * cols];
+                values[seed * block_rows * cols..][..cols].copy_from_slice(distinct[id]);
+                let block_means = encode_block(encoder, values, [seeds, block_rows, cols], &device);
+                block_means[seed * block_rows * latent..][..latent].to_vec()
+            });
+            out.extend(mean);
+        }
+    }
+    Tensor::from_data(TensorData::new(out, [seeds, inputs.batch_len(), latent]), &device)
+}
+
+/// `encoder`'s means of one block of inputs, [S, rows, cols] → S·rows·d_z values.
+fn encode_block(
+    encoder: &GaussianEncoder,
+    values: Vec<f32>,
+    [seeds, rows, cols]: [usize; 3],
+    device: &Device,
+) -> Vec<f32> {
+    let features = match encoder.first_patches() {
+        Some(first) => {
+            encoder.features_from_first_patches(first.of(&values, seeds, rows, device), seeds, rows)
+        }
+        None => encoder.features(Tensor::from_data(TensorData::new(values, [seeds, rows, cols]), device)),
+    };
+    encoder.mean_of(features).into_data().try_to_vec::<f32>().expect("f32 means")
+}
+
+#[cfg(test)]
+mod tests {
+    use burn::tensor::Device;
+    use pigoal_envs::{EnvSpec, GoalForm, ImageShape};
+
+    use super::*;
+    use crate::networks::Init;
+
+    fn spec() -> EnvSpec {
+        let shape = ImageShape { height: 36, width: 36 };
+        EnvSpec { observation: shape, goal: GoalForm::Vector { dim: 6 }, num_actions: 4, max_steps: 10 }
+    }
+
+    fn image(seed: u32, cols: usize) -> Vec<f32> {
+        (0..cols).map(|i| ((i as u32 * 2_654_435_761 ^ seed) % 255) as f32 / 255.0).collect()
+    }
+
+    #[test]
+    fn kept_means_are_the_encoders_means_of_each_row() {
+        let device = Device::flex();
+        let nets = QNets::new(&spec(), 8, &mut Init::new(&[3, 4], &device));
+        let cols = 36 * 36;
+        // Two seeds, five rows each: three distinct images, one repeated.
+        let rows = [0u32, 1, 0, 2, 1, 5, 5, 6, 7, 6];
+        let values: Vec<f32> = rows.iter().flat_map(|&r| image(r, cols)).collect();
+        let states = Inputs::new(&values, cols, 2, &device);
+        let expected = states.encode_mean(&nets.state_encoder).into_data().try_to_vec::<f32>().unwrap();
+
+        let target = Target::new(nets, 4);
+        for _ in 0..2 {
+            let ours = target.state_means(&states).into_data().try_to_vec::<f32>().unwrap();
+            for (a, b) in ours.iter().zip(&expected) {
+                assert!((a - b).abs() < 1e-6, "{a} against {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_kept_mean_does_not_depend_on_the_minibatch_that_first_asked() {
+        let device = Device::flex();
+        let cols = 36 * 36;
+        let nets = || QNets::new(&spec(), 8, &mut Init::new(&[3], &device));
+        let asked = |first: &[u32], then: &[u32]| {
+            let target = Target::new(nets(), 4);
+            let batch = |rows: &[u32]| {
+                let values: Vec<f32> = rows.iter().flat_map(|&r| image(r, cols)).collect();
+                Inputs::new(&values, cols, 1, &device)
+            };
+            target.state_means(&batch(first));
+            target.state_means(&batch(then)).into_data().try_to_vec::<f32>().unwrap()
+        };
+        let bits = |v: Vec<f32>| v.into_iter().map(f32::to_bits).collect::<Vec<_>>();
+        // Image 9 first encoded among five others, or alone, or not before it is asked.
+        let among_others = asked(&[1, 2, 3, 4, 9, 5], &[9]);
+        assert_eq!(bits(among_others.clone()), bits(asked(&[9], &[9])));
+        assert_eq!(bits(among_others), bits(asked(&[1], &[9])));
+    }
+
+    #[test]
+    fn a_replaced_target_encodes_again() {
+        let device = Device::flex();
+        let cols = 36 * 36;
+        let values = image(1, cols);
+        let states = Inputs::new(&values, cols, 1, &device);
+        let mut target = Target::new(QNets::new(&spec(), 8, &mut Init::new(&[3], &device)), 4);
+        let before = target.state_means(&states).into_data().try_to_vec::<f32>().unwrap();
+        let other = QNets::new(&spec(), 8, &mut Init::new(&[4], &device));
+        let expected = states.encode_mean(&other.state_encoder).into_data().try_to_vec::<f32>().unwrap();
+        target.replace(other);
+        let after = target.state_means(&states).into_data().try_to_vec::<f32>().unwrap();
+        assert_ne!(before, after);
+        for (a, b) in after.iter().zip(&expected) {
+            assert!((a - b).abs() < 1e-6, "{a} against {b}");
+        }
+    }
+}
