@@ -8,6 +8,7 @@
 //! - [`replay`]: trajectories stored once, serving the TD loss, Eq. (3) and Eq. (4);
 //! - [`inputs`]: minibatches whose distinct inputs are encoded once;
 //! - [`target`]: the target Q-learner, its encoders' means kept per distinct input;
+//! - [`torso_op`]: the convolutional torso as one operation of burn-flex, forward and backward;
 //! - [`optimizer`]: Adam over all of an agent's parameters as one flat computation;
 //! - [`agent`]: acting and learning on batches of goal-conditioned environments;
 //! - [`config`]: every hyper-parameter with its default and its reason;
@@ -29,6 +30,7 @@ pub mod optimizer;
 pub mod replay;
 pub mod snapshot;
 pub mod target;
+pub mod torso_op;
 pub mod work;
 
 pub use agent::{Agent, AgentError, UpdateStats};

@@ -23,6 +23,7 @@ use pigoal_envs::{GoalForm, ImageShape};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::torso_op;
 use crate::work::matmul;
 
 /// Hidden width of every MLP layer and of the image features.
@@ -162,10 +163,10 @@ impl ConvTorso {
     /// (NHWC) from layer to layer, which each layer's patch gather reads as it is; only the
     /// last is put in NCHW order, the order of the linear layer's inputs (PyTorch's flatten).
     pub fn forward_from_first_patches(&self, patches: Tensor<3>, seeds: usize, rows: usize) -> Tensor<3> {
-        let first = self.first_patches();
-        let x = self.conv1.apply(patches, seeds, rows);
-        let (x, plane) = self.conv2.forward(relu(x), first.output());
-        let (x, plane) = self.conv3.forward(relu(x), plane);
+        let (x, plane) = match self.fused(patches.clone(), seeds, rows) {
+            Some(fused) => fused,
+            None => self.composed(patches, seeds, rows),
+        };
         let positions = plane.height * plane.width;
         let nchw = if positions == 1 {
             x
@@ -173,7 +174,36 @@ impl ConvTorso {
             let [_, _, len] = x.dims();
             x.reshape([seeds * rows, positions, len / positions]).swap_dims(1, 2).reshape([seeds, rows, len])
         };
-        relu(self.linear.forward(relu(nchw)))
+        relu(self.linear.forward(nchw))
+    }
+
+    /// The three convolutions and their ReLUs as one operation of burn-flex
+    /// ([`crate::torso_op`]); `None` on other backends.
+    fn fused(&self, patches: Tensor<3>, seeds: usize, rows: usize) -> Option<(Tensor<3>, Plane)> {
+        let first = self.first_patches();
+        let planes = [self.input(), first.output()];
+        let layer = |conv: &Conv, input: Plane| {
+            let [_, out_channels, channels, kernel, _] = conv.weight.dims();
+            torso_op::Layer { channels, out_channels, kernel, stride: conv.stride, input: [input.height, input.width] }
+        };
+        let layer1 = layer(&self.conv1, planes[0]);
+        let layer2 = layer(&self.conv2, planes[1]);
+        let [height, width] = layer2.output();
+        let layer3 = layer(&self.conv3, Plane { height, width });
+        let [height, width] = layer3.output();
+        let shape = torso_op::TorsoShape { layers: [layer1, layer2, layer3], seeds, rows };
+        let convs = [&self.conv1, &self.conv2, &self.conv3];
+        let output = torso_op::conv_torso(shape, patches, convs.map(|c| c.weight.val()), convs.map(|c| c.bias.val()))?;
+        Some((output, Plane { height, width }))
+    }
+
+    /// The three convolutions and their ReLUs composed of burn's operations, channels last.
+    fn composed(&self, patches: Tensor<3>, seeds: usize, rows: usize) -> (Tensor<3>, Plane) {
+        let first = self.first_patches();
+        let x = self.conv1.apply(patches, seeds, rows);
+        let (x, plane) = self.conv2.forward(relu(x), first.output());
+        let (x, plane) = self.conv3.forward(relu(x), plane);
+        (relu(x), plane)
     }
 
     /// How the first convolution cuts its input into patches.
@@ -633,6 +663,43 @@ mod tests {
                     "{shape:?}, layer {layer}: gradients differ by {difference}"
                 );
             }
+        }
+    }
+
+    /// The torso's one operation on burn-flex ([`crate::torso_op`]) computes what burn's
+    /// composed operations compute: the features, and every convolution's weight and bias
+    /// gradients, for each seed of a group; and the same features outside the autodiff graph.
+    #[test]
+    fn the_fused_torso_computes_the_composed_operations_forward_and_backward() {
+        let device = Device::flex().autodiff();
+        for shape in [ImageShape { height: 48, width: 40 }, ImageShape { height: 36, width: 36 }] {
+            let torso = ConvTorso::new(shape, &mut Init::new(&[1, 2], &device));
+            let pixels = images(2, 3, shape, &device);
+            let patches = torso.conv1.patches(pixels, torso.input());
+            let (fused, _) = torso.fused(patches.clone(), 2, 3).expect("flex runs the fused operation");
+            let (composed, _) = torso.composed(patches.clone(), 2, 3);
+            assert!(max_difference(fused.clone(), composed.clone()) < 1e-5, "{shape:?}: features differ");
+            let [_, _, len] = fused.dims();
+            let weights = Tensor::<3>::from_data(
+                TensorData::new((0..2 * 3 * len).map(|i| ((i * 37) % 11) as f32 / 5.0 - 1.0).collect(), [2, 3, len]),
+                &device,
+            );
+            let fused_grads = (fused * weights.clone()).sum().backward();
+            let composed_grads = (composed * weights).sum().backward();
+            for (layer, conv) in [&torso.conv1, &torso.conv2, &torso.conv3].into_iter().enumerate() {
+                let ours = conv.weight.grad(&fused_grads).unwrap();
+                let theirs = conv.weight.grad(&composed_grads).unwrap();
+                let scale = theirs.clone().abs().max().into_scalar::<f32>().max(1.0);
+                assert!(max_difference(ours, theirs) <= 1e-5 * scale, "{shape:?}, layer {layer}: weight gradients differ");
+                let ours = conv.bias.grad(&fused_grads).unwrap();
+                let theirs = conv.bias.grad(&composed_grads).unwrap();
+                let scale = theirs.clone().abs().max().into_scalar::<f32>().max(1.0);
+                assert!(max_difference(ours, theirs) <= 1e-5 * scale, "{shape:?}, layer {layer}: bias gradients differ");
+            }
+            let inference = torso.valid();
+            let (untracked, _) = inference.fused(patches.clone().inner(), 2, 3).expect("flex");
+            let (composed, _) = inference.composed(patches.inner(), 2, 3);
+            assert!(max_difference(untracked, composed) < 1e-5, "{shape:?}: untracked features differ");
         }
     }
 

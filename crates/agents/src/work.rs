@@ -40,6 +40,15 @@ pub fn matmul<const D: usize>(a: Tensor<D>, b: Tensor<D>) -> Tensor<D> {
     a.matmul(b)
 }
 
+/// Counts `flops` of matmuls run outside [`matmul`] (the torso's own operation,
+/// [`crate::torso_op`]).
+pub(crate) fn count_matmuls(flops: Flops) {
+    MATMUL_FLOPS.with(|counter| {
+        let Flops { forward, backward } = counter.get();
+        counter.set(Flops { forward: forward + flops.forward, backward: backward + flops.backward });
+    });
+}
+
 /// The matmul FLOPs this thread has counted so far.
 pub fn matmul_flops() -> Flops {
     MATMUL_FLOPS.with(Cell::get)
