@@ -237,8 +237,9 @@ pub(crate) fn bits_hash(values: &[f32]) -> u64 {
     })
 }
 
+/// Whether `a` and `b` hold the same bits (a fold without an early exit, which vectorises).
 pub(crate) fn same_bits(a: &[f32], b: &[f32]) -> bool {
-    a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+    a.len() == b.len() && a.iter().zip(b).fold(0, |differ, (x, y)| differ | (x.to_bits() ^ y.to_bits())) == 0
 }
 
 #[cfg(test)]

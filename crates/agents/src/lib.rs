@@ -21,6 +21,7 @@
 pub mod agent;
 pub mod augment;
 pub mod config;
+mod flex_host;
 pub mod inputs;
 pub mod losses;
 pub mod methods;

@@ -184,7 +184,13 @@ impl ConvTorso {
         let planes = [self.input(), first.output()];
         let layer = |conv: &Conv, input: Plane| {
             let [_, out_channels, channels, kernel, _] = conv.weight.dims();
-            torso_op::Layer { channels, out_channels, kernel, stride: conv.stride, input: [input.height, input.width] }
+            torso_op::Layer {
+                channels,
+                out_channels,
+                kernel,
+                stride: conv.stride,
+                input: [input.height, input.width],
+            }
         };
         let layer1 = layer(&self.conv1, planes[0]);
         let layer2 = layer(&self.conv2, planes[1]);
@@ -193,7 +199,8 @@ impl ConvTorso {
         let [height, width] = layer3.output();
         let shape = torso_op::TorsoShape { layers: [layer1, layer2, layer3], seeds, rows };
         let convs = [&self.conv1, &self.conv2, &self.conv3];
-        let output = torso_op::conv_torso(shape, patches, convs.map(|c| c.weight.val()), convs.map(|c| c.bias.val()))?;
+        let output =
+            torso_op::conv_torso(shape, patches, convs.map(|c| c.weight.val()), convs.map(|c| c.bias.val()))?;
         Some((output, Plane { height, width }))
     }
 
@@ -681,7 +688,10 @@ mod tests {
             assert!(max_difference(fused.clone(), composed.clone()) < 1e-5, "{shape:?}: features differ");
             let [_, _, len] = fused.dims();
             let weights = Tensor::<3>::from_data(
-                TensorData::new((0..2 * 3 * len).map(|i| ((i * 37) % 11) as f32 / 5.0 - 1.0).collect(), [2, 3, len]),
+                TensorData::new(
+                    (0..2 * 3 * len).map(|i| ((i * 37) % 11) as f32 / 5.0 - 1.0).collect(),
+                    [2, 3, len],
+                ),
                 &device,
             );
             let fused_grads = (fused * weights.clone()).sum().backward();
@@ -690,11 +700,17 @@ mod tests {
                 let ours = conv.weight.grad(&fused_grads).unwrap();
                 let theirs = conv.weight.grad(&composed_grads).unwrap();
                 let scale = theirs.clone().abs().max().into_scalar::<f32>().max(1.0);
-                assert!(max_difference(ours, theirs) <= 1e-5 * scale, "{shape:?}, layer {layer}: weight gradients differ");
+                assert!(
+                    max_difference(ours, theirs) <= 1e-5 * scale,
+                    "{shape:?}, layer {layer}: weight gradients differ"
+                );
                 let ours = conv.bias.grad(&fused_grads).unwrap();
                 let theirs = conv.bias.grad(&composed_grads).unwrap();
                 let scale = theirs.clone().abs().max().into_scalar::<f32>().max(1.0);
-                assert!(max_difference(ours, theirs) <= 1e-5 * scale, "{shape:?}, layer {layer}: bias gradients differ");
+                assert!(
+                    max_difference(ours, theirs) <= 1e-5 * scale,
+                    "{shape:?}, layer {layer}: bias gradients differ"
+                );
             }
             let inference = torso.valid();
             let (untracked, _) = inference.fused(patches.clone().inner(), 2, 3).expect("flex");

@@ -20,9 +20,58 @@
 //! partial sums; burn-flex sums f32 lanes), which changes a step only where a gradient is
 //! clipped, by the last bits of its scale.
 
-use burn::tensor::Tensor;
+use burn::backend::flex::FlexTensor;
+use burn::tensor::{Device, Tensor, TensorData};
 
 use crate::config::AgentConfig;
+use crate::flex_host::{from_flex, into_flex, is_whole, values_mut};
+
+/// A parameter's value and gradient in host memory for one step: on burn-flex, the value's own
+/// buffer (copied once, where the parameter shares it) and the gradient's, borrowed; elsewhere,
+/// copies through `into_data`.
+enum HostParameter {
+    Flex { value: FlexTensor, gradient: FlexTensor },
+    Data { value: TensorData, gradient: TensorData, device: Device },
+}
+
+impl HostParameter {
+    fn new(value: Tensor<1>, gradient: Tensor<1>) -> Self {
+        match (into_flex(value), into_flex(gradient)) {
+            (Ok(value), Ok(gradient)) if is_whole(&value) && gradient.as_slice::<f32>().is_some() => {
+                HostParameter::Flex { value, gradient }
+            }
+            (value, gradient) => {
+                let (value, gradient) =
+                    (value.map_or_else(|t| t, from_flex), gradient.map_or_else(|t| t, from_flex));
+                HostParameter::Data {
+                    device: value.device(),
+                    value: value.into_data(),
+                    gradient: gradient.into_data(),
+                }
+            }
+        }
+    }
+
+    /// The values to update and the gradient.
+    fn values(&mut self) -> (&mut [f32], &[f32]) {
+        match self {
+            HostParameter::Flex { value, gradient } => {
+                (values_mut(value), gradient.as_slice::<f32>().expect("checked in new"))
+            }
+            HostParameter::Data { value, gradient, .. } => (
+                value.as_mut_slice::<f32>().expect("f32 parameters"),
+                gradient.as_slice::<f32>().expect("f32 gradients"),
+            ),
+        }
+    }
+
+    fn into_value(self) -> Tensor<1> {
+        match self {
+            HostParameter::Flex { value, .. } => from_flex(value),
+            HostParameter::Data { value, device, .. } => Tensor::from_data(value, &device),
+        }
+    }
+}
 
 /// One trained parameter tensor for a step: its value (flattened, without autodiff) and its
 /// gradient (flattened), or `None` if this round's losses did not reach it.
@@ -135,11 +184,8 @@ impl Adam {
                 if !stepped.contains(&true) {
                     return None;
                 }
-                let device = parameter.value.device();
-                let mut data = parameter.value.into_data();
-                let value = data.as_mut_slice::<f32>().expect("f32 parameters");
-                let gradient = gradient.into_data();
-                let gradient = gradient.as_slice::<f32>().expect("f32 gradients");
+                let mut host = HostParameter::new(parameter.value, gradient);
+                let (value, gradient) = host.values();
                 let segment_len = lengths[tensor] / per_segment;
                 for segment in (0..per_segment).filter(|&s| stepped[s]) {
                     let values = segment * segment_len..(segment + 1) * segment_len;
@@ -155,7 +201,7 @@ impl Adam {
                     };
                     self.step_segment(learning_rate as f32, *steps, segment);
                 }
-                Some(Tensor::from_data(data, &device))
+                Some(host.into_value())
             })
             .collect();
         self.state = Some(state);

@@ -32,6 +32,8 @@ pub struct Target {
     nets: QNets,
     /// Rows per block of missing inputs: the same for every block of a run.
     block_rows: usize,
+    /// The most bytes of inputs and means kept per seed and encoder.
+    kept_bytes: usize,
     kept: Mutex<Kept>,
 }
 
@@ -45,8 +47,12 @@ struct Kept {
 impl Target {
     /// The target `nets`, encoding missing inputs `block_rows` at a time.
     pub fn new(nets: QNets, block_rows: usize) -> Self {
+        Self::with_cap(nets, block_rows, KEPT_BYTES)
+    }
+
+    fn with_cap(nets: QNets, block_rows: usize, kept_bytes: usize) -> Self {
         assert!(block_rows > 0, "blocks of at least one row");
-        Self { nets, block_rows, kept: Mutex::default() }
+        Self { nets, block_rows, kept_bytes, kept: Mutex::default() }
     }
 
     pub fn nets(&self) -> &QNets {
@@ -62,13 +68,13 @@ impl Target {
     /// κ̄'s means of every row of `states`, [S, rows, d_z].
     pub fn state_means(&self, states: &Inputs) -> Tensor<3> {
         let mut kept = self.kept.lock().expect("not poisoned");
-        means(&self.nets.state_encoder, states, self.block_rows, &mut kept.states)
+        means(&self.nets.state_encoder, states, self.block_rows, self.kept_bytes, &mut kept.states)
     }
 
     /// φ̄'s means of every row of `goals`, [S, rows, d_z].
     pub fn goal_means(&self, goals: &Inputs) -> Tensor<3> {
         let mut kept = self.kept.lock().expect("not poisoned");
-        means(&self.nets.goal_encoder_phi, goals, self.block_rows, &mut kept.goals)
+        means(&self.nets.goal_encoder_phi, goals, self.block_rows, self.kept_bytes, &mut kept.goals)
     }
 }
 
@@ -81,64 +87,92 @@ struct Means {
 }
 
 impl Means {
-    fn find(&self, input: &[f32], latent: usize) -> Option<&[f32]> {
-        let candidates = self.by_hash.get(&bits_hash(input))?;
+    /// The entry of `input`, if it is kept.
+    fn find(&self, input: &[f32]) -> Option<usize> {
         let cols = input.len();
-        let entry = candidates.iter().find(|&&e| same_bits(&self.inputs[e * cols..][..cols], input))?;
-        Some(&self.means[entry * latent..][..latent])
+        let candidates = self.by_hash.get(&bits_hash(input))?;
+        candidates.iter().copied().find(|&entry| same_bits(&self.inputs[entry * cols..][..cols], input))
     }
 
-    /// Keeps `mean` of `input` unless that would pass [`KEPT_BYTES`].
-    fn keep(&mut self, input: &[f32], mean: &[f32]) {
-        if (self.inputs.len() + self.means.len() + input.len() + mean.len()) * 4 > KEPT_BYTES {
-            return;
+    fn mean(&self, entry: usize, latent: usize) -> &[f32] {
+        &self.means[entry * latent..][..latent]
+    }
+
+    /// Keeps `mean` of `input` and returns its entry, unless that would pass `cap` bytes.
+    fn keep(&mut self, input: &[f32], mean: &[f32], cap: usize) -> Option<usize> {
+        if (self.inputs.len() + self.means.len() + input.len() + mean.len()) * 4 > cap {
+            return None;
         }
         let entry = self.means.len() / mean.len();
         self.by_hash.entry(bits_hash(input)).or_default().push(entry);
         self.inputs.extend_from_slice(input);
         self.means.extend_from_slice(mean);
+        Some(entry)
     }
 }
 
 /// `encoder`'s means of every row of `inputs`: the kept ones, and the missing distinct rows
-/// encoded in blocks of `block_rows` (which are then kept).
-fn means(encoder: &GaussianEncoder, inputs: &Inputs, block_rows: usize, kept: &mut Vec<Means>) -> Tensor<3> {
+/// encoded in blocks of `block_rows` (and kept, up to the cap).
+fn means(
+    encoder: &GaussianEncoder,
+    inputs: &Inputs,
+    block_rows: usize,
+    cap: usize,
+    kept: &mut Vec<Means>,
+) -> Tensor<3> {
     let (seeds, cols, latent) = (inputs.seeds(), inputs.cols(), encoder.latent_dim());
     kept.resize_with(seeds, Means::default);
-    let missing: Vec<Vec<&[f32]>> = (0..seeds)
-        .map(|seed| inputs.distinct_rows(seed).filter(|row| kept[seed].find(row, latent).is_none()).collect())
+    // Per seed, per distinct row: its mean's place, in `kept` or (past the cap) in `unkept`.
+    let mut places: Vec<Vec<Option<Place>>> = (0..seeds)
+        .map(|seed| inputs.distinct_rows(seed).map(|row| kept[seed].find(row).map(Place::Kept)).collect())
         .collect();
+    let missing: Vec<Vec<usize>> =
+        places.iter().map(|rows| (0..rows.len()).filter(|&d| rows[d].is_none()).collect()).collect();
     let blocks = missing.iter().map(|rows| rows.len().div_ceil(block_rows)).max().unwrap_or(0);
     let device = inputs.device();
+    let mut unkept = Vec::new();
     for block in 0..blocks {
+        let in_block = |seed: usize| missing[seed].iter().skip(block * block_rows).take(block_rows);
         let mut values = vec![0.0; seeds * block_rows * cols];
-        for (seed, rows) in missing.iter().enumerate() {
-            for (slot, row) in rows.iter().skip(block * block_rows).take(block_rows).enumerate() {
-                values[(seed * block_rows + slot) * cols..][..cols].copy_from_slice(row);
+        for seed in 0..seeds {
+            let distinct: Vec<&[f32]> = inputs.distinct_rows(seed).collect();
+            for (slot, &d) in in_block(seed).enumerate() {
+                values[(seed * block_rows + slot) * cols..][..cols].copy_from_slice(distinct[d]);
             }
         }
         let block_means = encode_block(encoder, values, [seeds, block_rows, cols], &device);
-        for (seed, rows) in missing.iter().enumerate() {
-            for (slot, row) in rows.iter().skip(block * block_rows).take(block_rows).enumerate() {
-                kept[seed].keep(row, &block_means[(seed * block_rows + slot) * latent..][..latent]);
+        for seed in 0..seeds {
+            let distinct: Vec<&[f32]> = inputs.distinct_rows(seed).collect();
+            for (slot, &d) in in_block(seed).enumerate() {
+                let mean = &block_means[(seed * block_rows + slot) * latent..][..latent];
+                places[seed][d] = Some(kept[seed].keep(distinct[d], mean, cap).map_or_else(
+                    || {
+                        unkept.extend_from_slice(mean);
+                        Place::Unkept(unkept.len() / latent - 1)
+                    },
+                    Place::Kept,
+                ));
             }
         }
     }
     let mut out = Vec::with_capacity(seeds * inputs.batch_len() * latent);
     for (seed, ids) in inputs.row_ids().iter().enumerate() {
-        let distinct: Vec<&[f32]> = inputs.distinct_rows(seed).collect();
         for &id in ids {
-            let mean = kept[seed].find(distinct[id], latent).map(<[f32]>::to_vec).unwrap_or_else(|| {
-                // Past the cap: encoded again, alone in its block (the same values).
-                let mut values = vec![0.0; seeds * block_rows * cols];
-                values[seed * block_rows * cols..][..cols].copy_from_slice(distinct[id]);
-                let block_means = encode_block(encoder, values, [seeds, block_rows, cols], &device);
-                block_means[seed * block_rows * latent..][..latent].to_vec()
+            out.extend_from_slice(match places[seed][id].expect("every distinct row is encoded") {
+                Place::Kept(entry) => kept[seed].mean(entry, latent),
+                Place::Unkept(index) => &unkept[index * latent..][..latent],
             });
-            out.extend(mean);
         }
     }
     Tensor::from_data(TensorData::new(out, [seeds, inputs.batch_len(), latent]), &device)
+}
+
+/// Where a distinct row's mean is for one call.
+#[derive(Clone, Copy)]
+enum Place {
+    Kept(usize),
+    /// Encoded past the cap: held for this call alone.
+    Unkept(usize),
 }
 
 /// `encoder`'s means of one block of inputs, [S, rows, cols] → S·rows·d_z values.
@@ -185,11 +219,13 @@ mod tests {
         let states = Inputs::new(&values, cols, 2, &device);
         let expected = states.encode_mean(&nets.state_encoder).into_data().try_to_vec::<f32>().unwrap();
 
-        let target = Target::new(nets, 4);
-        for _ in 0..2 {
-            let ours = target.state_means(&states).into_data().try_to_vec::<f32>().unwrap();
-            for (a, b) in ours.iter().zip(&expected) {
-                assert!((a - b).abs() < 1e-6, "{a} against {b}");
+        // Kept, and (with room for one input alone) encoded again past the cap.
+        for target in [Target::new(nets.clone(), 4), Target::with_cap(nets, 4, (cols + 8) * 4)] {
+            for _ in 0..2 {
+                let ours = target.state_means(&states).into_data().try_to_vec::<f32>().unwrap();
+                for (a, b) in ours.iter().zip(&expected) {
+                    assert!((a - b).abs() < 1e-6, "{a} against {b}");
+                }
             }
         }
     }

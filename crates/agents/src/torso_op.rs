@@ -77,7 +77,8 @@ pub fn conv_torso(
     let [w1, w2, w3] = weights.map(Tensor::into_dispatch);
     let [b1, b2, b3] = biases.map(Tensor::into_dispatch);
     let inputs = [first_patches.into_dispatch(), w1, b1, w2, b2, w3, b3];
-    let autodiff = inputs.iter().fold(DispatchAutodiffContext::Disabled, |context, t| context.merge(t.autodiff));
+    let autodiff =
+        inputs.iter().fold(DispatchAutodiffContext::Disabled, |context, t| context.merge(t.autodiff));
     let output = match autodiff {
         DispatchAutodiffContext::Disabled => {
             let host = inputs.map(plain_flex);
@@ -94,7 +95,9 @@ pub fn conv_torso(
                 return None;
             }
             let output = tracked_forward(shape, tracked.map(Option::unwrap));
-            let kind = DispatchTensorKind::Autodiff(Box::new(DispatchTensorKind::Flex(BackendTensor::Autodiff(output))));
+            let kind = DispatchTensorKind::Autodiff(Box::new(DispatchTensorKind::Flex(
+                BackendTensor::Autodiff(output),
+            )));
             DispatchTensor { kind, autodiff }
         }
         DispatchAutodiffContext::Enabled(_) => return None,
@@ -132,7 +135,10 @@ fn tracked_forward(shape: TorsoShape, inputs: [AutodiffFlexTensor; 7]) -> Autodi
     let host = inputs.each_ref().map(|t| t.primitive());
     let keep = inputs.iter().any(|t| t.is_tracked());
     let (output, saved) = forward(shape, &host, keep);
-    work::count_matmuls(work::Flops { forward: 0, backward: backward_flops(&shape, inputs.each_ref().map(|t| t.is_tracked())) });
+    work::count_matmuls(work::Flops {
+        forward: 0,
+        backward: backward_flops(&shape, inputs.each_ref().map(|t| t.is_tracked())),
+    });
     match TorsoBackward.prepare::<NoCheckpointing>(nodes).compute_bound().stateful() {
         OpsKind::Tracked(prep) => prep.finish(Arc::new(saved.expect("kept for a tracked weight")), output),
         OpsKind::UnTracked(prep) => prep.finish(output),
@@ -143,9 +149,14 @@ fn tracked_forward(shape: TorsoShape, inputs: [AutodiffFlexTensor; 7]) -> Autodi
 /// weight gradient, and the input gradient of every layer after the first trained one.
 fn backward_flops(shape: &TorsoShape, tracked: [bool; 7]) -> u64 {
     let earliest = (0..3).find(|&l| tracked[1 + 2 * l] || tracked[2 + 2 * l]).unwrap_or(3);
-    let matmul = |layer: &Layer| 2 * (shape.seeds * shape.rows * layer.positions() * layer.patch() * layer.out_channels) as u64;
+    let matmul = |layer: &Layer| {
+        2 * (shape.seeds * shape.rows * layer.positions() * layer.patch() * layer.out_channels) as u64
+    };
     (earliest..3)
-        .map(|l| u64::from(tracked[1 + 2 * l]) * matmul(&shape.layers[l]) + u64::from(l > earliest) * matmul(&shape.layers[l]))
+        .map(|l| {
+            u64::from(tracked[1 + 2 * l]) * matmul(&shape.layers[l])
+                + u64::from(l > earliest) * matmul(&shape.layers[l])
+        })
         .sum()
 }
 
@@ -187,7 +198,9 @@ impl Backward<Flex, 7> for TorsoBackward {
 fn host_slice(tensor: &FlexTensor) -> std::borrow::Cow<'_, [f32]> {
     match tensor.as_slice::<f32>() {
         Some(values) => std::borrow::Cow::Borrowed(values),
-        None => std::borrow::Cow::Owned(tensor.to_contiguous().as_slice::<f32>().expect("f32 values").to_vec()),
+        None => {
+            std::borrow::Cow::Owned(tensor.to_contiguous().as_slice::<f32>().expect("f32 values").to_vec())
+        }
     }
 }
 
@@ -214,12 +227,26 @@ fn forward(shape: TorsoShape, inputs: &[&FlexTensor; 7], keep: bool) -> (FlexTen
     let last = &layers[2];
     let [_, _, last_output] = &mut outputs;
     let output = flex(std::mem::take(last_output), vec![seeds, rows, last.positions() * last.out_channels]);
-    let saved = keep.then(|| Saved { shape, first_patches: inputs[0].clone(), output: output.clone(), patches, outputs, weights });
+    let saved = keep.then(|| Saved {
+        shape,
+        first_patches: inputs[0].clone(),
+        output: output.clone(),
+        patches,
+        outputs,
+        weights,
+    });
     (output, saved)
 }
 
 /// ReLU(patches · Wᵀ + b) per seed: [rows·P, C_out].
-fn layer_forward(patches: &[f32], weight: &[f32], bias: &[f32], layer: &Layer, seeds: usize, rows: usize) -> Vec<f32> {
+fn layer_forward(
+    patches: &[f32],
+    weight: &[f32],
+    bias: &[f32],
+    layer: &Layer,
+    seeds: usize,
+    rows: usize,
+) -> Vec<f32> {
     let (m, k, n) = (rows * layer.positions(), layer.patch(), layer.out_channels);
     let mut out = Vec::with_capacity(seeds * m * n);
     for seed in 0..seeds {
@@ -230,7 +257,14 @@ fn layer_forward(patches: &[f32], weight: &[f32], bias: &[f32], layer: &Layer, s
     for seed in 0..seeds {
         let dst = &mut out[seed * m * n..][..m * n];
         // dst (m×n, row-major) += patches (m×k) · weightᵀ (k×n; the weight is n×k row-major).
-        gemm_into(dst, [m, n, k], &patches[seed * m * k..][..m * k], [k, 1], &weight[seed * n * k..][..n * k], [1, k]);
+        gemm_into(
+            dst,
+            [m, n, k],
+            &patches[seed * m * k..][..m * k],
+            [k, 1],
+            &weight[seed * n * k..][..n * k],
+            [1, k],
+        );
     }
     work::count_matmuls(work::Flops { forward: 2 * (seeds * m * k * n) as u64, backward: 0 });
     for value in &mut out {
@@ -241,7 +275,14 @@ fn layer_forward(patches: &[f32], weight: &[f32], bias: &[f32], layer: &Layer, s
 
 /// dst (m×n, row-major) += lhs (m×k) · rhs (k×n), each operand given by its row and column
 /// strides.
-fn gemm_into(dst: &mut [f32], dims: [usize; 3], lhs: &[f32], lhs_strides: [usize; 2], rhs: &[f32], rhs_strides: [usize; 2]) {
+fn gemm_into(
+    dst: &mut [f32],
+    dims: [usize; 3],
+    lhs: &[f32],
+    lhs_strides: [usize; 2],
+    rhs: &[f32],
+    rhs_strides: [usize; 2],
+) {
     let [m, n, _] = dims;
     assert!(dst.len() >= m * n);
     // SAFETY: dst holds m×n initialised values.
@@ -250,7 +291,14 @@ fn gemm_into(dst: &mut [f32], dims: [usize; 3], lhs: &[f32], lhs_strides: [usize
 
 /// lhs (m×k) · rhs (k×n) as a new m×n row-major matrix, appended to `out` (written once, never
 /// zeroed first).
-fn gemm_append(out: &mut Vec<f32>, dims: [usize; 3], lhs: &[f32], lhs_strides: [usize; 2], rhs: &[f32], rhs_strides: [usize; 2]) {
+fn gemm_append(
+    out: &mut Vec<f32>,
+    dims: [usize; 3],
+    lhs: &[f32],
+    lhs_strides: [usize; 2],
+    rhs: &[f32],
+    rhs_strides: [usize; 2],
+) {
     let [m, n, _] = dims;
     out.reserve(m * n);
     let len = out.len();
@@ -305,14 +353,11 @@ unsafe fn gemm_raw(
 
 /// Weights [S, out, C, k, k] in (kernel row, kernel column, channel) order per output channel.
 fn patch_order(weight: &[f32], layer: &Layer, seeds: usize) -> Vec<f32> {
-    let (c, k) = (layer.channels, layer.kernel);
-    let mut out = vec![0.0; weight.len()];
-    for filter in 0..seeds * layer.out_channels {
-        let (from, to) = (&weight[filter * c * k * k..][..c * k * k], &mut out[filter * c * k * k..][..c * k * k]);
-        for channel in 0..c {
-            for tap in 0..k * k {
-                to[tap * c + channel] = from[channel * k * k + tap];
-            }
+    let (c, taps) = (layer.channels, layer.kernel * layer.kernel);
+    let mut out = Vec::with_capacity(seeds * layer.out_channels * c * taps);
+    for filter in weight.chunks_exact(c * taps) {
+        for tap in 0..taps {
+            out.extend(filter.iter().skip(tap).step_by(taps));
         }
     }
     out
@@ -320,14 +365,11 @@ fn patch_order(weight: &[f32], layer: &Layer, seeds: usize) -> Vec<f32> {
 
 /// Weight gradients in patch order back to [S, out, C, k, k].
 fn burn_order(weight: &[f32], layer: &Layer) -> Vec<f32> {
-    let (c, k) = (layer.channels, layer.kernel);
-    let mut out = vec![0.0; weight.len()];
-    for filter in 0..weight.len() / (c * k * k) {
-        let (from, to) = (&weight[filter * c * k * k..][..c * k * k], &mut out[filter * c * k * k..][..c * k * k]);
+    let (c, taps) = (layer.channels, layer.kernel * layer.kernel);
+    let mut out = Vec::with_capacity(weight.len());
+    for filter in weight.chunks_exact(c * taps) {
         for channel in 0..c {
-            for tap in 0..k * k {
-                to[channel * k * k + tap] = from[tap * c + channel];
-            }
+            out.extend(filter.iter().skip(channel).step_by(c));
         }
     }
     out
@@ -397,9 +439,7 @@ fn backward(saved: &Saved, output_grad: Vec<f32>, wanted: [bool; 7]) -> [Option<
         // Through the ReLU: its output is positive exactly where its input was.
         let output: &[f32] = if index == 2 { &last_output } else { &saved.outputs[index] };
         for (g, &y) in grad.iter_mut().zip(output) {
-            if y <= 0.0 {
-                *g = 0.0;
-            }
+            *g = if y > 0.0 { *g } else { 0.0 };
         }
         if wanted[2 + 2 * index] {
             let mut bias = vec![0.0; seeds * n];
