@@ -13,6 +13,8 @@
 //! The first layer's patches are data ([`crate::networks::FirstPatches`]), so they take no
 //! gradient. Other backends (LibTorch) run the composed operations.
 
+use std::cell::RefCell;
+use std::collections::VecDeque;
 use std::sync::Arc;
 
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
@@ -173,7 +175,7 @@ struct Saved {
     /// The first and second layers' ReLU outputs [S, rows·P, C_out] (the third's is `output`).
     outputs: [Vec<f32>; 3],
     /// Per layer, [S, C_out, k²C] in (kernel row, kernel column, channel) order.
-    weights: [Vec<f32>; 3],
+    weights: [Arc<Vec<f32>>; 3],
 }
 
 #[derive(Debug)]
@@ -213,9 +215,9 @@ fn forward(shape: TorsoShape, inputs: &[&FlexTensor; 7], keep: bool) -> (FlexTen
     let TorsoShape { layers, seeds, rows } = shape;
     let mut patches: [Vec<f32>; 3] = Default::default();
     let mut outputs: [Vec<f32>; 3] = Default::default();
-    let mut weights: [Vec<f32>; 3] = Default::default();
+    let mut weights: [Arc<Vec<f32>>; 3] = Default::default();
     for (index, layer) in layers.iter().enumerate() {
-        weights[index] = patch_order(&host_slice(inputs[1 + 2 * index]), layer, seeds);
+        weights[index] = patch_ordered(inputs[1 + 2 * index], layer);
         let bias = host_slice(inputs[2 + 2 * index]);
         outputs[index] = if index == 0 {
             layer_forward(&host_slice(inputs[0]), &weights[0], &bias, layer, seeds, rows)
@@ -351,57 +353,86 @@ unsafe fn gemm_raw(
     }
 }
 
-/// Weights [S, out, C, k, k] in (kernel row, kernel column, channel) order per output channel.
-fn patch_order(weight: &[f32], layer: &Layer, seeds: usize) -> Vec<f32> {
-    let (c, taps) = (layer.channels, layer.kernel * layer.kernel);
-    let mut out = Vec::with_capacity(seeds * layer.out_channels * c * taps);
-    for filter in weight.chunks_exact(c * taps) {
-        for tap in 0..taps {
-            out.extend(filter.iter().skip(tap).step_by(taps));
+/// The most weight tensors whose patch order [`patch_ordered`] keeps per thread.
+const KEPT_WEIGHTS: usize = 32;
+
+thread_local! {
+    /// Recently reordered weights by their buffer (held, so that it is neither reused nor
+    /// changed: a shared buffer is copied before it is written) and place in it.
+    static PATCH_ORDERED: RefCell<VecDeque<(FlexTensor, Arc<Vec<f32>>)>> = RefCell::default();
+}
+
+/// [`patch_order`] of a weight tensor, kept for the tensors used most recently: the target
+/// networks' and the acting networks' weights are read by many passes between changes, and
+/// an online weight by every pass of a step.
+fn patch_ordered(weight: &FlexTensor, layer: &Layer) -> Arc<Vec<f32>> {
+    let same = |kept: &FlexTensor| {
+        Arc::ptr_eq(&kept.data_arc(), &weight.data_arc()) && kept.layout() == weight.layout()
+    };
+    PATCH_ORDERED.with(|kept| {
+        let mut kept = kept.borrow_mut();
+        if let Some((_, ordered)) = kept.iter().find(|(tensor, _)| same(tensor)) {
+            return ordered.clone();
         }
-    }
-    out
+        let ordered = Arc::new(patch_order(&host_slice(weight), layer));
+        kept.push_front((weight.clone(), ordered.clone()));
+        kept.truncate(KEPT_WEIGHTS);
+        ordered
+    })
+}
+
+/// Weights [S, out, C, k, k] in (kernel row, kernel column, channel) order per output channel.
+fn patch_order(weight: &[f32], layer: &Layer) -> Vec<f32> {
+    transposed_blocks(weight, layer.channels, layer.kernel * layer.kernel)
 }
 
 /// Weight gradients in patch order back to [S, out, C, k, k].
-fn burn_order(weight: &[f32], layer: &Layer) -> Vec<f32> {
-    let (c, taps) = (layer.channels, layer.kernel * layer.kernel);
-    let mut out = Vec::with_capacity(weight.len());
-    for filter in weight.chunks_exact(c * taps) {
-        for channel in 0..c {
-            out.extend(filter.iter().skip(channel).step_by(c));
+fn burn_order(weight: Vec<f32>, layer: &Layer) -> Vec<f32> {
+    if layer.channels == 1 {
+        return weight; // one channel: the two orders are the same
+    }
+    transposed_blocks(&weight, layer.kernel * layer.kernel, layer.channels)
+}
+
+/// Each block of `rows`×`cols` values of `values` (row-major) transposed.
+fn transposed_blocks(values: &[f32], rows: usize, cols: usize) -> Vec<f32> {
+    let mut out = vec![0.0; values.len()];
+    for (from, to) in values.chunks_exact(rows * cols).zip(out.chunks_exact_mut(rows * cols)) {
+        for (row, values) in from.chunks_exact(cols).enumerate() {
+            for (col, &value) in values.iter().enumerate() {
+                to[col * rows + row] = value;
+            }
         }
     }
     out
 }
 
-/// Where each patch's runs start: per output position, per kernel tap, the offset of its
-/// channel vector in one image's channels-last map.
-fn patch_starts(layer: &Layer) -> Vec<usize> {
+/// Where each patch's runs start: per output position, per kernel row, the offset in one
+/// image's channels-last map of the kernel row's k·C contiguous values (k neighbouring
+/// positions' channel vectors, in the weight's patch order).
+fn patch_runs(layer: &Layer) -> (Vec<usize>, usize) {
     let [_, width] = layer.input;
     let [out_h, out_w] = layer.output();
-    let mut starts = Vec::with_capacity(out_h * out_w * layer.kernel * layer.kernel);
+    let mut starts = Vec::with_capacity(out_h * out_w * layer.kernel);
     for oy in 0..out_h {
         for ox in 0..out_w {
             for ky in 0..layer.kernel {
-                for kx in 0..layer.kernel {
-                    starts.push(((oy * layer.stride + ky) * width + ox * layer.stride + kx) * layer.channels);
-                }
+                starts.push(((oy * layer.stride + ky) * width + ox * layer.stride) * layer.channels);
             }
         }
     }
-    starts
+    (starts, layer.kernel * layer.channels)
 }
 
 /// The patches of `images` channels-last maps: [images·P, k²C].
 fn im2col(maps: &[f32], layer: &Layer, images: usize) -> Vec<f32> {
     let [h, w] = layer.input;
-    let (image, c) = (h * w * layer.channels, layer.channels);
-    let starts = patch_starts(layer);
-    let mut out = Vec::with_capacity(images * starts.len() * c);
+    let image = h * w * layer.channels;
+    let (starts, run) = patch_runs(layer);
+    let mut out = Vec::with_capacity(images * starts.len() * run);
     for map in maps.chunks_exact(image).take(images) {
         for &start in &starts {
-            out.extend_from_slice(&map[start..start + c]);
+            out.extend_from_slice(&map[start..start + run]);
         }
     }
     out
@@ -410,12 +441,12 @@ fn im2col(maps: &[f32], layer: &Layer, images: usize) -> Vec<f32> {
 /// The patches' gradient summed back into the maps' gradient: the adjoint of [`im2col`].
 fn col2im(patches: &[f32], layer: &Layer, images: usize) -> Vec<f32> {
     let [h, w] = layer.input;
-    let (image, c) = (h * w * layer.channels, layer.channels);
-    let starts = patch_starts(layer);
+    let image = h * w * layer.channels;
+    let (starts, run) = patch_runs(layer);
     let mut maps = vec![0.0; images * image];
-    for (map, image_patches) in maps.chunks_exact_mut(image).zip(patches.chunks_exact(starts.len() * c)) {
-        for (&start, run) in starts.iter().zip(image_patches.chunks_exact(c)) {
-            for (value, grad) in map[start..start + c].iter_mut().zip(run) {
+    for (map, image_patches) in maps.chunks_exact_mut(image).zip(patches.chunks_exact(starts.len() * run)) {
+        for (&start, values) in starts.iter().zip(image_patches.chunks_exact(run)) {
+            for (value, grad) in map[start..start + run].iter_mut().zip(values) {
                 *value += grad;
             }
         }
@@ -461,7 +492,7 @@ fn backward(saved: &Saved, output_grad: Vec<f32>, wanted: [bool; 7]) -> [Option<
                 gemm_append(&mut weight, [n, k, m], g, [1, n], p, [k, 1]);
             }
             let [c, kk] = [layer.channels, layer.kernel];
-            grads[1 + 2 * index] = Some(flex(burn_order(&weight, layer), vec![seeds, n, c, kk, kk]));
+            grads[1 + 2 * index] = Some(flex(burn_order(weight, layer), vec![seeds, n, c, kk, kk]));
         }
         if index > earliest {
             let mut patches = Vec::with_capacity(seeds * m * k);
