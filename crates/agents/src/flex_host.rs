@@ -6,16 +6,16 @@ use burn::backend::flex::FlexTensor;
 use burn::backend::{BackendTensor, DispatchAutodiffContext, DispatchTensor, DispatchTensorKind};
 use burn::tensor::Tensor;
 
-/// The flex tensor of `tensor` outside autodiff, or `tensor` back where it is another
+/// The flex tensor of `tensor` outside autodiff, or `tensor` back (boxed) where it is another
 /// backend's or under autodiff.
-pub(crate) fn into_flex<const D: usize>(tensor: Tensor<D>) -> Result<FlexTensor, Tensor<D>> {
+pub(crate) fn into_flex<const D: usize>(tensor: Tensor<D>) -> Result<FlexTensor, Box<Tensor<D>>> {
     let dispatch = tensor.into_dispatch();
     match dispatch {
         DispatchTensor {
             kind: DispatchTensorKind::Flex(BackendTensor::Float(tensor)),
             autodiff: DispatchAutodiffContext::Disabled,
         } => Ok(tensor),
-        other => Err(Tensor::from_dispatch(other)),
+        other => Err(Box::new(Tensor::from_dispatch(other))),
     }
 }
 

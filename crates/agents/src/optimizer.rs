@@ -42,7 +42,7 @@ impl HostParameter {
             }
             (value, gradient) => {
                 let (value, gradient) =
-                    (value.map_or_else(|t| t, from_flex), gradient.map_or_else(|t| t, from_flex));
+                    (value.map_or_else(|t| *t, from_flex), gradient.map_or_else(|t| *t, from_flex));
                 HostParameter::Data {
                     device: value.device(),
                     value: value.into_data(),

@@ -205,7 +205,7 @@ mod tests {
     }
 
     fn image(seed: u32, cols: usize) -> Vec<f32> {
-        (0..cols).map(|i| ((i as u32 * 2_654_435_761 ^ seed) % 255) as f32 / 255.0).collect()
+        (0..cols).map(|i| (((i as u32 * 2_654_435_761) ^ seed) % 255) as f32 / 255.0).collect()
     }
 
     #[test]

@@ -252,15 +252,9 @@ fn layer_forward(
     let (m, k, n) = (rows * layer.positions(), layer.patch(), layer.out_channels);
     let mut out = Vec::with_capacity(seeds * m * n);
     for seed in 0..seeds {
-        for _ in 0..m {
-            out.extend_from_slice(&bias[seed * n..][..n]);
-        }
-    }
-    for seed in 0..seeds {
-        let dst = &mut out[seed * m * n..][..m * n];
-        // dst (m×n, row-major) += patches (m×k) · weightᵀ (k×n; the weight is n×k row-major).
-        gemm_into(
-            dst,
+        // patches (m×k) · weightᵀ (k×n; the weight is n×k row-major).
+        gemm_append(
+            &mut out,
             [m, n, k],
             &patches[seed * m * k..][..m * k],
             [k, 1],
@@ -269,30 +263,18 @@ fn layer_forward(
         );
     }
     work::count_matmuls(work::Flops { forward: 2 * (seeds * m * k * n) as u64, backward: 0 });
-    for value in &mut out {
-        *value = value.max(0.0);
+    for (seed_out, bias) in out.chunks_exact_mut(m * n).zip(bias.chunks_exact(n)) {
+        for row in seed_out.chunks_exact_mut(n) {
+            for (value, b) in row.iter_mut().zip(bias) {
+                *value = (*value + b).max(0.0);
+            }
+        }
     }
     out
 }
 
-/// dst (m×n, row-major) += lhs (m×k) · rhs (k×n), each operand given by its row and column
-/// strides.
-fn gemm_into(
-    dst: &mut [f32],
-    dims: [usize; 3],
-    lhs: &[f32],
-    lhs_strides: [usize; 2],
-    rhs: &[f32],
-    rhs_strides: [usize; 2],
-) {
-    let [m, n, _] = dims;
-    assert!(dst.len() >= m * n);
-    // SAFETY: dst holds m×n initialised values.
-    unsafe { gemm_raw(dst.as_mut_ptr(), true, dims, lhs, lhs_strides, rhs, rhs_strides) }
-}
-
 /// lhs (m×k) · rhs (k×n) as a new m×n row-major matrix, appended to `out` (written once, never
-/// zeroed first).
+/// zeroed first); each operand given by its row and column strides.
 fn gemm_append(
     out: &mut Vec<f32>,
     dims: [usize; 3],
@@ -307,17 +289,17 @@ fn gemm_append(
     // SAFETY: the reserved m×n values after `len` are written by gemm (read_dst = false
     // overwrites every entry of dst) before the length covers them.
     unsafe {
-        gemm_raw(out.as_mut_ptr().add(len), false, dims, lhs, lhs_strides, rhs, rhs_strides);
+        gemm_raw(out.as_mut_ptr().add(len), dims, lhs, lhs_strides, rhs, rhs_strides);
         out.set_len(len + m * n);
     }
 }
 
+/// dst = lhs · rhs, m×n row-major.
+///
 /// # Safety
-/// `dst` must be valid for m×n row-major writes (and reads, where `read_dst`), and must not
-/// alias `lhs` or `rhs`.
+/// `dst` must be valid for m×n row-major writes and must not alias `lhs` or `rhs`.
 unsafe fn gemm_raw(
     dst: *mut f32,
-    read_dst: bool,
     [m, n, k]: [usize; 3],
     lhs: &[f32],
     [lhs_rs, lhs_cs]: [usize; 2],
@@ -336,7 +318,7 @@ unsafe fn gemm_raw(
             dst,
             1,
             n as isize,
-            read_dst,
+            false,
             lhs.as_ptr(),
             lhs_cs as isize,
             lhs_rs as isize,
