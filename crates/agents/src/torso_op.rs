@@ -6,12 +6,14 @@
 //! scatter-add and the matmuls' transposes: about thirty operations per torso and pass, each
 //! allocating its zeroed output, so that a round spent about half of its time outside its
 //! arithmetic (docs/performance.md). This operation computes the same function in one pass per
-//! direction: each layer's patches are copied in runs of a channel vector (the weights are
-//! taken in (kernel row, kernel column, channel) order, so a patch's values are contiguous in
-//! the channels-last feature map), one matmul into the bias-initialised output, and the ReLU in
-//! place; the backward pass is each layer's two matmuls and the patches' sum back into the map.
-//! The first layer's patches are data ([`crate::networks::FirstPatches`]), so they take no
-//! gradient. Other backends (LibTorch) run the composed operations.
+//! direction: each layer's patches are copied in runs of one kernel row (the weights are taken
+//! in (kernel row, kernel column, channel) order, so a kernel row's k channel vectors are
+//! contiguous in the channels-last feature map), one matmul per seed writes the output once,
+//! and one pass adds the bias and applies the ReLU; the backward pass is each layer's two
+//! matmuls, its bias sums and the patches' gradients summed back into the map. The first
+//! layer's patches are data ([`crate::networks::FirstPatches`]), so they take no gradient.
+//! Other backends (LibTorch), and graphs with gradient checkpointing, run the composed
+//! operations.
 
 use std::cell::RefCell;
 use std::collections::VecDeque;
