@@ -28,7 +28,8 @@ pub(crate) fn from_flex<const D: usize>(tensor: FlexTensor) -> Tensor<D> {
 /// Whether `tensor` is f32 values in row-major order that start its buffer and fill it.
 pub(crate) fn is_whole(tensor: &FlexTensor) -> bool {
     let len = tensor.layout().shape().num_elements();
-    tensor.as_slice::<f32>().is_some_and(|values| values.len() == len)
+    // `as_slice` is `None` for another dtype; the offsets say the values start the buffer.
+    tensor.as_slice::<f32>().is_some()
         && tensor.layout().contiguous_offsets() == Some((0, len))
         && tensor.storage::<f32>().len() == len
 }

@@ -122,9 +122,12 @@ fn means(
 ) -> Tensor<3> {
     let (seeds, cols, latent) = (inputs.seeds(), inputs.cols(), encoder.latent_dim());
     kept.resize_with(seeds, Means::default);
+    let distinct: Vec<Vec<&[f32]>> = (0..seeds).map(|seed| inputs.distinct_rows(seed).collect()).collect();
     // Per seed, per distinct row: its mean's place, in `kept` or (past the cap) in `unkept`.
-    let mut places: Vec<Vec<Option<Place>>> = (0..seeds)
-        .map(|seed| inputs.distinct_rows(seed).map(|row| kept[seed].find(row).map(Place::Kept)).collect())
+    let mut places: Vec<Vec<Option<Place>>> = distinct
+        .iter()
+        .zip(kept.iter())
+        .map(|(rows, kept)| rows.iter().map(|row| kept.find(row).map(Place::Kept)).collect())
         .collect();
     let missing: Vec<Vec<usize>> =
         places.iter().map(|rows| (0..rows.len()).filter(|&d| rows[d].is_none()).collect()).collect();
@@ -135,17 +138,15 @@ fn means(
         let in_block = |seed: usize| missing[seed].iter().skip(block * block_rows).take(block_rows);
         let mut values = vec![0.0; seeds * block_rows * cols];
         for seed in 0..seeds {
-            let distinct: Vec<&[f32]> = inputs.distinct_rows(seed).collect();
             for (slot, &d) in in_block(seed).enumerate() {
-                values[(seed * block_rows + slot) * cols..][..cols].copy_from_slice(distinct[d]);
+                values[(seed * block_rows + slot) * cols..][..cols].copy_from_slice(distinct[seed][d]);
             }
         }
         let block_means = encode_block(encoder, values, [seeds, block_rows, cols], &device);
         for seed in 0..seeds {
-            let distinct: Vec<&[f32]> = inputs.distinct_rows(seed).collect();
             for (slot, &d) in in_block(seed).enumerate() {
                 let mean = &block_means[(seed * block_rows + slot) * latent..][..latent];
-                places[seed][d] = Some(kept[seed].keep(distinct[d], mean, cap).map_or_else(
+                places[seed][d] = Some(kept[seed].keep(distinct[seed][d], mean, cap).map_or_else(
                     || {
                         unkept.extend_from_slice(mean);
                         Place::Unkept(unkept.len() / latent - 1)
