@@ -12,7 +12,8 @@
 #   PYTHON=/path/to/python-with-torch bench/learning-compare.sh [METHOD] [ENV] [PRESET] [STEPS] [SEEDS] [LOG] [FIRST]
 #
 # Runs seeds FIRST .. FIRST + SEEDS - 1 (FIRST defaults to 0): fresh seeds for a comparison
-# that must not reuse the seeds of an earlier one.
+# that must not reuse the seeds of an earlier one. LAYOUT_SEED picks the world's layout (the
+# preset's default, layout 0, when unset): a tuning layout keeps the study's own out of it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 METHOD=${1:-dqn} ENV=${2:-object-manipulation} PRESET=${3:-tiny} STEPS=${4:-5000} SEEDS=${5:-4} LOG=${6:-1000}
@@ -20,13 +21,15 @@ FIRST=${7:-0}
 PIGOAL=${PIGOAL_BIN:-target/release/pigoal}
 PYTHON=${PYTHON:-python3}
 EPISODES=200
+layout=()
+[ -z "${LAYOUT_SEED:-}" ] || layout=(--layout-seed "$LAYOUT_SEED")
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 
-"$PIGOAL" env export --env "$ENV" --preset "$PRESET" --out "$work/mdp.npz" > /dev/null
-echo "learning: $METHOD on $ENV / $PRESET, $STEPS steps, seeds $FIRST..$((FIRST + SEEDS - 1)), greedy evaluation of $EPISODES episodes every $LOG steps"
+"$PIGOAL" env export --env "$ENV" --preset "$PRESET" "${layout[@]}" --out "$work/mdp.npz" > /dev/null
+echo "learning: $METHOD on $ENV / $PRESET${LAYOUT_SEED:+ (layout seed $LAYOUT_SEED)}, $STEPS steps, seeds $FIRST..$((FIRST + SEEDS - 1)), greedy evaluation of $EPISODES episodes every $LOG steps"
 for seed in $(seq "$FIRST" $((FIRST + SEEDS - 1))); do
-  "$PIGOAL" train --env "$ENV" --preset "$PRESET" --method "$METHOD" --seed "$seed" --steps "$STEPS" \
+  "$PIGOAL" train --env "$ENV" --preset "$PRESET" "${layout[@]}" --method "$METHOD" --seed "$seed" --steps "$STEPS" \
     --eval-interval "$LOG" --log-interval "$LOG" --eval-episodes "$EPISODES" --checkpoint-interval 1000000000 \
     --out "$work/pigoal-$seed" > /dev/null
   # metrics.csv: env_steps, episodes, train_success_rate, eval_success_rate, ...

@@ -246,8 +246,14 @@ impl FirstPatches {
         let positions = runs.len() / self.kernel;
         let mut patches = Vec::with_capacity(seeds * rows * positions * patch);
         for image_values in values.chunks_exact(image) {
-            for &start in &runs {
-                patches.extend_from_slice(&image_values[start..start + self.kernel]);
+            match self.kernel {
+                // The torso's 8×8 kernel: runs of a length known here copy without a call.
+                8 => copy_runs::<8>(&mut patches, image_values, &runs),
+                kernel => {
+                    for &start in &runs {
+                        patches.extend_from_slice(&image_values[start..start + kernel]);
+                    }
+                }
             }
         }
         Tensor::from_data(TensorData::new(patches, [seeds, rows * positions, patch]), device)
@@ -255,6 +261,14 @@ impl FirstPatches {
 
     fn output(&self) -> Plane {
         self.input.convolved(self.kernel, self.stride)
+    }
+}
+
+/// The runs of `K` values of `image` that start at `starts`, appended to `patches`.
+fn copy_runs<const K: usize>(patches: &mut Vec<f32>, image: &[f32], starts: &[usize]) {
+    for &start in starts {
+        let run: &[f32; K] = image[start..start + K].try_into().expect("K values");
+        patches.extend_from_slice(run);
     }
 }
 

@@ -22,6 +22,7 @@
 
 use burn::backend::flex::FlexTensor;
 use burn::tensor::{Device, Tensor, TensorData};
+use multiversion::multiversion;
 
 use crate::config::AgentConfig;
 use crate::flex_host::{from_flex, into_flex, is_whole, values_mut};
@@ -209,27 +210,22 @@ impl Adam {
     }
 
     /// burn's `clip_by_norm`, `AdaptiveMomentum::transform` and `Adam::step` on one segment at
-    /// its `steps`-th step, in one pass (indexed, so that it compiles to vector instructions).
+    /// its `steps`-th step, in one pass ([`adam_update`]).
     fn step_segment(&self, learning_rate: f32, steps: usize, segment: Segment) {
         let Segment { value, gradient, moment_1, moment_2 } = segment;
-        let len = value.len();
-        let (gradient, moment_1, moment_2) = (&gradient[..len], &mut moment_1[..len], &mut moment_2[..len]);
-        let clip = (self.max_norm / (norm(gradient) + f32::MIN_POSITIVE)).min(1.0);
+        let clip = (self.max_norm / (norm(&gradient[..value.len()]) + f32::MIN_POSITIVE)).min(1.0);
         // Bias corrections in f32, as burn computes them.
         let t = steps as i32;
         let correction_2 = (1.0 - self.beta_2.powi(t)).sqrt();
-        let combined = correction_2 / (1.0 - self.beta_1.powi(t));
-        let epsilon = self.epsilon * correction_2;
-        let (beta_1, beta_2) = (self.beta_1, self.beta_2);
-        let (keep_1, keep_2) = (1.0 - beta_1, 1.0 - beta_2);
-        for i in 0..len {
-            let g = gradient[i] * clip;
-            let m = moment_1[i] * beta_1 + g * keep_1;
-            let v = moment_2[i] * beta_2 + g * g * keep_2;
-            moment_1[i] = m;
-            moment_2[i] = v;
-            value[i] -= m * combined / (v.sqrt() + epsilon) * learning_rate;
-        }
+        let constants = StepConstants {
+            clip,
+            beta_1: self.beta_1,
+            beta_2: self.beta_2,
+            combined: correction_2 / (1.0 - self.beta_1.powi(t)),
+            epsilon: self.epsilon * correction_2,
+            learning_rate,
+        };
+        adam_update(value, gradient, moment_1, moment_2, constants);
     }
 
     fn fresh_state(&self, lengths: Vec<usize>) -> AdamState {
@@ -251,8 +247,45 @@ struct Segment<'a> {
     moment_2: &'a mut [f32],
 }
 
+/// What one segment's step multiplies by: the clipping factor, the decay rates, the combined bias
+/// correction, ε scaled by the second moment's correction, the learning rate.
+#[derive(Clone, Copy)]
+struct StepConstants {
+    clip: f32,
+    beta_1: f32,
+    beta_2: f32,
+    combined: f32,
+    epsilon: f32,
+    learning_rate: f32,
+}
+
+/// Value and both moments of one segment in one pass, indexed so that it compiles to vector
+/// instructions, compiled for AVX2 too and chosen at run time (`multiversion`): the same
+/// operations on each value in the same order however wide the vectors, so the same bits.
+#[multiversion(targets("x86_64+avx2"))]
+fn adam_update(
+    value: &mut [f32],
+    gradient: &[f32],
+    moment_1: &mut [f32],
+    moment_2: &mut [f32],
+    c: StepConstants,
+) {
+    let len = value.len();
+    let (gradient, moment_1, moment_2) = (&gradient[..len], &mut moment_1[..len], &mut moment_2[..len]);
+    let (keep_1, keep_2) = (1.0 - c.beta_1, 1.0 - c.beta_2);
+    for i in 0..len {
+        let g = gradient[i] * c.clip;
+        let m = moment_1[i] * c.beta_1 + g * keep_1;
+        let v = moment_2[i] * c.beta_2 + g * g * keep_2;
+        moment_1[i] = m;
+        moment_2[i] = v;
+        value[i] -= m * c.combined / (v.sqrt() + c.epsilon) * c.learning_rate;
+    }
+}
+
 /// The L2 norm of `values`, summed in f64 in eight interleaved partial sums (a fixed order, so
-/// that it vectorises and stays deterministic).
+/// that it vectorises and stays deterministic; AVX2 where the CPU has it, as [`adam_update`]).
+#[multiversion(targets("x86_64+avx2"))]
 fn norm(values: &[f32]) -> f32 {
     const LANES: usize = 8;
     let mut partial = [0.0f64; LANES];

@@ -29,6 +29,7 @@ use burn::backend::{
     GradientCheckpointingStrategy,
 };
 use burn::tensor::{Tensor, TensorData};
+use multiversion::multiversion;
 
 use crate::work;
 
@@ -266,13 +267,49 @@ fn layer_forward(
     }
     work::count_matmuls(work::Flops { forward: 2 * (seeds * m * k * n) as u64, backward: 0 });
     for (seed_out, bias) in out.chunks_exact_mut(m * n).zip(bias.chunks_exact(n)) {
-        for row in seed_out.chunks_exact_mut(n) {
-            for (value, b) in row.iter_mut().zip(bias) {
-                *value = (*value + b).max(0.0);
-            }
-        }
+        add_bias_relu(seed_out, bias);
     }
     out
+}
+
+// The element-wise passes below are compiled for AVX2 too and chosen at run time
+// (`multiversion`): each value gets the same operations in the same order however wide the
+// vectors, so the results are the same bits on every CPU.
+
+/// Each row of `rows` (row-major, `bias.len()` columns) plus the bias, through the ReLU.
+#[multiversion(targets("x86_64+avx2"))]
+fn add_bias_relu(rows: &mut [f32], bias: &[f32]) {
+    for row in rows.chunks_exact_mut(bias.len()) {
+        for (value, b) in row.iter_mut().zip(bias) {
+            *value = (*value + b).max(0.0);
+        }
+    }
+}
+
+/// The gradient through the ReLU: zero where its output `output` was not positive.
+#[multiversion(targets("x86_64+avx2"))]
+fn mask_by_relu(grad: &mut [f32], output: &[f32]) {
+    for (g, &y) in grad.iter_mut().zip(output) {
+        *g = if y > 0.0 { *g } else { 0.0 };
+    }
+}
+
+/// The column sums of `rows` (row-major, `sums.len()` columns) added to `sums`, row by row.
+#[multiversion(targets("x86_64+avx2"))]
+fn add_column_sums(sums: &mut [f32], rows: &[f32]) {
+    for row in rows.chunks_exact(sums.len()) {
+        for (b, g) in sums.iter_mut().zip(row) {
+            *b += g;
+        }
+    }
+}
+
+/// `values` added to `into`, value by value.
+#[multiversion(targets("x86_64+avx2"))]
+fn add_into(into: &mut [f32], values: &[f32]) {
+    for (value, add) in into.iter_mut().zip(values) {
+        *value += add;
+    }
 }
 
 /// lhs (m×k) · rhs (k×n) as a new m×n row-major matrix, appended to `out` (written once, never
@@ -378,14 +415,13 @@ fn burn_order(weight: Vec<f32>, layer: &Layer) -> Vec<f32> {
     transposed_blocks(&weight, layer.kernel * layer.kernel, layer.channels)
 }
 
-/// Each block of `rows`×`cols` values of `values` (row-major) transposed.
+/// Each block of `rows`×`cols` values of `values` (row-major) transposed: written in order,
+/// read across (a block is a few kilobytes, in the first-level cache).
 fn transposed_blocks(values: &[f32], rows: usize, cols: usize) -> Vec<f32> {
-    let mut out = vec![0.0; values.len()];
-    for (from, to) in values.chunks_exact(rows * cols).zip(out.chunks_exact_mut(rows * cols)) {
-        for (row, values) in from.chunks_exact(cols).enumerate() {
-            for (col, &value) in values.iter().enumerate() {
-                to[col * rows + row] = value;
-            }
+    let mut out = Vec::with_capacity(values.len());
+    for block in values.chunks_exact(rows * cols) {
+        for col in 0..cols {
+            out.extend(block[col..].iter().step_by(cols).copied());
         }
     }
     out
@@ -430,9 +466,7 @@ fn col2im(patches: &[f32], layer: &Layer, images: usize) -> Vec<f32> {
     let mut maps = vec![0.0; images * image];
     for (map, image_patches) in maps.chunks_exact_mut(image).zip(patches.chunks_exact(starts.len() * run)) {
         for (&start, values) in starts.iter().zip(image_patches.chunks_exact(run)) {
-            for (value, grad) in map[start..start + run].iter_mut().zip(values) {
-                *value += grad;
-            }
+            add_into(&mut map[start..start + run], values);
         }
     }
     maps
@@ -453,17 +487,11 @@ fn backward(saved: &Saved, output_grad: Vec<f32>, wanted: [bool; 7]) -> [Option<
         let (m, k, n) = (rows * layer.positions(), layer.patch(), layer.out_channels);
         // Through the ReLU: its output is positive exactly where its input was.
         let output: &[f32] = if index == 2 { &last_output } else { &saved.outputs[index] };
-        for (g, &y) in grad.iter_mut().zip(output) {
-            *g = if y > 0.0 { *g } else { 0.0 };
-        }
+        mask_by_relu(&mut grad, output);
         if wanted[2 + 2 * index] {
             let mut bias = vec![0.0; seeds * n];
             for seed in 0..seeds {
-                for row in grad[seed * m * n..][..m * n].chunks_exact(n) {
-                    for (b, g) in bias[seed * n..][..n].iter_mut().zip(row) {
-                        *b += g;
-                    }
-                }
+                add_column_sums(&mut bias[seed * n..][..n], &grad[seed * m * n..][..m * n]);
             }
             grads[2 + 2 * index] = Some(flex(bias, vec![seeds, n]));
         }
