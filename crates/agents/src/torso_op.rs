@@ -295,12 +295,9 @@ fn mask_by_relu(grad: &mut [f32], output: &[f32]) {
 }
 
 /// The column sums of `rows` (row-major, `sums.len()` columns) added to `sums`, row by row.
-#[multiversion(targets("x86_64+avx2"))]
 fn add_column_sums(sums: &mut [f32], rows: &[f32]) {
     for row in rows.chunks_exact(sums.len()) {
-        for (b, g) in sums.iter_mut().zip(row) {
-            *b += g;
-        }
+        add_into(sums, row);
     }
 }
 
