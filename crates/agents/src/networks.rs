@@ -32,6 +32,8 @@ pub const HIDDEN: usize = 256;
 pub const MIN_IMAGE_SIDE: usize = 36;
 /// Floor of σ, so the KL term and the log-density stay finite.
 const MIN_STD: f64 = 1e-4;
+/// The side of the torso's first convolution kernel (the Nature CNN's 8×8).
+const FIRST_KERNEL: usize = 8;
 /// The stream of the initialisation generators, apart from every other use of a seed.
 const INIT_STREAM: u64 = 0x1A17_5EED;
 
@@ -140,9 +142,9 @@ pub struct ConvTorso {
 
 impl ConvTorso {
     pub fn new(shape: ImageShape, init: &mut Init) -> Self {
-        let out = |side: usize| ((side - 8) / 4 + 1 - 4) / 2 + 1 - 2;
+        let out = |side: usize| ((side - FIRST_KERNEL) / 4 + 1 - 4) / 2 + 1 - 2;
         Self {
-            conv1: Conv::new([1, 32], 8, 4, init),
+            conv1: Conv::new([1, 32], FIRST_KERNEL, 4, init),
             conv2: Conv::new([32, 64], 4, 2, init),
             conv3: Conv::new([64, 64], 3, 1, init),
             linear: Linear::new(64 * out(shape.height) * out(shape.width), HIDDEN, init),
@@ -215,7 +217,7 @@ impl ConvTorso {
 
     /// How the first convolution cuts its input into patches.
     pub fn first_patches(&self) -> FirstPatches {
-        FirstPatches { input: self.input(), kernel: self.conv1.kernel(), stride: self.conv1.stride }
+        FirstPatches { input: self.input(), stride: self.conv1.stride }
     }
 
     fn input(&self) -> Plane {
@@ -225,13 +227,13 @@ impl ConvTorso {
 
 /// The patches of a torso's first convolution, whose input is data (pixels, never a gradient's
 /// way): cut from the input values on the host, once per batch of inputs however many encoders
-/// read them ([`crate::inputs::Inputs::encode`]), by copying runs of `kernel` values, where the
+/// read them ([`crate::inputs::Inputs::encode`]), by copying runs of [`FIRST_KERNEL`] values (a length known when
+/// compiled, so each run copies without a call), where the
 /// gather of [`Conv::patches`] reads an index per value (the gather and its index arithmetic
 /// took about a tenth of a DQN round). The same values in the same order as that gather.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FirstPatches {
     input: Plane,
-    kernel: usize,
     stride: usize,
 }
 
@@ -241,34 +243,22 @@ impl FirstPatches {
     pub fn of(&self, values: &[f32], seeds: usize, rows: usize, device: &Device) -> Tensor<3> {
         let image = self.input.height * self.input.width;
         assert_eq!(values.len(), seeds * rows * image, "{seeds}×{rows} images of {image} values");
-        let runs = patch_runs(self.input, self.kernel, self.stride);
-        let patch = self.kernel * self.kernel;
-        let positions = runs.len() / self.kernel;
+        let runs = patch_runs(self.input, FIRST_KERNEL, self.stride);
+        let patch = FIRST_KERNEL * FIRST_KERNEL;
+        let positions = runs.len() / FIRST_KERNEL;
         let mut patches = Vec::with_capacity(seeds * rows * positions * patch);
         for image_values in values.chunks_exact(image) {
-            match self.kernel {
-                // The torso's 8×8 kernel: runs of a length known here copy without a call.
-                8 => copy_runs::<8>(&mut patches, image_values, &runs),
-                kernel => {
-                    for &start in &runs {
-                        patches.extend_from_slice(&image_values[start..start + kernel]);
-                    }
-                }
+            for &start in &runs {
+                let run: &[f32; FIRST_KERNEL] =
+                    image_values[start..][..FIRST_KERNEL].try_into().expect("a run");
+                patches.extend_from_slice(run);
             }
         }
         Tensor::from_data(TensorData::new(patches, [seeds, rows * positions, patch]), device)
     }
 
     fn output(&self) -> Plane {
-        self.input.convolved(self.kernel, self.stride)
-    }
-}
-
-/// The runs of `K` values of `image` that start at `starts`, appended to `patches`.
-fn copy_runs<const K: usize>(patches: &mut Vec<f32>, image: &[f32], starts: &[usize]) {
-    for &start in starts {
-        let run: &[f32; K] = image[start..start + K].try_into().expect("K values");
-        patches.extend_from_slice(run);
+        self.input.convolved(FIRST_KERNEL, self.stride)
     }
 }
 
