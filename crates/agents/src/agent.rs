@@ -21,11 +21,11 @@ use crate::config::{AgentConfig, InvalidConfig};
 use crate::inputs::Inputs;
 use crate::methods::dqn::{QNets, Transitions};
 use crate::methods::{
-    BuildContext, Draws, GoalMethod, GoalStatePairs, Method, NamedLoss, OwnNetworks, Round, StepLosses,
-    Trained,
+    BuildContext, Draws, GoalMethod, GoalStatePairs, Method, NamedLoss, OwnNetworks, ParameterStep, Round,
+    StepLosses, Trained,
 };
 use crate::networks::{Init, MIN_IMAGE_SIDE};
-use crate::optimizer::{Adam, FlatParameter};
+use crate::optimizer::Adam;
 use crate::replay::{GoalStateBatch, TrajectoryReplay, TransitionBatch};
 use crate::target::Target;
 use crate::work::{self, RoundWork};
@@ -431,7 +431,7 @@ impl Agent {
 
 /// One Adam step of the Q-learner's online networks and of `method`'s own networks, on the
 /// gradients of a step's backward pass, for the seeds marked in `seeds` (all where `None`).
-/// The numerics check against PyTorch steps through the same two halves ([`crate::numerics`]).
+/// The numerics check against PyTorch steps through [`step_trained`] as well ([`crate::numerics`]).
 pub(crate) fn adam_step(
     optimizer: &mut Adam,
     learning_rate: f64,
@@ -440,37 +440,21 @@ pub(crate) fn adam_step(
     gradients: &mut Gradients,
     seeds: Option<&[bool]>,
 ) {
-    let parameters = trained_parameters(online, method, gradients);
-    let updated = optimizer.step(learning_rate, parameters, seeds);
-    assign_trained(online, method, updated);
+    let mut pass = optimizer.begin(learning_rate, seeds);
+    step_trained(online, method, gradients, &mut |value, gradient| pass.next(value, gradient));
 }
 
-/// Every trained parameter, flat, with its gradient taken out of `gradients`: the online
-/// Q-learner's, then the method's own, in Adam's order.
-pub(crate) fn trained_parameters(
-    online: &Trained<QNets>,
-    method: &dyn GoalMethod,
-    gradients: &mut Gradients,
-) -> Vec<FlatParameter> {
-    let mut parameters = Vec::new();
-    online.parameters(gradients, &mut parameters);
-    if let Some(own) = method.own_networks_ref() {
-        own.parameters(gradients, &mut parameters);
-    }
-    parameters
-}
-
-/// Puts back the values Adam returned for [`trained_parameters`], in the same order (`None`
-/// for a parameter it did not step).
-pub(crate) fn assign_trained(
+/// Every trained parameter replaced by `step` of it and its gradient (taken out of
+/// `gradients`): the online Q-learner's, then the method's own, in Adam's order.
+pub(crate) fn step_trained(
     online: &mut Trained<QNets>,
     method: &mut dyn GoalMethod,
-    updated: Vec<Option<Tensor<1>>>,
+    gradients: &mut Gradients,
+    step: &mut ParameterStep<'_>,
 ) {
-    let mut updated = updated.into_iter();
-    online.assign(&mut updated);
+    online.step(gradients, step);
     if let Some(own) = method.own_networks() {
-        own.assign(&mut updated);
+        own.step(gradients, step);
     }
 }
 

@@ -18,7 +18,7 @@ use rand_distr::StandardNormal;
 
 use pigoal_envs::{EnvSpec, EpisodeRng, GoalForm, ImageShape};
 
-use crate::agent::{assign_trained, trained_parameters};
+use crate::agent::step_trained;
 use crate::augment::augment;
 use crate::config::AgentConfig;
 use crate::inputs::Inputs;
@@ -258,27 +258,33 @@ impl<'a> Setup<'a> {
                 continue;
             };
             let mut backward = NamedLoss::total(&losses).backward();
-            let parameters = trained_parameters(&self.online, self.method.as_ref(), &mut backward);
-            let mut kept = Vec::new();
+            let mut names = Vec::new();
             if gradients {
-                let mut names = Vec::new();
                 self.online.save_trained("nets", &mut names);
                 if let Some(own) = self.method.own_networks_ref() {
                     own.save_trained("method", &mut names);
                 }
-                for (named, parameter) in names.into_iter().zip(&parameters) {
-                    let values = match &parameter.gradient {
-                        Some(gradient) => gradient.clone().into_data().try_to_vec::<f32>().expect("f32"),
-                        None => vec![0.0; named.values.len()],
-                    };
-                    kept.push(NamedTensor { values, ..named });
-                }
-                without_seed_axis(&mut kept);
             }
             let losses = losses.into_iter().map(|l| (l.name, l.value.into_scalar::<f32>())).collect();
             let optimizer = &mut self.optimizers[self.config.step_optimizers.of_step(index)];
-            let updated = optimizer.step(self.config.learning_rate, parameters, seeds.as_deref());
-            assign_trained(&mut self.online, self.method.as_mut(), updated);
+            let mut pass = optimizer.begin(self.config.learning_rate, seeds.as_deref());
+            let mut stepped_gradients = Vec::new();
+            step_trained(&mut self.online, self.method.as_mut(), &mut backward, &mut |value, gradient| {
+                if gradients {
+                    stepped_gradients.push(match &gradient {
+                        Some(gradient) => gradient.clone().into_data().try_to_vec::<f32>().expect("f32"),
+                        None => vec![0.0; value.dims()[0]],
+                    });
+                }
+                pass.next(value, gradient)
+            });
+            drop(pass);
+            let mut kept: Vec<NamedTensor> = names
+                .into_iter()
+                .zip(stepped_gradients)
+                .map(|(named, values)| NamedTensor { values, ..named })
+                .collect();
+            without_seed_axis(&mut kept);
             self.method.after_step(step, self.online.get());
             outcomes.push(StepOutcome { step: step.name, losses, gradients: kept });
         }

@@ -74,13 +74,6 @@ impl HostParameter {
     }
 }
 
-/// One trained parameter tensor for a step: its value (flattened, without autodiff) and its
-/// gradient (flattened), or `None` if this round's losses did not reach it.
-pub struct FlatParameter {
-    pub value: Tensor<1>,
-    pub gradient: Option<Tensor<1>>,
-}
-
 /// Adam with per-segment gradient clipping by norm (PyTorch's ε, burn's β₁ = 0.9, β₂ = 0.999).
 #[derive(Clone, Debug)]
 pub struct Adam {
@@ -96,7 +89,7 @@ pub struct Adam {
 }
 
 /// Adam's moments, flat in the order of the parameters, and each segment's step count.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct AdamState {
     pub moment_1: Vec<f32>,
     pub moment_2: Vec<f32>,
@@ -158,55 +151,21 @@ impl Adam {
         Ok(())
     }
 
-    /// One step of every parameter: returns, in order, the new value (flat) of each parameter
-    /// that stepped, `None` for each that did not (no gradient, or none of its seeds in
-    /// `seeds`). Where `seeds` is given, the segments of the seeds marked false stay as they
-    /// are, values and moments.
-    pub fn step(
-        &mut self,
-        learning_rate: f64,
-        parameters: Vec<FlatParameter>,
-        seeds: Option<&[bool]>,
-    ) -> Vec<Option<Tensor<1>>> {
-        let lengths: Vec<usize> = parameters.iter().map(|p| p.value.dims()[0]).collect();
-        let mut state = self.state.take().unwrap_or_else(|| self.fresh_state(lengths.clone()));
-        assert_eq!(state.lengths, lengths, "Adam steps the same parameters every round");
-        let per_segment = self.segments_per_tensor;
-        let mut offset = 0;
-        let updated = parameters
-            .into_iter()
-            .enumerate()
-            .map(|(tensor, parameter)| {
-                let start = offset;
-                offset += lengths[tensor];
-                let gradient = parameter.gradient?;
-                let stepped: Vec<bool> =
-                    (0..per_segment).map(|s| seeds.is_none_or(|seeds| seeds[s])).collect();
-                if !stepped.contains(&true) {
-                    return None;
-                }
-                let mut host = HostParameter::new(parameter.value, gradient);
-                let (value, gradient) = host.values();
-                let segment_len = lengths[tensor] / per_segment;
-                for segment in (0..per_segment).filter(|&s| stepped[s]) {
-                    let values = segment * segment_len..(segment + 1) * segment_len;
-                    let moments = start + values.start..start + values.end;
-                    let steps = &mut state.steps[tensor * per_segment + segment];
-                    *steps += 1;
-                    self.stepped_values += segment_len as u64;
-                    let segment = Segment {
-                        value: &mut value[values.clone()],
-                        gradient: &gradient[values],
-                        moment_1: &mut state.moment_1[moments.clone()],
-                        moment_2: &mut state.moment_2[moments],
-                    };
-                    self.step_segment(learning_rate as f32, *steps, segment);
-                }
-                Some(host.into_value())
-            })
-            .collect();
-        self.state = Some(state);
-        updated
+    /// Starts one step of every trained parameter, which the returned pass takes one at a time
+    /// in Adam's order ([`AdamPass::next`]). Where `seeds` is given, the segments of the seeds
+    /// marked false stay as they are, values and moments.
+    pub fn begin<'a>(&'a mut self, learning_rate: f64, seeds: Option<&'a [bool]>) -> AdamPass<'a> {
+        let fresh = self.state.is_none();
+        let state = self.state.take().unwrap_or_default();
+        AdamPass {
+            adam: self,
+            state,
+            fresh,
+            learning_rate: learning_rate as f32,
+            seeds,
+            tensor: 0,
+            offset: 0,
+        }
     }
 
     /// burn's `clip_by_norm`, `AdaptiveMomentum::transform` and `Adam::step` on one segment at
@@ -227,15 +186,77 @@ impl Adam {
         };
         adam_update(value, gradient, moment_1, moment_2, constants);
     }
+}
 
-    fn fresh_state(&self, lengths: Vec<usize>) -> AdamState {
-        let total: usize = lengths.iter().sum();
-        AdamState {
-            moment_1: vec![0.0; total],
-            moment_2: vec![0.0; total],
-            steps: vec![0; lengths.len() * self.segments_per_tensor],
-            lengths,
+/// One Adam step in progress: the parameters are stepped one at a time, in the same order at
+/// every step, each in its own buffer where nothing else holds it (no copy).
+pub struct AdamPass<'a> {
+    adam: &'a mut Adam,
+    state: AdamState,
+    /// The first step: the moments grow as the parameters come.
+    fresh: bool,
+    learning_rate: f32,
+    seeds: Option<&'a [bool]>,
+    /// The next parameter's place in Adam's order, and its first value's in the moments.
+    tensor: usize,
+    offset: usize,
+}
+
+impl AdamPass<'_> {
+    /// Steps the next parameter: its value (flat) after the step, or as it was where it got no
+    /// gradient or none of its seeds steps.
+    pub fn next(&mut self, value: Tensor<1>, gradient: Option<Tensor<1>>) -> Tensor<1> {
+        let len = value.dims()[0];
+        let per_segment = self.adam.segments_per_tensor;
+        if self.fresh {
+            let state = &mut self.state;
+            state.lengths.push(len);
+            state.moment_1.resize(state.moment_1.len() + len, 0.0);
+            state.moment_2.resize(state.moment_2.len() + len, 0.0);
+            state.steps.resize(state.steps.len() + per_segment, 0);
         }
+        assert_eq!(
+            self.state.lengths.get(self.tensor),
+            Some(&len),
+            "Adam steps the same parameters every round"
+        );
+        let (tensor, start) = (self.tensor, self.offset);
+        self.tensor += 1;
+        self.offset += len;
+        let Some(gradient) = gradient else { return value };
+        let seeds = self.seeds;
+        let stepped: Vec<bool> = (0..per_segment).map(|s| seeds.is_none_or(|seeds| seeds[s])).collect();
+        if !stepped.contains(&true) {
+            return value;
+        }
+        let mut host = HostParameter::new(value, gradient);
+        let (value, gradient) = host.values();
+        let segment_len = len / per_segment;
+        for segment in (0..per_segment).filter(|&s| stepped[s]) {
+            let values = segment * segment_len..(segment + 1) * segment_len;
+            let moments = start + values.start..start + values.end;
+            let steps = &mut self.state.steps[tensor * per_segment + segment];
+            *steps += 1;
+            self.adam.stepped_values += segment_len as u64;
+            let segment = Segment {
+                value: &mut value[values.clone()],
+                gradient: &gradient[values],
+                moment_1: &mut self.state.moment_1[moments.clone()],
+                moment_2: &mut self.state.moment_2[moments],
+            };
+            self.adam.step_segment(self.learning_rate, *steps, segment);
+        }
+        host.into_value()
+    }
+}
+
+impl Drop for AdamPass<'_> {
+    /// Puts the moments back into the Adam (after every parameter, as the next step checks).
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            assert_eq!(self.tensor, self.state.lengths.len(), "Adam steps every parameter in a step");
+        }
+        self.adam.state = Some(std::mem::take(&mut self.state));
     }
 }
 
@@ -359,13 +380,14 @@ mod tests {
             let gradients = theirs.loss(x.clone(), scale, through_b).backward();
             theirs = burns.step(1e-2, theirs.clone(), GradientsParams::from_grads(gradients, &theirs));
             let mut gradients = mine.get().loss(x.clone(), scale, through_b).backward();
-            let mut parameters = Vec::new();
-            mine.parameters(&mut gradients, &mut parameters);
-            assert_eq!(
-                parameters.iter().filter(|p| p.gradient.is_none()).count(),
-                if through_b { 0 } else { 2 }
-            );
-            mine.assign(&mut ours.step(1e-2, parameters, None).into_iter());
+            let mut pass = ours.begin(1e-2, None);
+            let mut without_gradient = 0;
+            mine.step(&mut gradients, &mut |value, gradient| {
+                without_gradient += usize::from(gradient.is_none());
+                pass.next(value, gradient)
+            });
+            drop(pass);
+            assert_eq!(without_gradient, if through_b { 0 } else { 2 });
             for (i, (a, b)) in values(&theirs).into_iter().zip(values(mine.get())).enumerate() {
                 assert!(
                     (a - b).abs() <= 1e-6 * a.abs().max(1.0),

@@ -17,18 +17,18 @@
 
 use std::cell::RefCell;
 use std::collections::VecDeque;
-use std::sync::Arc;
+use std::sync::{Arc, Weak};
 
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::NoCheckpointing;
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
-use burn::backend::flex::FlexTensor;
+use burn::backend::flex::{FlexTensor, Layout};
 use burn::backend::{
     Autodiff, BackendTensor, DispatchAutodiffContext, DispatchTensor, DispatchTensorKind, Flex,
     GradientCheckpointingStrategy,
 };
-use burn::tensor::{Tensor, TensorData};
+use burn::tensor::{Bytes, Tensor, TensorData};
 use multiversion::multiversion;
 
 use crate::work;
@@ -375,25 +375,31 @@ unsafe fn gemm_raw(
 const KEPT_WEIGHTS: usize = 32;
 
 thread_local! {
-    /// Recently reordered weights by their buffer (held, so that it is neither reused nor
-    /// changed: a shared buffer is copied before it is written) and place in it.
-    static PATCH_ORDERED: RefCell<VecDeque<(FlexTensor, Arc<Vec<f32>>)>> = RefCell::default();
+    /// Recently reordered weights by their buffer and place in it. The buffer is held weakly:
+    /// a weight's owner (Adam) can still write it in place, which parts it from the weak
+    /// reference, and a buffer that is dropped or written is never mistaken for a kept one.
+    static PATCH_ORDERED: RefCell<VecDeque<KeptOrder>> = RefCell::default();
 }
+
+/// A weight's buffer (weakly), its layout in it, and its values in patch order.
+type KeptOrder = (Weak<Bytes>, Layout, Arc<Vec<f32>>);
 
 /// [`patch_order`] of a weight tensor, kept for the tensors used most recently: the target
 /// networks' and the acting networks' weights are read by many passes between changes, and
 /// an online weight by every pass of a step.
 fn patch_ordered(weight: &FlexTensor, layer: &Layer) -> Arc<Vec<f32>> {
-    let same = |kept: &FlexTensor| {
-        Arc::ptr_eq(&kept.data_arc(), &weight.data_arc()) && kept.layout() == weight.layout()
-    };
+    let buffer = weight.data_arc();
     PATCH_ORDERED.with(|kept| {
         let mut kept = kept.borrow_mut();
-        if let Some((_, ordered)) = kept.iter().find(|(tensor, _)| same(tensor)) {
+        kept.retain(|(held, _, _)| held.strong_count() > 0);
+        let same = |(held, layout, _): &&KeptOrder| {
+            std::ptr::eq(held.as_ptr(), Arc::as_ptr(&buffer)) && layout == weight.layout()
+        };
+        if let Some((_, _, ordered)) = kept.iter().find(same) {
             return ordered.clone();
         }
         let ordered = Arc::new(patch_order(&host_slice(weight), layer));
-        kept.push_front((weight.clone(), ordered.clone()));
+        kept.push_front((Arc::downgrade(&buffer), weight.layout().clone(), ordered.clone()));
         kept.truncate(KEPT_WEIGHTS);
         ordered
     })

@@ -40,7 +40,6 @@ use pigoal_envs::EnvSpec;
 use crate::config::AgentConfig;
 use crate::inputs::Inputs;
 use crate::networks::Init;
-use crate::optimizer::FlatParameter;
 use crate::snapshot::{NamedTensor, SnapshotError};
 use crate::target::Target;
 use dqn::{QNets, Transitions};
@@ -364,12 +363,10 @@ impl NamedLoss {
 /// A method's own trained networks (one burn module), stepped in place by the steps' Adams
 /// and saved by parameter path in snapshots.
 pub trait OwnNetworks {
-    /// Every parameter, flattened, with its gradient taken out of `gradients`, in the order in
-    /// which [`Self::assign`] takes them back.
-    fn parameters(&self, gradients: &mut Gradients, out: &mut Vec<FlatParameter>);
-    /// Replaces every parameter by the next of `values` (flat, as [`Self::parameters`] gave),
-    /// keeping it where that is `None` (Adam did not step it).
-    fn assign(&mut self, values: &mut dyn Iterator<Item = Option<Tensor<1>>>);
+    /// Replaces every trained parameter, in Adam's order, by `step` of its value (flat, without
+    /// autodiff, in its own buffer) and of its gradient (flat), taken out of `gradients`: `None`
+    /// where the step's losses did not reach it.
+    fn step(&mut self, gradients: &mut Gradients, step: &mut ParameterStep<'_>);
     /// Every parameter, named `prefix.path`.
     fn save(&self, prefix: &str, out: &mut Vec<NamedTensor>);
     /// The parameters Adam steps (those of [`Self::parameters`]), named `prefix.path`.
@@ -402,12 +399,8 @@ impl<M: Module> Trained<M> {
 }
 
 impl<M: Module> OwnNetworks for Trained<M> {
-    fn parameters(&self, gradients: &mut Gradients, out: &mut Vec<FlatParameter>) {
-        self.get().visit(&mut Flatten { gradients, out });
-    }
-
-    fn assign(&mut self, values: &mut dyn Iterator<Item = Option<Tensor<1>>>) {
-        self.map(|module| module.map(&mut Assign { values }));
+    fn step(&mut self, gradients: &mut Gradients, step: &mut ParameterStep<'_>) {
+        self.map(|module| module.map(&mut StepEach { gradients, step }));
     }
 
     fn save(&self, prefix: &str, out: &mut Vec<NamedTensor>) {
@@ -451,40 +444,29 @@ impl<M: Module> OwnNetworks for Trained<M> {
     }
 }
 
-/// Collects every trained parameter (one that requires a gradient: not CURL's key encoder),
-/// flat and without autodiff, with its gradient.
-struct Flatten<'a> {
+/// What an optimiser does to one trained parameter: its new value (flat) from its value and
+/// gradient (flat, `None` where the step's losses did not reach it).
+pub type ParameterStep<'a> = dyn FnMut(Tensor<1>, Option<Tensor<1>>) -> Tensor<1> + 'a;
+
+/// Replaces every trained parameter (one that requires a gradient: not CURL's key encoder) by
+/// its step. The value is taken out of the module, not cloned, so that where nothing else holds
+/// its buffer the step writes it in place.
+struct StepEach<'a, 'b> {
     gradients: &'a mut Gradients,
-    out: &'a mut Vec<FlatParameter>,
+    step: &'a mut ParameterStep<'b>,
 }
 
-impl ModuleVisitor for Flatten<'_> {
-    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-        let value = param.val();
-        if !value.is_require_grad() {
-            return;
-        }
-        let length = value.shape().num_elements();
-        let gradient = value.grad_remove(self.gradients).map(|g| g.reshape([length]));
-        self.out.push(FlatParameter { value: value.inner().reshape([length]), gradient });
-    }
-}
-
-/// Replaces every trained parameter, in visiting order, by the next flat value, as a trained
-/// leaf; keeps it where the next is `None`.
-struct Assign<'a> {
-    values: &'a mut dyn Iterator<Item = Option<Tensor<1>>>,
-}
-
-impl ModuleMapper for Assign<'_> {
+impl ModuleMapper for StepEach<'_, '_> {
     fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
         if !param.val().is_require_grad() {
             return param;
         }
-        let Some(value) = self.values.next().expect("one value per parameter") else { return param };
-        let (id, tensor, mapper) = param.consume();
-        let updated = Tensor::from_inner(value.reshape(tensor.shape())).require_grad();
-        Param::from_mapped_value(id, updated, mapper)
+        let (id, value, mapper) = param.consume();
+        let shape = value.shape();
+        let length = shape.num_elements();
+        let gradient = value.grad_remove(self.gradients).map(|g| g.reshape([length]));
+        let stepped = (self.step)(value.inner().reshape([length]), gradient);
+        Param::from_mapped_value(id, Tensor::from_inner(stepped.reshape(shape)).require_grad(), mapper)
     }
 }
 
