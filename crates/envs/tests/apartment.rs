@@ -215,9 +215,30 @@ fn templates_files_are_read_and_their_mistakes_named() {
     }
 }
 
+/// Several wordings of each product: goal g names product g mod the products, the first
+/// wording is the name alone (the preset's goals), and every wording of a product has its
+/// goal states.
+#[test]
+fn object_search_wordings_name_one_product_several_ways_and_share_its_goal_states() {
+    let preset = ApartmentConfig::preset(Task::ObjectSearch, "small").unwrap();
+    let (apartment, named) = preset.generate(Task::ObjectSearch).unwrap();
+    let config = ApartmentConfig { goals: 24, wordings_per_object: 4, ..preset };
+    let (_, worded) = config.generate(Task::ObjectSearch).unwrap();
+    assert_eq!(worded.len(), 24);
+    assert_eq!(worded[..6], named[..], "one wording is the preset's goals");
+    let texts: HashSet<&str> = worded.iter().map(|g| g.text.as_str()).collect();
+    assert_eq!(texts.len(), 24, "every goal text is its own");
+    for (goal, text_goal) in worded.iter().enumerate() {
+        let product = &apartment.layout.objects[goal % 6].product;
+        assert!(text_goal.text.contains(product.name.as_ref()), "{} names {}", text_goal.text, product.name);
+        assert_eq!(text_goal.states, named[goal % 6].states);
+    }
+    assert_eq!(worded[6].text, format!("find the {}", apartment.layout.objects[0].product.name));
+}
+
 #[test]
 fn configurations_that_cannot_work_are_refused_with_the_accepted_range() {
-    let cases: [(ApartmentConfig, Task, &str); 4] = [
+    let cases: [(ApartmentConfig, Task, &str); 7] = [
         (
             ApartmentConfig { rooms: 7, ..tiny(Task::ObjectSearch) },
             Task::ObjectSearch,
@@ -237,6 +258,21 @@ fn configurations_that_cannot_work_are_refused_with_the_accepted_range() {
             ApartmentConfig { objects: 40, ..tiny(Task::ObjectSearch) },
             Task::ObjectSearch,
             "objects = 40 cannot work: accepted 1 to 32",
+        ),
+        (
+            ApartmentConfig { goals: 5, wordings_per_object: 2, ..tiny(Task::ObjectSearch) },
+            Task::ObjectSearch,
+            "goals = 5 cannot work: accepted multiples of wordings_per_object = 2 up to 6",
+        ),
+        (
+            ApartmentConfig { wordings_per_object: 9, ..tiny(Task::ObjectSearch) },
+            Task::ObjectSearch,
+            "wordings_per_object = 9 cannot work: accepted 1 to 8",
+        ),
+        (
+            ApartmentConfig { wordings_per_object: 2, ..tiny(Task::EmbodiedQa) },
+            Task::EmbodiedQa,
+            "wordings_per_object = 2 cannot work: accepted 1 for Embodied QA",
         ),
     ];
     for (config, task, expected) in cases {

@@ -484,6 +484,26 @@ mod tests {
         assert_eq!(schedule.rows(16, 8), [(16, true)]);
     }
 
+    /// A first-edition Object Search run (pinned build c62f2f1) predates `wordings_per_object`:
+    /// its config reads back as the world it ran, one wording per product.
+    #[test]
+    fn a_config_from_before_wordings_reads_as_one_wording_per_product() {
+        let file = include_str!(
+            "../../../study/table1/object-search-dqn/runs/object-search-small-dqn-s0/config.toml"
+        );
+        assert!(!file.contains("wordings_per_object"));
+        let config = resolve(file, &Choices::default()).unwrap();
+        let EnvConfig::ObjectSearch(env) = &config.env else { panic!("an Object Search run") };
+        assert_eq!(
+            env,
+            &pigoal_envs::apartment::ApartmentConfig::preset(
+                pigoal_envs::apartment::Task::ObjectSearch,
+                "small"
+            )
+            .unwrap()
+        );
+    }
+
     #[test]
     fn defaults_then_file_then_flags_then_sets() {
         let file = "method = \"dqn\"\nseed = 3\nsteps = 904\n[agent]\nbeta = 0.5\ngamma = 0.9\n[env]\ngoals = 8\n[schedule]\neval_episodes = 16\n";

@@ -79,8 +79,15 @@ pub struct ApartmentConfig {
     pub room_cells: usize,
     /// Products placed on the furniture.
     pub objects: usize,
-    /// Object Search: how many of the products are goals; Embodied QA: how many questions.
+    /// Object Search: how many goal texts (each names one product); Embodied QA: how many
+    /// questions.
     pub goals: usize,
+    /// Object Search: goal texts that name each goal product, in different words: the goals are
+    /// `goals / wordings_per_object` distinct products, goal g naming product g mod that many
+    /// in the words of [`WORDINGS`]`[g / that many]`, so that several goal inputs share one
+    /// product's goal states. 1, in every preset (a product's name alone); Embodied QA takes 1 only.
+    #[serde(default = "one_wording_per_object")]
+    pub wordings_per_object: usize,
     /// How many of the goals are held out: never commanded in training, only in evaluation.
     pub held_out_goals: usize,
     /// Episode length limit T.
@@ -108,6 +115,7 @@ impl ApartmentConfig {
                 Task::ObjectSearch => 24,
                 Task::EmbodiedQa => 138,
             },
+            wordings_per_object: 1,
             held_out_goals: 0,
             max_steps: 100,
             goal_distance_cm: 150,
@@ -166,9 +174,31 @@ impl ApartmentConfig {
         check_range("max_steps", self.max_steps, 1, 1_000_000)?;
         check_range("goal_distance_cm", self.goal_distance_cm, 50, 1000)?;
         if task == Task::ObjectSearch {
-            check_range("goals", self.goals, 1, self.objects)?;
+            check_range("wordings_per_object", self.wordings_per_object, 1, WORDINGS.len())?;
+            let per_object = self.wordings_per_object;
+            if per_object == 1 {
+                check_range("goals", self.goals, 1, self.objects)?;
+            } else if self.goals % per_object != 0 || !(1..=self.objects).contains(&(self.goals / per_object))
+            {
+                return Err(ConfigError::invalid(
+                    "goals",
+                    self.goals,
+                    format!(
+                        "accepted multiples of wordings_per_object = {per_object} up to {} (objects = {} named {per_object} ways each)",
+                        self.objects * per_object,
+                        self.objects
+                    ),
+                ));
+            }
         } else {
             check_range("goals", self.goals, 1, 10_000)?;
+            if self.wordings_per_object != 1 {
+                return Err(ConfigError::invalid(
+                    "wordings_per_object",
+                    self.wordings_per_object,
+                    "accepted 1 for Embodied QA (a question is worded once; the setting is Object Search's)",
+                ));
+            }
         }
         if self.held_out_goals >= self.goals {
             return Err(ConfigError::invalid(
@@ -240,7 +270,9 @@ impl ApartmentConfig {
             let apartment = Apartment::new(layout, self.spec().observation);
             let close = self.goal_distance_cm as f32 / 100.0;
             let goals = match task {
-                Task::ObjectSearch => apartment.object_search_goals(self.goals, close),
+                Task::ObjectSearch => {
+                    apartment.object_search_goals(self.goals, self.wordings_per_object, close)
+                }
                 Task::EmbodiedQa => {
                     let templates = questions::templates(&self.goal_texts)?;
                     apartment.embodied_qa_goals(&templates, self.goals, close, &mut rng)
@@ -281,6 +313,33 @@ impl ApartmentConfig {
         GoalMdp::new(parts)
             .map_err(|error| ConfigError::invalid("layout_seed", self.layout_seed, error.to_string()))
     }
+}
+
+fn one_wording_per_object() -> usize {
+    1
+}
+
+/// The ways an Object Search goal names its product (`wordings_per_object`): the product's name
+/// alone first (so one wording is the preset's goals), then the name in a sentence or beside
+/// the product's looks as the world draws them.
+pub const WORDINGS: [&str; 8] = [
+    "{name}",
+    "find the {name}",
+    "the {color} {kind}: {name}",
+    "go to the {name}",
+    "where is the {name}",
+    "a {material} {kind}, {name}",
+    "look for the {name}",
+    "show me the {color} {name}",
+];
+
+/// `wording` filled in with `product`'s name and looks.
+fn worded(wording: &str, product: &Product) -> String {
+    wording
+        .replace("{name}", &product.name)
+        .replace("{color}", product.color)
+        .replace("{kind}", product.kind)
+        .replace("{material}", product.material)
 }
 
 /// A goal given as text, with the states where it holds.
@@ -386,9 +445,14 @@ impl Apartment {
 
     /// Object Search: the first `goals` products, each holding where it is seen unoccluded,
     /// within `close` metres and with its centre in the middle half of the view.
-    fn object_search_goals(&self, goals: usize, close: f32) -> Result<Vec<TextGoal>, String> {
+    fn object_search_goals(
+        &self,
+        goals: usize,
+        wordings: usize,
+        close: f32,
+    ) -> Result<Vec<TextGoal>, String> {
         let width = self.shape.width as f32;
-        (0..goals)
+        let named: Vec<TextGoal> = (0..goals / wordings)
             .map(|object| {
                 let states: Vec<u32> = self.states_where(|views| {
                     views.iter().any(|v| {
@@ -404,7 +468,15 @@ impl Apartment {
                 }
                 Ok(TextGoal { text: name.to_string(), answer: None, states })
             })
-            .collect()
+            .collect::<Result<_, _>>()?;
+        let reworded = |wording: &str, (object, goal): (usize, &TextGoal)| TextGoal {
+            text: worded(wording, &self.layout.objects[object].product),
+            ..goal.clone()
+        };
+        Ok(WORDINGS[..wordings]
+            .iter()
+            .flat_map(|wording| named.iter().enumerate().map(|goal| reworded(wording, goal)))
+            .collect())
     }
 
     /// The states where every object of `named` is seen (half its pixels) within `close` metres.
