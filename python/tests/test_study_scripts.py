@@ -43,12 +43,14 @@ FAKE_PIGOAL = textwrap.dedent(
 
 
 class RunShPool(unittest.TestCase):
-    def run_stage(self, *flags, fail_on="", stage="figures"):
+    def run_stage(self, *flags, fail_on="", stage="figures", tuned=None):
         with tempfile.TemporaryDirectory() as tmp:
             fake, log = Path(tmp) / "pigoal", Path(tmp) / "log"
             fake.write_text(FAKE_PIGOAL)
             fake.chmod(0o755)
             env = dict(os.environ, PIGOAL=str(fake), LOG=str(log), FAIL_ON=fail_on)
+            if tuned is not None:
+                env["TUNED"] = str(tuned)
             done = subprocess.run(
                 ["bash", str(ROOT / "study/run.sh"), stage, *flags], env=env, capture_output=True, text=True
             )
@@ -101,6 +103,23 @@ class RunShPool(unittest.TestCase):
         done, events = self.run_stage("--jobs=3", "--dry-run")
         self.assertEqual(done.returncode, 0, done.stderr)
         self.assertEqual({(e[3], e[4]) for e in events if e[1] == "start"}, {("3", "unset")})
+
+    def test_the_second_editions_tuning_runs_seven_arms_on_two_tuning_seeds(self):
+        done, events = self.run_stage("--jobs", "2", stage="tune-2")
+        self.assertEqual(done.returncode, 0, done.stderr)
+        starts = [e for e in events if e[1] == "start"]
+        # Seven arms × two benchmarks, each sweep under study/second/, on seeds 100 and 101.
+        self.assertEqual(len(starts), 14)
+        self.assertTrue(all(e[2].startswith("study/second/tuning/") for e in starts), starts)
+        self.assertIn("study/second/tuning/object-search-pi-goal-joint", {e[2] for e in starts})
+        self.assertEqual({e[5] for e in starts}, {"100..102"})
+
+    def test_the_second_editions_table_i_needs_its_own_tuning(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            done, events = self.run_stage(stage="table1-2", tuned=Path(tmp) / "absent.tsv")
+        self.assertEqual(done.returncode, 2)
+        self.assertIn("no tuned setting of dqn", done.stderr)
+        self.assertEqual(events, [])
 
     def test_bad_jobs_is_a_one_line_error(self):
         done, events = self.run_stage("--jobs", "two")
