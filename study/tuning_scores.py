@@ -35,9 +35,20 @@ def run_score(metrics):
     return sum(evaluations[-3:]) / 3
 
 
-def main():
-    root = Path(sys.argv[1] if len(sys.argv) > 1 else "study/tuning")
-    scores = defaultdict(dict)  # (method, configuration) -> {(benchmark, seed): score}
+def order(key):
+    """study/run.sh's order of a (method, configuration): the method, then the values."""
+    values = [float(v) for v in re.findall(r"=([0-9.]+(?:e-?[0-9]+)?)", key[1])]
+    return key[0], values
+
+
+def is_complete(runs, seeds):
+    return all((b, seed) in runs for b in BENCHMARKS for seed in seeds)
+
+
+def choose(root):
+    """Every configuration's runs' scores by (benchmark, seed), the tuning seeds seen, and each
+    method's best complete configuration with its score."""
+    scores = defaultdict(dict)
     seeds = set()
     for status in sorted(root.glob("*/runs/*/status.json")):
         if json.loads(status.read_text()).get("state") != "finished":
@@ -49,24 +60,22 @@ def main():
         benchmark, method, configuration, seed = match.groups()
         seeds.add(int(seed))
         scores[(method, configuration)][(benchmark, int(seed))] = run_score(run / "metrics.csv")
-
-    def order(key):
-        values = [float(v) for v in re.findall(r"=([0-9.]+(?:e-?[0-9]+)?)", key[1])]
-        return key[0], values
-
-    def complete(runs):
-        return all((b, seed) in runs for b in BENCHMARKS for seed in seeds)
-
     best = {}
     for key in sorted(scores, key=order):
         score = iqm(list(scores[key].values()))
-        if complete(scores[key]) and (key[0] not in best or score > best[key[0]][1]):
+        if is_complete(scores[key], seeds) and (key[0] not in best or score > best[key[0]][1]):
             best[key[0]] = (key, score)
+    return scores, seeds, best
+
+
+def main():
+    root = Path(sys.argv[1] if len(sys.argv) > 1 else "study/tuning")
+    scores, seeds, best = choose(root)
     print(f"{'method':<14} {'configuration':<48} {'OM':>6} {'OS':>6} {'score':>6}  (seeds {sorted(seeds)})")
     for key in sorted(scores, key=order):
         runs = scores[key]
         mark = "best" if best.get(key[0], (None,))[0] == key else ""
-        if not complete(runs):
+        if not is_complete(runs, seeds):
             mark = "(incomplete)"
         cells = []
         for b in BENCHMARKS:

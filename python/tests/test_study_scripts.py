@@ -25,6 +25,7 @@ from fig5_pairs import arms  # noqa: E402
 from finished_runs import improvement, success, train_success  # noqa: E402
 from machine_hours import tally  # noqa: E402
 from random_policy import table  # noqa: E402
+from tuning_scores import choose  # noqa: E402
 
 # Logs "start OUT JOBS THREADS SEEDS" and "end OUT" with a clock and holds each sweep a moment; the
 # sweep whose --out contains $FAIL_ON fails at once (exit 3).
@@ -127,6 +128,34 @@ class RunShPool(unittest.TestCase):
         self.assertEqual(done.stderr.strip().count("\n"), 0)
         self.assertIn("--jobs 'two'", done.stderr)
         self.assertEqual(events, [])
+
+
+class TuningScores(unittest.TestCase):
+    def test_the_best_configuration_needs_every_benchmark_and_tuning_seed(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            root = Path(tmp)
+
+            def run(benchmark, configuration, seed, last_three):
+                folder = root / f"{benchmark}-dqn" / "runs" / f"{benchmark}-small-dqn-{configuration}-s{seed}"
+                folder.mkdir(parents=True)
+                (folder / "status.json").write_text(json.dumps({"state": "finished"}))
+                rows = ["env_steps,eval_success_rate", "1000,0.9"] + [f"{2000 + i},{v}" for i, v in enumerate(last_three)]
+                (folder / "metrics.csv").write_text("\n".join(rows) + "\n")
+
+            low, high = "learning_rate=0.0001-target_update_interval=500", "learning_rate=0.001-target_update_interval=500"
+            for benchmark in ("object-manipulation", "object-search"):
+                for seed, score in ((100, 0.2), (101, 0.4)):
+                    run(benchmark, low, seed, [score] * 3)
+            # The higher learning rate scores more, but lacks seed 101 on Object Search.
+            for benchmark, seeds in (("object-manipulation", (100, 101)), ("object-search", (100,))):
+                for seed in seeds:
+                    run(benchmark, high, seed, [0.6, 0.9, 0.9])
+            scores, seeds, best = choose(root)
+        self.assertEqual(seeds, {100, 101})
+        # Four runs, 0.2, 0.2, 0.4, 0.4: the IQM is the mean of the middle two.
+        self.assertEqual(best["dqn"][0], ("dqn", low))
+        self.assertAlmostEqual(best["dqn"][1], 0.3)
+        self.assertEqual(len(scores[("dqn", high)]), 3)
 
 
 class MachineHours(unittest.TestCase):
