@@ -54,12 +54,14 @@ impl EmbeddingCache {
     /// Writes the cache to `path` through a temporary file beside it, so an existing file is
     /// replaced whole or not at all.
     pub fn save(&self, path: &Path) -> Result<(), TextError> {
-        let unwritable = |reason: String| TextError::Unwritable { path: path.to_path_buf(), reason };
+        let unwritable = |source: Box<dyn std::error::Error + Send + Sync>| TextError::Unwritable {
+            path: path.to_path_buf(),
+            source,
+        };
         let bytes: Vec<u8> =
             self.embeddings.as_slice().iter().flat_map(|value| value.to_le_bytes()).collect();
         let shape = vec![self.embeddings.len(), self.embeddings.dim()];
-        let view =
-            TensorView::new(Dtype::F32, shape, &bytes).map_err(|error| unwritable(error.to_string()))?;
+        let view = TensorView::new(Dtype::F32, shape, &bytes).map_err(|error| unwritable(error.into()))?;
         let metadata = HashMap::from([
             ("format".to_string(), CACHE_FORMAT.to_string()),
             ("texts".to_string(), json(&self.texts)),
@@ -67,19 +69,19 @@ impl EmbeddingCache {
             ("pooling".to_string(), json(&self.identity.pooling)),
         ]);
         let serialized = safetensors::serialize([(TENSOR, view)], Some(metadata))
-            .map_err(|error| unwritable(error.to_string()))?;
+            .map_err(|error| unwritable(error.into()))?;
         let partial = partial_path(path);
-        std::fs::write(&partial, serialized).map_err(|error| unwritable(error.to_string()))?;
+        std::fs::write(&partial, serialized).map_err(|error| unwritable(error.into()))?;
         std::fs::rename(&partial, path).map_err(|error| {
             let _ = std::fs::remove_file(&partial);
-            unwritable(error.to_string())
+            unwritable(error.into())
         })
     }
 
     /// Reads a cache written by [`Self::save`] (or `pigoal embed --out FILE.safetensors`).
     pub fn load(path: &Path) -> Result<Self, TextError> {
         let bytes = std::fs::read(path)
-            .map_err(|error| TextError::Unreadable { path: path.to_path_buf(), reason: error.to_string() })?;
+            .map_err(|source| TextError::Unreadable { path: path.to_path_buf(), source })?;
         Self::from_bytes(&bytes, path)
     }
 

@@ -25,8 +25,8 @@ mod sentence_encoder;
 
 pub use embedding_cache::{CACHE_FORMAT, EmbeddingCache};
 pub use embeddings::{Embeddings, EncoderIdentity};
-pub use error::TextError;
-pub use model_files::{ALL_MINILM_L6_V2_SHA256, INSTALL_COMMAND, MODEL_ENV_VAR, ModelFiles, ModelSource};
+pub use error::{INSTALL_COMMAND, TextError};
+pub use model_files::{ALL_MINILM_L6_V2_SHA256, MODEL_ENV_VAR, ModelFiles, ModelSource};
 pub use pooling::PoolingSettings;
 #[cfg(feature = "encoder")]
 pub use sentence_encoder::SentenceEncoder;

@@ -51,10 +51,8 @@ impl SentenceEncoder {
             }))
             .map_err(|error| bad_model(format!("tokenizer.json: {error}")))?;
         let device = Device::Cpu;
-        let weights = std::fs::read(files.weights_path()).map_err(|error| TextError::Unreadable {
-            path: files.weights_path(),
-            reason: error.to_string(),
-        })?;
+        let weights = std::fs::read(files.weights_path())
+            .map_err(|source| TextError::Unreadable { path: files.weights_path(), source })?;
         let variables = VarBuilder::from_buffered_safetensors(weights, DType::F32, &device)
             .map_err(|error| bad_model(format!("model.safetensors: {error}")))?;
         let bert = BertModel::load(variables, &config)
@@ -79,8 +77,7 @@ impl SentenceEncoder {
 
     /// Tokens of `text` as the encoder sees it: `[CLS]` and `[SEP]` included, after truncation.
     pub fn token_count(&self, text: &str) -> Result<usize, TextError> {
-        let encoding =
-            self.tokenizer.encode_fast(text, true).map_err(|e| TextError::Tokenizer(e.to_string()))?;
+        let encoding = self.tokenizer.encode_fast(text, true).map_err(TextError::Tokenizer)?;
         Ok(encoding.len())
     }
 
@@ -94,10 +91,7 @@ impl SentenceEncoder {
     ) -> Result<Embeddings, TextError> {
         assert!(batch_size > 0, "batch_size must be at least 1");
         let inputs: Vec<&str> = texts.iter().map(AsRef::as_ref).collect();
-        let encodings = self
-            .tokenizer
-            .encode_batch_fast(inputs, true)
-            .map_err(|e| TextError::Tokenizer(e.to_string()))?;
+        let encodings = self.tokenizer.encode_batch_fast(inputs, true).map_err(TextError::Tokenizer)?;
         let mut by_length: Vec<usize> = (0..encodings.len()).collect();
         by_length.sort_by_key(|&index| Reverse(encodings[index].len()));
         let mut values = vec![0.0f32; encodings.len() * self.dim];
@@ -160,6 +154,5 @@ fn pool(settings: &PoolingSettings, hidden: &Tensor, mask: &Tensor) -> candle_co
 }
 
 fn read_text(path: &std::path::Path) -> Result<String, TextError> {
-    std::fs::read_to_string(path)
-        .map_err(|error| TextError::Unreadable { path: path.to_path_buf(), reason: error.to_string() })
+    std::fs::read_to_string(path).map_err(|source| TextError::Unreadable { path: path.to_path_buf(), source })
 }

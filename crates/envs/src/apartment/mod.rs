@@ -178,7 +178,8 @@ impl ApartmentConfig {
             let per_object = self.wordings_per_object;
             if per_object == 1 {
                 check_range("goals", self.goals, 1, self.objects)?;
-            } else if self.goals % per_object != 0 || !(1..=self.objects).contains(&(self.goals / per_object))
+            } else if !self.goals.is_multiple_of(per_object)
+                || !(1..=self.objects).contains(&(self.goals / per_object))
             {
                 return Err(ConfigError::invalid(
                     "goals",
