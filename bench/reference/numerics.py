@@ -4,17 +4,17 @@ update step of each method's first round, its losses and the gradient of their s
 after the Adam steps of the steps before it), and the losses of a few rounds with their Adam
 steps and every trained parameter's change over them.
 
-    cargo run --release -p pigoal-agents --example numerics_cases -- /tmp/cases
+    cargo run --release -p pigoal-numerics --example numerics_cases -- /tmp/cases
     python bench/reference/numerics.py /tmp/cases bench/reference/fixtures/numerics.json
 
-The cases (crates/agents/src/numerics.rs) hold, per method and goal form, the weights of a
+The cases (crates/numerics/src/lib.rs) hold, per method and goal form, the weights of a
 freshly seeded agent (`nets.*`, `method.*`, burn's layout: a Linear weight is [in, out]), the
 minibatch (`batch.*`), Eq. (4)'s goal-state pairs (`pairs.*`), and every draw of the round in
 order (`draw.N.normal`, `draw.N.augmented_goals`; the first round's come first). The fixture
 records, per case and per step of the first round, the step's losses and, per parameter, the
 gradient's norm, sum and values (all of them for tensors of up to 256 elements, else the 64 at indices k·n/64), in
 burn's layout; and under `rounds`, every round's losses and each trained parameter's change,
-summarised the same way. crates/agents/tests/numerics.rs
+summarised the same way. crates/numerics/tests/numerics.rs
 compares pigoal against it, so CI needs no torch.
 """
 

@@ -330,7 +330,7 @@ mod tests {
     use burn::tensor::{Device, TensorData};
 
     use super::*;
-    use crate::methods::{OwnNetworks, Trained};
+    use crate::parameters::{OwnNetworks, Trained};
 
     #[derive(Module, Debug)]
     struct Two {

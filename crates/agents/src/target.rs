@@ -21,8 +21,8 @@ use std::sync::Mutex;
 use burn::tensor::{Device, Tensor, TensorData};
 
 use crate::inputs::{Inputs, bits_hash, same_bits};
-use crate::methods::dqn::QNets;
 use crate::networks::GaussianEncoder;
+use crate::q_learner::QNets;
 
 /// The most bytes of inputs and means one seed keeps for one encoder.
 const KEPT_BYTES: usize = 16 << 20;

@@ -18,12 +18,12 @@
 use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
 use burn::tensor::Tensor;
 
-use super::dqn::{GoalSampling, QNets, td_loss};
-use super::{
-    BuildContext, Declaration, GoalMethod, NamedLoss, OwnNetworks, Round, StepLosses, Trained, UpdateStep,
-};
+use super::contract::{BuildContext, Declaration, GoalMethod, NamedLoss, Round, StepLosses, UpdateStep};
+use super::dqn::{GoalSampling, td_loss};
 use crate::losses::{FalseNegatives, info_nce};
 use crate::networks::{BilinearCritic, GaussianEncoder};
+use crate::parameters::{OwnNetworks, Trained};
+use crate::q_learner::QNets;
 
 /// The TD step, then the contrastive step.
 pub const DECLARATION: Declaration = Declaration {

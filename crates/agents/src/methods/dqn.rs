@@ -1,6 +1,6 @@
-//! DQN [43], which every method extends: the state encoder κ, the goal encoder φ and the
-//! Q-network, trained by the TD loss (Algorithm 1, line 9); and the `dqn` method itself,
-//! whose goal encoder learns from the TD loss alone.
+//! DQN [43], which every method extends: the TD loss (Algorithm 1, line 9) that trains the
+//! state encoder κ, the goal encoder φ and the Q-network ([`crate::q_learner`]); and the `dqn`
+//! method itself, whose goal encoder learns from the TD loss alone.
 //!
 //! Q(s, a; g) = Q(z_s, z), z_s from κ (ψ for `pi-goal-shared`) and z from φ. The target is
 //! r + γ (1 − terminal) max_a' Q_target(s', a'; g), or with double DQN the online network's
@@ -8,44 +8,12 @@
 //! means.
 
 use burn::module::Module;
-use burn::tensor::{Int, Tensor};
+use burn::tensor::Tensor;
 
-use pigoal_envs::{EnvSpec, GoalForm};
-
-use super::{BuildContext, Declaration, GoalMethod, NamedLoss, Round, StepLosses, UpdateStep};
+use super::contract::{BuildContext, Declaration, GoalMethod, NamedLoss, Round, StepLosses, UpdateStep};
 use crate::inputs::Inputs;
 use crate::losses::{huber, per_seed_mean, td_target};
-use crate::networks::{GaussianEncoder, Init, QNetwork};
-
-/// The networks of every method's Q-learner, online and target alike.
-#[derive(Module, Debug)]
-pub struct QNets {
-    /// The policy's state encoder: κ, or ψ itself in `pi-goal-shared`, where Eq. (3) trains
-    /// it too.
-    pub state_encoder: GaussianEncoder,
-    /// φ, the goal encoder.
-    pub goal_encoder_phi: GaussianEncoder,
-    pub q_network: QNetwork,
-}
-
-impl QNets {
-    pub fn new(spec: &EnvSpec, latent_dim: usize, init: &mut Init) -> Self {
-        Self {
-            state_encoder: GaussianEncoder::new(GoalForm::Image(spec.observation), latent_dim, init),
-            goal_encoder_phi: GaussianEncoder::new(spec.goal, latent_dim, init),
-            q_network: QNetwork::new(latent_dim, spec.num_actions, init),
-        }
-    }
-
-    /// Greedy actions: argmax_a Q(μ_κ(s), μ_φ(g)), one batched forward pass; seed by seed,
-    /// row by row.
-    pub fn greedy_actions(&self, observations: &Inputs, goals: &Inputs) -> Vec<usize> {
-        let z_s = observations.encode_mean(&self.state_encoder);
-        let z = goals.encode_mean(&self.goal_encoder_phi);
-        let actions = self.q_network.forward(z_s, z).argmax(2).into_data();
-        actions.iter::<i64>().map(|a| a as usize).collect()
-    }
-}
+use crate::networks::GaussianEncoder;
 
 /// Whether the policy's goal representation in the TD loss is a sample z ~ N(μ, σ) or the
 /// mean μ. The state representation is always κ's mean: the methods differ in the goal
@@ -56,18 +24,6 @@ pub enum GoalSampling {
     Sample,
     /// φ's mean as a fixed input: the TD loss's gradient stops there (the VAE, as RIG).
     DetachedMean,
-}
-
-/// One minibatch of transitions per seed as tensors: actions [S, rows, 1], rewards and
-/// terminal flags [S, rows].
-#[derive(Clone)]
-pub struct Transitions {
-    pub states: Inputs,
-    pub next_states: Inputs,
-    pub goals: Inputs,
-    pub actions: Tensor<3, Int>,
-    pub rewards: Tensor<2>,
-    pub terminal: Tensor<2>,
 }
 
 /// The TD loss of `round`'s minibatch with the goal inputs `goals` (the minibatch's own, or

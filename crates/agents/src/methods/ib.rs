@@ -9,8 +9,8 @@
 //! outweighs the TD loss ten-fold at the start, φ collapses to the prior, and the policy
 //! ignores its goal (`results/object-manipulation-small-seed0/ib.csv`; README, "The methods").
 
+use super::contract::{BuildContext, Declaration, GoalMethod, NamedLoss, Round, StepLosses, UpdateStep};
 use super::dqn::{GoalSampling, td_loss};
-use super::{BuildContext, Declaration, GoalMethod, NamedLoss, Round, StepLosses, UpdateStep};
 use crate::losses::kl_to_standard_normal;
 
 /// IB: one step a round over the TD loss and β_IB KL on κ, φ and Q.

@@ -27,19 +27,20 @@
 //! the anchor's own ([`crate::losses::FalseNegatives`]).
 
 use burn::module::Module;
-
 use burn::tensor::Tensor;
 
-use super::dqn::{GoalSampling, QNets, td_loss};
-use super::{
-    BuildContext, Declaration, Draws, GoalMethod, GoalStatePairs, NamedLoss, OwnNetworks, Round, StepLosses,
-    Trained, UpdateStep,
+use pigoal_envs::GoalForm;
+
+use super::contract::{
+    BuildContext, Declaration, Draws, GoalMethod, GoalStatePairs, NamedLoss, Round, StepLosses, UpdateStep,
 };
+use super::dqn::{GoalSampling, td_loss};
 use crate::config::AgentConfig;
 use crate::inputs::Inputs;
 use crate::losses::{FalseNegatives, info_nce, kl_to_standard_normal};
 use crate::networks::{BilinearCritic, GaussianEncoder};
-use pigoal_envs::GoalForm;
+use crate::parameters::{OwnNetworks, Trained};
+use crate::q_learner::QNets;
 
 /// PI-Goal and the variants of section V.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -3,8 +3,8 @@
 //! vector goal (section V-B, [`crate::augment`]) — online and target alike, and nothing else
 //! changes.
 
+use super::contract::{BuildContext, Declaration, GoalMethod, Round, StepLosses, UpdateStep};
 use super::dqn::{GoalSampling, td_loss};
-use super::{BuildContext, Declaration, GoalMethod, Round, StepLosses, UpdateStep};
 
 /// RAD: DQN's one TD step, as RAD's code trains its SAC critic on the augmented observations
 /// and nothing else (MishaLaskin/rad, `update_critic`).

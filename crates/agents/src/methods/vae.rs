@@ -21,12 +21,11 @@
 use burn::module::Module;
 use burn::tensor::Tensor;
 
+use super::contract::{BuildContext, Declaration, GoalMethod, NamedLoss, Round, StepLosses, UpdateStep};
 use super::dqn::{GoalSampling, td_loss};
-use super::{
-    BuildContext, Declaration, GoalMethod, NamedLoss, OwnNetworks, Round, StepLosses, Trained, UpdateStep,
-};
 use crate::losses::{kl_to_standard_normal, per_seed_mean};
 use crate::networks::{Decoder, Gaussian};
+use crate::parameters::{OwnNetworks, Trained};
 
 /// The floor of the decoder's variance σ², so that a perfect reconstruction stays finite.
 const MIN_VARIANCE: f64 = 1e-8;

@@ -19,16 +19,19 @@ use pigoal_envs::{EnvSpec, EpisodeRng, GoalForm, GoalRows, ObservationBatch};
 use crate::augment::augment;
 use crate::config::{AgentConfig, InvalidConfig};
 use crate::inputs::Inputs;
-use crate::methods::dqn::{QNets, Transitions};
-use crate::methods::{
-    BuildContext, Draws, GoalMethod, GoalStatePairs, Method, NamedLoss, OwnNetworks, ParameterStep, Round,
-    StepLosses, Trained,
+use crate::methods::contract::{
+    BuildContext, Draws, GoalMethod, GoalStatePairs, NamedLoss, Round, StepLosses,
 };
+use crate::methods::registry::Method;
 use crate::networks::{Init, MIN_IMAGE_SIDE};
 use crate::optimizer::Adam;
+use crate::parameters::{OwnNetworks, ParameterStep, Trained};
+use crate::q_learner::{QNets, Transitions};
 use crate::replay::{GoalStateBatch, TrajectoryReplay, TransitionBatch};
 use crate::target::Target;
 use crate::work::{self, RoundWork};
+
+mod restore;
 
 /// Errors in setting up an agent for an environment.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -431,7 +434,8 @@ impl Agent {
 
 /// One Adam step of the Q-learner's online networks and of `method`'s own networks, on the
 /// gradients of a step's backward pass, for the seeds marked in `seeds` (all where `None`).
-/// The numerics check against PyTorch steps through [`step_trained`] as well ([`crate::numerics`]).
+/// The numerics check against PyTorch (the `pigoal-numerics` crate) steps through
+/// [`step_trained`] as well.
 pub(crate) fn adam_step(
     optimizer: &mut Adam,
     learning_rate: f64,
@@ -445,8 +449,10 @@ pub(crate) fn adam_step(
 }
 
 /// Every trained parameter replaced by `step` of it and its gradient (taken out of
-/// `gradients`): the online Q-learner's, then the method's own, in Adam's order.
-pub(crate) fn step_trained(
+/// `gradients`): the online Q-learner's, then the method's own, in Adam's order. Public for
+/// the numerics check, which steps the same parameters in the same order with the recorded
+/// Adam of a case.
+pub fn step_trained(
     online: &mut Trained<QNets>,
     method: &mut dyn GoalMethod,
     gradients: &mut Gradients,

@@ -1,18 +1,18 @@
-//! Writes each method's numerics case (crates/agents/src/numerics.rs) for the PyTorch check:
+//! Writes each method's numerics case (crates/numerics/src/lib.rs) for the PyTorch check:
 //! `CASE.safetensors` with the initial weights and every input and draw of its `ROUNDS` rounds
 //! (the first round's draws come first), and `CASE.json` with the method, the goal form, the
 //! number of rounds and the hyper-parameters the rounds read.
 //!
-//!     cargo run --release -p pigoal-agents --example numerics_cases -- OUT_DIR
+//!     cargo run --release -p pigoal-numerics --example numerics_cases -- OUT_DIR
 //!
 //! bench/reference/numerics.py reads them and writes the fixture that
-//! crates/agents/tests/numerics.rs compares pigoal against.
+//! crates/numerics/tests/numerics.rs compares pigoal against.
 
 use std::collections::HashMap;
 use std::path::PathBuf;
 
 use pigoal_agents::Method;
-use pigoal_agents::numerics::{Case, CaseGoal, ROUNDS};
+use pigoal_numerics::{Case, CaseGoal, ROUNDS};
 use safetensors::tensor::{Dtype, TensorView};
 
 fn main() -> anyhow::Result<()> {

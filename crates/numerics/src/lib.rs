@@ -1,5 +1,8 @@
 //! Rounds of updates of each method on fixed inputs, for checking pigoal against an
-//! independent implementation (`bench/reference/numerics.py`, PyTorch).
+//! independent implementation (`bench/reference/numerics.py`, PyTorch). Test support, in a
+//! crate of its own so that the agents' library build carries none of it: its test
+//! (tests/numerics.rs) compares against the committed fixture, its example writes the cases
+//! the reference reads.
 //!
 //! A [`Case`] is a method, a goal form, the initial weights of a freshly seeded agent, one
 //! minibatch (with repeated goals, so that the false-negative masks matter), Eq. (4)'s goal-
@@ -18,19 +21,20 @@ use rand_distr::StandardNormal;
 
 use pigoal_envs::{EnvSpec, EpisodeRng, GoalForm, ImageShape};
 
-use crate::agent::step_trained;
-use crate::augment::augment;
-use crate::config::AgentConfig;
-use crate::inputs::Inputs;
-use crate::methods::dqn::{QNets, Transitions};
-use crate::methods::{
-    BuildContext, Draws, GoalMethod, GoalStatePairs, Method, NamedLoss, OwnNetworks, Round, StepLosses,
-    Trained,
+use pigoal_agents::AgentConfig;
+use pigoal_agents::agent::step_trained;
+use pigoal_agents::augment::augment;
+use pigoal_agents::inputs::Inputs;
+use pigoal_agents::methods::contract::{
+    BuildContext, Draws, GoalMethod, GoalStatePairs, NamedLoss, Round, StepLosses,
 };
-use crate::networks::Init;
-use crate::optimizer::Adam;
-use crate::snapshot::NamedTensor;
-use crate::target::Target;
+use pigoal_agents::methods::registry::Method;
+use pigoal_agents::networks::Init;
+use pigoal_agents::optimizer::Adam;
+use pigoal_agents::parameters::{OwnNetworks, Trained};
+use pigoal_agents::q_learner::{QNets, Transitions};
+use pigoal_agents::snapshot::NamedTensor;
+use pigoal_agents::target::Target;
 
 /// Rows of the case's minibatch and of its goal-state pairs.
 pub const BATCH: usize = 8;
@@ -130,7 +134,7 @@ impl Case {
         (weights, inputs, steps)
     }
 
-    /// Runs `rounds` rounds on the case's minibatch as [`crate::Agent::update`] runs them: each
+    /// Runs `rounds` rounds on the case's minibatch as [`pigoal_agents::Agent::update`] runs them: each
     /// declared step's losses, one backward pass of their sum, one Adam step of every trained
     /// network it reaches (each tensor's gradient clipped), then the method's after-step (CURL's
     /// momentum update). The draws continue from round to round and are all recorded; the

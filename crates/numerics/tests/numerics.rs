@@ -8,7 +8,7 @@
 use std::collections::BTreeMap;
 
 use pigoal_agents::Method;
-use pigoal_agents::numerics::{Case, CaseGoal, ROUNDS};
+use pigoal_numerics::{Case, CaseGoal, ROUNDS};
 use serde::Deserialize;
 
 /// Relative agreement required of every loss and every gradient of a round's first step (f32
