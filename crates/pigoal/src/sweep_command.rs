@@ -19,7 +19,7 @@ use pigoal_experiment::sweep::{
 use pigoal_experiment::{RunConfig, RunDir, RunState};
 
 use crate::device::DeviceChoice;
-use crate::sweep_progress::SweepProgress;
+use crate::sweep_progress::{SweepProgress, duration};
 
 #[derive(Args)]
 #[command(args_conflicts_with_subcommands = true)]
@@ -318,15 +318,6 @@ fn dry_run(
         );
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// Seconds as `42s`, `13m`, or `2.5h`.
-pub(crate) fn duration(seconds: f64) -> String {
-    match seconds {
-        s if s < 90.0 => format!("{s:.0}s"),
-        s if s < 5400.0 => format!("{:.0}m", s / 60.0),
-        s => format!("{:.1}h", s / 3600.0),
-    }
 }
 
 /// Submits the runs that are neither finished nor queued or running as one job array, after

@@ -39,9 +39,9 @@ impl Counts {
     }
 
     fn line(&self, runs: usize, jobs: usize) -> String {
-        let eta = self.eta(runs, jobs).map_or("ETA after the first run".to_string(), |s| {
-            format!("ETA {}", crate::sweep_command::duration(s))
-        });
+        let eta = self
+            .eta(runs, jobs)
+            .map_or("ETA after the first run".to_string(), |s| format!("ETA {}", duration(s)));
         format!("{} done, {} running, {} failed of {runs}; {eta}", self.done, self.running, self.failed)
     }
 }
@@ -108,6 +108,15 @@ impl LaunchObserver for SweepProgress {
             bar.inc(1);
         }
         self.say(&what, &counts);
+    }
+}
+
+/// Seconds as `42s`, `13m`, or `2.5h`.
+pub(crate) fn duration(seconds: f64) -> String {
+    match seconds {
+        s if s < 90.0 => format!("{s:.0}s"),
+        s if s < 5400.0 => format!("{:.0}m", s / 60.0),
+        s => format!("{:.1}h", s / 3600.0),
     }
 }
 
