@@ -3,9 +3,10 @@
 //! step. Implementing [`World`] (the goal set, its pools and labels, and how to make an
 //! environment) and the agent-side [`GoalEnv`] is all training needs.
 //!
-//!     cargo run --release -p pigoal-experiment --example point_room -- 4000
+//!     cargo run --release -p pigoal-experiment --example point_room -- 4000 [RUN_DIR]
 //!
-//! The agent sees its view (a bright disc where the point is) and the goal input (the view
+//! It trains as `pigoal train` does, through [`Run`]: into a run directory (by default
+//! runs/point-room-s0) with the same files, continued where it stopped if run again. The agent sees its view (a bright disc where the point is) and the goal input (the view
 //! with the point at the goal's centre); a goal is reached within 0.12 of its centre. Five
 //! goals train, a sixth is held out. The example prints the metrics rows, then the greedy
 //! policy's success on both pools beside a random policy's on the same evaluation episodes.
@@ -21,7 +22,7 @@ use pigoal_envs::{
     GoalSchedule, ImageShape, RestoreError, ResumableEnv, StepOutcome, World,
 };
 use pigoal_experiment::{
-    Choices, EVAL_SEED, Evaluation, MetricsRow, Observer, RunConfig, Training, evaluate,
+    Choices, EVAL_SEED, MetricsRow, Opened, Origin, Run, RunConfig, RunDir, RunRequest, RunWatcher, evaluate,
 };
 use rand::RngExt;
 use serde::{Deserialize, Serialize};
@@ -199,8 +200,8 @@ impl ResumableEnv for PointRoomEnv {
 /// Prints each metrics row.
 struct Print;
 
-impl Observer for Print {
-    fn row(&mut self, _: usize, row: &MetricsRow, _: &[(GoalPool, Evaluation)]) -> std::io::Result<()> {
+impl RunWatcher for Print {
+    fn row(&mut self, _: usize, row: &MetricsRow) {
         let rate = |r: Option<f64>| r.map_or("-".to_string(), |r| format!("{r:.3}"));
         println!(
             "steps {:>6}  episodes {:>5}  train {:.3}  greedy {}  held-out {}",
@@ -210,16 +211,13 @@ impl Observer for Print {
             rate(row.eval_success_rate),
             rate(row.held_out_success_rate)
         );
-        Ok(())
-    }
-
-    fn checkpoint<W: World>(&mut self, _: usize, _: &Training<W>) -> std::io::Result<()> {
-        Ok(())
     }
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let steps: usize = std::env::args().nth(1).map_or(Ok(4000), |s| s.parse())?;
+    let mut args = std::env::args().skip(1);
+    let steps: usize = args.next().map_or(Ok(4000), |s| s.parse())?;
+    let out = RunDir::new(args.next().unwrap_or_else(|| "runs/point-room-s0".into()));
     // The run's method, seed, length, schedule and agent; its [env] table is not used, for the
     // world is this file's.
     let choices = Choices {
@@ -228,13 +226,30 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         sets: vec!["eval_interval=1000".into(), "eval_episodes=100".into()],
         ..Choices::default()
     };
-    let config = RunConfig::from_choices(&choices)?;
+    let request = RunRequest {
+        runs: vec![(RunConfig::from_choices(&choices)?, out.clone())],
+        resume: true,
+        device: Device::flex(),
+        origin: Origin {
+            pigoal_version: env!("CARGO_PKG_VERSION").into(),
+            git_commit: "unknown".into(),
+            command: std::env::args().collect(),
+        },
+    };
     let world = Arc::new(PointRoom::default());
-    let mut training = Training::new(world.clone(), config, Device::flex())?;
-    training.run(&mut Print)?;
+    let mut run = match Run::open_with(request, |_| Ok(world.clone()))? {
+        Opened::Ready(run) => run,
+        Opened::Finished(_) => {
+            println!("{} is finished: remove it to train afresh", out.path().display());
+            return Ok(());
+        }
+    };
+    // The run directory gets what `pigoal train` writes: config.toml, metrics.csv, TensorBoard
+    // events, evaluations.jsonl, checkpoints and status.json.
+    run.train(&mut Print)?;
     for pool in [GoalPool::Train, GoalPool::HeldOut] {
         let success = |epsilon| -> Result<f64, Box<dyn std::error::Error>> {
-            let evaluation = evaluate(training.agent(), &world, pool, 200, 8, EVAL_SEED, epsilon)?;
+            let evaluation = evaluate(run.training().agent(), &world, pool, 200, 8, EVAL_SEED, epsilon)?;
             Ok(evaluation[0].success_rate())
         };
         println!("{pool:?} goals: greedy success {:.3}, random policy {:.3}", success(0.0)?, success(1.0)?);

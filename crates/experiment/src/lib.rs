@@ -1,4 +1,6 @@
-//! Running experiments: the configuration of a run ([`run_config`]), the training loop of
+//! Running experiments: one run from start to finish ([`run`]: its directories claimed, checked
+//! and written, its training watched, finished or interrupted), the configuration of a run
+//! ([`run_config`]), the training loop of
 //! Algorithm 1 over vectorised environments ([`Training`]), greedy evaluation on fixed,
 //! seeded episodes, checkpoints that resume exactly ([`checkpoint`]), the files of a run
 //! directory ([`run_dir`]), sweeps of many runs ([`sweep`]) run here ([`launcher`]) or as a
@@ -15,6 +17,7 @@ mod file_error;
 pub mod launcher;
 mod metrics;
 pub mod overrides;
+pub mod run;
 pub mod run_config;
 pub mod run_dir;
 pub mod slurm;
@@ -28,6 +31,7 @@ pub use checkpoint::{Checkpoint, CheckpointError, ResumeError};
 pub use evaluate::{Evaluation, GoalResult, episodes_covering, evaluate};
 pub use file_error::FileError;
 pub use metrics::{MetricsError, MetricsRow, MetricsTable, MetricsWriter, metrics_header};
+pub use run::{Ended, Opened, Origin, Run, RunError, RunRequest, RunWatcher, Unwatched};
 pub use run_config::{Choices, Pretrain, RunConfig, RunConfigError, Schedule};
 pub use run_dir::{RunDir, RunFilesError, RunState, Status};
 pub use train::{EVAL_SEED, Observer, PretrainSummary, Timings, TrainError, Training, load_agent};

@@ -24,7 +24,7 @@ use std::process::ExitCode;
 
 use clap::error::{ContextKind, ContextValue, ErrorKind};
 use clap::{CommandFactory, Parser, Subcommand};
-use pigoal_experiment::{CheckpointError, ResumeError, RunFilesError, TrainError};
+use pigoal_experiment::{CheckpointError, ResumeError, RunError, RunFilesError, TrainError};
 
 /// mimalloc instead of glibc's malloc: a training round allocates and frees a few hundred
 /// tensors of up to a few MB each, which glibc hands back to the kernel and faults in again
@@ -87,6 +87,7 @@ fn exit_status(error: &anyhow::Error) -> u8 {
             || e.is::<ResumeError>()
             || e.is::<RunFilesError>()
             || matches!(e.downcast_ref::<TrainError>(), Some(TrainError::Resume(_)))
+            || e.downcast_ref::<RunError>().is_some_and(RunError::cannot_resume)
     });
     let disk_failed = error.chain().filter_map(io_error).any(|e| {
         matches!(e.kind(), StorageFull | QuotaExceeded | FileTooLarge | ReadOnlyFilesystem | WriteZero)
@@ -101,8 +102,11 @@ fn exit_status(error: &anyhow::Error) -> u8 {
 }
 
 /// The I/O error a link of an error chain is: an `io::Error`, or the one a transparent
-/// `TrainError::Io` holds (transparent, so it is not a source of its own).
+/// `TrainError::Io` or `RunError` holds (transparent, so it is not a source of its own).
 fn io_error<'a>(e: &'a (dyn std::error::Error + 'static)) -> Option<&'a std::io::Error> {
+    if let Some(run) = e.downcast_ref::<RunError>() {
+        return run.io();
+    }
     match e.downcast_ref::<TrainError>() {
         Some(TrainError::Io(io)) => Some(io),
         _ => e.downcast_ref::<std::io::Error>(),
@@ -231,5 +235,14 @@ mod tests {
         assert_eq!(exit_status(&anyhow::Error::from(TrainError::Resume("x".into()))), CANNOT_RESUME);
         assert_eq!(exit_status(&anyhow::anyhow!("unknown method 'sac'")), USER_ERROR);
         assert_eq!(exit_status(&anyhow::Error::from(Error::from(ErrorKind::NotFound))), USER_ERROR);
+        // The same errors as a run's owner returns them.
+        let run = |error: RunError| exit_status(&anyhow::Error::from(error));
+        assert_eq!(run(RunError::Train(TrainError::Io(full()))), RUN_FAILED);
+        assert_eq!(run(RunError::Write { path: PathBuf::from("config.toml"), source: full() }), RUN_FAILED);
+        assert_eq!(run(RunError::Io(full())), RUN_FAILED);
+        assert_eq!(run(RunError::Train(TrainError::Resume("x".into()))), CANNOT_RESUME);
+        let foreign = ResumeError::Foreign { checkpoint: PathBuf::from("c"), dir: PathBuf::from("d") };
+        assert_eq!(run(RunError::Resume(foreign)), CANNOT_RESUME);
+        assert_eq!(run(RunError::HoldsRun { dir: PathBuf::from("runs/x") }), USER_ERROR);
     }
 }

@@ -1,24 +1,23 @@
 //! `pigoal train`: train one agent on one benchmark into a run directory, with metrics,
 //! evaluations and checkpoints; `--resume` continues it from its last checkpoint. With
 //! `--seeds`, the runs of several seeds train as one computation, each into its own run
-//! directory, each writing what it would write alone.
+//! directory, each writing what it would write alone. The run itself is the experiment
+//! crate's ([`pigoal_experiment::run`]); this file parses the flags into its request and
+//! shows it on the console.
 
-use std::fs;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-use anyhow::{Context, Result, bail};
+use anyhow::Result;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use pigoal_envs::{GoalMdp, GoalPool, World, analysis};
-use pigoal_experiment::run_dir::{EvaluationRecord, Provenance, unix_now, write_atomically};
-use pigoal_experiment::tensorboard::{EventWriter, row_scalars};
+use pigoal_envs::{GoalPool, analysis};
 use pigoal_experiment::{
-    Checkpoint, Choices, Evaluation, MetricsRow, MetricsWriter, Observer, ResumeError, RunConfig, RunDir,
-    RunState, TrainError, Training,
+    Choices, Ended, MetricsRow, Opened, Origin, PretrainSummary, Run, RunConfig, RunDir, RunError,
+    RunRequest, RunWatcher, TrainError,
 };
 use signal_hook::consts::{SIGINT, SIGTERM};
 
@@ -135,24 +134,74 @@ impl TrainArgs {
 }
 
 pub fn run(args: TrainArgs) -> Result<ExitCode> {
-    let runs = args.runs()?;
-    let mut claimed = Claimed::default();
-    let started = claimed.claim(&runs).and_then(|()| start(&args, &runs));
-    let (mut training, world) = match started {
-        Ok(Some(started)) => started,
-        Ok(None) => {
-            for (_, run_dir) in &runs {
-                println!("{} is finished: nothing to resume", run_dir.path().display());
+    let request = RunRequest {
+        runs: args.runs()?,
+        resume: args.resume,
+        device: args.device.device(),
+        origin: Origin {
+            pigoal_version: env!("CARGO_PKG_VERSION").into(),
+            git_commit: GIT_COMMIT.into(),
+            command: std::env::args().collect(),
+        },
+    };
+    let mut run = match Run::open(request)? {
+        Opened::Ready(run) => run,
+        Opened::Finished(dirs) => {
+            for dir in &dirs {
+                println!("{} is finished: nothing to resume", dir.path().display());
             }
             return Ok(ExitCode::SUCCESS);
         }
-        Err(error) => {
-            claimed.abandon();
-            return Err(error);
-        }
     };
-    let (configs, run_dirs): (Vec<RunConfig>, Vec<RunDir>) = runs.into_iter().unzip();
-    let config = configs[0].clone();
+    if let Some(summary) = run.pretrained() {
+        say_pretrained(summary);
+    }
+    say_started(&run)?;
+    let (configs, dirs) = (run.configs(), run.dirs());
+    let labels = configs
+        .iter()
+        .map(|c| if dirs.len() > 1 { format!("seed {} ", c.seed) } else { String::new() })
+        .collect();
+    let progress = progress_bar(configs[0].steps, run.training().env_steps());
+    let mut console = Console { labels, progress, stop: StopSignals::catch()? };
+    let ended = run.train(&mut console);
+    console.progress.finish_and_clear();
+    match ended {
+        Ok(Ended::Finished) => {
+            say_finished(&run);
+            Ok(ExitCode::SUCCESS)
+        }
+        Ok(Ended::Interrupted { message, .. }) => {
+            eprintln!("{message}");
+            Ok(ExitCode::from(128 + console.stop.caught() as u8))
+        }
+        // A run that failed while training, not a bad input: status 1.
+        Err(RunError::Train(
+            error @ (TrainError::NonFinite { .. } | TrainError::Diverged { .. } | TrainError::Io(_)),
+        )) => {
+            eprintln!("error: {error}");
+            Ok(ExitCode::FAILURE)
+        }
+        Err(error) => Err(error.into()),
+    }
+}
+
+fn say_pretrained(summary: &PretrainSummary) {
+    let losses =
+        |l: &[(String, f32)]| l.iter().map(|(n, v)| format!("{n} {v:.4}")).collect::<Vec<_>>().join(" ");
+    println!(
+        "pre-trained ψ for {} steps on {} environment steps of trajectories ({}), not counted in the run's steps: {} → {}",
+        summary.steps,
+        summary.data_env_steps,
+        summary.data_policy,
+        losses(&summary.first_losses),
+        losses(&summary.last_losses)
+    );
+}
+
+fn say_started(run: &Run) -> Result<()> {
+    let (configs, dirs) = (run.configs(), run.dirs());
+    let config = &configs[0];
     let seeds: Vec<String> = configs.iter().map(|c| c.seed.to_string()).collect();
     println!(
         "training {} on {} / {} (layout seed {}) for {} steps, seed{} {}{}; random policy success {:.4}; run director{} {}",
@@ -163,244 +212,40 @@ pub fn run(args: TrainArgs) -> Result<ExitCode> {
         config.steps,
         if seeds.len() > 1 { "s" } else { "" },
         seeds.join(", "),
-        match training.env_steps() {
+        match run.training().env_steps() {
             0 => String::new(),
             step => format!(", resumed at step {step}"),
         },
-        analysis::random_policy_success(&world, GoalPool::Train),
-        if run_dirs.len() > 1 { "ies" } else { "y" },
-        run_dirs.iter().map(|d| d.path().display().to_string()).collect::<Vec<_>>().join(", ")
+        analysis::random_policy_success(run.world(), GoalPool::Train),
+        if dirs.len() > 1 { "ies" } else { "y" },
+        paths(dirs)
     );
-    let mut files = Vec::new();
-    for (run_dir, config) in run_dirs.iter().zip(&configs) {
-        let metrics = fs::OpenOptions::new().append(true).open(run_dir.metrics_path())?;
-        let events = EventWriter::create(run_dir.path(), training.env_steps()).map_err(|e| {
-            std::io::Error::new(
-                e.kind(),
-                format!("cannot write a TensorBoard file in {}: {e}", run_dir.path().display()),
-            )
-        })?;
-        files.push(RunFiles {
-            run_dir,
-            metrics: MetricsWriter::appending(std::io::BufWriter::new(metrics), config.method.loss_names()),
-            events,
-            label: if run_dirs.len() > 1 { format!("seed {} ", config.seed) } else { String::new() },
-        });
-        run_dir.write_status(RunState::Running, training.env_steps(), None)?;
-    }
-    let stop = StopSignals::catch()?;
-    let mut observer =
-        RunObserver { runs: files, progress: progress_bar(config.steps, training.env_steps()), stop: &stop };
-    let result = training.run(&mut observer);
-    observer.progress.finish_and_clear();
-    match result {
-        Ok(()) => {
-            for run_dir in &run_dirs {
-                run_dir.write_status(RunState::Finished, training.env_steps(), None)?;
-            }
-            let t = training.timings();
-            println!(
-                "finished: {} ({:.1} s: {:.1} env steps/s, {:.1} updates/s, action selection {:.2} ms{})",
-                run_dirs.iter().map(|d| d.path().display().to_string()).collect::<Vec<_>>().join(", "),
-                t.seconds,
-                t.env_steps_per_second,
-                t.updates_per_second,
-                t.action_latency_ms,
-                if run_dirs.len() > 1 {
-                    format!("; per seed, {} seeds as one computation", run_dirs.len())
-                } else {
-                    String::new()
-                }
-            );
-            if let Some(line) = round_costs(&t) {
-                println!("{line}");
-            }
-            Ok(ExitCode::SUCCESS)
-        }
-        Err(TrainError::Interrupted { step }) => {
-            let signal = stop.caught();
-            let message = format!(
-                "interrupted at step {step} by {}; `pigoal train --resume` continues it",
-                if signal == SIGINT { "SIGINT" } else { "SIGTERM" }
-            );
-            for (seed, run_dir) in run_dirs.iter().enumerate() {
-                training.checkpoint(seed).write_into(&run_dir.checkpoints_dir())?;
-                run_dir.write_status(RunState::Interrupted, step, Some(message.clone()))?;
-            }
-            eprintln!("{message}");
-            Ok(ExitCode::from(128 + signal as u8))
-        }
-        Err(error) => {
-            let message = error.to_string();
-            for run_dir in &run_dirs {
-                run_dir.write_status(RunState::Failed, training.env_steps(), Some(message.clone()))?;
-            }
-            match error {
-                // A run that failed while training, not a bad input: status 1.
-                TrainError::NonFinite { .. } | TrainError::Diverged { .. } | TrainError::Io(_) => {
-                    eprintln!("error: {message}");
-                    Ok(ExitCode::FAILURE)
-                }
-                _ => bail!(message),
-            }
-        }
-    }
-}
-
-/// The run directories this process holds the locks of, and which of them it made.
-#[derive(Default)]
-struct Claimed {
-    locks: Vec<pigoal_experiment::run_dir::RunLock>,
-    made: Vec<PathBuf>,
-}
-
-impl Claimed {
-    /// Locks every run directory (making those that do not exist), or says who holds one.
-    fn claim(&mut self, runs: &[(RunConfig, RunDir)]) -> Result<()> {
-        for (_, run_dir) in runs {
-            if !run_dir.path().exists() {
-                self.made.push(run_dir.path().to_path_buf());
-            }
-            self.locks.push(run_dir.lock()?);
-        }
-        Ok(())
-    }
-
-    /// Undoes a start that failed before writing anything: the directories made for it go
-    /// (they hold only their lock file), so the corrected command starts cleanly.
-    fn abandon(self) {
-        drop(self.locks);
-        for dir in &self.made {
-            let _ = fs::remove_file(RunDir::new(dir).lock_path());
-            let _ = fs::remove_dir(dir);
-        }
-    }
-}
-
-/// Checks every run directory against the request, builds the training (afresh, pre-training
-/// ψ where asked, or from the runs' checkpoints), and only then writes the runs' files: a
-/// start that fails on any input leaves nothing behind. `None` when every run is finished.
-fn start(args: &TrainArgs, runs: &[(RunConfig, RunDir)]) -> Result<Option<(Training, Arc<GoalMdp>)>> {
-    let mut starts = Vec::new();
-    for (config, run_dir) in runs {
-        starts.push(check(run_dir, config, args.resume)?);
-    }
-    if starts.iter().all(Option::is_none) {
-        return Ok(None);
-    }
-    let configs: Vec<RunConfig> = runs.iter().map(|(config, _)| config.clone()).collect();
-    let world = configs[0].env.build()?;
-    let device = args.device.device();
-    if starts.iter().all(|s| matches!(s, Some(Resume::Fresh))) {
-        let mut training = Training::group(world.clone(), configs, device)?;
-        let summary = training.pretrain()?;
-        for (config, run_dir) in runs {
-            write_fresh(run_dir, config)?;
-        }
-        if let Some(summary) = summary {
-            let losses = |l: &[(String, f32)]| {
-                l.iter().map(|(n, v)| format!("{n} {v:.4}")).collect::<Vec<_>>().join(" ")
-            };
-            println!(
-                "pre-trained ψ for {} steps on {} environment steps of trajectories ({}), not counted in the run's steps: {} → {}",
-                summary.steps,
-                summary.data_env_steps,
-                summary.data_policy,
-                losses(&summary.first_losses),
-                losses(&summary.last_losses)
-            );
-            let path = runs[0].1.path().join("pretrain.json");
-            write_atomically(&path, serde_json::to_string_pretty(&summary)?.as_bytes())?;
-        }
-        return Ok(Some((training, world)));
-    }
-    let mut checkpoints = Vec::new();
-    for (start, (_, run_dir)) in starts.into_iter().zip(runs) {
-        match start {
-            Some(Resume::FromCheckpoint(checkpoint)) => checkpoints.push(*checkpoint),
-            _ => bail!(
-                "{} is {}, beside runs that resume from a checkpoint: resume the runs of this group one by one (--seed)",
-                run_dir.path().display(),
-                if start.is_none() { "finished" } else { "not started" }
-            ),
-        }
-    }
-    let steps: Vec<usize> = checkpoints.iter().map(|c| c.env_steps).collect();
-    for ((config, run_dir), &step) in runs.iter().zip(&steps) {
-        run_dir.check_files_until(step, &config.schedule.rows(config.steps, config.agent.num_envs))?;
-    }
-    let training = Training::resume_group(world.clone(), configs, device, checkpoints)?;
-    for ((_, run_dir), step) in runs.iter().zip(steps) {
-        run_dir.truncate_after(step)?;
-    }
-    Ok(Some((training, world)))
-}
-
-/// How a run starts: afresh, or from a checkpoint.
-enum Resume {
-    Fresh,
-    FromCheckpoint(Box<Checkpoint>),
-}
-
-/// Checks the run directory against the request, writing nothing: how the run starts, or
-/// `None` for a finished run asked to resume. A damaged newest checkpoint gives way to the
-/// older one kept, with a warning.
-fn check(run_dir: &RunDir, config: &RunConfig, resume: bool) -> Result<Option<Resume>> {
-    let dir = run_dir.path();
-    if !run_dir.config_path().exists() {
-        return Ok(Some(Resume::Fresh));
-    }
-    if !resume {
-        bail!("{} holds a run already: add --resume to continue it, or choose another --out", dir.display());
-    }
-    let saved = run_dir.read_config()?;
-    if let Some(difference) = saved.first_difference(config) {
-        bail!(
-            "{} belongs to a different config: its {difference} here (accepted: the run's own config, or another --out)",
-            dir.display(),
-        );
-    }
-    if run_dir.read_status().is_some_and(|s| s.state == RunState::Finished) {
-        return Ok(None);
-    }
-    let mut refused = Vec::new();
-    for path in Checkpoint::newest_first(&run_dir.checkpoints_dir())? {
-        match Checkpoint::read(&path) {
-            Ok(checkpoint) if !checkpoint.is_of(config) => {
-                return Err(ResumeError::Foreign { checkpoint: path, dir: dir.to_path_buf() }.into());
-            }
-            Ok(checkpoint) => {
-                for error in &refused {
-                    eprintln!("warning: {error}; resuming from the older {} instead", path.display());
-                }
-                return Ok(Some(Resume::FromCheckpoint(Box::new(checkpoint))));
-            }
-            Err(error) => refused.push(error),
-        }
-    }
-    let older_too = refused.len() > 1;
-    if let Some(newest) = refused.into_iter().next() {
-        return Err(ResumeError::NoneReadable { dir: dir.to_path_buf(), newest, older_too }.into());
-    }
-    Ok(Some(Resume::Fresh))
-}
-
-/// The files of a run that starts afresh (its directory exists and is locked).
-fn write_fresh(run_dir: &RunDir, config: &RunConfig) -> Result<()> {
-    write_atomically(&run_dir.config_path(), config.to_toml().as_bytes())
-        .with_context(|| format!("cannot write {}", run_dir.config_path().display()))?;
-    let provenance = Provenance {
-        pigoal_version: env!("CARGO_PKG_VERSION").into(),
-        git_commit: GIT_COMMIT.into(),
-        command: std::env::args().collect(),
-        started: unix_now(),
-        machine: Some(pigoal_experiment::run_dir::this_machine()),
-    };
-    write_atomically(&run_dir.provenance_path(), serde_json::to_string_pretty(&provenance)?.as_bytes())?;
-    let header = pigoal_experiment::metrics_header(config.method.loss_names()) + "\n";
-    write_atomically(&run_dir.metrics_path(), header.as_bytes())?;
-    write_atomically(&run_dir.evaluations_path(), b"")?;
     Ok(())
+}
+
+fn say_finished(run: &Run) {
+    let dirs = run.dirs();
+    let t = run.training().timings();
+    println!(
+        "finished: {} ({:.1} s: {:.1} env steps/s, {:.1} updates/s, action selection {:.2} ms{})",
+        paths(dirs),
+        t.seconds,
+        t.env_steps_per_second,
+        t.updates_per_second,
+        t.action_latency_ms,
+        if dirs.len() > 1 {
+            format!("; per seed, {} seeds as one computation", dirs.len())
+        } else {
+            String::new()
+        }
+    );
+    if let Some(line) = round_costs(&t) {
+        println!("{line}");
+    }
+}
+
+fn paths(dirs: &[RunDir]) -> String {
+    dirs.iter().map(|d| d.path().display().to_string()).collect::<Vec<_>>().join(", ")
 }
 
 /// A bar on a terminal; hidden elsewhere (CI, Slurm), where each metrics row is a plain line.
@@ -415,16 +260,6 @@ fn progress_bar(steps: usize, done: usize) -> ProgressBar {
     );
     bar.reset_eta();
     bar
-}
-
-/// One run's files, written as training reports.
-struct RunFiles<'a> {
-    run_dir: &'a RunDir,
-    metrics: MetricsWriter<std::io::BufWriter<fs::File>>,
-    /// TensorBoard's view of the same rows.
-    events: EventWriter,
-    /// "seed S " in a group, so that the plain lines tell the runs apart.
-    label: String,
 }
 
 /// SIGINT and SIGTERM, caught so that the run stops between steps with a checkpoint; a
@@ -452,40 +287,22 @@ impl StopSignals {
     }
 }
 
-/// Writes each run's files as training reports, with one progress bar for the group.
-struct RunObserver<'a> {
-    runs: Vec<RunFiles<'a>>,
+/// What a run shows on the console: each metrics row as a line (on the progress bar where
+/// there is one), and SIGINT or SIGTERM as the request to stop.
+struct Console {
+    /// "seed S " in a group, so that the plain lines tell the runs apart.
+    labels: Vec<String>,
     progress: ProgressBar,
-    stop: &'a StopSignals,
+    stop: StopSignals,
 }
 
-impl Observer for RunObserver<'_> {
-    fn row(
-        &mut self,
-        seed: usize,
-        row: &MetricsRow,
-        evaluations: &[(GoalPool, Evaluation)],
-    ) -> std::io::Result<()> {
-        let run = &mut self.runs[seed];
-        let naming = |path: PathBuf| {
-            move |e: std::io::Error| {
-                std::io::Error::new(e.kind(), format!("cannot write {}: {e}", path.display()))
-            }
-        };
-        run.metrics.write(row).map_err(naming(run.run_dir.metrics_path()))?;
-        run.events
-            .scalars(row.env_steps, &row_scalars(row))
-            .map_err(naming(run.events.path().to_path_buf()))?;
-        for (pool, evaluation) in evaluations {
-            run.run_dir
-                .append_evaluation(&EvaluationRecord::new(row.env_steps, *pool, evaluation))
-                .map_err(naming(run.run_dir.evaluations_path()))?;
-        }
+impl RunWatcher for Console {
+    fn row(&mut self, seed: usize, row: &MetricsRow) {
         let rate = |label: &str, r: Option<f64>| r.map_or(String::new(), |r| format!(" {label} {r:.3}"));
         let losses: Vec<String> = row.losses.iter().map(|(n, v)| format!("{n} {v:.4}")).collect();
         let line = format!(
             "{}steps {:>8} episodes {:>6} train {:.3}{}{} ε {:.3} sps {:.0} | {}",
-            run.label,
+            self.labels[seed],
             row.env_steps,
             row.episodes,
             row.train_success_rate,
@@ -501,21 +318,18 @@ impl Observer for RunObserver<'_> {
             self.progress.println(line);
             self.progress.set_message(format!("recent success {:.3}", row.train_success_rate));
         }
-        Ok(())
-    }
-
-    fn checkpoint<W: World>(&mut self, seed: usize, training: &Training<W>) -> std::io::Result<()> {
-        let run_dir = self.runs[seed].run_dir;
-        training.checkpoint(seed).write_into(&run_dir.checkpoints_dir())?;
-        run_dir.write_status(RunState::Running, training.env_steps(), None)
     }
 
     fn progress(&mut self, env_steps: usize) {
         self.progress.set_position(env_steps as u64);
     }
 
-    fn stop_requested(&self) -> bool {
-        self.stop.caught() != 0
+    fn stop(&self) -> Option<String> {
+        match self.stop.caught() {
+            0 => None,
+            SIGINT => Some("SIGINT".into()),
+            _ => Some("SIGTERM".into()),
+        }
     }
 }
 
