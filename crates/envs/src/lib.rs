@@ -62,6 +62,7 @@
 
 pub mod analysis;
 pub mod apartment;
+pub mod benchmark;
 pub mod contact_sheet;
 mod env;
 mod error;
@@ -72,16 +73,19 @@ mod registry;
 mod spec;
 mod tabular;
 mod tabular_env;
+#[cfg(test)]
+mod toy_benchmark;
 mod vec_env;
 pub mod world_file;
 
+pub use benchmark::{Benchmark, Colour, Shown};
 pub use env::{
     EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalId, GoalInput, GoalPool, GoalSchedule, RestoreError,
     ResumableEnv, World,
 };
 pub use error::ConfigError;
 pub use goal_rows::GoalRows;
-pub use registry::{ENV_NAMES, EnvConfig, is_world_file};
+pub use registry::{EnvConfig, env_names};
 pub use spec::{EnvSpec, GoalForm, ImageShape, StepOutcome};
 pub use tabular::{GoalMdp, MdpError, MdpParts};
 pub use tabular_env::{EmptyPoolError, Episode, TabularEnv};

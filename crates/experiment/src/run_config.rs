@@ -27,14 +27,14 @@
 use std::path::{Path, PathBuf};
 
 use pigoal_agents::{AgentConfig, Method};
-use pigoal_envs::{ENV_NAMES, EnvConfig, is_world_file, world_file};
+use pigoal_envs::{EnvConfig, object_manipulation};
 use serde::{Deserialize, Serialize};
 
 use crate::overrides::{self, OverrideError};
 
 /// The built-in default run: PI-Goal on Object Manipulation `tiny` for 5,000 steps, which shows
 /// learning in about five minutes on a 2-core CPU (README, Quick start).
-pub const DEFAULT_ENV: &str = ENV_NAMES[0];
+pub const DEFAULT_ENV: &str = object_manipulation::NAME;
 pub const DEFAULT_PRESET: &str = "tiny";
 pub const DEFAULT_METHOD: Method = Method::PiGoal;
 pub const DEFAULT_STEPS: usize = 5_000;
@@ -213,8 +213,7 @@ impl RunConfig {
         let preset = match (&choices.preset, table.get("preset")) {
             (Some(name), _) => name.clone(),
             (None, Some(value)) => string(value, source, "preset")?,
-            (None, None) if is_world_file(&env_name) => world_file::PRESET.to_string(),
-            (None, None) => DEFAULT_PRESET.to_string(),
+            (None, None) => EnvConfig::only_preset(&env_name).unwrap_or(DEFAULT_PRESET).to_string(),
         };
         let seed = match (choices.seed, table.get("seed")) {
             (Some(seed), _) => seed,
@@ -227,7 +226,7 @@ impl RunConfig {
             (None, None) => DEFAULT_STEPS,
         };
 
-        let mut env = if env_name == WORLD_FILE_TAG && choices.env.is_none() {
+        let mut env = if EnvConfig::is_recorded_whole(&env_name) && choices.env.is_none() {
             recorded_world_file(&file_env, source)?
         } else {
             let file_env: Vec<_> = file_env.into_iter().filter(|(k, _)| k != "env").collect();
@@ -363,11 +362,7 @@ impl RunConfig {
 
     /// A run directory name: ENV-PRESET-METHOD-sSEED, where a world file's ENV is its stem.
     pub fn run_name(&self) -> String {
-        let env = match &self.env {
-            EnvConfig::File(file) => world_file::label(&file.path),
-            built_in => built_in.name().to_string(),
-        };
-        format!("{env}-{}-{}-s{}", self.preset, self.method, self.seed)
+        format!("{}-{}-{}-s{}", self.env.label(), self.preset, self.method, self.seed)
     }
 }
 

@@ -7,11 +7,9 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use pigoal_envs::analysis::{self, Reachability};
-use pigoal_envs::apartment::{self, PRODUCTS, Task, map};
-use pigoal_envs::contact_sheet::contact_sheet;
+use pigoal_envs::apartment::{self, PRODUCTS, Task};
 use pigoal_envs::{
-    ENV_NAMES, EnvConfig, EpisodeRng, GoalMdp, GoalPool, TabularEnv, VecEnv, goal_vectors, is_world_file,
-    world_file,
+    Colour, EnvConfig, EpisodeRng, GoalMdp, GoalPool, TabularEnv, VecEnv, env_names, goal_vectors, world_file,
 };
 use pigoal_text::{EmbeddingCache, ModelFiles, PoolingSettings, SentenceEncoder};
 use rand::{RngExt, SeedableRng};
@@ -88,7 +86,7 @@ impl EnvArgs {
     fn configs(&self, all: bool) -> Result<Vec<(String, EnvConfig)>> {
         let env = self.world.env_name();
         let presets: Vec<String> = match &self.world.preset {
-            None if all || is_world_file(env) => {
+            None if all || EnvConfig::only_preset(env).is_some() => {
                 EnvConfig::preset_names(env)?.iter().map(|p| p.to_string()).collect()
             }
             _ => vec![self.world.preset_name().to_string()],
@@ -143,7 +141,7 @@ fn list() -> Result<ExitCode> {
         "{:<22} {:<7} {:>7} {:>6} {:>9} {:<14} {:>7} {:>5}",
         "env", "preset", "states", "goals", "held-out", "goal form", "actions", "T"
     );
-    for env in ENV_NAMES {
+    for env in env_names() {
         for preset in EnvConfig::preset_names(env)? {
             let config = EnvConfig::preset(env, preset)?;
             let spec = config.spec()?;
@@ -172,46 +170,15 @@ fn show(args: &EnvArgs, out: Option<PathBuf>, columns: usize, zoom: usize) -> Re
     if out.extension().is_none_or(|ext| !ext.eq_ignore_ascii_case("png")) {
         bail!("--out {} is not a .png file (accepted: a path ending in .png)", out.display());
     }
-    let (task, apartment_config) = match &config {
-        EnvConfig::ObjectSearch(c) => (Task::ObjectSearch, c),
-        EnvConfig::EmbodiedQa(c) => (Task::EmbodiedQa, c),
-        EnvConfig::ObjectManipulation(_) | EnvConfig::File(_) => {
-            return show_contact_sheet(&config, &out, columns, zoom);
-        }
+    let shown = config.show(columns, zoom)?;
+    let colour = match shown.colour {
+        Colour::Grey => image::ExtendedColorType::L8,
+        Colour::Rgb => image::ExtendedColorType::Rgb8,
     };
-    let (picture, captions) = map::overview(apartment_config, task, columns, zoom)?;
-    write_png(
-        &out,
-        picture.width as u32,
-        picture.height as u32,
-        &picture.pixels,
-        image::ExtendedColorType::Rgb8,
-    )?;
-    println!(
-        "wrote {} ({}x{}): the floor plan (walls dark, rooms tinted, furniture brown, products as grey dots) \
-         with numbered arrows at goal states, beside those states' views as the agent sees them",
-        out.display(),
-        picture.width,
-        picture.height
-    );
-    for caption in captions {
+    write_png(&out, shown.width as u32, shown.height as u32, &shown.pixels, colour)?;
+    println!("wrote {} ({}x{}): {}", out.display(), shown.width, shown.height, shown.about);
+    for caption in shown.captions {
         println!("  {caption}");
-    }
-    Ok(ExitCode::SUCCESS)
-}
-
-fn show_contact_sheet(config: &EnvConfig, out: &Path, columns: usize, zoom: usize) -> Result<ExitCode> {
-    let world = config.build()?;
-    let (sheet, goals) = contact_sheet(&world, columns, zoom);
-    write_png(out, sheet.width as u32, sheet.height as u32, &sheet.pixels, image::ExtendedColorType::L8)?;
-    println!(
-        "wrote {} ({}x{}): top row the goal inputs, bottom row their goal states as the agent sees them",
-        out.display(),
-        sheet.width,
-        sheet.height
-    );
-    for (column, goal) in goals.iter().enumerate() {
-        println!("  column {}: goal {} — {}", column + 1, goal.0, world.goal_label(*goal));
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -15,6 +15,7 @@
 //!
 //! Goal inputs are the texts' SBERT vectors ([`crate::goal_vectors`]).
 
+mod benchmark;
 mod catalogue;
 mod layout;
 pub mod map;
@@ -37,6 +38,8 @@ pub use layout::{CELL_METRES, Cell, Layout};
 use questions::Question;
 pub use render::ObjectView;
 use render::{Camera, Renderer};
+
+pub use benchmark::{EmbodiedQa, ObjectSearch};
 
 pub const OBJECT_SEARCH: &str = "object-search";
 pub const EMBODIED_QA: &str = "embodied-qa";

@@ -13,6 +13,7 @@
 //! ([`scene`]). The goals' poses are distinct unless `images_per_pose` gives each several. The goal holds exactly at that orientation; starts are uniform over the
 //! other orientations.
 
+mod benchmark;
 mod geometry;
 mod mesh;
 mod raster;
@@ -29,6 +30,8 @@ use crate::tabular::{GoalMdp, MdpParts};
 use geometry::Rotation;
 use raster::Renderer;
 use scene::Scene;
+
+pub use benchmark::ObjectManipulation;
 
 pub const NAME: &str = "object-manipulation";
 

@@ -22,6 +22,8 @@
 //! A run records the file's path and SHA-256 in its `config.toml`; loading the world again
 //! checks the bytes against that hash, so that a resumed run cannot go on in a changed world.
 
+pub mod benchmark;
+
 use std::io::{Cursor, Read, Write};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
