@@ -54,6 +54,12 @@ pub trait Benchmark {
         Self::name(config).to_string()
     }
 
+    /// The same, from the name alone (`env` as [`Self::is_named`] takes it), without opening
+    /// or building anything: for planning a sweep's run directories.
+    fn label_of_name(env: &str) -> String {
+        env.to_string()
+    }
+
     fn spec(config: &Self::Config) -> Result<EnvSpec, ConfigError>;
 
     /// The number of states.

@@ -148,6 +148,12 @@ impl EnvConfig {
         whole
     }
 
+    /// The world's part of a run directory's name, from the name `env` alone
+    /// ([`Benchmark::label_of_name`]); an unknown name is its own label.
+    pub fn label_of(env: &str) -> String {
+        named!(env, |_make| B::label_of_name(env)).unwrap_or_else(|| env.to_string())
+    }
+
     /// The world's name: a built-in benchmark's, or the one a world file gives itself.
     pub fn name(&self) -> &str {
         dispatch!(self, |c| B::name(c))

@@ -22,7 +22,8 @@ use pigoal_envs::{
     GoalSchedule, ImageShape, RestoreError, ResumableEnv, StepOutcome, World,
 };
 use pigoal_experiment::{
-    Choices, EVAL_SEED, MetricsRow, Opened, Origin, Run, RunConfig, RunDir, RunRequest, RunWatcher, evaluate,
+    Choices, EVAL_SEED, Method, MetricsRow, Opened, Origin, Run, RunConfig, RunDir, RunRequest, RunWatcher,
+    evaluate,
 };
 use rand::RngExt;
 use serde::{Deserialize, Serialize};
@@ -221,7 +222,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // The run's method, seed, length, schedule and agent; its [env] table is not used, for the
     // world is this file's.
     let choices = Choices {
-        method: Some("pi-goal".into()),
+        method: Some(Method::PiGoal),
         steps: Some(steps),
         sets: vec!["eval_interval=1000".into(), "eval_episodes=100".into()],
         ..Choices::default()

@@ -198,7 +198,7 @@ printf '{"state":"finished","env_steps":10,"updated":0}' > "$out/status.json"
         let spec = SweepSpec {
             envs: vec!["object-manipulation".into()],
             presets: vec!["tiny".into()],
-            methods: vec!["dqn".into()],
+            methods: vec![pigoal_agents::Method::Dqn],
             seeds: vec![0, 1, 2],
             ..SweepSpec::default()
         };

@@ -31,6 +31,7 @@ pub use checkpoint::{Checkpoint, CheckpointError, ResumeError};
 pub use evaluate::{Evaluation, GoalResult, episodes_covering, evaluate};
 pub use file_error::FileError;
 pub use metrics::{MetricsError, MetricsRow, MetricsTable, MetricsWriter, metrics_header};
+pub use pigoal_agents::{Method, UnknownMethod};
 pub use run::{Ended, Opened, Origin, Run, RunError, RunRequest, RunWatcher, Unwatched};
 pub use run_config::{Choices, Pretrain, RunConfig, RunConfigError, Schedule};
 pub use run_dir::{RunDir, RunFilesError, RunState, Status};

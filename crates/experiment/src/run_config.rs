@@ -152,7 +152,7 @@ impl From<pigoal_envs::ConfigError> for RunConfigError {
 pub struct Choices {
     pub env: Option<String>,
     pub preset: Option<String>,
-    pub method: Option<String>,
+    pub method: Option<Method>,
     pub seed: Option<u64>,
     pub steps: Option<usize>,
     pub layout_seed: Option<u64>,
@@ -199,12 +199,13 @@ impl RunConfig {
             }
         };
         let file_env = sub_table("env")?;
-        let method_name = match (&choices.method, table.get("method")) {
-            (Some(name), _) => name.clone(),
-            (None, Some(value)) => string(value, source, "method")?,
-            (None, None) => DEFAULT_METHOD.name().to_string(),
+        let method = match (choices.method, table.get("method")) {
+            (Some(method), _) => method,
+            (None, Some(value)) => {
+                Method::parse(&string(value, source, "method")?).map_err(|e| RunConfigError(e.to_string()))?
+            }
+            (None, None) => DEFAULT_METHOD,
         };
-        let method = Method::parse(&method_name).map_err(|e| RunConfigError(e.to_string()))?;
         let env_name = match (&choices.env, file_env.iter().find(|(k, _)| k == "env")) {
             (Some(name), _) => name.clone(),
             (None, Some((_, value))) => string(value, source, "env.env")?,

@@ -11,7 +11,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use pigoal_agents::Method;
-use pigoal_envs::world_file;
+use pigoal_envs::EnvConfig;
 
 use crate::FileError;
 use crate::run_config::{Choices, RunConfig, RunConfigError};
@@ -23,7 +23,7 @@ use crate::slurm::TaskState;
 pub struct SweepSpec {
     pub envs: Vec<String>,
     pub presets: Vec<String>,
-    pub methods: Vec<String>,
+    pub methods: Vec<Method>,
     pub seeds: Vec<u64>,
     /// Each (KEY, values): one more dimension of the cross product.
     pub grid: Vec<(String, Vec<String>)>,
@@ -41,7 +41,7 @@ pub struct PlannedRun {
     pub name: String,
     pub env: String,
     pub preset: String,
-    pub method: String,
+    pub method: Method,
     pub seed: u64,
     /// The grid's `KEY=VALUE`s of this run.
     pub grid: Vec<String>,
@@ -210,10 +210,11 @@ impl SweepSpec {
         }
         let mut runs = Vec::new();
         for env in &self.envs {
-            // A world file has one preset, whatever the presets of the built-in benchmarks.
-            let (label, presets) = match env.strip_prefix(world_file::FILE_PREFIX) {
-                Some(path) => (world_file::label(Path::new(path)), vec![world_file::PRESET.to_string()]),
-                None => (env.clone(), self.presets.clone()),
+            // A benchmark of one preset (a world file) takes it, whatever the sweep's presets.
+            let label = EnvConfig::label_of(env);
+            let presets = match EnvConfig::only_preset(env) {
+                Some(only) => vec![only.to_string()],
+                None => self.presets.clone(),
             };
             for preset in &presets {
                 for point in &grid_points {
@@ -226,7 +227,7 @@ impl SweepSpec {
                                 name: format!("{label}-{preset}-{method}{suffix}-s{seed}"),
                                 env: env.clone(),
                                 preset: preset.clone(),
-                                method: method.clone(),
+                                method: *method,
                                 seed,
                                 grid: point.clone(),
                             });
@@ -243,7 +244,7 @@ impl SweepSpec {
         let choices = Choices {
             env: Some(run.env.clone()),
             preset: Some(run.preset.clone()),
-            method: Some(run.method.clone()),
+            method: Some(run.method),
             seed: Some(run.seed),
             steps: self.steps,
             layout_seed: None,
@@ -370,7 +371,7 @@ impl SweepDir {
                     name: cells[1].to_string(),
                     env: cells[2].to_string(),
                     preset: cells[3].to_string(),
-                    method: cells[4].to_string(),
+                    method: Method::parse(cells[4]).map_err(|_| bad())?,
                     seed: cells[5].parse().map_err(|_| bad())?,
                     grid: cells[6].split(' ').filter(|s| !s.is_empty()).map(str::to_string).collect(),
                 })
@@ -467,8 +468,8 @@ impl MeasuredSpeeds {
             let key = (run.env.clone(), run.preset.clone(), method.to_string());
             self.measured.get(&key).map(|(steps, seconds)| steps / seconds)
         };
-        let base = Method::parse(&run.method).ok().and_then(Method::variant_of);
-        measured(&run.method)
+        let base = run.method.variant_of();
+        measured(run.method.name())
             .map(|speed| (speed, None))
             .or_else(|| base.and_then(|base| Some((measured(base.name())?, Some(base)))))
     }
@@ -566,7 +567,7 @@ mod tests {
             name: format!("object-search-small-{method}-s0"),
             env: "object-search".into(),
             preset: "small".into(),
-            method: method.into(),
+            method: Method::parse(method).unwrap(),
             seed: 0,
             grid: vec![],
         };
@@ -596,7 +597,7 @@ mod tests {
         let spec = SweepSpec {
             envs: vec!["object-manipulation".into()],
             presets: vec!["tiny".into()],
-            methods: vec!["dqn".into(), "pi-goal".into()],
+            methods: vec![Method::Dqn, Method::PiGoal],
             seeds: vec![0, 1],
             grid: vec![("beta".into(), vec!["0".into(), "0.1".into()])],
             ..SweepSpec::default()

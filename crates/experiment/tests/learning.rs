@@ -15,11 +15,8 @@ use common::Quiet;
 
 fn greedy_success_after_training(method: Method) -> (f64, f64) {
     // The built-in default run (Object Manipulation `tiny`, 5,000 steps), evaluated once.
-    let choices = Choices {
-        method: Some(method.name().into()),
-        sets: vec!["eval_interval=1000000".into()],
-        ..Choices::default()
-    };
+    let choices =
+        Choices { method: Some(method), sets: vec!["eval_interval=1000000".into()], ..Choices::default() };
     let config = RunConfig::from_choices(&choices).unwrap();
     let world = config.env.build().unwrap();
     let random = analysis::random_policy_success(&world, GoalPool::Train);

@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use burn::tensor::Device;
 use pigoal_envs::GoalPool;
-use pigoal_experiment::{Choices, EVAL_SEED, RunConfig, Training, evaluate};
+use pigoal_experiment::{Choices, EVAL_SEED, Method, RunConfig, Training, evaluate};
 
 #[allow(dead_code)] // the example's main and printer
 #[path = "../examples/point_room.rs"]
@@ -18,7 +18,7 @@ use common::Quiet;
 #[test]
 fn pi_goal_learns_to_reach_goals_in_a_world_that_is_not_a_table() {
     let choices = Choices {
-        method: Some("pi-goal".into()),
+        method: Some(Method::PiGoal),
         steps: Some(8000),
         sets: vec!["eval_interval=1000000".into()],
         ..Choices::default()

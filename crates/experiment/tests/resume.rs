@@ -5,7 +5,7 @@ use std::path::Path;
 
 use burn::tensor::Device;
 use pigoal_envs::{GoalPool, World};
-use pigoal_experiment::{Checkpoint, Choices, Evaluation, MetricsRow, Observer, RunConfig, Training};
+use pigoal_experiment::{Checkpoint, Choices, Evaluation, Method, MetricsRow, Observer, RunConfig, Training};
 
 /// Collects rows (without SPS) of seed 0, or of every seed, and writes seed 0's checkpoints;
 /// can stop the run after one, like a kill.
@@ -75,7 +75,7 @@ fn config(method: &str) -> RunConfig {
         "batch_size=16",
     ];
     let choices = Choices {
-        method: Some(method.into()),
+        method: Some(Method::parse(method).unwrap()),
         steps: Some(800),
         sets: sets.iter().map(|s| s.to_string()).collect(),
         ..Choices::default()

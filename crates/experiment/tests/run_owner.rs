@@ -4,8 +4,8 @@
 
 use burn::tensor::Device;
 use pigoal_experiment::{
-    Choices, Ended, MetricsRow, MetricsTable, Opened, Origin, Run, RunConfig, RunDir, RunError, RunRequest,
-    RunState, RunWatcher, Unwatched,
+    Choices, Ended, Method, MetricsRow, MetricsTable, Opened, Origin, Run, RunConfig, RunDir, RunError,
+    RunRequest, RunState, RunWatcher, Unwatched,
 };
 
 /// Stops the run once `at` steps are done, saying why; counts the rows it is told of.
@@ -33,7 +33,7 @@ fn request(dir: &RunDir, resume: bool) -> RunRequest {
     let choices = Choices {
         env: Some("object-manipulation".into()),
         preset: Some("tiny".into()),
-        method: Some("dqn".into()),
+        method: Some(Method::Dqn),
         steps: Some(600),
         sets: ["log_interval=100", "eval_interval=300", "eval_episodes=8", "checkpoint_interval=200"]
             .map(String::from)

@@ -16,7 +16,7 @@ use pigoal_experiment::slurm::{self, JobArray, SlurmOptions, Submission, TaskSta
 use pigoal_experiment::sweep::{
     MeasuredSpeeds, PlannedRun, SlurmView, Standing, SweepDir, SweepSpec, parse_grid, parse_seeds, standing,
 };
-use pigoal_experiment::{RunConfig, RunDir, RunState};
+use pigoal_experiment::{Method, RunConfig, RunDir, RunState};
 
 use crate::device::DeviceChoice;
 use crate::sweep_progress::{SweepProgress, duration};
@@ -33,8 +33,8 @@ pub struct SweepArgs {
     #[arg(long, value_delimiter = ',', default_value = "tiny")]
     presets: Vec<String>,
     /// Methods, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "pi-goal,dqn")]
-    methods: Vec<String>,
+    #[arg(long, value_delimiter = ',', default_value = "pi-goal,dqn", value_parser = Method::parse)]
+    methods: Vec<Method>,
     /// Seeds: 0..10 (10 excluded), 0..=9, or a list 1,4,9.
     #[arg(long, default_value = "0..3")]
     seeds: String,
@@ -465,7 +465,7 @@ mod tests {
             name: "object-search-small-dqn-s0".into(),
             env: "object-search".into(),
             preset: "small".into(),
-            method: "dqn".into(),
+            method: Method::Dqn,
             seed: 0,
             grid: vec![],
         };

@@ -16,7 +16,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use pigoal_envs::{GoalPool, analysis};
 use pigoal_experiment::{
-    Choices, Ended, MetricsRow, Opened, Origin, PretrainSummary, Run, RunConfig, RunDir, RunError,
+    Choices, Ended, Method, MetricsRow, Opened, Origin, PretrainSummary, Run, RunConfig, RunDir, RunError,
     RunRequest, RunWatcher, TrainError,
 };
 use signal_hook::consts::{SIGINT, SIGTERM};
@@ -36,8 +36,8 @@ pub struct TrainArgs {
     world: WorldArgs,
     /// Method: pi-goal, one of its baselines (dqn, vae, rad, curl, ib) or variants
     /// (pi-goal-shared, ...); an unknown name lists them all [default: pi-goal].
-    #[arg(long)]
-    method: Option<String>,
+    #[arg(long, value_parser = Method::parse)]
+    method: Option<Method>,
     /// Seed of the networks, the agent's generator and the training episodes [default: 0].
     #[arg(long, conflicts_with = "seeds")]
     seed: Option<u64>,
@@ -115,7 +115,7 @@ impl TrainArgs {
         }
         sets.extend(self.overrides.iter().cloned());
         let choices = Choices {
-            method: self.method.clone(),
+            method: self.method,
             seed,
             steps: self.steps,
             sets,

@@ -107,7 +107,7 @@ mod tests {
                 name: format!("om-{method}-s{seed}"),
                 env: "object-manipulation".into(),
                 preset: "small".into(),
-                method: method.into(),
+                method: pigoal_experiment::Method::parse(method).unwrap(),
                 seed,
                 grid: grid.iter().map(|g| g.to_string()).collect(),
             },
@@ -143,14 +143,14 @@ mod tests {
             run("dqn", 0, &[], &[(200, 0.2)]),
             run("pi-goal", 0, &[], &[(200, 0.9)]),
             run("pi-goal", 1, &[], &[(100, 0.1)]),
-            run("vae_x", 0, &[], &[(200, 0.1)]),
+            run("vae", 0, &["vae_beta=1"], &[(200, 0.1)]),
         ];
         let latex = latex_table(&StepTable::new(&results, TableStep::At(200)), "Table I at 200 steps");
         assert!(latex.starts_with("% Table I at 200 steps\n\\begin{tabular}{lc}\n\\hline\n"), "{latex}");
         assert!(latex.contains("Method & object-manipulation / small \\\\\n"), "{latex}");
         assert!(latex.contains("pi-goal & \\textbf{0.900 $\\pm$ 0.000} (1/2) \\\\\n"), "{latex}");
         assert!(latex.contains("dqn & \\underline{0.200 $\\pm$ 0.000} \\\\\n"), "{latex}");
-        assert!(latex.contains("vae\\_x & 0.100 $\\pm$ 0.000 \\\\\n"), "{latex}");
+        assert!(latex.contains("vae vae\\_beta=1 & 0.100 $\\pm$ 0.000 \\\\\n"), "{latex}");
         assert!(latex.ends_with("\\hline\n\\end{tabular}\n"));
     }
 }

@@ -68,7 +68,7 @@ mod tests {
                 name: format!("os-{method}-s{seed}"),
                 env: "object-search".into(),
                 preset: "small".into(),
-                method: method.into(),
+                method: pigoal_experiment::Method::parse(method).unwrap(),
                 seed,
                 grid: Vec::new(),
             },

@@ -4,10 +4,10 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use pigoal_experiment::FileError;
 use pigoal_experiment::run_dir::count_states;
 use pigoal_experiment::statistics::mean_and_std;
 use pigoal_experiment::sweep::SweepDir;
+use pigoal_experiment::{FileError, Method};
 
 use crate::ReportError;
 use crate::formats::{self, Format};
@@ -18,8 +18,13 @@ use crate::results::{self, Metric, RunResult, distinct};
 use crate::table::{BOOTSTRAP_REPLICATES, StepTable, TableStep};
 
 /// The methods of the paper's ablation figure (Fig. 6), PI-Goal first.
-const ABLATIONS: [&str; 5] =
-    ["pi-goal", "pi-goal-shared", "pi-goal-mean", "pi-goal-no-infomin", "pi-goal-no-infomax"];
+const ABLATIONS: [Method; 5] = [
+    Method::PiGoal,
+    Method::PiGoalShared,
+    Method::PiGoalMean,
+    Method::PiGoalNoInfomin,
+    Method::PiGoalNoInfomax,
+];
 
 /// What to report.
 #[derive(Clone, Debug)]
@@ -49,7 +54,7 @@ pub struct Written {
 }
 
 /// The method the probability of improvement is measured against where none is asked for.
-const DEFAULT_REFERENCE: &str = "pi-goal";
+const DEFAULT_REFERENCE: Method = Method::PiGoal;
 
 /// Writes the report of the runs of `sweeps`, taken together, into `options.out`, in each of
 /// `options.formats`.
@@ -130,7 +135,7 @@ fn table_steps(options: &ReportOptions) -> Vec<TableStep> {
 /// The methods the probability of improvement is measured against: as asked, or `pi-goal`.
 fn references(options: &ReportOptions) -> Vec<&str> {
     if options.references.is_empty() {
-        vec![DEFAULT_REFERENCE]
+        vec![DEFAULT_REFERENCE.name()]
     } else {
         options.references.iter().map(String::as_str).collect()
     }
@@ -282,20 +287,20 @@ fn beta_figures(
 ) -> std::io::Result<Vec<PathBuf>> {
     let mut written = Vec::new();
     for task in &distinct(results, RunResult::task) {
-        for method in &distinct(results, |r| r.run.method.clone()) {
+        for method in &distinct(results, |r| r.run.method) {
             let on_task = results.iter().filter(|r| &r.task() == task);
             let mut runs: Vec<&RunResult> = on_task.clone().filter(|r| &r.run.method == method).collect();
             if betas_of(&runs).len() < 2 {
                 continue;
             }
-            if method == "pi-goal" {
+            if *method == Method::PiGoal {
                 runs.extend(on_task.filter(|r| r.run.method == results::WITHOUT_INFOMIN));
             }
             if written.is_empty() {
                 md.push_str("## Success against β (Fig. 5)\n\nMean ± std over seeds.\n\n");
             }
             for step in table_steps(options) {
-                let (title, png, svg) = beta_figure(&runs, step, task, method, options)?;
+                let (title, png, svg) = beta_figure(&runs, step, task, method.name(), options)?;
                 md.push_str(&format!("![{title}]({}) ([SVG]({}))\n\n", file_name(&png), file_name(&svg)));
                 written.extend([png, svg]);
             }
@@ -347,11 +352,11 @@ fn ablation_figures(
     md: &mut String,
     colour_of: &dyn Fn(&str) -> plotters::style::RGBColor,
 ) -> std::io::Result<Vec<PathBuf>> {
-    let present: Vec<&str> = ABLATIONS
+    let present: Vec<Method> = ABLATIONS
         .into_iter()
         .filter(|m| results.iter().any(|r| r.run.grid.is_empty() && r.run.method == *m))
         .collect();
-    if present.len() < 2 || !present.contains(&"pi-goal") {
+    if present.len() < 2 || !present.contains(&Method::PiGoal) {
         return Ok(Vec::new());
     }
     md.push_str("## Ablations (Fig. 6)\n\nEach run's last evaluation, mean ± std over seeds.\n\n");
@@ -366,7 +371,13 @@ fn ablation_figures(
                     .filter_map(RunResult::last)
                     .collect();
                 let (mean, std) = mean_and_std(&values);
-                Bar { label: method.to_string(), colour: colour_of(method), mean, std, runs: values.len() }
+                Bar {
+                    label: method.to_string(),
+                    colour: colour_of(method.name()),
+                    mean,
+                    std,
+                    runs: values.len(),
+                }
             })
             .collect();
         let stem = options.out.join(format!("ablations-{}", slug(&task)));

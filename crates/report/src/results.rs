@@ -5,7 +5,7 @@
 use pigoal_experiment::RunState;
 use pigoal_experiment::run_dir::{Provenance, RunDir};
 use pigoal_experiment::sweep::{PlannedRun, SweepDir};
-use pigoal_experiment::{FileError, MetricsTable};
+use pigoal_experiment::{FileError, Method, MetricsTable};
 
 use crate::ReportError;
 
@@ -60,7 +60,7 @@ impl Metric {
 }
 
 /// The PI-Goal variant without its infomin terms: PI-Goal at β = 0, as Fig. 5 reads it.
-pub const WITHOUT_INFOMIN: &str = "pi-goal-no-infomin";
+pub const WITHOUT_INFOMIN: Method = Method::PiGoalNoInfomin;
 
 /// One run of the sweep and what it has written.
 #[derive(Clone, Debug)]
@@ -101,7 +101,7 @@ impl RunResult {
     /// The method as the report names it: the method, then the run's grid values.
     pub fn method(&self) -> String {
         if self.run.grid.is_empty() {
-            self.run.method.clone()
+            self.run.method.to_string()
         } else {
             format!("{} {}", self.run.method, self.run.grid.join(" "))
         }

@@ -347,7 +347,7 @@ mod tests {
                 name: format!("{env}-{method}-s{seed}"),
                 env: env.into(),
                 preset: "tiny".into(),
-                method: method.into(),
+                method: pigoal_experiment::Method::parse(method).unwrap(),
                 seed,
                 grid: Vec::new(),
             },

@@ -105,7 +105,7 @@ impl Benchmark for Toy {
 
 #[cfg(test)]
 mod tests {
-    use crate::{EnvConfig, GoalPool, World, env_names};
+    use crate::{EnvConfig, GoalPool, env_names};
 
     /// The registry's one line makes the toy a benchmark like the others: named, listed, built,
     /// described, recorded in a run's `[env]` table and read back, its keys and bounds checked.

@@ -45,6 +45,10 @@ impl Benchmark for WorldFiles {
         label(&file.path)
     }
 
+    fn label_of_name(env: &str) -> String {
+        label(Path::new(env.strip_prefix(FILE_PREFIX).unwrap_or(env)))
+    }
+
     fn spec(file: &WorldFile) -> Result<EnvSpec, ConfigError> {
         Ok(*file.world()?.spec())
     }
