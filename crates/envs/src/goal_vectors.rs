@@ -35,7 +35,7 @@ pub fn shipped() -> Result<EmbeddingCache, ConfigError> {
                 })
             }
         })
-        .map_err(|error| ConfigError::GoalVectors(error.to_string()))?;
+        .map_err(|error| ConfigError::GoalVectors(with_causes(&error)))?;
     Ok(cache)
 }
 
@@ -44,10 +44,23 @@ pub fn embed(texts: &[String]) -> Result<Vec<f32>, ConfigError> {
     let cache = shipped()?;
     let missing: Vec<&String> = texts.iter().filter(|t| cache.vector(t).is_none()).collect();
     if missing.is_empty() {
-        let vectors = cache.vectors_of(texts).map_err(|error| ConfigError::GoalVectors(error.to_string()))?;
+        let vectors =
+            cache.vectors_of(texts).map_err(|error| ConfigError::GoalVectors(with_causes(&error)))?;
         return Ok(vectors.as_slice().to_vec());
     }
     compute(texts, &missing)
+}
+
+/// An error and the causes beneath it, "error: cause: cause", for a message that outlives it
+/// ([`ConfigError`] is plain data, so that configurations compare).
+fn with_causes(error: &dyn std::error::Error) -> String {
+    let mut text = error.to_string();
+    let mut cause = error.source();
+    while let Some(next) = cause {
+        text.push_str(&format!(": {next}"));
+        cause = next.source();
+    }
+    text
 }
 
 #[cfg(feature = "encoder")]
@@ -55,9 +68,10 @@ fn compute(texts: &[String], missing: &[&String]) -> Result<Vec<f32>, ConfigErro
     use pigoal_text::{ModelFiles, PoolingSettings, SentenceEncoder};
     let failed = |error: pigoal_text::TextError| {
         ConfigError::GoalVectors(format!(
-            "{} goal texts have no shipped vector (e.g. {:?}), so they need the SBERT model: {error}",
+            "{} goal texts have no shipped vector (e.g. {:?}), so they need the SBERT model: {}",
             missing.len(),
-            missing[0]
+            missing[0],
+            with_causes(&error)
         ))
     };
     let files = ModelFiles::locate_all_minilm(None).map_err(failed)?;
