@@ -1,7 +1,7 @@
 """A finite goal-conditioned world in pigoal's ``pigoal-mdp/1`` format: ``GoalMdp`` reads one
 (``pigoal env export`` writes the built-in benchmarks so), ``write_mdp`` writes a user's own.
 
-The format is a NumPy ``.npz`` of plain arrays (``crates/envs/src/world_file.rs`` documents
+The format is a NumPy ``.npz`` of plain arrays (``crates/envs/src/world_file/mod.rs`` documents
 each): every state's grey image, the next state of every state and action, every goal's
 input (an image or a vector), each goal's goal states, the two goal pools, T, the layout seed,
 and UTF-8 JSON metadata.
