@@ -13,6 +13,7 @@ use std::path::Path;
 use pigoal_text::INSTALL_COMMAND;
 use pigoal_text::{EmbeddingCache, EncoderIdentity};
 
+use crate::cause::with_causes;
 use crate::error::ConfigError;
 
 /// all-MiniLM-L6-v2's vector length.
@@ -49,18 +50,6 @@ pub fn embed(texts: &[String]) -> Result<Vec<f32>, ConfigError> {
         return Ok(vectors.as_slice().to_vec());
     }
     compute(texts, &missing)
-}
-
-/// An error and the causes beneath it, "error: cause: cause", for a message that outlives it
-/// ([`ConfigError`] is plain data, so that configurations compare).
-fn with_causes(error: &dyn std::error::Error) -> String {
-    let mut text = error.to_string();
-    let mut cause = error.source();
-    while let Some(next) = cause {
-        text.push_str(&format!(": {next}"));
-        cause = next.source();
-    }
-    text
 }
 
 #[cfg(feature = "encoder")]

@@ -63,6 +63,7 @@
 pub mod analysis;
 pub mod apartment;
 pub mod benchmark;
+mod cause;
 pub mod contact_sheet;
 mod env;
 mod error;
@@ -79,6 +80,7 @@ mod vec_env;
 pub mod world_file;
 
 pub use benchmark::{Benchmark, Colour, Shown};
+pub use cause::{Cause, with_causes};
 pub use env::{
     EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalId, GoalInput, GoalPool, GoalSchedule, RestoreError,
     ResumableEnv, World,

@@ -142,8 +142,9 @@ impl From<OverrideError> for RunConfigError {
 }
 
 impl From<pigoal_envs::ConfigError> for RunConfigError {
+    /// The benchmark's error with the causes beneath it (a world file's zip or JSON error).
     fn from(error: pigoal_envs::ConfigError) -> Self {
-        RunConfigError(error.to_string())
+        RunConfigError(pigoal_envs::with_causes(&error))
     }
 }
 

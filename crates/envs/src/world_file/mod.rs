@@ -32,6 +32,7 @@ use npyz::WriterBuilder;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
+use crate::cause::Cause;
 use crate::env::{GoalId, GoalPool};
 use crate::goal_rows::GoalRows;
 use crate::spec::{EnvSpec, GoalForm, ImageShape};
@@ -87,14 +88,41 @@ impl std::fmt::Debug for WorldFile {
 pub struct WorldFileError {
     pub path: PathBuf,
     pub reason: String,
+    /// The reader's error beneath the reason (zip, npy, JSON, I/O), where one gave it.
+    #[source]
+    pub cause: Option<Cause>,
+}
+
+/// What is wrong with a world file's bytes, before the file's path is known to the error.
+#[derive(Debug)]
+struct Fault {
+    reason: String,
+    cause: Option<Cause>,
+}
+
+impl From<String> for Fault {
+    fn from(reason: String) -> Self {
+        Fault { reason, cause: None }
+    }
+}
+
+impl From<&str> for Fault {
+    fn from(reason: &str) -> Self {
+        reason.to_string().into()
+    }
+}
+
+/// `reason`, with the error that gave rise to it kept as its cause.
+fn because(reason: impl Into<String>, cause: impl std::error::Error + Send + Sync + 'static) -> Fault {
+    Fault { reason: reason.into(), cause: Some(Cause::new(cause)) }
 }
 
 impl WorldFile {
     /// Reads and checks the world in `path`, and records its hash.
     pub fn open(path: &Path) -> Result<Self, WorldFileError> {
-        let path = std::fs::canonicalize(path).map_err(|e| fail(path, format!("cannot read it: {e}")))?;
+        let path = std::fs::canonicalize(path).map_err(|e| fail(path, because("cannot read it", e)))?;
         let bytes = read(&path)?;
-        let world = parse(&bytes).map_err(|reason| fail(&path, reason))?;
+        let world = parse(&bytes).map_err(|fault| fail(&path, fault))?;
         let file = WorldFile {
             name: world.name().to_string(),
             sha256: sha256_hex(&bytes),
@@ -121,7 +149,7 @@ impl WorldFile {
                 ),
             ));
         }
-        let world = Arc::new(parse(&bytes).map_err(|reason| fail(&self.path, reason))?);
+        let world = Arc::new(parse(&bytes).map_err(|fault| fail(&self.path, fault))?);
         if world.name() != self.name {
             return Err(fail(
                 &self.path,
@@ -139,12 +167,13 @@ pub fn label(path: &Path) -> String {
     stem.replace(|c: char| !(c.is_ascii_alphanumeric() || "-_.".contains(c)), "_")
 }
 
-fn fail(path: &Path, reason: String) -> WorldFileError {
-    WorldFileError { path: path.to_path_buf(), reason }
+fn fail(path: &Path, fault: impl Into<Fault>) -> WorldFileError {
+    let Fault { reason, cause } = fault.into();
+    WorldFileError { path: path.to_path_buf(), reason, cause }
 }
 
 fn read(path: &Path) -> Result<Vec<u8>, WorldFileError> {
-    std::fs::read(path).map_err(|e| fail(path, format!("cannot read it: {e}")))
+    std::fs::read(path).map_err(|e| fail(path, because("cannot read it", e)))
 }
 
 fn sha256_hex(bytes: &[u8]) -> String {
@@ -188,12 +217,12 @@ impl Member {
         dtypes: &[&str],
         ndim: usize,
         expected: &str,
-    ) -> Result<Vec<T>, String> {
+    ) -> Result<Vec<T>, Fault> {
         if !dtypes.contains(&self.dtype().as_str()) || self.shape().len() != ndim {
-            return Err(format!("'{}' is {}, expected {expected}", self.key, self.describe()));
+            return Err(format!("'{}' is {}, expected {expected}", self.key, self.describe()).into());
         }
         let key = self.key;
-        self.file.into_vec().map_err(|e| format!("'{key}' cannot be read: {e}"))
+        self.file.into_vec().map_err(|e| because(format!("'{key}' cannot be read"), e))
     }
 }
 
@@ -220,10 +249,10 @@ struct Archive<'a> {
 }
 
 /// Reads the world in a file's bytes; the error says what is wrong, naming the array.
-fn parse(bytes: &[u8]) -> Result<GoalMdp, String> {
+fn parse(bytes: &[u8]) -> Result<GoalMdp, Fault> {
     let mut archive = Archive {
         zip: zip::ZipArchive::new(Cursor::new(bytes))
-            .map_err(|e| format!("not a .npz (zip) archive, or a truncated one: {e}"))?,
+            .map_err(|e| because("not a .npz (zip) archive, or a truncated one", e))?,
     };
     let observations = archive.member("observations")?;
     let [num_states, height, width] = dims(&observations, 3)?;
@@ -234,7 +263,8 @@ fn parse(bytes: &[u8]) -> Result<GoalMdp, String> {
     if rows != num_states || num_actions == 0 || num_states == 0 || height == 0 || width == 0 {
         return Err(format!(
             "'transitions' is [{rows}, {num_actions}] for {num_states} observations of {height}x{width}, expected [S, A] with S = {num_states} ≥ 1, A ≥ 1 and images of at least 1x1"
-        ));
+        )
+        .into());
     }
     let goal_inputs = archive.member("goal_inputs")?;
     let (num_goals, goal, goal_inputs) = match goal_inputs.shape().len() {
@@ -258,7 +288,7 @@ fn parse(bytes: &[u8]) -> Result<GoalMdp, String> {
         }
     };
     if num_goals == 0 || goal.is_empty() {
-        return Err(format!("'goal_inputs' is empty, expected {GOAL_INPUTS} with G ≥ 1"));
+        return Err(format!("'goal_inputs' is empty, expected {GOAL_INPUTS} with G ≥ 1").into());
     }
     let goal_states = goal_states(&mut archive, num_goals)?;
     let held_out = archive.member("held_out_goals")?.values::<u32>(U32, 1, "uint32 [·]")?;
@@ -268,19 +298,25 @@ fn parse(bytes: &[u8]) -> Result<GoalMdp, String> {
     if pools != (0..num_goals as u32).collect::<Vec<_>>() {
         return Err(format!(
             "'train_goals' and 'held_out_goals' together are {pools:?}, expected every goal 0..{num_goals} exactly once"
-        ));
+        )
+        .into());
     }
     let max_steps = scalar(&mut archive, "max_steps")?;
     if !(1..=MAX_STEPS).contains(&max_steps) {
-        return Err(format!("'max_steps' is {max_steps}, expected 1 to {MAX_STEPS}"));
+        return Err(format!("'max_steps' is {max_steps}, expected 1 to {MAX_STEPS}").into());
     }
     let layout_seed = scalar(&mut archive, "layout_seed")?;
     let metadata = archive.member("metadata")?.values::<u8>(U8, 1, "uint8 [·] (UTF-8 JSON)")?;
     let metadata: Metadata = serde_json::from_slice(&metadata).map_err(|e| {
-        format!("'metadata' is not the JSON of a {FORMAT} file ({e}), expected an object with format, env and goal_labels")
+        because(
+            format!(
+                "'metadata' is not the JSON of a {FORMAT} file (an object with format, env and goal_labels)"
+            ),
+            e,
+        )
     })?;
     if metadata.format != FORMAT {
-        return Err(format!("'metadata' format is '{}', expected '{FORMAT}'", metadata.format));
+        return Err(format!("'metadata' format is '{}', expected '{FORMAT}'", metadata.format).into());
     }
     let goal_labels = match metadata.goal_labels {
         Some(labels) if labels.len() == num_goals => labels,
@@ -288,7 +324,8 @@ fn parse(bytes: &[u8]) -> Result<GoalMdp, String> {
             return Err(format!(
                 "'metadata' has {} goal_labels, expected one per goal ({num_goals})",
                 labels.len()
-            ));
+            )
+            .into());
         }
         None => (0..num_goals).map(|g| format!("goal {g}")).collect(),
     };
@@ -310,59 +347,64 @@ fn parse(bytes: &[u8]) -> Result<GoalMdp, String> {
         state_labels: (0..num_states).map(|s| format!("state {s}")).collect(),
         held_out: held_out.into_iter().map(GoalId).collect(),
     })
-    .map_err(|e: MdpError| e.to_string())
+    .map_err(|e: MdpError| because("its arrays do not make a world", e))
 }
 
 const GOAL_INPUTS: &str = "uint8 [G, H, W] (image goals) or float32 [G, D] (vector goals)";
 
 impl Archive<'_> {
-    fn member(&mut self, key: &'static str) -> Result<Member, String> {
+    fn member(&mut self, key: &'static str) -> Result<Member, Fault> {
         let name = format!("{key}.npy");
         let mut entry = self.zip.by_name(&name).map_err(|e| match e {
             zip::result::ZipError::FileNotFound => {
-                format!("no array '{key}' ({name}), expected the arrays of a {FORMAT} file")
+                format!("no array '{key}' ({name}), expected the arrays of a {FORMAT} file").into()
             }
-            other => format!("'{key}' cannot be read: {other}"),
+            other => because(format!("'{key}' cannot be read"), other),
         })?;
         let mut data = Vec::new();
         let size = entry.size();
-        (&mut entry).take(size).read_to_end(&mut data).map_err(|e| format!("'{key}' cannot be read: {e}"))?;
+        (&mut entry)
+            .take(size)
+            .read_to_end(&mut data)
+            .map_err(|e| because(format!("'{key}' cannot be read"), e))?;
         let mut data = Cursor::new(data);
         let header = npyz::NpyHeader::from_reader(&mut data)
-            .map_err(|e| format!("'{key}' is not a .npy array: {e}"))?;
+            .map_err(|e| because(format!("'{key}' is not a .npy array"), e))?;
         let available = data.get_ref().len() as u64 - data.position();
         let file = npyz::NpyFile::with_header(header, data);
         if file.order() != npyz::Order::C {
-            return Err(format!("'{key}' is in Fortran order, expected C order (numpy.ascontiguousarray)"));
+            return Err(
+                format!("'{key}' is in Fortran order, expected C order (numpy.ascontiguousarray)").into()
+            );
         }
         let member = Member { key, file };
         let item = member.file.dtype().num_bytes().unwrap_or(0) as u64;
         let needed = member.shape().iter().try_fold(item, |bytes, &n| bytes.checked_mul(n));
         if needed.is_none_or(|needed| needed > available) {
-            return Err(format!("'{key}' is {} but its data is cut short", member.describe()));
+            return Err(format!("'{key}' is {} but its data is cut short", member.describe()).into());
         }
         Ok(member)
     }
 }
 
 /// The shape of `member` as `N` sizes, if it has `N` axes.
-fn dims<const N: usize>(member: &Member, expected_ndim: usize) -> Result<[usize; N], String> {
+fn dims<const N: usize>(member: &Member, expected_ndim: usize) -> Result<[usize; N], Fault> {
     let shape: Vec<usize> = member.shape().iter().map(|&n| n as usize).collect();
-    shape
-        .try_into()
-        .map_err(|_| format!("'{}' is {}, expected {expected_ndim} axes", member.key, member.describe()))
+    shape.try_into().map_err(|_| {
+        format!("'{}' is {}, expected {expected_ndim} axes", member.key, member.describe()).into()
+    })
 }
 
-fn wrong(member: &Member, expected: &str) -> String {
-    format!("'{}' is {}, expected {expected}", member.key, member.describe())
+fn wrong(member: &Member, expected: &str) -> Fault {
+    format!("'{}' is {}, expected {expected}", member.key, member.describe()).into()
 }
 
-fn scalar(archive: &mut Archive<'_>, key: &'static str) -> Result<u64, String> {
+fn scalar(archive: &mut Archive<'_>, key: &'static str) -> Result<u64, Fault> {
     Ok(archive.member(key)?.values::<u64>(U64, 0, "a uint64 scalar")?[0])
 }
 
 /// Each goal's goal states, from the offsets into the flat list.
-fn goal_states(archive: &mut Archive<'_>, num_goals: usize) -> Result<Vec<Vec<u32>>, String> {
+fn goal_states(archive: &mut Archive<'_>, num_goals: usize) -> Result<Vec<Vec<u32>>, Fault> {
     let offsets = archive.member("goal_state_offsets")?.values::<u64>(U64, 1, "uint64 [G + 1]")?;
     let states = archive.member("goal_states")?.values::<u32>(U32, 1, "uint32 [·]")?;
     let ordered = offsets.windows(2).all(|w| w[0] <= w[1]);
@@ -375,7 +417,8 @@ fn goal_states(archive: &mut Archive<'_>, num_goals: usize) -> Result<Vec<Vec<u3
             "'goal_state_offsets' is {offsets:?}, expected {} non-decreasing offsets from 0 to the {} goal states",
             num_goals + 1,
             states.len()
-        ));
+        )
+        .into());
     }
     Ok(offsets.windows(2).map(|w| states[w[0] as usize..w[1] as usize].to_vec()).collect())
 }
@@ -383,7 +426,7 @@ fn goal_states(archive: &mut Archive<'_>, num_goals: usize) -> Result<Vec<Vec<u3
 /// Writes `world` (preset `preset`) to `path` through a temporary file, so that a failure
 /// leaves any file already there intact.
 pub fn write(world: &GoalMdp, preset: &str, path: &Path) -> Result<(), WorldFileError> {
-    let members = members(world, preset).map_err(|e| fail(path, format!("cannot encode it: {e}")))?;
+    let members = members(world, preset).map_err(|e| fail(path, because("cannot encode it", e)))?;
     write_members(path, &members)
 }
 
@@ -452,13 +495,12 @@ fn write_members(path: &Path, members: &[(&str, Vec<u8>)]) -> Result<(), WorldFi
         zip.finish()?.flush()?;
         Ok(())
     })();
-    written
-        .map_err(|e| e.to_string())
-        .and_then(|()| std::fs::rename(&temporary, path).map_err(|e| e.to_string()))
-        .map_err(|reason| {
+    written.map_err(Cause::new).and_then(|()| std::fs::rename(&temporary, path).map_err(Cause::new)).map_err(
+        |cause| {
             let _ = std::fs::remove_file(&temporary);
-            fail(path, format!("cannot write it: {reason}"))
-        })
+            fail(path, Fault { reason: "cannot write it".into(), cause: Some(cause) })
+        },
+    )
 }
 
 fn npy<T: npyz::Serialize + npyz::AutoSerialize + Copy>(
@@ -488,11 +530,17 @@ mod tests {
         members
     }
 
+    /// The error of opening a file of `members`, less its path: the reason, then each cause
+    /// beneath it, as the command line prints them.
     fn open_error(members: &[(&str, Vec<u8>)]) -> String {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("world.npz");
         write_members(&path, members).unwrap();
-        WorldFile::open(&path).unwrap_err().reason
+        let error = WorldFile::open(&path).unwrap_err();
+        match &error.cause {
+            Some(cause) => format!("{}: {}", error.reason, crate::with_causes(cause)),
+            None => error.reason,
+        }
     }
 
     #[test]
@@ -564,6 +612,19 @@ mod tests {
         );
     }
 
+    /// The zip reader's error is the error's source, and the error's own message leaves it
+    /// out, so that a chain printed whole says it once.
+    #[test]
+    fn a_reader_error_is_kept_as_the_cause_and_said_once() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("junk.npz");
+        std::fs::write(&path, b"junk").unwrap();
+        let error = WorldFile::open(&path).unwrap_err();
+        assert_eq!(error.reason, "not a .npz (zip) archive, or a truncated one");
+        let cause = std::error::Error::source(&error).expect("the zip error").to_string();
+        assert!(!cause.is_empty() && !error.to_string().contains(&cause), "{error} / {cause}");
+    }
+
     #[test]
     fn a_missing_array_is_named() {
         let error = open_error(&altered("max_steps", None));
@@ -576,7 +637,7 @@ mod tests {
         let error = open_error(&altered("transitions", Some(transitions)));
         assert_eq!(
             error,
-            "transition from state 4 by action 0 leads to state 5, but there are only 5 states"
+            "its arrays do not make a world: transition from state 4 by action 0 leads to state 5, but there are only 5 states"
         );
     }
 
@@ -585,7 +646,7 @@ mod tests {
         let offsets = npy(&[0u64, 1, 1, 3], &[4]).unwrap();
         assert_eq!(
             open_error(&altered("goal_state_offsets", Some(offsets))),
-            "goal 1 (at 0) has no goal state"
+            "its arrays do not make a world: goal 1 (at 0) has no goal state"
         );
         let offsets = npy(&[0u64, 2, 1, 3], &[4]).unwrap();
         assert!(open_error(&altered("goal_state_offsets", Some(offsets))).contains("non-decreasing"));
