@@ -51,9 +51,7 @@ and peak resident memory.
 import argparse
 import json
 import math
-import os
 import resource
-import sys
 import time
 from collections import deque
 
@@ -62,8 +60,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "python"))
-from pigoal_env import GoalMdp, PigoalEnv, PigoalVectorEnv  # noqa: E402
+from pigoal_env import GoalMdp, PigoalEnv, PigoalVectorEnv  # noqa: E402  (pip install ./python)
 
 HIDDEN = 256
 MIN_STD = 1e-4

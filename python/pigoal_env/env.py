@@ -3,7 +3,7 @@
 
 The semantics are pigoal's: the agent sees its observation (a grey image) and the goal input
 of the commanded goal, and is told only whether that goal is reached now (reward 1,
-terminated). It never gets goal ids: ``info`` carries nothing about the goal.
+terminated, ``info["is_success"]``). It never gets goal ids: ``info`` says nothing else.
 
 Episodes draw from ChaCha8 stream ``stream`` of the reset seed, as environment ``stream`` of a
 pigoal ``VecEnv`` seeded with that seed does, so the same seed and actions give pigoal's own
@@ -73,6 +73,7 @@ class PigoalEnv(gymnasium.Env):
     def reset(self, *, seed=None, options=None):
         if options:
             raise ValueError(f"unknown reset options {sorted(options)} (PigoalEnv accepts none)")
+        _check_seed(seed)
         super().reset(seed=seed)
         if seed is not None:
             self._rng = ChaCha8(seed, self._stream)
@@ -83,6 +84,8 @@ class PigoalEnv(gymnasium.Env):
         else:
             self._goal = self._in_turn[self._episodes % len(self._in_turn)]
         self._episodes += 1
+        # Rejection sampling, as pigoal's: the reader refuses a goal that holds in every state,
+        # so a start exists, and each draw finds one with probability 1/S at least.
         while True:
             state = self._rng.below(self.mdp.num_states)
             if not self.mdp.goal_holds(self._goal, state):
@@ -93,6 +96,8 @@ class PigoalEnv(gymnasium.Env):
     def step(self, action):
         if self._state is None:
             raise RuntimeError("call reset() before step()")
+        if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
+            raise TypeError(f"action {action!r} is a {type(action).__name__}; accepted: an int in 0..{self.action_space.n - 1}")
         if not self.action_space.contains(action):
             raise ValueError(f"action {action!r} is not in {self.action_space}")
         self._state = int(self.mdp.transitions[self._state, int(action)])
@@ -102,7 +107,7 @@ class PigoalEnv(gymnasium.Env):
         observation = self._observation()
         if reached or truncated:
             self._state = None
-        return observation, float(reached), reached, truncated, {}
+        return observation, float(reached), reached, truncated, {"is_success": reached}
 
     def render(self):
         """The last observation as an RGB image, (H, W, 3) uint8."""
@@ -114,8 +119,9 @@ class PigoalEnv(gymnasium.Env):
 class PigoalVectorEnv(VectorEnv):
     """``num_envs`` environments in lock step, as pigoal's ``VecEnv``: environment i draws
     from stream i of one seed, and resets in the step that ends its episode
-    (``AutoresetMode.SAME_STEP``: ``infos["final_obs"][i]`` holds the ended episode's last
-    observation where ``infos["_final_obs"][i]``).
+    (``AutoresetMode.SAME_STEP``: ``infos["final_obs"][i]`` and ``infos["final_info"]`` hold
+    the ended episode's last observation and info where ``infos["_final_obs"][i]``);
+    ``infos["is_success"]`` is the step's, for the environments whose episode goes on.
 
     ``reset(seed=s)`` seeds every environment with ``s`` (each on its own stream), which is
     what makes the episodes pigoal's; a list gives each its own seed.
@@ -145,12 +151,23 @@ class PigoalVectorEnv(VectorEnv):
     def step(self, actions):
         observations, rewards, terminated, truncated, infos = [], [], [], [], {}
         for i, (env, action) in enumerate(zip(self.envs, actions)):
-            observation, reward, term, trunc, _ = env.step(int(action))
+            observation, reward, term, trunc, info = env.step(int(action))
             if term or trunc:
-                infos = self._add_info(infos, {"final_obs": observation}, i)
-                observation, _ = env.reset()
+                infos = self._add_info(infos, {"final_obs": observation, "final_info": info}, i)
+                observation, info = env.reset()
+            infos = self._add_info(infos, info, i)
             observations.append(observation)
             rewards.append(reward)
             terminated.append(term)
             truncated.append(trunc)
         return self._stack(observations), np.array(rewards), np.array(terminated), np.array(truncated), infos
+
+
+def _check_seed(seed):
+    """A reset seed is None or an int that pigoal's generator takes (64 bits, unsigned)."""
+    if seed is None:
+        return
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise TypeError(f"seed {seed!r} is a {type(seed).__name__}; accepted: None or an int from 0 to 2**64 - 1")
+    if not 0 <= int(seed) < 2**64:
+        raise ValueError(f"seed {seed} is out of range; accepted: None or an int from 0 to 2**64 - 1")

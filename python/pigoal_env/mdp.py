@@ -4,7 +4,8 @@
 The format is a NumPy ``.npz`` of plain arrays (``crates/envs/src/world_file/mod.rs`` documents
 each): every state's grey image, the next state of every state and action, every goal's
 input (an image or a vector), each goal's goal states, the two goal pools, T, the layout seed,
-and UTF-8 JSON metadata.
+and UTF-8 JSON metadata. ``GoalMdp`` reads it with pigoal's own reader (``pigoal._native``),
+so a file is accepted or refused, in the same words, by pigoal and by these environments.
 """
 
 import json
@@ -12,19 +13,37 @@ import json
 import numpy as np
 
 FORMAT = "pigoal-mdp/1"
+#: The longest episode a world may set (pigoal's `world_file::MAX_STEPS`).
+MAX_STEPS = 1_000_000
 
 START_RULE = "uniform over the states where the commanded goal does not hold"
 
 
+def _reader():
+    """pigoal's world-file reader, the ``pigoal`` package's native extension. Imported when a
+    world is read, so that ``write_mdp`` and ``ChaCha8`` need only NumPy."""
+    try:
+        from pigoal import _native
+    except ImportError as error:
+        raise ImportError(
+            "pigoal_env reads world files with pigoal's own reader, the extension of the pigoal package: "
+            "python3 -m pip install ./python, and import it from outside the source folder python/ "
+            f"({error})") from None
+    return _native
+
+
 class GoalMdp:
-    """The arrays of an export: observations, transitions, goal inputs and goal states."""
+    """The arrays of an export: observations, transitions, goal inputs and goal states.
+
+    Raises ``ValueError`` with pigoal's one line (the file, the array and what the format
+    has there) for a file that pigoal refuses: a wrong dtype or byte order, next states or
+    goal states out of range, goals that are not finite or hold in every state, a
+    ``max_steps`` outside 1..1,000,000, arrays that would inflate past pigoal's bound.
+    """
 
     def __init__(self, path):
-        with np.load(path) as data:
-            arrays = {name: data[name] for name in data.files}
-        self.metadata = json.loads(bytes(arrays["metadata"]).decode("utf-8"))
-        if self.metadata.get("format") != FORMAT:
-            raise ValueError(f"{path}: format {self.metadata.get('format')!r} is not {FORMAT!r}")
+        arrays = _reader().read_world(str(path))
+        self.metadata = json.loads(arrays.pop("metadata"))
         self.arrays = arrays
         self.observations = arrays["observations"]
         self.transitions = arrays["transitions"].astype(np.int64)
@@ -103,9 +122,14 @@ def write_mdp(
             raise ValueError(f"goal_states[{goal}]: the goal holds in every state, so it has no start")
         flat.extend(states)
         offsets.append(len(flat))
-    if int(max_steps) < 1:
-        raise ValueError(f"max_steps: {max_steps}, not at least 1")
-    held_out = sorted({int(g) for g in held_out_goals})
+    if isinstance(max_steps, (bool, np.bool_)) or not isinstance(max_steps, (int, np.integer)) \
+            or not 1 <= max_steps <= MAX_STEPS:
+        raise ValueError(f"max_steps: {max_steps!r}, not an int from 1 to {MAX_STEPS}")
+    listed = [int(g) for g in held_out_goals]
+    twice = sorted({g for g in listed if listed.count(g) > 1})
+    if twice:
+        raise ValueError(f"held_out_goals: goal {twice[0]} is listed twice (accepted: each goal once)")
+    held_out = sorted(listed)
     if held_out and (held_out[0] < 0 or held_out[-1] >= num_goals):
         raise ValueError(f"held_out_goals: {held_out} must be goals in 0..{num_goals - 1}")
     train = [g for g in range(num_goals) if g not in held_out]

@@ -1,21 +1,26 @@
 """The Python environments: pigoal's generator bit for bit, pigoal's episode semantics in
-Gymnasium's API, and worlds written by ``write_mdp``. Plain unittest, numpy and gymnasium:
-``python3 -m unittest discover -s python/tests``."""
+Gymnasium's API, and worlds written by ``write_mdp``. Plain unittest, numpy and gymnasium, on
+the installed package (``python3 -m pip install ./python``, whose extension reads the world
+files): ``python3 -m unittest discover -s python/tests``. Skipped where the package is not
+installed, unless PIGOAL_REQUIRE_PYTHON=1 (then a failure)."""
 
 import json
 import os
-import sys
 import tempfile
 import unittest
 import warnings
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-
 import gymnasium  # noqa: E402
 from gymnasium.utils.env_checker import check_env  # noqa: E402
-from pigoal_env import WORLDS, ChaCha8, GoalMdp, PigoalEnv, PigoalVectorEnv, write_mdp  # noqa: E402
+
+try:
+    from pigoal_env import WORLDS, ChaCha8, GoalMdp, PigoalEnv, PigoalVectorEnv, write_mdp  # noqa: E402
+except ImportError:
+    if os.environ.get("PIGOAL_REQUIRE_PYTHON") == "1":
+        raise
+    raise unittest.SkipTest("pigoal is not installed (python3 -m pip install ./python)") from None
 
 
 class ChaCha8MatchesRandChacha(unittest.TestCase):
@@ -60,7 +65,7 @@ class EpisodeSemantics(unittest.TestCase):
     def tearDown(self):
         self.dir.cleanup()
 
-    def test_reward_only_when_the_commanded_goal_is_reached_and_no_goal_ids(self):
+    def test_reward_and_is_success_only_when_the_commanded_goal_is_reached_and_no_goal_ids(self):
         env = PigoalEnv(self.path)
         env.reset(seed=3)
         for _ in range(20):
@@ -71,8 +76,8 @@ class EpisodeSemantics(unittest.TestCase):
             action = 0 if goal_state == 5 else 1
             while True:
                 obs, reward, terminated, truncated, info = env.step(action)
-                self.assertEqual(info, {})
                 at = int(obs["observation"][0, 0, 0])
+                self.assertEqual(info, {"is_success": at == goal_state})
                 self.assertEqual(reward, 1.0 if at == goal_state else 0.0)
                 self.assertEqual(terminated, at == goal_state)
                 if terminated or truncated:
@@ -125,6 +130,18 @@ class EpisodeSemantics(unittest.TestCase):
         with self.assertRaisesRegex(ValueError, r"unknown reset options \['goal'\]"):
             env.reset(options={"goal": 0})
 
+    def test_bad_actions_and_seeds_are_refused_as_gymnasium_does(self):
+        env = PigoalEnv(self.path)
+        env.reset(seed=0)
+        for action, error in [("1", TypeError), (True, TypeError), (1.0, TypeError), (2, ValueError), (-1, ValueError)]:
+            with self.subTest(action=action), self.assertRaises(error):
+                env.step(action)
+        env.step(np.int64(1))
+        for seed, error in [(2**64, ValueError), (-1, ValueError), (1.5, TypeError), (True, TypeError), ("7", TypeError)]:
+            with self.subTest(seed=seed), self.assertRaises(error):
+                env.reset(seed=seed)
+        env.reset(seed=2**64 - 1)
+
     def test_vectorised_environments_reset_in_the_same_step_and_keep_the_final_observation(self):
         envs = PigoalVectorEnv(self.path, num_envs=3)
         self.assertIsInstance(envs, gymnasium.vector.VectorEnv)
@@ -141,12 +158,18 @@ class EpisodeSemantics(unittest.TestCase):
                     ended += 1
                     self.assertEqual(rewards[i], 1.0)
                     self.assertIn(int(info["final_obs"][i]["observation"][0, 0, 0]), (0, 5))
+                # The ended episode's success is in final_info; the step's own, of the episodes
+                # going on, in is_success (false there: a reached goal ends its episode).
+                self.assertEqual(bool(info.get("final_info", {}).get("is_success", np.zeros(3, bool))[i]),
+                                 bool(terminated[i]))
+                self.assertEqual(bool(info.get("_is_success", np.zeros(3, bool))[i]), not done)
+                self.assertFalse(bool(info.get("is_success", np.zeros(3, bool))[i]))
         self.assertGreater(ended, 0)
 
     def test_a_foreign_file_is_refused(self):
         bad = os.path.join(self.dir.name, "bad.npz")
         np.savez(bad, metadata=np.frombuffer(b'{"format": "other"}', dtype=np.uint8))
-        with self.assertRaisesRegex(ValueError, "is not 'pigoal-mdp/1'"):
+        with self.assertRaisesRegex(ValueError, "bad.npz: no array 'observations' .*, expected the arrays of a pigoal-mdp/1 file"):
             GoalMdp(bad)
 
 
@@ -173,7 +196,9 @@ class WritingAWorld(unittest.TestCase):
             (dict(goal_states=((6,), (0,))), r"goal_states\[0\]: \[6\] must be a non-empty list of states in 0..5"),
             (dict(goal_states=((), (0,))), r"goal_states\[0\]"),
             (dict(goal_states=(range(6), (0,))), r"goal_states\[0\]: the goal holds in every state"),
-            (dict(max_steps=0), r"max_steps: 0, not at least 1"),
+            (dict(max_steps=0), r"max_steps: 0, not an int from 1 to 1000000"),
+            (dict(max_steps=2.5), r"max_steps: 2.5, not an int from 1 to 1000000"),
+            (dict(held_out_goals=[1, 1]), r"held_out_goals: goal 1 is listed twice"),
             (dict(held_out_goals=[0, 1]), r"held_out_goals: every goal is held out"),
             (dict(held_out_goals=[2]), r"held_out_goals: \[2\] must be goals in 0..1"),
         ]

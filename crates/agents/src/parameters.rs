@@ -89,7 +89,7 @@ impl<M: Module> OwnNetworks for Trained<M> {
             error = mapper.error;
             module
         });
-        error.map_or(Ok(()), |e| Err(SnapshotError(e)))
+        error.map_or(Ok(()), |e| Err(SnapshotError::Mismatch(e)))
     }
 
     fn gradients(&self, prefix: &str, gradients: &mut Gradients, out: &mut Vec<NamedTensor>) {

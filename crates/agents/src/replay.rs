@@ -133,11 +133,12 @@ impl TrajectoryReplay {
         let sizes =
             |r: &TrajectoryReplay| (r.obs_len, r.goal_len, r.capacity, r.episode_capacity, r.cursors.len());
         if sizes(self) != sizes(fresh) || !self.episode_goals.same_kind(&fresh.episode_goals) {
-            return Err(SnapshotError(
+            return Err(SnapshotError::Mismatch(
                 "its replay memory has other sizes than this run's configuration makes".into(),
             ));
         }
-        let bad = |what: &str| Err(SnapshotError(format!("its replay memory is inconsistent ({what})")));
+        let bad =
+            |what: &str| Err(SnapshotError::Mismatch(format!("its replay memory is inconsistent ({what})")));
         let frames = self.slots.len();
         if self.frames.len() != frames * self.obs_len
             || frames as u64 != self.frames_written.min(self.capacity as u64)
@@ -294,7 +295,7 @@ impl GoalStateBuffer {
             || goal_rows(&self.goals, self.goal_len) != Some(len)
             || self.goal_states.len() != len * self.obs_len
         {
-            return Err(SnapshotError("its goal-state buffer is inconsistent".into()));
+            return Err(SnapshotError::Mismatch("its goal-state buffer is inconsistent".into()));
         }
         Ok(())
     }
@@ -405,25 +406,28 @@ mod tests {
     fn a_memory_that_decodes_but_is_inconsistent_is_refused_before_it_is_sampled() {
         let fresh = TrajectoryReplay::new(1, GoalForm::Vector { dim: 1 }, 2, 7, 16);
         let roomy = TrajectoryReplay::new(1, GoalForm::Vector { dim: 1 }, 2, 1000, 16);
-        assert_eq!(filled(1000).check_against(&roomy), Ok(()));
+        assert!(filled(1000).check_against(&roomy).is_ok());
         assert!(filled(7).check_against(&fresh).is_ok(), "a wrapped ring is consistent");
         let mut link = filled(7);
         link.slots[2].next = 500;
         assert_eq!(
-            link.check_against(&fresh).unwrap_err().0,
+            link.check_against(&fresh).unwrap_err().to_string(),
             "its replay memory is inconsistent (a frame's link)"
         );
         let mut frames = filled(7);
         frames.frames.pop();
-        assert!(frames.check_against(&fresh).unwrap_err().0.contains("(frames)"));
+        assert!(frames.check_against(&fresh).unwrap_err().to_string().contains("(frames)"));
         let mut cursor = filled(7);
         cursor.cursors[0] = Some(Cursor { slot: 99, stamp: 0, episode: 0 });
-        assert!(cursor.check_against(&fresh).unwrap_err().0.contains("a running trajectory"));
+        assert!(cursor.check_against(&fresh).unwrap_err().to_string().contains("a running trajectory"));
         let mut buffer = filled(7);
         buffer.goal_state_buffer.written = 50;
-        assert_eq!(buffer.check_against(&fresh).unwrap_err().0, "its goal-state buffer is inconsistent");
+        assert_eq!(
+            buffer.check_against(&fresh).unwrap_err().to_string(),
+            "its goal-state buffer is inconsistent"
+        );
         let other = TrajectoryReplay::new(1, GoalForm::Vector { dim: 1 }, 2, 8, 16);
-        assert!(filled(7).check_against(&other).unwrap_err().0.contains("other sizes"));
+        assert!(filled(7).check_against(&other).unwrap_err().to_string().contains("other sizes"));
     }
 
     #[test]

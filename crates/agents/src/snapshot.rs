@@ -7,6 +7,8 @@
 //! [`crate::Agent::snapshot`] and [`crate::Agent::restore`]: restoring builds the agent afresh for the same method,
 //! configuration and environment, then overwrites everything that learning changed.
 
+use crate::optimizer::AdamStateError;
+
 /// One parameter tensor of a network, by its path ("nets.q_network.hidden.weight").
 #[derive(Clone, Debug, PartialEq)]
 pub struct NamedTensor {
@@ -28,6 +30,14 @@ pub struct AgentSnapshot {
 }
 
 /// Why a snapshot cannot be restored into an agent.
-#[derive(Debug, thiserror::Error, PartialEq)]
-#[error("{0}")]
-pub struct SnapshotError(pub String);
+#[derive(Debug, thiserror::Error)]
+pub enum SnapshotError {
+    /// The snapshot is of another agent: its method, configuration, seeds or memory disagree.
+    #[error("{0}")]
+    Mismatch(String),
+    /// The agent's saved state (postcard) is not a state of this build's agents.
+    #[error("the agent state does not decode")]
+    Decode(#[source] postcard::Error),
+    #[error(transparent)]
+    Adam(#[from] AdamStateError),
+}

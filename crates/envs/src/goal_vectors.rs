@@ -13,7 +13,6 @@ use std::path::Path;
 use pigoal_text::INSTALL_COMMAND;
 use pigoal_text::{EmbeddingCache, EncoderIdentity};
 
-use crate::cause::with_causes;
 use crate::error::ConfigError;
 
 /// all-MiniLM-L6-v2's vector length.
@@ -36,7 +35,7 @@ pub fn shipped() -> Result<EmbeddingCache, ConfigError> {
                 })
             }
         })
-        .map_err(|error| ConfigError::GoalVectors(with_causes(&error)))?;
+        .map_err(|error| unusable("the shipped goal vectors cannot be used", error))?;
     Ok(cache)
 }
 
@@ -45,8 +44,9 @@ pub fn embed(texts: &[String]) -> Result<Vec<f32>, ConfigError> {
     let cache = shipped()?;
     let missing: Vec<&String> = texts.iter().filter(|t| cache.vector(t).is_none()).collect();
     if missing.is_empty() {
-        let vectors =
-            cache.vectors_of(texts).map_err(|error| ConfigError::GoalVectors(with_causes(&error)))?;
+        let vectors = cache
+            .vectors_of(texts)
+            .map_err(|error| unusable("the shipped goal vectors cannot be used", error))?;
         return Ok(vectors.as_slice().to_vec());
     }
     compute(texts, &missing)
@@ -56,12 +56,12 @@ pub fn embed(texts: &[String]) -> Result<Vec<f32>, ConfigError> {
 fn compute(texts: &[String], missing: &[&String]) -> Result<Vec<f32>, ConfigError> {
     use pigoal_text::{ModelFiles, PoolingSettings, SentenceEncoder};
     let failed = |error: pigoal_text::TextError| {
-        ConfigError::GoalVectors(format!(
-            "{} goal texts have no shipped vector (e.g. {:?}), so they need the SBERT model: {}",
+        let reason = format!(
+            "{} goal texts have no shipped vector (e.g. {:?}), so they need the SBERT model",
             missing.len(),
-            missing[0],
-            with_causes(&error)
-        ))
+            missing[0]
+        );
+        unusable(reason, error)
     };
     let files = ModelFiles::locate_all_minilm(None).map_err(failed)?;
     let encoder = SentenceEncoder::load(&files, PoolingSettings::SENTENCE_TRANSFORMERS).map_err(failed)?;
@@ -70,10 +70,15 @@ fn compute(texts: &[String], missing: &[&String]) -> Result<Vec<f32>, ConfigErro
 
 #[cfg(not(feature = "encoder"))]
 fn compute(_texts: &[String], missing: &[&String]) -> Result<Vec<f32>, ConfigError> {
-    Err(ConfigError::GoalVectors(format!(
+    let reason = format!(
         "{} goal texts have no shipped vector (e.g. {:?}) and pigoal-envs was built without its feature \
          `encoder`; build with it (the pigoal binary does) and install the model with `{INSTALL_COMMAND}`",
         missing.len(),
         missing[0]
-    )))
+    );
+    Err(ConfigError::GoalVectors { reason, cause: None })
+}
+
+fn unusable(reason: impl Into<String>, error: pigoal_text::TextError) -> ConfigError {
+    ConfigError::GoalVectors { reason: reason.into(), cause: Some(crate::Cause::new(error)) }
 }

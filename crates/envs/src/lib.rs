@@ -89,6 +89,8 @@ pub use error::ConfigError;
 pub use goal_rows::GoalRows;
 pub use registry::{EnvConfig, env_names};
 pub use spec::{EnvSpec, GoalForm, ImageShape, StepOutcome};
-pub use tabular::{GoalMdp, MdpError, MdpParts};
+pub use tabular::{GoalMdp, MAX_WORLD_BYTES, MdpError, MdpParts};
 pub use tabular_env::{EmptyPoolError, Episode, TabularEnv};
-pub use vec_env::{FinishedEpisode, ObservationBatch, VecEnv, VecEnvError, VecEnvState};
+pub use vec_env::{
+    BatchError, BatchParts, FinishedEpisode, ObservationBatch, VecEnv, VecEnvError, VecEnvState,
+};

@@ -13,6 +13,11 @@ use crate::env::{EpisodeRng, GoalId, GoalInput, GoalPool};
 use crate::goal_rows::GoalRows;
 use crate::spec::{EnvSpec, GoalForm};
 
+/// The most a world's images may take, observations and image goals together: 4 GiB (a
+/// million states of 64×64 pixels). A benchmark's sizes are checked against it before anything
+/// is rendered, and a world file's arrays before they are inflated.
+pub const MAX_WORLD_BYTES: u64 = 4 << 30;
+
 /// The parts a benchmark builder assembles into a [`GoalMdp`]; checked by [`GoalMdp::new`].
 #[derive(Clone, Debug)]
 pub struct MdpParts {
@@ -188,6 +193,16 @@ impl GoalMdp {
 
     /// The goal input of `goal`.
     /// Every goal's input, one row per goal in id order (for exports and plots).
+    /// Every state's observation, state after state.
+    pub fn all_observations(&self) -> &[u8] {
+        &self.observations
+    }
+
+    /// Every state's next states, one per action, state after state.
+    pub fn all_transitions(&self) -> &[u32] {
+        &self.transitions
+    }
+
     pub fn all_goal_inputs(&self) -> &GoalRows {
         &self.goal_inputs
     }

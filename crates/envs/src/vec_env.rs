@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::env::{EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalInput, RestoreError, ResumableEnv};
 use crate::goal_rows::GoalRows;
-use crate::spec::EnvSpec;
+use crate::spec::{EnvSpec, GoalForm};
 use crate::tabular_env::Episode;
 
 /// What the agent receives from N environments: observations, goal inputs and, per
@@ -42,6 +42,43 @@ impl ObservationBatch {
             reached: vec![false; num_envs],
             truncated: vec![false; num_envs],
         }
+    }
+
+    /// A batch of `num_envs` environments stepped elsewhere (a Python environment): each
+    /// environment's observation (`num_envs × H × W` pixels), the last observation of the
+    /// episodes that just ended (read only where `reached` or `truncated`), the goal inputs of
+    /// the episodes now running, and how each environment's last step ended.
+    pub fn from_parts(spec: EnvSpec, parts: BatchParts) -> Result<Self, BatchError> {
+        let num_envs = parts.reached.len();
+        let obs_len = spec.observation.len();
+        let check = |what: &'static str, actual: usize, expected: usize| {
+            if actual == expected { Ok(()) } else { Err(BatchError { what, actual, expected }) }
+        };
+        check("truncated flags", parts.truncated.len(), num_envs)?;
+        check("observation pixels", parts.observations.len(), num_envs * obs_len)?;
+        check("final observation pixels", parts.final_observations.len(), num_envs * obs_len)?;
+        let goal_values = parts.goal_inputs.values();
+        check("goal input values", goal_values, num_envs * spec.goal.len())?;
+        let form_agrees = matches!(
+            (&parts.goal_inputs, spec.goal),
+            (GoalRows::Images(_), GoalForm::Image(_)) | (GoalRows::Vectors(_), GoalForm::Vector { .. })
+        );
+        if !form_agrees {
+            return Err(BatchError {
+                what: "goal inputs of the spec's form",
+                actual: 0,
+                expected: goal_values,
+            });
+        }
+        Ok(Self {
+            num_envs,
+            spec,
+            observations: parts.observations,
+            final_observations: parts.final_observations,
+            goal_inputs: parts.goal_inputs,
+            reached: parts.reached,
+            truncated: parts.truncated,
+        })
     }
 
     pub fn num_envs(&self) -> usize {
@@ -111,6 +148,25 @@ impl ObservationBatch {
         assert_eq!(goal.len(), len, "environment {env} gave a goal input that does not match its spec");
         self.goal_inputs.put(env, goal);
     }
+}
+
+/// The contents of an [`ObservationBatch`] made elsewhere, row after row per environment.
+#[derive(Clone, Debug)]
+pub struct BatchParts {
+    pub observations: Vec<u8>,
+    pub final_observations: Vec<u8>,
+    pub goal_inputs: GoalRows,
+    pub reached: Vec<bool>,
+    pub truncated: Vec<bool>,
+}
+
+/// Parts of a batch that disagree with its spec or with each other.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+#[error("a batch of {what}: {actual} where the spec and the number of environments make {expected}")]
+pub struct BatchError {
+    pub what: &'static str,
+    pub actual: usize,
+    pub expected: usize,
 }
 
 /// How an episode that just finished ended, for evaluation and logging.

@@ -238,7 +238,18 @@ fn object_search_wordings_name_one_product_several_ways_and_share_its_goal_state
 
 #[test]
 fn configurations_that_cannot_work_are_refused_with_the_accepted_range() {
-    let cases: [(ApartmentConfig, Task, &str); 7] = [
+    let cases: [(ApartmentConfig, Task, &str); 8] = [
+        (
+            ApartmentConfig {
+                rooms: 6,
+                room_cells: 30,
+                image_height: 512,
+                image_width: 512,
+                ..tiny(Task::EmbodiedQa)
+            },
+            Task::EmbodiedQa,
+            "the images of its up to 64800 states (rooms × room_cells² × 12 headings = 6 × 30² × 12) at 512x512 would take about 16.99 GB, more than the 4.29 GB a world may hold",
+        ),
         (
             ApartmentConfig { rooms: 7, ..tiny(Task::ObjectSearch) },
             Task::ObjectSearch,
@@ -280,10 +291,10 @@ fn configurations_that_cannot_work_are_refused_with_the_accepted_range() {
         assert!(error.contains(expected), "expected '{expected}', got '{error}'");
     }
     let missing = ApartmentConfig { goal_texts: "no-such-file.txt".into(), ..tiny(Task::ObjectSearch) };
-    assert!(matches!(
-        missing.generate(Task::ObjectSearch),
-        Err(ConfigError::Invalid { key: "goal_texts", .. })
-    ));
+    let unreadable = missing.generate(Task::ObjectSearch).err();
+    assert!(matches!(unreadable, Some(ConfigError::Unreadable { key: "goal_texts", .. })), "{unreadable:?}");
+    let source = unreadable.as_ref().and_then(std::error::Error::source).map(|s| s.to_string());
+    assert!(source.is_some_and(|s| s.contains("No such file")), "the I/O error is the source");
 }
 
 #[test]

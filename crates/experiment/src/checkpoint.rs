@@ -55,6 +55,9 @@ pub struct Checkpoint {
 pub struct CheckpointError {
     pub path: PathBuf,
     pub reason: String,
+    /// The reader's own error (I/O, safetensors, JSON), where one is beneath the reason.
+    #[source]
+    pub cause: Option<pigoal_envs::Cause>,
 }
 
 /// Why `--resume` cannot continue a run from its checkpoints.
@@ -62,8 +65,9 @@ pub struct CheckpointError {
 pub enum ResumeError {
     /// Every checkpoint kept was refused: the newest one's reason is given.
     #[error(
-        "no checkpoint of {} can be resumed: {newest}{} (move the run aside and train afresh)",
+        "no checkpoint of {} can be resumed: {}{} (move the run aside and train afresh)",
         dir.display(),
+        pigoal_envs::with_causes(newest),
         if *older_too { ", and the older one too" } else { "" }
     )]
     NoneReadable { dir: PathBuf, newest: CheckpointError, older_too: bool },
@@ -89,6 +93,11 @@ impl Checkpoint {
             fs::remove_file(old)?;
         }
         Ok(path)
+    }
+
+    /// Writes the checkpoint at `path` atomically (a model saved from Python).
+    pub fn write_to(&self, path: &Path) -> std::io::Result<()> {
+        write_atomically(path, &self.serialize()?)
     }
 
     fn serialize(&self) -> std::io::Result<Vec<u8>> {
@@ -128,9 +137,15 @@ impl Checkpoint {
 
     /// Reads a checkpoint written by [`Self::write_into`].
     pub fn read(path: &Path) -> Result<Self, CheckpointError> {
-        let bad = |reason: String| CheckpointError { path: path.to_path_buf(), reason };
-        let bytes = fs::read(path).map_err(|e| bad(format!("cannot read it: {e}")))?;
-        let corrupt = |e: safetensors::SafeTensorError| bad(format!("corrupt or truncated ({e})"));
+        let bad = |reason: String| CheckpointError { path: path.to_path_buf(), reason, cause: None };
+        let failed = |reason: &str, cause: pigoal_envs::Cause| CheckpointError {
+            path: path.to_path_buf(),
+            reason: reason.into(),
+            cause: Some(cause),
+        };
+        let bytes = fs::read(path).map_err(|e| failed("cannot read it", pigoal_envs::Cause::new(e)))?;
+        let corrupt =
+            |e: safetensors::SafeTensorError| failed("corrupt or truncated", pigoal_envs::Cause::new(e));
         let (_, header) = SafeTensors::read_metadata(&bytes).map_err(corrupt)?;
         let metadata = header.metadata().clone().unwrap_or_default();
         let field = |key: &str| metadata.get(key).ok_or_else(|| bad(format!("no `{key}` in its metadata")));
@@ -151,7 +166,7 @@ impl Checkpoint {
         let config_toml = field("config")?.clone();
         let tensors = SafeTensors::deserialize(&bytes).map_err(corrupt)?;
         let checksums: BTreeMap<String, u32> = serde_json::from_str(field("checksums")?)
-            .map_err(|e| bad(format!("its `checksums` cannot be read ({e})")))?;
+            .map_err(|e| failed("its `checksums` cannot be read", pigoal_envs::Cause::new(e)))?;
         for (name, view) in tensors.tensors() {
             match checksums.get(&name) {
                 Some(&sum) if sum == crc32fast::hash(view.data()) => {}

@@ -20,6 +20,12 @@ impl FileError {
         let path = path.to_path_buf();
         move |source| FileError { action, path, source }
     }
+
+    /// As an I/O error of the same kind (a full disk stays a full disk), for functions that
+    /// return `std::io::Result`; the OS's reason stays its source.
+    pub fn into_io(self) -> std::io::Error {
+        std::io::Error::new(self.source.kind(), self)
+    }
 }
 
 #[cfg(test)]

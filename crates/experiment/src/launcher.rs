@@ -16,17 +16,26 @@ use std::time::Instant;
 use crate::sweep::{PlannedRun, SweepDir};
 
 /// How a run's `pigoal train` failed.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{reason}")]
 pub struct RunFailure {
     /// Its exit status; `None` when a signal ended it or it never started.
     pub exit_code: Option<i32>,
-    /// One line: the exit status and the last lines of the run's log.
+    /// One line: the exit status and the last lines of the run's log, or what kept it from
+    /// starting.
     pub reason: String,
+    /// The system's error where the run could not start (its log or the executable).
+    #[source]
+    pub cause: Option<pigoal_envs::Cause>,
+    /// It stopped on a signal the sweep forwarded, with a checkpoint: it resumes, it did not
+    /// fail.
+    pub interrupted: bool,
 }
 
-impl std::fmt::Display for RunFailure {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.reason)
+impl RunFailure {
+    /// The reason with the cause beneath it, on one line.
+    pub fn message(&self) -> String {
+        pigoal_envs::with_causes(self)
     }
 }
 
@@ -35,6 +44,11 @@ pub trait LaunchObserver: Sync {
     fn started(&self, run: &PlannedRun);
     /// `seconds`: how long the run's process ran.
     fn ended(&self, run: &PlannedRun, seconds: f64, outcome: Result<(), &RunFailure>);
+    /// The signal to stop on, once one was caught: it is forwarded to the runs going on, which
+    /// checkpoint and stop, and no further run starts.
+    fn stop(&self) -> Option<i32> {
+        None
+    }
 }
 
 /// Runs a sweep's runs here, `jobs` at a time.
@@ -63,12 +77,13 @@ impl Launcher {
         std::thread::scope(|scope| {
             for _ in 0..self.jobs.min(runs.len()) {
                 scope.spawn(|| {
-                    loop {
+                    while observer.stop().is_none() {
                         let index = next.fetch_add(1, Ordering::SeqCst);
                         let Some(&run) = runs.get(index) else { break };
                         observer.started(run);
                         let began = Instant::now();
-                        let outcome = train_one(&self.pigoal, sweep, run, &self.device, self.threads);
+                        let stop = || observer.stop();
+                        let outcome = train_one(&self.pigoal, sweep, run, &self.device, self.threads, &stop);
                         observer.ended(run, began.elapsed().as_secs_f64(), outcome.as_ref().map(|_| ()));
                         if let Err(failure) = outcome {
                             failures.lock().unwrap_or_else(|p| p.into_inner()).push((index, failure));
@@ -105,28 +120,40 @@ pub fn cores() -> usize {
 
 /// Runs (or resumes) one run as its own `pigoal train` process, its output appended to the
 /// run's `train.log`. A failure is recorded in the run's `status.json` with the exit status,
-/// where the process could not say so itself.
+/// where the process could not say so itself. `stop` is asked while the run goes on: the
+/// signal it names is forwarded to the run once, and the run, which checkpoints and stops on
+/// it, is waited for.
 pub fn train_one(
     pigoal: &Path,
     sweep: &SweepDir,
     run: &PlannedRun,
     device: &str,
     threads: Option<usize>,
+    stop: &dyn Fn() -> Option<i32>,
 ) -> Result<(), RunFailure> {
     let run_dir = sweep.run_dir(run);
-    let failure = |reason: String| RunFailure { exit_code: None, reason };
+    let failure = |reason: String, cause: std::io::Error| RunFailure {
+        exit_code: None,
+        reason,
+        cause: Some(pigoal_envs::Cause::new(cause)),
+        interrupted: false,
+    };
     let log_path = run_dir.log_path();
     let log = fs::OpenOptions::new()
         .create(true)
         .append(true)
         .open(&log_path)
-        .map_err(|e| failure(format!("cannot open {}: {e}", log_path.display())))?;
-    let log_err = log.try_clone().map_err(|e| failure(e.to_string()))?;
+        .map_err(|e| failure(format!("cannot open {}", log_path.display()), e))?;
+    let log_err = log.try_clone().map_err(|e| failure(format!("cannot share {}", log_path.display()), e))?;
     let mut train = Command::new(pigoal);
     if let Some(threads) = threads {
         train.env("RAYON_NUM_THREADS", threads.to_string());
     }
-    let status = train
+    // Its own process group: a terminal's Ctrl-C reaches the sweep alone, which forwards it
+    // once (a second signal would end the run without its checkpoint).
+    #[cfg(unix)]
+    std::os::unix::process::CommandExt::process_group(&mut train, 0);
+    let mut child = train
         .arg("train")
         .arg("--config")
         .arg(run_dir.config_path())
@@ -138,10 +165,43 @@ pub fn train_one(
         .stdin(Stdio::null())
         .stdout(log)
         .stderr(log_err)
-        .status()
-        .map_err(|e| failure(format!("cannot start {}: {e}", pigoal.display())))?;
+        .spawn()
+        .map_err(|e| failure(format!("cannot start {}", pigoal.display()), e))?;
+    let mut forwarded = None;
+    let status = loop {
+        match child.try_wait() {
+            Ok(Some(status)) => break status,
+            Ok(None) => {}
+            Err(e) => return Err(failure(format!("cannot wait for {}", pigoal.display()), e)),
+        }
+        if forwarded.is_none()
+            && let Some(signal) = stop()
+        {
+            forward(&child, signal);
+            forwarded = Some(signal);
+        }
+        std::thread::sleep(POLL);
+    };
     if status.success() {
         return Ok(());
+    }
+    if let Some(signal) = forwarded
+        && status.code() == Some(128 + signal)
+    {
+        let reason =
+            format!("interrupted by signal {signal} with a checkpoint; the sweep run again resumes it");
+        return Err(RunFailure { exit_code: status.code(), reason, cause: None, interrupted: true });
+    }
+    if let Some(signal) = forwarded
+        && ended_by(&status) == Some(signal)
+    {
+        // The signal came before the run's handler was in place: it stopped where it stood,
+        // which is its last checkpoint.
+        if let Err(e) = run_dir.record_interrupted(signal) {
+            eprintln!("warning: cannot record the interruption in {}: {e}", run_dir.status_path().display());
+        }
+        let reason = format!("interrupted by signal {signal} as it started; the sweep run again resumes it");
+        return Err(RunFailure { exit_code: None, reason, cause: None, interrupted: true });
     }
     let tail = fs::read_to_string(&log_path).unwrap_or_default();
     let last: Vec<&str> = tail.lines().rev().take(3).collect();
@@ -155,7 +215,35 @@ pub fn train_one(
     if let Err(e) = run_dir.record_exit(status.code(), &format!("pigoal train ended with {code}: {said}")) {
         eprintln!("warning: cannot record the failure in {}: {e}", run_dir.status_path().display());
     }
-    Err(RunFailure { exit_code: status.code(), reason })
+    Err(RunFailure { exit_code: status.code(), reason, cause: None, interrupted: false })
+}
+
+/// How often a running run is checked for its end and for a signal to forward.
+const POLL: std::time::Duration = std::time::Duration::from_millis(50);
+
+/// The signal that ended a process, where one did.
+fn ended_by(status: &std::process::ExitStatus) -> Option<i32> {
+    #[cfg(unix)]
+    {
+        std::os::unix::process::ExitStatusExt::signal(status)
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = status;
+        None
+    }
+}
+
+/// Sends `signal` to the run `child`.
+fn forward(child: &std::process::Child, signal: i32) {
+    #[cfg(unix)]
+    // SAFETY: kill(2) on our own child's PID, which stays ours (running or a zombie) until we
+    // wait for it.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, signal);
+    }
+    #[cfg(not(unix))]
+    let _ = (child, signal);
 }
 
 #[cfg(all(test, unix))]
@@ -209,11 +297,16 @@ printf '{"state":"finished","env_steps":10,"updated":0}' > "$out/status.json"
         (sweep, runs)
     }
 
-    fn fake_pigoal(dir: &Path) -> PathBuf {
-        let path = dir.join("fake-pigoal");
-        fs::write(&path, FAKE_PIGOAL).unwrap();
+    /// The stand-in `script` as an executable `name` in `dir`.
+    fn stand_in(dir: &Path, name: &str, script: &str) -> PathBuf {
+        let path = dir.join(name);
+        fs::write(&path, script).unwrap();
         fs::set_permissions(&path, fs::Permissions::from_mode(0o755)).unwrap();
         path
+    }
+
+    fn fake_pigoal(dir: &Path) -> PathBuf {
+        stand_in(dir, "fake-pigoal", FAKE_PIGOAL)
     }
 
     #[test]
@@ -251,9 +344,77 @@ printf '{"state":"finished","env_steps":10,"updated":0}' > "$out/status.json"
         let dir = tempfile::tempdir().unwrap();
         let (sweep, runs) = sweep_of_three(dir.path());
         let missing = dir.path().join("no-such-pigoal");
-        let error = train_one(&missing, &sweep, &runs[0], "cpu", None).unwrap_err();
+        let error = train_one(&missing, &sweep, &runs[0], "cpu", None, &|| None).unwrap_err();
         assert_eq!(error.exit_code, None);
         assert!(error.reason.starts_with("cannot start ") && error.reason.contains("no-such-pigoal"));
+    }
+
+    /// A stand-in for a long `pigoal train` that checkpoints and stops on SIGTERM, as the real
+    /// one does (exit 143, status "interrupted").
+    const PATIENT_PIGOAL: &str = r#"#!/bin/sh
+out=$5
+trap 'kill $pid; printf "{\"state\":\"interrupted\",\"env_steps\":8,\"updated\":0}" > "$out/status.json"; exit 143' TERM
+sleep 60 & pid=$!
+wait $pid
+"#;
+
+    /// Stops with SIGTERM once two runs have started.
+    #[derive(Default)]
+    struct StopAfterTwo {
+        started: Mutex<Vec<String>>,
+    }
+
+    impl LaunchObserver for StopAfterTwo {
+        fn started(&self, run: &PlannedRun) {
+            self.started.lock().unwrap().push(run.name.clone());
+        }
+
+        fn ended(&self, _: &PlannedRun, _: f64, _: Result<(), &RunFailure>) {}
+
+        fn stop(&self) -> Option<i32> {
+            (self.started.lock().unwrap().len() >= 2).then_some(libc::SIGTERM)
+        }
+    }
+
+    #[test]
+    fn a_signal_is_forwarded_to_the_running_runs_which_are_waited_for_and_no_other_starts() {
+        let dir = tempfile::tempdir().unwrap();
+        let (sweep, runs) = sweep_of_three(dir.path());
+        let pigoal = stand_in(dir.path(), "patient-pigoal", PATIENT_PIGOAL);
+        let launcher = Launcher { pigoal, device: "cpu".into(), jobs: 2, threads: None };
+        let began = Instant::now();
+        let failures = launcher.run(&sweep, &runs.iter().collect::<Vec<_>>(), &StopAfterTwo::default());
+        assert!(began.elapsed().as_secs() < 30, "the runs stopped on the signal, not after their minute");
+        assert_eq!(failures.len(), 2);
+        for (run, failure) in &failures {
+            // 143 where the run's handler caught the signal; none where it came first.
+            assert!(
+                failure.interrupted && matches!(failure.exit_code, Some(143) | None),
+                "{}: {}",
+                run.name,
+                failure.reason
+            );
+            assert_eq!(sweep.state(run), RunState::Interrupted);
+        }
+        let started: Vec<&PlannedRun> = failures.iter().map(|(run, _)| run).collect();
+        let never = runs.iter().find(|run| !started.contains(run)).unwrap();
+        assert_eq!(sweep.state(never), RunState::Pending, "no run starts after the signal");
+    }
+
+    /// A `pigoal train` that the signal reaches before its handler is in place.
+    const UNGUARDED_PIGOAL: &str = "#!/bin/sh\nexec sleep 60\n";
+
+    #[test]
+    fn a_run_the_signal_ends_before_its_handler_is_interrupted_not_failed() {
+        let dir = tempfile::tempdir().unwrap();
+        let (sweep, runs) = sweep_of_three(dir.path());
+        let pigoal = stand_in(dir.path(), "unguarded-pigoal", UNGUARDED_PIGOAL);
+        let stop = || Some(libc::SIGTERM);
+        let failure = train_one(&pigoal, &sweep, &runs[0], "cpu", None, &stop).unwrap_err();
+        assert!(failure.interrupted && failure.exit_code.is_none(), "{}", failure.reason);
+        let status = sweep.run_dir(&runs[0]).read_status().unwrap();
+        assert_eq!(status.state, RunState::Interrupted);
+        assert!(status.error.unwrap().contains("resumes from its last checkpoint"));
     }
 
     #[test]

@@ -23,6 +23,7 @@ use std::sync::Arc;
 use burn::tensor::Device;
 use pigoal_envs::{ConfigError, GoalMdp, GoalPool, World};
 
+use crate::FileError;
 use crate::checkpoint::{Checkpoint, CheckpointError, ResumeError};
 use crate::evaluate::Evaluation;
 use crate::metrics::{MetricsRow, MetricsWriter, metrics_header};
@@ -95,7 +96,11 @@ impl RunError {
     /// Whether the run exists but cannot be continued as it is: its checkpoints are corrupt or
     /// foreign, or its files disagree with its checkpoint.
     pub fn cannot_resume(&self) -> bool {
-        matches!(self, RunError::Resume(_) | RunError::Files(_) | RunError::Train(TrainError::Resume(_)))
+        match self {
+            RunError::Resume(_) | RunError::Files(_) => true,
+            RunError::Train(error) => error.cannot_resume(),
+            _ => false,
+        }
     }
 
     /// The failure of the machine beneath the error, if it is one.
@@ -244,7 +249,7 @@ impl<W: World> Run<W> {
                 Ok(Ended::Interrupted { step, message })
             }
             Err(error) => {
-                let message = error.to_string();
+                let message = pigoal_envs::with_causes(&error);
                 for dir in &self.dirs {
                     dir.write_status(RunState::Failed, step, Some(message.clone()))?;
                 }
@@ -419,22 +424,14 @@ struct RunFiles<'a> {
 impl<'a> RunFiles<'a> {
     fn open(dir: &'a RunDir, config: &RunConfig, start: usize) -> Result<Self, RunError> {
         let metrics = fs::OpenOptions::new().append(true).open(dir.metrics_path())?;
-        let events = EventWriter::create(dir.path(), start).map_err(|e| {
-            std::io::Error::new(
-                e.kind(),
-                format!("cannot write a TensorBoard file in {}: {e}", dir.path().display()),
-            )
-        })?;
+        let events = EventWriter::create(dir.path(), start)
+            .map_err(|e| FileError::of("write a TensorBoard file in", dir.path())(e).into_io())?;
         let metrics = MetricsWriter::appending(BufWriter::new(metrics), config.method.loss_names());
         Ok(Self { dir, metrics, events })
     }
 
     fn write(&mut self, row: &MetricsRow, evaluations: &[(GoalPool, Evaluation)]) -> std::io::Result<()> {
-        let naming = |path: PathBuf| {
-            move |e: std::io::Error| {
-                std::io::Error::new(e.kind(), format!("cannot write {}: {e}", path.display()))
-            }
-        };
+        let naming = |path: PathBuf| move |e: std::io::Error| FileError::of("write", &path)(e).into_io();
         self.metrics.write(row).map_err(naming(self.dir.metrics_path()))?;
         self.events
             .scalars(row.env_steps, &row_scalars(row))

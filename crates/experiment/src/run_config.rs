@@ -105,8 +105,11 @@ pub const MAX_STEPS: usize = 1_000_000_000;
 /// The most evaluation episodes per evaluation: each runs at every evaluation.
 pub const MAX_EVAL_EPISODES: usize = 100_000;
 
+/// The largest seed: a run's config.toml holds it as a TOML integer, a signed 64-bit one.
+pub const MAX_SEED: u64 = i64::MAX as u64;
+
 /// This machine's physical memory, where it can be read (Linux).
-fn physical_memory() -> Option<usize> {
+pub fn physical_memory() -> Option<usize> {
     let meminfo = std::fs::read_to_string("/proc/meminfo").ok()?;
     let line = meminfo.lines().find(|l| l.starts_with("MemTotal:"))?;
     let kib: usize = line.split_whitespace().nth(1)?.parse().ok()?;
@@ -132,19 +135,19 @@ impl Schedule {
 /// A configuration that cannot be used; one line naming the file or flag, the key or value,
 /// and what is accepted.
 #[derive(Debug, thiserror::Error, PartialEq)]
-#[error("{0}")]
-pub struct RunConfigError(pub String);
+pub enum RunConfigError {
+    #[error("{0}")]
+    Invalid(String),
+    #[error("cannot read config {}", path.display())]
+    Read { path: std::path::PathBuf, source: pigoal_envs::Cause },
+    /// The benchmark's own error, with the causes beneath it (a world file's zip or JSON error).
+    #[error(transparent)]
+    World(#[from] pigoal_envs::ConfigError),
+}
 
 impl From<OverrideError> for RunConfigError {
     fn from(error: OverrideError) -> Self {
-        RunConfigError(error.0)
-    }
-}
-
-impl From<pigoal_envs::ConfigError> for RunConfigError {
-    /// The benchmark's error with the causes beneath it (a world file's zip or JSON error).
-    fn from(error: pigoal_envs::ConfigError) -> Self {
-        RunConfigError(pigoal_envs::with_causes(&error))
+        RunConfigError::Invalid(error.0)
     }
 }
 
@@ -169,9 +172,13 @@ impl RunConfig {
     /// Reads a config file and layers `choices` over it (see the module docs).
     pub fn from_file(path: &Path, choices: &Choices) -> Result<Self, RunConfigError> {
         let text = std::fs::read_to_string(path)
-            .map_err(|e| RunConfigError(format!("cannot read config {}: {e}", path.display())))?;
+            .map_err(|e| RunConfigError::Read { path: path.into(), source: pigoal_envs::Cause::new(e) })?;
         let table: toml::Table = toml::from_str(&text).map_err(|e| {
-            RunConfigError(format!("{}: {}", path.display(), e.to_string().replace('\n', " ").trim()))
+            RunConfigError::Invalid(format!(
+                "{}: {}",
+                path.display(),
+                e.to_string().replace('\n', " ").trim()
+            ))
         })?;
         Self::resolve(&table, &path.display().to_string(), choices)
     }
@@ -184,7 +191,7 @@ impl RunConfig {
     /// Layers `table` (from `source`) and then `choices` over the defaults.
     pub fn resolve(table: &toml::Table, source: &str, choices: &Choices) -> Result<Self, RunConfigError> {
         if let Some(key) = table.keys().find(|k| !TOP_LEVEL_KEYS.contains(&k.as_str())) {
-            return Err(RunConfigError(format!(
+            return Err(RunConfigError::Invalid(format!(
                 "{source}: unknown key '{key}' (accepted: {})",
                 TOP_LEVEL_KEYS.join(", ")
             )));
@@ -193,40 +200,38 @@ impl RunConfig {
             match table.get(name) {
                 None => Ok(Vec::new()),
                 Some(toml::Value::Table(t)) => Ok(t.iter().map(|(k, v)| (k.clone(), v.clone())).collect()),
-                Some(other) => Err(RunConfigError(format!(
+                Some(other) => Err(RunConfigError::Invalid(format!(
                     "{source}: '{name}' is a {}, accepted: a table [{name}]",
                     other.type_str()
                 ))),
             }
         };
         let file_env = sub_table("env")?;
-        let method = match (choices.method, table.get("method")) {
-            (Some(method), _) => method,
-            (None, Some(value)) => {
-                Method::parse(&string(value, source, "method")?).map_err(|e| RunConfigError(e.to_string()))?
-            }
-            (None, None) => DEFAULT_METHOD,
+        // The file's values are read (and type-checked) even where a flag overrides them: a
+        // bad key in a file is refused whatever the command line says.
+        let file_method = match table.get("method") {
+            Some(value) => Some(
+                Method::parse(&string(value, source, "method")?)
+                    .map_err(|e| RunConfigError::Invalid(e.to_string()))?,
+            ),
+            None => None,
         };
-        let env_name = match (&choices.env, file_env.iter().find(|(k, _)| k == "env")) {
-            (Some(name), _) => name.clone(),
-            (None, Some((_, value))) => string(value, source, "env.env")?,
-            (None, None) => DEFAULT_ENV.to_string(),
+        let method = choices.method.or(file_method).unwrap_or(DEFAULT_METHOD);
+        let file_env_name = match file_env.iter().find(|(k, _)| k == "env") {
+            Some((_, value)) => Some(string(value, source, "env.env")?),
+            None => None,
         };
-        let preset = match (&choices.preset, table.get("preset")) {
-            (Some(name), _) => name.clone(),
-            (None, Some(value)) => string(value, source, "preset")?,
-            (None, None) => EnvConfig::only_preset(&env_name).unwrap_or(DEFAULT_PRESET).to_string(),
-        };
-        let seed = match (choices.seed, table.get("seed")) {
-            (Some(seed), _) => seed,
-            (None, Some(value)) => integer(value, source, "seed")? as u64,
-            (None, None) => 0,
-        };
-        let steps = match (choices.steps, table.get("steps")) {
-            (Some(steps), _) => steps,
-            (None, Some(value)) => integer(value, source, "steps")? as usize,
-            (None, None) => DEFAULT_STEPS,
-        };
+        let env_name = choices.env.clone().or(file_env_name).unwrap_or_else(|| DEFAULT_ENV.to_string());
+        let file_preset = table.get("preset").map(|value| string(value, source, "preset")).transpose()?;
+        let preset = choices
+            .preset
+            .clone()
+            .or(file_preset)
+            .unwrap_or_else(|| EnvConfig::only_preset(&env_name).unwrap_or(DEFAULT_PRESET).to_string());
+        let file_seed = table.get("seed").map(|value| integer(value, source, "seed")).transpose()?;
+        let seed = choices.seed.or(file_seed.map(|s| s as u64)).unwrap_or(0);
+        let file_steps = table.get("steps").map(|value| integer(value, source, "steps")).transpose()?;
+        let steps = choices.steps.or(file_steps.map(|s| s as usize)).unwrap_or(DEFAULT_STEPS);
 
         let mut env = if EnvConfig::is_recorded_whole(&env_name) && choices.env.is_none() {
             recorded_world_file(&file_env, source)?
@@ -257,7 +262,7 @@ impl RunConfig {
         let pretrain = match (&choices.pretrain, table.get("pretrain")) {
             (Some(pretrain), _) => Some(pretrain.clone()),
             (None, Some(value)) => Some(value.clone().try_into::<Pretrain>().map_err(|e| {
-                RunConfigError(format!(
+                RunConfigError::Invalid(format!(
                     "{source} [pretrain]: {} (accepted: data = \"FILE\", steps = N)",
                     e.message().trim()
                 ))
@@ -272,7 +277,7 @@ impl RunConfig {
     /// Checks the values that cannot work, naming the key and the accepted range.
     pub fn validate(&self) -> Result<(), RunConfigError> {
         self.env.validate()?;
-        self.agent.validate().map_err(|e| RunConfigError(e.0))?;
+        self.agent.validate().map_err(|e| RunConfigError::Invalid(e.0))?;
         for (key, value) in [
             ("steps", self.steps),
             ("schedule.log_interval", self.schedule.log_interval),
@@ -281,15 +286,21 @@ impl RunConfig {
             ("schedule.checkpoint_interval", self.schedule.checkpoint_interval),
         ] {
             if value == 0 {
-                return Err(RunConfigError(format!("{key} = 0 cannot work (accepted 1 or more)")));
+                return Err(RunConfigError::Invalid(format!("{key} = 0 cannot work (accepted 1 or more)")));
             }
         }
         let num_envs = self.agent.num_envs;
         if !self.steps.is_multiple_of(num_envs) {
-            return Err(RunConfigError(format!(
+            return Err(RunConfigError::Invalid(format!(
                 "steps = {} is not a multiple of agent.num_envs = {num_envs}: every step steps all environments (accepted: e.g. {})",
                 self.steps,
                 self.steps.div_ceil(num_envs) * num_envs
+            )));
+        }
+        if self.seed > MAX_SEED {
+            return Err(RunConfigError::Invalid(format!(
+                "seed = {} is too large: config.toml holds it as a TOML integer (accepted 0 to {MAX_SEED})",
+                self.seed
             )));
         }
         for (key, value, most) in [
@@ -297,7 +308,9 @@ impl RunConfig {
             ("schedule.eval_episodes", self.schedule.eval_episodes, MAX_EVAL_EPISODES),
         ] {
             if value > most {
-                return Err(RunConfigError(format!("{key} = {value} is too large (accepted 1 to {most})")));
+                return Err(RunConfigError::Invalid(format!(
+                    "{key} = {value} is too large (accepted 1 to {most})"
+                )));
             }
         }
         let needed = self.replay_bytes(&self.env.spec()?);
@@ -306,7 +319,7 @@ impl RunConfig {
         {
             let gib = |bytes: usize| bytes as f64 / (1u64 << 30) as f64;
             let per_frame = needed / self.agent.replay_capacity.min(self.steps + num_envs).max(1);
-            return Err(RunConfigError(format!(
+            return Err(RunConfigError::Invalid(format!(
                 "agent.replay_capacity = {} needs about {:.1} GiB for the replay memory and as much again to checkpoint it, more than this machine's {:.1} GiB (accepted here: at most about {} frames)",
                 self.agent.replay_capacity,
                 gib(needed),
@@ -315,20 +328,22 @@ impl RunConfig {
             )));
         }
         if !(0.0..=1.0).contains(&self.schedule.eval_epsilon) {
-            return Err(RunConfigError(format!(
+            return Err(RunConfigError::Invalid(format!(
                 "schedule.eval_epsilon = {} cannot work (accepted 0 to 1)",
                 self.schedule.eval_epsilon
             )));
         }
         if let Some(pretrain) = &self.pretrain {
             if !self.method.learns_state_encoder_psi() {
-                return Err(RunConfigError(format!(
+                return Err(RunConfigError::Invalid(format!(
                     "pre-training ψ needs a method with ψ, not {} (accepted: pi-goal and its variants)",
                     self.method
                 )));
             }
             if pretrain.steps == 0 {
-                return Err(RunConfigError("pretrain.steps = 0 cannot work (accepted 1 or more)".into()));
+                return Err(RunConfigError::Invalid(
+                    "pretrain.steps = 0 cannot work (accepted 1 or more)".into(),
+                ));
             }
         }
         Ok(())
@@ -398,7 +413,7 @@ fn first_difference(a: &toml::Table, b: &toml::Table, prefix: &str) -> Option<St
 fn recorded_world_file(env: &[(String, toml::Value)], source: &str) -> Result<EnvConfig, RunConfigError> {
     let table: toml::Table = env.iter().cloned().collect();
     toml::Value::Table(table).try_into::<EnvConfig>().map_err(|e| {
-        RunConfigError(format!(
+        RunConfigError::Invalid(format!(
             "{source} [env]: {} (accepted for env = \"{WORLD_FILE_TAG}\": path, name and sha256, as a run records them; name a new world file as env = \"file:PATH\")",
             e.message().trim()
         ))
@@ -442,7 +457,7 @@ fn split_sets(
             None if agent_keys.contains(&bare) => &mut agent,
             None if schedule_keys.contains(&bare) => &mut schedule,
             _ => {
-                return Err(RunConfigError(format!(
+                return Err(RunConfigError::Invalid(format!(
                     "--set: unknown key '{key}' (accepted: {})",
                     accepted().join(", ")
                 )));
@@ -455,13 +470,18 @@ fn split_sets(
 
 fn string(value: &toml::Value, source: &str, key: &str) -> Result<String, RunConfigError> {
     value.as_str().map(str::to_string).ok_or_else(|| {
-        RunConfigError(format!("{source}: {key} = {value} is a {}, accepted: a string", value.type_str()))
+        RunConfigError::Invalid(format!(
+            "{source}: {key} = {value} is a {}, accepted: a string",
+            value.type_str()
+        ))
     })
 }
 
 fn integer(value: &toml::Value, source: &str, key: &str) -> Result<i64, RunConfigError> {
     value.as_integer().filter(|&v| v >= 0).ok_or_else(|| {
-        RunConfigError(format!("{source}: {key} = {value} cannot work, accepted: an integer, 0 or more"))
+        RunConfigError::Invalid(format!(
+            "{source}: {key} = {value} cannot work, accepted: an integer, 0 or more"
+        ))
     })
 }
 
@@ -471,6 +491,22 @@ mod tests {
 
     fn resolve(text: &str, choices: &Choices) -> Result<RunConfig, RunConfigError> {
         RunConfig::resolve(&toml::from_str(text).unwrap(), "run.toml", choices)
+    }
+
+    #[test]
+    fn a_files_bad_value_is_refused_even_where_a_flag_overrides_it() {
+        let flags =
+            Choices { steps: Some(800), seed: Some(1), preset: Some("tiny".into()), ..Choices::default() };
+        for (text, expected) in [
+            ("steps = \"ten\"", "run.toml: steps = \"ten\" cannot work"),
+            ("seed = -1", "run.toml: seed = -1 cannot work"),
+            ("preset = 3", "preset"),
+        ] {
+            let error = resolve(text, &flags).unwrap_err().to_string();
+            assert!(error.contains(expected), "{text}: {error}");
+        }
+        let seed = Choices { seed: Some(u64::MAX), ..Choices::default() };
+        assert!(resolve("", &seed).unwrap_err().to_string().contains("accepted 0 to 9223372036854775807"));
     }
 
     #[test]
@@ -528,7 +564,7 @@ mod tests {
 
     #[test]
     fn bad_files_are_refused_naming_the_file_the_key_and_what_is_accepted() {
-        let bad = |text: &str| resolve(text, &Choices::default()).unwrap_err().0;
+        let bad = |text: &str| resolve(text, &Choices::default()).unwrap_err().to_string();
         assert!(bad("colour = 1").starts_with("run.toml: unknown key 'colour' (accepted: method, seed"));
         assert!(
             bad("[agent]\ncolour = 1")
@@ -544,6 +580,11 @@ mod tests {
         assert!(bad("[schedule]\nlog_interval = 0").starts_with("schedule.log_interval = 0 cannot work"));
         assert!(bad("[schedule]\neval_epsilon = 1.5").starts_with("schedule.eval_epsilon = 1.5 cannot work"));
         let set = Choices { sets: vec!["colour=1".into()], ..Default::default() };
-        assert!(resolve("", &set).unwrap_err().0.starts_with("--set: unknown key 'colour' (accepted: env."));
+        assert!(
+            resolve("", &set)
+                .unwrap_err()
+                .to_string()
+                .starts_with("--set: unknown key 'colour' (accepted: env.")
+        );
     }
 }

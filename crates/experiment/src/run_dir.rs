@@ -49,6 +49,9 @@ pub enum LockError {
         "cannot lock {lock}: {error} (on a network filesystem without lock support, run where locks work, e.g. a local disk)"
     )]
     Io { lock: PathBuf, error: std::io::Error },
+    /// The run directory's path names something else (a file, a device).
+    #[error("{} is not a directory (accepted: a run directory, made where it is missing)", dir.display())]
+    NotADirectory { dir: PathBuf },
 }
 
 /// This machine's name, for the lock's record.
@@ -210,6 +213,19 @@ pub struct GoalRecord {
 }
 
 impl EvaluationRecord {
+    /// Whether the record agrees with itself, as every record an evaluation writes does: a
+    /// known pool, no more successes than episodes in all or for any goal, and its goals'
+    /// episodes and successes adding up to its own.
+    pub fn is_consistent(&self) -> bool {
+        let (episodes, successes) = self.per_goal.iter().fold((0usize, 0usize), |(e, s), g| {
+            (e.saturating_add(g.episodes), s.saturating_add(g.successes))
+        });
+        ["train", "held-out"].contains(&self.pool.as_str())
+            && self.successes <= self.episodes
+            && self.per_goal.iter().all(|g| g.successes <= g.episodes)
+            && (episodes, successes) == (self.episodes, self.successes)
+    }
+
     pub fn new(env_steps: usize, pool: pigoal_envs::GoalPool, evaluation: &Evaluation) -> Self {
         Self {
             env_steps,
@@ -283,6 +299,9 @@ impl RunDir {
     pub fn lock(&self) -> Result<RunLock, LockError> {
         let lock = self.lock_path();
         let io = |error| LockError::Io { lock: lock.clone(), error };
+        if self.path.exists() && !self.path.is_dir() {
+            return Err(LockError::NotADirectory { dir: self.path.clone() });
+        }
         fs::create_dir_all(&self.path).map_err(io)?;
         let mut file = fs::OpenOptions::new()
             .read(true)
@@ -337,30 +356,60 @@ impl RunDir {
 
     /// Records that the run's `pigoal train` ended with `exit_code` (`None`: by a signal): a
     /// status the process could not write itself (it crashed, or failed before it began) is
-    /// written here; a finished or interrupted run (it said so itself) is left alone. A run whose lock another process holds is that process's to record, and is left alone.
+    /// written here (see [`Self::record_for_the_process`]).
     pub fn record_exit(&self, exit_code: Option<i32>, reason: &str) -> std::io::Result<()> {
+        self.record_for_the_process(|earlier| {
+            let (env_steps, error) = match earlier {
+                Some(Status { state: RunState::Failed, env_steps, error, .. }) => (env_steps, error),
+                Some(Status { env_steps, .. }) => (env_steps, None),
+                None => (0, None),
+            };
+            Status {
+                state: RunState::Failed,
+                env_steps,
+                error: Some(error.unwrap_or_else(|| reason.to_string())),
+                updated: unix_now(),
+                exit_code,
+                slurm_job: slurm_job(),
+            }
+        })
+    }
+
+    /// Records that the run's `pigoal train` was ended by the signal a sweep forwarded to it
+    /// before it could catch it (it had only just started): it resumes from its last
+    /// checkpoint, if it has one, as a run that caught the signal does (see
+    /// [`Self::record_for_the_process`]).
+    pub fn record_interrupted(&self, signal: i32) -> std::io::Result<()> {
+        self.record_for_the_process(|earlier| Status {
+            state: RunState::Interrupted,
+            env_steps: earlier.map_or(0, |s| s.env_steps),
+            error: Some(format!(
+                "interrupted by signal {signal} as it started; it resumes from its last checkpoint"
+            )),
+            updated: unix_now(),
+            exit_code: None,
+            slurm_job: slurm_job(),
+        })
+    }
+
+    /// Writes the status `status_after(earlier)` for a process that ended without writing its
+    /// own. A finished or interrupted run (it said so itself) is left alone, and so is a run
+    /// whose lock another process holds: that process's to record.
+    fn record_for_the_process(
+        &self,
+        status_after: impl FnOnce(Option<Status>) -> Status,
+    ) -> std::io::Result<()> {
         let _lock = match self.lock() {
             Ok(lock) => lock,
             Err(LockError::Held { .. }) => return Ok(()),
             Err(LockError::Io { error, .. }) => return Err(error),
+            Err(error @ LockError::NotADirectory { .. }) => return Err(std::io::Error::other(error)),
         };
         let earlier = self.read_status();
         if earlier.as_ref().is_some_and(|s| matches!(s.state, RunState::Finished | RunState::Interrupted)) {
             return Ok(());
         }
-        let (env_steps, error) = match earlier {
-            Some(Status { state: RunState::Failed, env_steps, error, .. }) => (env_steps, error),
-            Some(Status { env_steps, .. }) => (env_steps, None),
-            None => (0, None),
-        };
-        self.store_status(&Status {
-            state: RunState::Failed,
-            env_steps,
-            error: Some(error.unwrap_or_else(|| reason.to_string())),
-            updated: unix_now(),
-            exit_code,
-            slurm_job: slurm_job(),
-        })
+        self.store_status(&status_after(earlier))
     }
 
     fn store_status(&self, status: &Status) -> std::io::Result<()> {
@@ -412,7 +461,7 @@ impl RunDir {
     pub fn check_files_until(&self, env_steps: usize, rows: &[(usize, bool)]) -> Result<(), RunFilesError> {
         let metrics = self.metrics_path();
         let text = fs::read_to_string(&metrics).map_err(FileError::of("read", &metrics))?;
-        let mut lines = text.lines();
+        let mut lines = finished_lines(&text).into_iter();
         let cells = lines.next().map_or(0, |header| header.split(',').count());
         let found: Vec<usize> = metrics_steps(lines, cells)
             .map_err(|line| RunFilesError::Damaged(format!("{} line {line} is damaged", metrics.display())))?
@@ -455,7 +504,7 @@ impl RunDir {
     /// atomically.
     pub fn truncate_after(&self, env_steps: usize) -> std::io::Result<()> {
         if let Ok(text) = fs::read_to_string(self.metrics_path()) {
-            let mut lines = text.lines();
+            let mut lines = finished_lines(&text).into_iter();
             let header = lines.next().unwrap_or_default();
             let cells = header.split(',').count();
             let mut kept = vec![header];
@@ -467,8 +516,8 @@ impl RunDir {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
             Err(e) => return Err(e),
         };
-        let kept: String = text
-            .lines()
+        let kept: String = finished_lines(&text)
+            .into_iter()
             .filter(|line| {
                 serde_json::from_str::<EvaluationRecord>(line).is_ok_and(|r| r.env_steps <= env_steps)
             })
@@ -476,6 +525,17 @@ impl RunDir {
             .collect();
         write_atomically(&self.evaluations_path(), kept.as_bytes())
     }
+}
+
+/// The lines of `text` its writer finished: each ends with a newline, which is written last,
+/// so a last line without one was cut off mid-write (even where what is left still parses,
+/// as `0.` of `0.007902` does) and is left out.
+fn finished_lines(text: &str) -> Vec<&str> {
+    let mut lines: Vec<&str> = text.lines().collect();
+    if !text.is_empty() && !text.ends_with('\n') {
+        lines.pop();
+    }
+    lines
 }
 
 /// The step of a whole metrics row of `cells` cells, all numbers or empty; `None` for a row
@@ -502,13 +562,15 @@ fn metrics_steps<'a>(lines: impl Iterator<Item = &'a str>, cells: usize) -> Resu
 }
 
 /// The records of `evaluations.jsonl`; a damaged line is an error (its number) unless it is
-/// the last.
+/// the last, and so is a record that disagrees with itself ([`EvaluationRecord::is_consistent`])
+/// wherever it is.
 fn evaluation_records(text: &str) -> Result<Vec<EvaluationRecord>, usize> {
-    let lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
+    let lines: Vec<&str> = finished_lines(text).into_iter().filter(|l| !l.trim().is_empty()).collect();
     let mut records = Vec::new();
     for (index, line) in lines.iter().enumerate() {
-        match serde_json::from_str(line) {
-            Ok(record) => records.push(record),
+        match serde_json::from_str::<EvaluationRecord>(line) {
+            Ok(record) if record.is_consistent() => records.push(record),
+            Ok(_) => return Err(index + 1),
             Err(_) if index + 1 == lines.len() => {}
             Err(_) => return Err(index + 1),
         }
@@ -556,7 +618,7 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     })();
     if let Err(error) = written {
         let _ = fs::remove_file(&partial);
-        return Err(std::io::Error::new(error.kind(), format!("cannot write {}: {error}", path.display())));
+        return Err(FileError::of("write", path)(error).into_io());
     }
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
     fs::File::open(dir)?.sync_all()

@@ -122,6 +122,12 @@ pub fn standing(status: Option<&Status>, slurm: SlurmView) -> Standing {
 
 const MANIFEST_HEADER: &str = "index\trun\tenv\tpreset\tmethod\tseed\tgrid";
 
+/// A manifest's run name: one plain folder name under the sweep's `runs/`, so that a sweep and
+/// its report read only inside the sweep directory.
+fn is_run_name(name: &str) -> bool {
+    !name.is_empty() && name != "." && name != ".." && !name.contains(['/', '\\']) && !name.starts_with('.')
+}
+
 /// Why a sweep cannot be planned, prepared or read.
 #[derive(Debug, thiserror::Error)]
 pub enum SweepError {
@@ -353,19 +359,26 @@ impl SweepDir {
                 path.display()
             )));
         }
+        let mut first_line_of = std::collections::HashMap::new();
         lines
             .enumerate()
             .map(|(number, line)| {
                 let cells: Vec<&str> = line.split('\t').collect();
-                let bad = || {
-                    SweepError::Directory(format!(
-                        "{} line {}: '{line}' is not a manifest row",
-                        path.display(),
-                        number + 2
-                    ))
+                let refuse = |why: String| {
+                    SweepError::Directory(format!("{} line {}: {why}", path.display(), number + 2))
                 };
+                let bad = || refuse(format!("'{line}' is not a manifest row"));
                 if cells.len() != 7 {
                     return Err(bad());
+                }
+                if !is_run_name(cells[1]) {
+                    return Err(refuse(format!(
+                        "run '{}' is not a folder of the sweep's runs/ (accepted: a run name, one folder without '/' or '..')",
+                        cells[1]
+                    )));
+                }
+                if let Some(first) = first_line_of.insert(cells[1].to_string(), number + 2) {
+                    return Err(refuse(format!("run '{}' is listed twice (first on line {first})", cells[1])));
                 }
                 Ok(PlannedRun {
                     name: cells[1].to_string(),
@@ -377,6 +390,12 @@ impl SweepDir {
                 })
             })
             .collect()
+    }
+
+    /// Whether `run`'s directory is there (a sweep writes every run's config.toml before
+    /// running any, so a missing one was removed since).
+    pub fn has_run_dir(&self, run: &PlannedRun) -> bool {
+        self.run_dir(run).path().is_dir()
     }
 
     /// Where `run` stands, from its status file: `Pending` where it has none.
@@ -590,6 +609,25 @@ mod tests {
         assert_eq!(MeasuredSpeeds::parse_table("object-search\tsmall\tdqn\t1\n").unwrap().machine(), None);
         let error = MeasuredSpeeds::parse_table("# machine: x\nobject-search\tsmall\tdqn\t-1\n").unwrap_err();
         assert!(error.to_string().contains("line 2: 'object-search\tsmall\tdqn\t-1' is not"), "{error}");
+    }
+
+    #[test]
+    fn a_manifest_row_outside_the_sweep_or_listed_twice_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let sweep = SweepDir::new(dir.path());
+        let row = |name: &str| format!("0\t{name}\tobject-manipulation\ttiny\tdqn\t0\t\n");
+        for (rows, expected) in [
+            (row("../../../etc"), "line 2: run '../../../etc' is not a folder of the sweep's runs/"),
+            (row(".."), "run '..' is not a folder"),
+            (row("/etc"), "run '/etc' is not a folder"),
+            (row("a") + &row("b") + &row("a"), "line 4: run 'a' is listed twice (first on line 2)"),
+        ] {
+            fs::write(sweep.manifest_path(), format!("{MANIFEST_HEADER}\n{rows}")).unwrap();
+            let error = sweep.read_manifest().unwrap_err().to_string();
+            assert!(error.contains(expected), "{error}");
+        }
+        fs::write(sweep.manifest_path(), format!("{MANIFEST_HEADER}\n{}", row("a") + &row("b"))).unwrap();
+        assert_eq!(sweep.read_manifest().unwrap().len(), 2);
     }
 
     #[test]

@@ -14,8 +14,8 @@ use std::time::Instant;
 use burn::tensor::Device;
 use pigoal_agents::{Agent, AgentError, Method, SnapshotError};
 use pigoal_envs::{
-    EmptyPoolError, GoalMdp, GoalPool, GoalSchedule, ObservationBatch, ResumableEnv, VecEnv, VecEnvState,
-    World,
+    EmptyPoolError, GoalMdp, GoalPool, GoalSchedule, ObservationBatch, RestoreError, ResumableEnv, VecEnv,
+    VecEnvState, World,
 };
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
@@ -39,8 +39,15 @@ pub enum TrainError {
     EmptyPool(#[from] EmptyPoolError),
     #[error(transparent)]
     Io(#[from] std::io::Error),
+    /// The checkpoint disagrees with itself or with this run, as the message says.
     #[error("cannot resume: {0}")]
     Resume(String),
+    #[error("cannot resume: the training state does not decode")]
+    StateDecode(#[source] postcard::Error),
+    #[error("cannot resume the agent")]
+    Snapshot(#[from] SnapshotError),
+    #[error("cannot resume the environments")]
+    Environments(#[from] RestoreError),
     #[error(transparent)]
     Trajectories(#[from] TrajectoriesError),
     /// The pre-training data are of another world.
@@ -67,9 +74,16 @@ pub enum TrainError {
 /// 10⁶ is far beyond both, and far below where f32 overflows.
 pub const DIVERGENCE_BOUND: f32 = 1e6;
 
-impl From<SnapshotError> for TrainError {
-    fn from(error: SnapshotError) -> Self {
-        TrainError::Resume(error.0)
+impl TrainError {
+    /// Whether the error is a checkpoint that cannot be continued here.
+    pub fn cannot_resume(&self) -> bool {
+        matches!(
+            self,
+            TrainError::Resume(_)
+                | TrainError::StateDecode(_)
+                | TrainError::Snapshot(_)
+                | TrainError::Environments(_)
+        )
     }
 }
 
@@ -266,14 +280,13 @@ impl<W: World> Training<W> {
         let mut snapshots = Vec::new();
         for checkpoint in checkpoints {
             let state: LoopState<<W::Env as ResumableEnv>::Episode> =
-                postcard::from_bytes(&checkpoint.training)
-                    .map_err(|e| TrainError::Resume(format!("the training state does not decode: {e}")))?;
+                postcard::from_bytes(&checkpoint.training).map_err(TrainError::StateDecode)?;
             states.push(state);
             snapshots.push(checkpoint.agent);
         }
         training.agent.restore(snapshots)?;
         for (run, state) in training.runs.iter_mut().zip(states) {
-            run.vec_env.restore(state.vec_env).map_err(|e| TrainError::Resume(e.to_string()))?;
+            run.vec_env.restore(state.vec_env)?;
             run.recent = state.recent;
             run.episodes = state.episodes;
             run.last_checkpoint = state.last_checkpoint;

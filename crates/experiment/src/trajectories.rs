@@ -17,8 +17,8 @@ use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 
 use crate::run_dir::write_atomically;
 
-/// The value of the `format` metadata key.
-pub const FORMAT: &str = "pigoal-trajectories/1";
+/// The value of the `format` metadata key. Version 2 added the `checksum`; version 1 had none.
+pub const FORMAT: &str = "pigoal-trajectories/2";
 
 /// Episodes of one benchmark, frame by frame.
 #[derive(Clone, Debug, PartialEq)]
@@ -104,27 +104,39 @@ impl Trajectories {
                 TensorView::new(Dtype::U32, vec![self.episode_frames.len()], &counts).map_err(invalid)?,
             ),
         ];
+        let layout_seed = self.layout_seed.to_string();
+        let checksum = checksum(&self.frames, &counts, [&self.env, &layout_seed, &self.policy]);
         let metadata = HashMap::from([
             ("format".to_string(), FORMAT.to_string()),
             ("env".to_string(), self.env.clone()),
-            ("layout_seed".to_string(), self.layout_seed.to_string()),
+            ("layout_seed".to_string(), layout_seed),
             ("policy".to_string(), self.policy.clone()),
             ("env_steps".to_string(), self.env_steps().to_string()),
+            ("checksum".to_string(), checksum.to_string()),
         ]);
         write_atomically(path, &safetensors::serialize(views, Some(metadata)).map_err(invalid)?)
     }
 
     /// Reads a dataset written by [`Self::write`]; the error names the file and the reason.
     pub fn read(path: &Path) -> Result<Self, TrajectoriesError> {
-        let bad = |reason: String| TrajectoriesError { path: path.to_path_buf(), reason };
-        let bytes = std::fs::read(path).map_err(|e| bad(format!("cannot read it: {e}")))?;
-        let corrupt = |e: safetensors::SafeTensorError| bad(format!("corrupt or truncated ({e})"));
+        let bad = |reason: String| TrajectoriesError { path: path.to_path_buf(), reason, cause: None };
+        let failed = |reason: &str, cause: pigoal_envs::Cause| TrajectoriesError {
+            path: path.to_path_buf(),
+            reason: reason.into(),
+            cause: Some(cause),
+        };
+        let bytes = std::fs::read(path).map_err(|e| failed("cannot read it", pigoal_envs::Cause::new(e)))?;
+        let corrupt =
+            |e: safetensors::SafeTensorError| failed("corrupt or truncated", pigoal_envs::Cause::new(e));
         let (_, header) = SafeTensors::read_metadata(&bytes).map_err(corrupt)?;
         let metadata = header.metadata().clone().unwrap_or_default();
         let field =
             |key: &str| metadata.get(key).cloned().ok_or_else(|| bad(format!("no `{key}` in its metadata")));
         if field("format")? != FORMAT {
-            return Err(bad(format!("format {} is not {FORMAT}", field("format")?)));
+            return Err(bad(format!(
+                "format {} is not {FORMAT} (accepted: {FORMAT} only; collect it again with `pigoal collect`)",
+                field("format")?
+            )));
         }
         let tensors = SafeTensors::deserialize(&bytes).map_err(corrupt)?;
         let frames = tensors.tensor("frames").map_err(|_| bad("no tensor `frames`".into()))?;
@@ -137,15 +149,33 @@ impl Trajectories {
         if total != frames.shape()[0] || episode_frames.iter().any(|&f| f < 2) {
             return Err(bad("its episode lengths do not add up to its frames".into()));
         }
+        let (env, layout_seed, policy) = (field("env")?, field("layout_seed")?, field("policy")?);
+        if field("checksum")?
+            != checksum(frames.data(), counts.data(), [&env, &layout_seed, &policy]).to_string()
+        {
+            return Err(bad("its frames or metadata do not match its checksum: the file is damaged".into()));
+        }
         Ok(Self {
-            env: field("env")?,
-            layout_seed: field("layout_seed")?.parse().map_err(|_| bad("bad `layout_seed`".into()))?,
+            env,
+            layout_seed: layout_seed.parse().map_err(|_| bad("bad `layout_seed`".into()))?,
             frame_len,
             frames: frames.data().to_vec(),
             episode_frames,
-            policy: field("policy")?,
+            policy,
         })
     }
+}
+
+/// CRC32 of a dataset's frames, episode lengths and metadata, each field ended by a NUL.
+fn checksum(frames: &[u8], counts: &[u8], metadata: [&str; 3]) -> u32 {
+    let mut hasher = crc32fast::Hasher::new();
+    hasher.update(frames);
+    hasher.update(counts);
+    for field in metadata {
+        hasher.update(field.as_bytes());
+        hasher.update(&[0]);
+    }
+    hasher.finalize()
 }
 
 /// A trajectories file that cannot be read: the file and the reason.
@@ -154,6 +184,9 @@ impl Trajectories {
 pub struct TrajectoriesError {
     pub path: PathBuf,
     pub reason: String,
+    /// The reader's own error (I/O, safetensors, JSON), where one is beneath the reason.
+    #[source]
+    pub cause: Option<pigoal_envs::Cause>,
 }
 
 /// Runs `episodes` episodes on the train goals of `world` in `num_envs` environments, from
@@ -237,5 +270,14 @@ mod tests {
         let bytes = std::fs::read(&path).unwrap();
         std::fs::write(&path, &bytes[..bytes.len() - 10]).unwrap();
         assert!(Trajectories::read(&path).unwrap_err().to_string().contains("corrupt or truncated"));
+        // Eight flipped bytes among the frames: refused before anything is pre-trained on them.
+        let mut flipped = bytes.clone();
+        let middle = flipped.len() - data.frames.len() / 2;
+        for byte in &mut flipped[middle..middle + 8] {
+            *byte = !*byte;
+        }
+        std::fs::write(&path, &flipped).unwrap();
+        let error = Trajectories::read(&path).unwrap_err().to_string();
+        assert!(error.contains("do not match its checksum: the file is damaged"), "{error}");
     }
 }

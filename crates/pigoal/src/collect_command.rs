@@ -5,6 +5,8 @@ use std::process::ExitCode;
 
 use anyhow::{Result, bail};
 use clap::Args;
+use pigoal_envs::EnvSpec;
+use pigoal_experiment::run_config::physical_memory;
 use pigoal_experiment::trajectories::{CollectPolicy, collect};
 use pigoal_experiment::{Choices, RunConfig, load_agent};
 
@@ -67,6 +69,7 @@ pub fn run(args: CollectArgs) -> Result<ExitCode> {
         }
     };
     let world = config.env.build()?;
+    check_size(args.episodes, world.spec())?;
     let agent = match saved {
         Some((checkpoint, name)) => {
             Some((load_agent(world.spec(), &config, args.device.device(), checkpoint)?, name))
@@ -90,4 +93,22 @@ pub fn run(args: CollectArgs) -> Result<ExitCode> {
         data.policy
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// Refuses a collection that may not fit in memory, before any of it is recorded: every
+/// episode holds at most T + 1 frames of the observation's pixels.
+fn check_size(episodes: usize, spec: &EnvSpec) -> Result<()> {
+    let frames = episodes.saturating_mul(spec.max_steps + 1);
+    let bytes = frames.saturating_mul(spec.observation.len());
+    let Some(total) = physical_memory() else { return Ok(()) };
+    if bytes > total / 2 {
+        let gib = |bytes: usize| bytes as f64 / (1u64 << 30) as f64;
+        bail!(
+            "--episodes {episodes} may record up to {frames} frames, about {:.1} GiB, more than half this machine's {:.1} GiB (accepted here: at most about {} episodes)",
+            gib(bytes),
+            gib(total),
+            total / 2 / ((spec.max_steps + 1) * spec.observation.len()).max(1)
+        );
+    }
+    Ok(())
 }

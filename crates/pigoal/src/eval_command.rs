@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use anyhow::{Result, bail};
 use clap::Args;
 use pigoal_envs::GoalPool;
+use pigoal_experiment::run_config::MAX_EVAL_EPISODES;
 use pigoal_experiment::run_dir::{EvaluationRecord, write_atomically};
 use pigoal_experiment::{EVAL_SEED, evaluate, load_agent};
 use serde::Serialize;
@@ -21,8 +22,9 @@ pub struct EvalArgs {
     /// The checkpoint to evaluate [default: the run's newest].
     #[arg(long, value_name = "FILE.safetensors")]
     checkpoint: Option<PathBuf>,
-    /// Episodes per goal pool, rounded up to cover every goal equally [default: the run's eval_episodes].
-    #[arg(long)]
+    /// Episodes per goal pool, rounded up to cover every goal equally, 1 to 100,000 [default:
+    /// the run's eval_episodes].
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=MAX_EVAL_EPISODES as u64))]
     episodes: Option<usize>,
     /// ε of the evaluation policy, 0 greedy [default: the run's schedule.eval_epsilon].
     #[arg(long)]
@@ -50,11 +52,7 @@ pub fn run(args: EvalArgs) -> Result<ExitCode> {
     let SavedRun { run_dir, config, checkpoint_path: path, checkpoint } =
         saved_run::open(&args.run, args.checkpoint)?;
     let env_steps = checkpoint.env_steps;
-    let episodes = match args.episodes {
-        Some(0) => bail!("--episodes 0 cannot work (accepted 1 or more)"),
-        Some(episodes) => episodes,
-        None => config.schedule.eval_episodes,
-    };
+    let episodes = args.episodes.unwrap_or(config.schedule.eval_episodes);
     let epsilon = args.epsilon.unwrap_or(config.schedule.eval_epsilon);
     if !(0.0..=1.0).contains(&epsilon) {
         bail!("--epsilon {epsilon} cannot work (accepted 0 to 1)");

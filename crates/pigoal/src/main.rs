@@ -14,6 +14,7 @@ mod env_commands;
 mod eval_command;
 mod report_command;
 mod saved_run;
+mod stop_signals;
 mod sweep_command;
 mod sweep_progress;
 mod train_command;
@@ -86,7 +87,7 @@ fn exit_status(error: &anyhow::Error) -> u8 {
         e.is::<CheckpointError>()
             || e.is::<ResumeError>()
             || e.is::<RunFilesError>()
-            || matches!(e.downcast_ref::<TrainError>(), Some(TrainError::Resume(_)))
+            || e.downcast_ref::<TrainError>().is_some_and(TrainError::cannot_resume)
             || e.downcast_ref::<RunError>().is_some_and(RunError::cannot_resume)
     });
     let disk_failed = error.chain().filter_map(io_error).any(|e| {
@@ -230,7 +231,11 @@ mod tests {
         let written = FileError { action: "write", path: PathBuf::from("m.csv"), source: full() };
         assert_eq!(exit_status(&anyhow::Error::from(written)), RUN_FAILED);
         assert_eq!(exit_status(&anyhow::Error::from(TrainError::Io(full()))), RUN_FAILED);
-        let corrupt = CheckpointError { path: PathBuf::from("step.safetensors"), reason: "truncated".into() };
+        let corrupt = CheckpointError {
+            path: PathBuf::from("step.safetensors"),
+            reason: "truncated".into(),
+            cause: None,
+        };
         assert_eq!(exit_status(&anyhow::Error::from(corrupt).context("resume")), CANNOT_RESUME);
         assert_eq!(exit_status(&anyhow::Error::from(TrainError::Resume("x".into()))), CANNOT_RESUME);
         assert_eq!(exit_status(&anyhow::anyhow!("unknown method 'sac'")), USER_ERROR);
@@ -241,6 +246,8 @@ mod tests {
         assert_eq!(run(RunError::Write { path: PathBuf::from("config.toml"), source: full() }), RUN_FAILED);
         assert_eq!(run(RunError::Io(full())), RUN_FAILED);
         assert_eq!(run(RunError::Train(TrainError::Resume("x".into()))), CANNOT_RESUME);
+        let restored = pigoal_envs::RestoreError("4 environments, not 2".into());
+        assert_eq!(run(RunError::Train(TrainError::Environments(restored))), CANNOT_RESUME);
         let foreign = ResumeError::Foreign { checkpoint: PathBuf::from("c"), dir: PathBuf::from("d") };
         assert_eq!(run(RunError::Resume(foreign)), CANNOT_RESUME);
         assert_eq!(run(RunError::HoldsRun { dir: PathBuf::from("runs/x") }), USER_ERROR);

@@ -23,6 +23,11 @@ pub fn open(run: &Path, checkpoint: Option<PathBuf>) -> Result<SavedRun> {
     }
     let config = run_dir.read_config()?;
     let checkpoint_path = match checkpoint {
+        Some(path) if !path.is_file() => bail!(
+            "--checkpoint {}: no such file (accepted: a checkpoint of the run, in {})",
+            path.display(),
+            run_dir.checkpoints_dir().display()
+        ),
         Some(path) => path,
         None => match Checkpoint::latest(&run_dir.checkpoints_dir())? {
             Some(path) => path,

@@ -10,7 +10,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Subcommand, ValueEnum};
-use pigoal_experiment::launcher::{Launcher, cores, threads_per_run, train_one};
+use pigoal_experiment::launcher::{LaunchObserver, Launcher, cores, threads_per_run, train_one};
 use pigoal_experiment::run_dir::{count_states, this_machine};
 use pigoal_experiment::slurm::{self, JobArray, SlurmOptions, Submission, TaskState};
 use pigoal_experiment::sweep::{
@@ -19,6 +19,7 @@ use pigoal_experiment::sweep::{
 use pigoal_experiment::{Method, RunConfig, RunDir, RunState};
 
 use crate::device::DeviceChoice;
+use crate::stop_signals::StopSignals;
 use crate::sweep_progress::{SweepProgress, duration};
 
 #[derive(Args)]
@@ -210,9 +211,18 @@ pub fn run(args: SweepArgs) -> Result<ExitCode> {
         jobs: args.jobs,
         threads,
     };
-    let progress = SweepProgress::new(todo.len(), args.jobs);
+    let progress = SweepProgress::new(todo.len(), args.jobs, StopSignals::catch()?);
     let failures = launcher.run(&sweep, &todo, &progress);
     progress.finish();
+    if let Some(signal) = progress.stop() {
+        let interrupted = failures.iter().filter(|(_, failure)| failure.interrupted).count();
+        eprintln!(
+            "sweep {} stopped by {}: {interrupted} running runs checkpointed and interrupted, no further run started; `pigoal sweep` with the same flags resumes it",
+            out.display(),
+            StopSignals::name(signal)
+        );
+        return Ok(ExitCode::from(StopSignals::exit_status(signal)));
+    }
     if failures.is_empty() {
         println!("all {} runs finished; `pigoal report {}` tabulates them", runs.len(), out.display());
         return Ok(ExitCode::SUCCESS);
@@ -443,13 +453,15 @@ fn task(sweep: &SweepDir, index: usize, device: DeviceChoice) -> Result<ExitCode
             runs.len().saturating_sub(1)
         );
     };
-    match train_one(&std::env::current_exe()?, sweep, run, &device.name(), None) {
+    // Slurm signals every process of the task itself (scancel, the time limit), so the run
+    // hears it without this process forwarding a second one.
+    match train_one(&std::env::current_exe()?, sweep, run, &device.name(), None, &|| None) {
         Ok(()) => {
             println!("finished {}", run.name);
             Ok(ExitCode::SUCCESS)
         }
         Err(failure) => {
-            eprintln!("FAILED {}: {}", run.name, failure.reason);
+            eprintln!("FAILED {}: {}", run.name, failure.message());
             Ok(ExitCode::from(failure.exit_code.and_then(|c| u8::try_from(c).ok()).unwrap_or(1)))
         }
     }

@@ -10,12 +10,16 @@ use indicatif::{ProgressBar, ProgressStyle};
 use pigoal_experiment::launcher::{LaunchObserver, RunFailure};
 use pigoal_experiment::sweep::PlannedRun;
 
+use crate::stop_signals::StopSignals;
+
 /// The sweep's counts, shared by its launcher threads.
 pub struct SweepProgress {
     runs: usize,
     jobs: usize,
     counts: Mutex<Counts>,
     bar: Option<ProgressBar>,
+    /// SIGINT or SIGTERM, forwarded to the running runs once caught.
+    signals: StopSignals,
 }
 
 #[derive(Default)]
@@ -47,8 +51,9 @@ impl Counts {
 }
 
 impl SweepProgress {
-    /// Progress over `runs` runs, `jobs` at a time: a bar when stderr is a terminal.
-    pub fn new(runs: usize, jobs: usize) -> Self {
+    /// Progress over `runs` runs, `jobs` at a time: a bar when stderr is a terminal; the sweep
+    /// stops on `signals`.
+    pub fn new(runs: usize, jobs: usize, signals: StopSignals) -> Self {
         let bar = std::io::stderr().is_terminal().then(|| {
             let bar = ProgressBar::new(runs as u64);
             bar.set_style(
@@ -57,7 +62,7 @@ impl SweepProgress {
             bar.enable_steady_tick(Duration::from_secs(1));
             bar
         });
-        Self { runs, jobs, counts: Mutex::new(Counts::default()), bar }
+        Self { runs, jobs, counts: Mutex::new(Counts::default()), bar, signals }
     }
 
     fn counts(&self) -> std::sync::MutexGuard<'_, Counts> {
@@ -99,15 +104,20 @@ impl LaunchObserver for SweepProgress {
                 counts.durations.push(seconds);
                 format!("finished {}", run.name)
             }
+            Err(failure) if failure.interrupted => format!("interrupted {}: {}", run.name, failure.message()),
             Err(failure) => {
                 counts.failed += 1;
-                format!("FAILED {}: {failure}", run.name)
+                format!("FAILED {}: {}", run.name, failure.message())
             }
         };
         if let Some(bar) = &self.bar {
             bar.inc(1);
         }
         self.say(&what, &counts);
+    }
+
+    fn stop(&self) -> Option<i32> {
+        self.signals.caught()
     }
 }
 

@@ -8,8 +8,6 @@
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use anyhow::Result;
 use clap::Args;
@@ -19,9 +17,9 @@ use pigoal_experiment::{
     Choices, Ended, Method, MetricsRow, Opened, Origin, PretrainSummary, Run, RunConfig, RunDir, RunError,
     RunRequest, RunWatcher, TrainError,
 };
-use signal_hook::consts::{SIGINT, SIGTERM};
 
 use crate::device::DeviceChoice;
+use crate::stop_signals::StopSignals;
 use crate::world_args::WorldArgs;
 
 /// The git commit pigoal was built from (build.rs), "unknown" outside a git checkout.
@@ -91,6 +89,12 @@ impl TrainArgs {
             return Ok(vec![(config, RunDir::new(dir))]);
         };
         let parent = self.out.clone().unwrap_or_else(|| PathBuf::from("runs"));
+        if RunDir::new(&parent).config_path().exists() {
+            anyhow::bail!(
+                "--out {} is a run directory (it has config.toml); with --seeds, --out is the folder that holds one run directory per seed (accepted: a folder that is not a run)",
+                parent.display()
+            );
+        }
         pigoal_experiment::sweep::parse_seeds(seeds)?
             .into_iter()
             .map(|seed| {
@@ -173,7 +177,7 @@ pub fn run(args: TrainArgs) -> Result<ExitCode> {
         }
         Ok(Ended::Interrupted { message, .. }) => {
             eprintln!("{message}");
-            Ok(ExitCode::from(128 + console.stop.caught() as u8))
+            Ok(ExitCode::from(console.stop.caught().map_or(1, StopSignals::exit_status)))
         }
         // A run that failed while training, not a bad input: status 1.
         Err(RunError::Train(
@@ -262,31 +266,6 @@ fn progress_bar(steps: usize, done: usize) -> ProgressBar {
     bar
 }
 
-/// SIGINT and SIGTERM, caught so that the run stops between steps with a checkpoint; a
-/// second one ends the process at once, as it would without pigoal's handler.
-struct StopSignals {
-    /// The number of the signal caught; 0 before any.
-    caught: Arc<AtomicUsize>,
-}
-
-impl StopSignals {
-    fn catch() -> Result<Self> {
-        let caught = Arc::new(AtomicUsize::new(0));
-        let once = Arc::new(AtomicBool::new(false));
-        for signal in [SIGINT, SIGTERM] {
-            // Registered first, so it sees `once` as it was before this signal set it.
-            signal_hook::flag::register_conditional_default(signal, once.clone())?;
-            signal_hook::flag::register(signal, once.clone())?;
-            signal_hook::flag::register_usize(signal, caught.clone(), signal as usize)?;
-        }
-        Ok(Self { caught })
-    }
-
-    fn caught(&self) -> i32 {
-        self.caught.load(Ordering::SeqCst) as i32
-    }
-}
-
 /// What a run shows on the console: each metrics row as a line (on the progress bar where
 /// there is one), and SIGINT or SIGTERM as the request to stop.
 struct Console {
@@ -325,11 +304,7 @@ impl RunWatcher for Console {
     }
 
     fn stop(&self) -> Option<String> {
-        match self.stop.caught() {
-            0 => None,
-            SIGINT => Some("SIGINT".into()),
-            _ => Some("SIGTERM".into()),
-        }
+        self.stop.caught().map(|signal| StopSignals::name(signal).to_string())
     }
 }
 

@@ -103,6 +103,12 @@ fn a_report_tabulates_and_plots_a_sweep_and_marks_a_missing_seed() {
     assert!(png_size(&figures.join("ablations-object-manipulation-tiny.png")).0 >= 520);
     let svg = std::fs::read_to_string(figures.join("curves-object-manipulation-tiny.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("pi-goal-mean"), "the SVG has the legend");
+    // A run the manifest lists whose directory was removed is refused, naming it.
+    let gone = dir.path().join("s/runs/object-manipulation-tiny-pi-goal-s0");
+    std::fs::rename(&gone, dir.path().join("aside")).unwrap();
+    let stderr = pigoal_fails(&["report", "s"], dir.path());
+    assert!(stderr.contains("lists run object-manipulation-tiny-pi-goal-s0, but"), "{stderr}");
+    std::fs::rename(dir.path().join("aside"), &gone).unwrap();
 
     let beta = [
         &["sweep", "--methods", "pi-goal", "--seeds", "0", "--grid", "beta=0.001,0.1", "--out", "b"][..],

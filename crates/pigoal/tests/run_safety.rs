@@ -143,6 +143,21 @@ fn resume_checks_the_result_files_repairs_a_cut_off_row_and_refuses_missing_ones
     );
     assert_eq!(std::fs::read_to_string(run_dir.join("metrics.csv")).unwrap(), without_400);
 
+    std::fs::write(run_dir.join("metrics.csv"), &metrics).unwrap();
+
+    // An evaluation that disagrees with itself (more successes than episodes): refused.
+    let first = evaluations.lines().next().unwrap();
+    let mut record: serde_json::Value = serde_json::from_str(first).unwrap();
+    record["successes"] = serde_json::json!(999);
+    std::fs::write(run_dir.join("evaluations.jsonl"), evaluations.replacen(first, &record.to_string(), 1))
+        .unwrap();
+    assert_refused_with(
+        &run(&with(&args, &["--resume"]), dir.path()),
+        3,
+        "evaluations.jsonl line 1 is damaged",
+    );
+    std::fs::write(run_dir.join("evaluations.jsonl"), &evaluations).unwrap();
+
     // The rows up to the checkpoint and a row cut off mid-write: repaired, and the run ends
     // as if nothing had happened.
     let cut_off = format!("{}\n{}\n{}\n12", rows[0], rows[1], rows[2]);
@@ -150,6 +165,27 @@ fn resume_checks_the_result_files_repairs_a_cut_off_row_and_refuses_missing_ones
     let resumed = run(&with(&args, &["--resume"]), dir.path());
     assert!(resumed.status.success(), "{}", stderr(&resumed));
     assert_eq!(metrics_without_sps(&dir.path().join("whole")), metrics_without_sps(&run_dir));
+
+    // So is a row cut mid-number where what is left still parses (`0.` of `0.007902`): its
+    // newline was never written.
+    let args = train_args("cut", "1600");
+    kill_once_written(
+        spawn(&args, dir.path()),
+        &dir.path().join("cut/checkpoints/step-000000000800.safetensors"),
+    );
+    let later = std::fs::read_to_string(dir.path().join("whole/metrics.csv")).unwrap();
+    let row_1200 = later.lines().nth(3).unwrap();
+    let mid_number = &row_1200[..row_1200.len() - 7];
+    assert_eq!(mid_number.split(',').count(), rows[0].split(',').count(), "the cut row keeps every cell");
+    let cut_dir = dir.path().join("cut");
+    std::fs::write(
+        cut_dir.join("metrics.csv"),
+        format!("{}\n{}\n{}\n{mid_number}", rows[0], rows[1], rows[2]),
+    )
+    .unwrap();
+    let resumed = run(&with(&args, &["--resume"]), dir.path());
+    assert!(resumed.status.success(), "{}", stderr(&resumed));
+    assert_eq!(metrics_without_sps(&dir.path().join("whole")), metrics_without_sps(&cut_dir));
 }
 
 #[test]
@@ -246,6 +282,113 @@ fn sigterm_and_sigint_checkpoint_the_run_and_it_resumes_to_the_uninterrupted_met
     }
 }
 
+/// A world that takes seconds to build (Object Search's paper apartment at 160×160) ends on
+/// SIGTERM at once, having written nothing a later run would stumble on.
+#[test]
+fn sigterm_while_the_world_is_built_ends_the_run_at_once_and_leaves_nothing_in_the_way() {
+    use std::os::unix::process::ExitStatusExt;
+    let dir = tempfile::tempdir().unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pigoal"))
+        .args(["train", "--env", "object-search", "--preset", "paper", "--steps", "8", "--out", "run"])
+        .args(["--set", "image_height=160", "--set", "image_width=160"])
+        .current_dir(dir.path())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(800));
+    assert!(child.try_wait().unwrap().is_none(), "the world was built before the signal");
+    let signalled = Instant::now();
+    // SAFETY: sending a signal to our own child, which is still running or a zombie.
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    let status = child.wait().unwrap();
+    assert!(signalled.elapsed() < Duration::from_secs(3), "it took {:?} to stop", signalled.elapsed());
+    assert!(status.signal() == Some(libc::SIGTERM) || status.code() == Some(143), "{status:?}");
+    let left: Vec<_> = std::fs::read_dir(dir.path().join("run"))
+        .map(|entries| entries.map(|e| e.unwrap().file_name().into_string().unwrap()).collect())
+        .unwrap_or_default();
+    assert!(left.iter().all(|name| name == "lock"), "{left:?}");
+    let again = run(&train_args("run", "160"), dir.path());
+    assert!(again.status.success(), "{}", stderr(&again));
+}
+
+#[test]
+fn sigterm_to_a_sweep_reaches_its_runs_and_the_sweep_resumes_to_the_uninterrupted_metrics() {
+    let dir = tempfile::tempdir().unwrap();
+    let sweep = |out: &str| -> Vec<String> {
+        let mut args: Vec<String> = [
+            "sweep",
+            "--envs",
+            "object-manipulation",
+            "--methods",
+            "dqn",
+            "--seeds",
+            "0..2",
+            "--steps",
+            "3200",
+            "--jobs",
+            "2",
+            "--out",
+            out,
+            "--set",
+            "log_interval=400",
+            "--set",
+            "eval_interval=800",
+            "--set",
+            "eval_episodes=8",
+            "--set",
+            "checkpoint_interval=800",
+            "--set",
+            "learning_starts=200",
+        ]
+        .map(str::to_string)
+        .to_vec();
+        for pair in common::SMALL_OM.chunks(2) {
+            args.extend(["--set".to_string(), pair[1].to_string()]);
+        }
+        args
+    };
+    let whole = run(&sweep("whole"), dir.path());
+    assert!(whole.status.success(), "{}", stderr(&whole));
+    let runs = ["object-manipulation-tiny-dqn-s0", "object-manipulation-tiny-dqn-s1"];
+    let child = Command::new(env!("CARGO_BIN_EXE_pigoal"))
+        .args(sweep("stopped"))
+        .current_dir(dir.path())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Both runs going, past their first row.
+    let started = Instant::now();
+    for run in runs {
+        let metrics = dir.path().join("stopped/runs").join(run).join("metrics.csv");
+        while std::fs::read_to_string(&metrics).map_or(0, |m| m.lines().count()) < 2 {
+            assert!(started.elapsed().as_secs() < 300, "no first row of {run} within 5 minutes");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+    // SAFETY: sending a signal to our own child, which is still running or a zombie.
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    let output = child.wait_with_output().unwrap();
+    let said = stderr(&output);
+    assert_eq!(output.status.code(), Some(143), "{said}");
+    assert!(said.contains("stopped by SIGTERM: 2 running runs checkpointed and interrupted"), "{said}");
+    for run in runs {
+        let status =
+            std::fs::read_to_string(dir.path().join("stopped/runs").join(run).join("status.json")).unwrap();
+        assert!(status.contains("\"interrupted\""), "{run} was told and stopped: {status}");
+    }
+    let resumed = run(&sweep("stopped"), dir.path());
+    assert!(resumed.status.success(), "{}", stderr(&resumed));
+    for run in runs {
+        assert_eq!(
+            metrics_without_sps(&dir.path().join("whole/runs").join(run)),
+            metrics_without_sps(&dir.path().join("stopped/runs").join(run)),
+            "{run}"
+        );
+    }
+}
+
 #[test]
 fn a_run_killed_at_random_moments_many_times_ends_with_the_uninterrupted_metrics() {
     let dir = tempfile::tempdir().unwrap();
@@ -307,6 +450,25 @@ fn values_that_cannot_work_are_refused_at_parse_time_naming_the_range() {
             "eval_episodes = 99999999999 is too large (accepted 1 to 100000)",
         ),
         (
+            vec!["train", "--seed", "18446744073709551615"],
+            "seed = 18446744073709551615 is too large: config.toml holds it as a TOML integer (accepted 0 to 9223372036854775807)",
+        ),
+        (vec!["eval", "--run", "r", "--episodes", "99999999999"], "99999999999 is not in 1..=100000"),
+        (
+            vec![
+                "collect",
+                "--env",
+                "object-manipulation",
+                "--preset",
+                "tiny",
+                "--episodes",
+                "99999999999",
+                "--out",
+                "d.safetensors",
+            ],
+            "--episodes 99999999999 may record up to",
+        ),
+        (
             vec!["train", "--set", "latent_dim=100000000"],
             "latent_dim = 100000000 cannot work: accepted 1 to 4096",
         ),
@@ -316,6 +478,7 @@ fn values_that_cannot_work_are_refused_at_parse_time_naming_the_range() {
         ),
         (vec!["viz", "goals", "--run", "r", "--samples", "100000000"], "100000000"),
         (vec!["sweep", "status"], "missing <DIR>"),
+        (vec!["train", "--out", "/dev/null", "--steps", "16"], "/dev/null is not a directory"),
         (
             vec!["train", "--set", "replay_capacity=90000000", "--steps", "100000000"],
             "agent.replay_capacity = 90000000 needs about",

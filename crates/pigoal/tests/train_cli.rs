@@ -83,6 +83,18 @@ fn a_short_run_writes_its_resolved_config_and_one_metrics_row_per_interval() {
     let output = pigoal(&["eval", "--run", "run", "--epsilon", "1.5"], dir.path());
     assert_eq!(output.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&output.stderr).contains("--epsilon 1.5 cannot work (accepted 0 to 1)"));
+    // A --checkpoint that is not there is a bad flag (2), not a run that cannot go on (3).
+    let output = pigoal(&["eval", "--run", "run", "--checkpoint", "absent.safetensors"], dir.path());
+    assert_eq!(output.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&output.stderr).contains("--checkpoint absent.safetensors: no such file")
+    );
+    // --seeds into a run directory would nest runs inside it: refused, nothing written.
+    let before = std::fs::read_dir(&run).unwrap().count();
+    let output = pigoal(&["train", "--seeds", "0,1", "--out", "run", "--steps", "16"], dir.path());
+    assert_eq!(output.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("--out run is a run directory"));
+    assert_eq!(std::fs::read_dir(&run).unwrap().count(), before);
     // `pigoal viz goals` draws the goal representations of the saved agent.
     let output = pigoal(&["viz", "goals", "--run", "run"], dir.path());
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));

@@ -17,6 +17,13 @@ pub enum ReportError {
     /// [0, 1]; or its `evaluations.jsonl` that does not parse.
     #[error("{}: {reason}", path.display())]
     Metrics { path: PathBuf, reason: String },
+    /// A run the manifest lists whose directory is gone.
+    #[error(
+        "{} lists run {run}, but {} is missing (accepted: a sweep whose listed runs are there; `pigoal sweep` with the same flags makes them again)",
+        manifest.display(),
+        dir.display()
+    )]
+    MissingRun { manifest: PathBuf, run: String, dir: PathBuf },
     /// A sweep whose manifest lists no runs.
     #[error("{} lists no runs", manifest.display())]
     NoRuns { manifest: PathBuf },

@@ -41,6 +41,27 @@ pub(crate) fn register_font() {
 
 pub(crate) type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
+/// A figure that cannot be drawn or written: the file, with plotters' or the image encoder's
+/// error as its source.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot {action} {}", path.display())]
+pub(crate) struct Unplotted {
+    action: &'static str,
+    path: PathBuf,
+    source: Box<dyn std::error::Error + Send + Sync>,
+}
+
+impl Unplotted {
+    /// As an I/O error, which the figures' callers return.
+    pub(crate) fn io(
+        action: &'static str,
+        path: &Path,
+        source: impl std::error::Error + Send + Sync + 'static,
+    ) -> std::io::Error {
+        std::io::Error::other(Unplotted { action, path: path.to_path_buf(), source: Box::new(source) })
+    }
+}
+
 /// Draws a figure twice, into `STEM.png` and `STEM.svg`; returns the two paths.
 macro_rules! png_and_svg {
     ($stem:expr, $size:expr, $draw:expr) => {{
@@ -50,18 +71,17 @@ macro_rules! png_and_svg {
         let mut pixels = vec![0u8; (size.0 * size.1 * 3) as usize];
         {
             let root = BitMapBackend::with_buffer(&mut pixels, size).into_drawing_area();
-            $draw(&root).map_err(|e| std::io::Error::other(format!("cannot draw {}: {e}", png.display())))?;
-            root.present().map_err(|e| std::io::Error::other(e.to_string()))?;
+            $draw(&root).map_err(|e| $crate::plots::Unplotted::io("draw", &png, e))?;
+            root.present().map_err(|e| $crate::plots::Unplotted::io("draw", &png, e))?;
         }
         image::RgbImage::from_raw(size.0, size.1, pixels)
             .expect("the buffer is the image's size")
             .save(&png)
-            .map_err(|e| std::io::Error::other(format!("cannot write {}: {e}", png.display())))?;
+            .map_err(|e| $crate::plots::Unplotted::io("write", &png, e))?;
         {
             let root = SVGBackend::new(&svg, size).into_drawing_area();
-            $draw(&root).map_err(|e| std::io::Error::other(format!("cannot draw {}: {e}", svg.display())))?;
-            root.present()
-                .map_err(|e| std::io::Error::other(format!("cannot write {}: {e}", svg.display())))?;
+            $draw(&root).map_err(|e| $crate::plots::Unplotted::io("draw", &svg, e))?;
+            root.present().map_err(|e| $crate::plots::Unplotted::io("write", &svg, e))?;
         }
         Ok::<(PathBuf, PathBuf), std::io::Error>((png, svg))
     }};

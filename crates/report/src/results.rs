@@ -124,6 +124,10 @@ pub fn load(sweep: &SweepDir, metric: Metric) -> Result<Vec<RunResult>, ReportEr
     runs.into_iter()
         .map(|run| {
             let run_dir = sweep.run_dir(&run);
+            if !sweep.has_run_dir(&run) {
+                let dir = run_dir.path().to_path_buf();
+                return Err(ReportError::MissingRun { manifest: sweep.manifest_path(), run: run.name, dir });
+            }
             let state = sweep.state(&run);
             let path = run_dir.metrics_path();
             let curve = match std::fs::read_to_string(&path) {

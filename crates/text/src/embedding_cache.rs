@@ -87,19 +87,26 @@ impl EmbeddingCache {
 
     /// Reads a cache from the bytes of a file; `path` names it in errors.
     pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, TextError> {
-        let bad = |reason: String| TextError::BadCache { path: path.to_path_buf(), reason };
-        let (_, header) = SafeTensors::read_metadata(bytes).map_err(|error| bad(error.to_string()))?;
+        let bad = |reason: String| TextError::BadCache { path: path.to_path_buf(), reason, cause: None };
+        let failed = |reason: &str, cause: Box<dyn std::error::Error + Send + Sync>| TextError::BadCache {
+            path: path.to_path_buf(),
+            reason: reason.into(),
+            cause: Some(cause),
+        };
+        let (_, header) = SafeTensors::read_metadata(bytes)
+            .map_err(|error| failed("not a safetensors file", error.into()))?;
         let metadata = header.metadata().clone().unwrap_or_default();
         let field = |key: &str| metadata.get(key).ok_or_else(|| bad(format!("no `{key}` in its metadata")));
         if field("format")? != CACHE_FORMAT {
             return Err(bad(format!("format {:?}, expected {CACHE_FORMAT:?}", field("format")?)));
         }
-        let texts: Vec<String> =
-            serde_json::from_str(field("texts")?).map_err(|error| bad(format!("texts: {error}")))?;
-        let pooling: PoolingSettings =
-            serde_json::from_str(field("pooling")?).map_err(|error| bad(format!("pooling: {error}")))?;
+        let texts: Vec<String> = serde_json::from_str(field("texts")?)
+            .map_err(|error| failed("its `texts` do not read", error.into()))?;
+        let pooling: PoolingSettings = serde_json::from_str(field("pooling")?)
+            .map_err(|error| failed("its `pooling` does not read", error.into()))?;
         let identity = EncoderIdentity { model_sha256: field("model_sha256")?.clone(), pooling };
-        let tensors = SafeTensors::deserialize(bytes).map_err(|error| bad(error.to_string()))?;
+        let tensors = SafeTensors::deserialize(bytes)
+            .map_err(|error| failed("not a safetensors file", error.into()))?;
         let tensor = tensors.tensor(TENSOR).map_err(|_| bad(format!("no tensor `{TENSOR}`")))?;
         let (rows, dim) = match (tensor.dtype(), tensor.shape()) {
             (Dtype::F32, &[rows, dim]) if rows == texts.len() && dim > 0 => (rows, dim),

@@ -24,7 +24,13 @@ pub enum TextError {
     #[error("cannot read {path}")]
     Unreadable { path: PathBuf, source: std::io::Error },
     #[error("{path} is not a BERT model folder of the sentence-transformers layout: {reason}")]
-    BadModel { path: PathBuf, reason: String },
+    BadModel {
+        path: PathBuf,
+        reason: String,
+        /// The reader's error (JSON, tokenizer, safetensors) where one is beneath the reason.
+        #[source]
+        cause: Option<Box<dyn std::error::Error + Send + Sync>>,
+    },
     #[cfg(feature = "encoder")]
     #[error("cannot tokenise text")]
     Tokenizer(#[source] tokenizers::Error),
@@ -32,7 +38,13 @@ pub enum TextError {
     #[error("BERT forward pass failed")]
     Candle(#[from] candle_core::Error),
     #[error("{path} is not a pigoal embedding cache: {reason}")]
-    BadCache { path: PathBuf, reason: String },
+    BadCache {
+        path: PathBuf,
+        reason: String,
+        /// The reader's error (JSON, safetensors) where one is beneath the reason.
+        #[source]
+        cause: Option<Box<dyn std::error::Error + Send + Sync>>,
+    },
     #[error(
         "{path} is stale: made with {cached}, but the encoder now is {current}; delete it or \
          re-create it with `pigoal embed`"

@@ -30,9 +30,15 @@ pub struct SentenceEncoder {
 impl SentenceEncoder {
     /// Loads the model of `files` onto the CPU.
     pub fn load(files: &ModelFiles, pooling: PoolingSettings) -> Result<Self, TextError> {
-        let bad_model = |reason: String| TextError::BadModel { path: files.dir().to_path_buf(), reason };
+        let bad_model =
+            |reason: String| TextError::BadModel { path: files.dir().to_path_buf(), reason, cause: None };
+        let unreadable = |file: &str, cause: Box<dyn std::error::Error + Send + Sync>| TextError::BadModel {
+            path: files.dir().to_path_buf(),
+            reason: format!("{file} does not read"),
+            cause: Some(cause),
+        };
         let config: Config = serde_json::from_str(&read_text(&files.config_path())?)
-            .map_err(|error| bad_model(format!("config.json: {error}")))?;
+            .map_err(|error| unreadable("config.json", error.into()))?;
         if pooling.max_seq_length > config.max_position_embeddings {
             return Err(bad_model(format!(
                 "max_seq_length {} exceeds its {} position embeddings",
@@ -40,7 +46,7 @@ impl SentenceEncoder {
             )));
         }
         let mut tokenizer = Tokenizer::from_file(files.tokenizer_path())
-            .map_err(|error| bad_model(format!("tokenizer.json: {error}")))?;
+            .map_err(|error| unreadable("tokenizer.json", error))?;
         // tokenizer.json pads every text to 128 and cuts at 128; sentence-transformers pads a
         // batch to its longest text (done here per batch) and cuts at max_seq_length.
         tokenizer.with_padding(None);
@@ -49,14 +55,14 @@ impl SentenceEncoder {
                 max_length: pooling.max_seq_length,
                 ..Default::default()
             }))
-            .map_err(|error| bad_model(format!("tokenizer.json: {error}")))?;
+            .map_err(|error| unreadable("tokenizer.json", error))?;
         let device = Device::Cpu;
         let weights = std::fs::read(files.weights_path())
             .map_err(|source| TextError::Unreadable { path: files.weights_path(), source })?;
         let variables = VarBuilder::from_buffered_safetensors(weights, DType::F32, &device)
-            .map_err(|error| bad_model(format!("model.safetensors: {error}")))?;
+            .map_err(|error| unreadable("model.safetensors", error.into()))?;
         let bert = BertModel::load(variables, &config)
-            .map_err(|error| bad_model(format!("model.safetensors: {error}")))?;
+            .map_err(|error| unreadable("model.safetensors", error.into()))?;
         Ok(Self {
             bert,
             tokenizer,

@@ -185,6 +185,21 @@ impl Agent {
     }
 
     /// The current exploration rate ε.
+    pub fn config(&self) -> &AgentConfig {
+        &self.config
+    }
+
+    /// The step count the exploration schedule runs to.
+    pub fn total_steps(&self) -> usize {
+        self.total_steps
+    }
+
+    /// Sets the step count the exploration schedule runs to (`total_steps` of [`Self::new`]):
+    /// a library caller that learns in several calls names each call's end.
+    pub fn set_total_steps(&mut self, total_steps: usize) {
+        self.total_steps = total_steps;
+    }
+
     pub fn exploration_rate(&self) -> f64 {
         self.config.exploration_rate(self.env_steps, self.total_steps)
     }

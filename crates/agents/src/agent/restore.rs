@@ -81,7 +81,7 @@ impl Agent {
     /// group or any other). After an error the agent is not to be used.
     pub fn restore(&mut self, snapshots: Vec<AgentSnapshot>) -> Result<(), SnapshotError> {
         if snapshots.len() != self.seeds.len() {
-            return Err(SnapshotError(format!(
+            return Err(SnapshotError::Mismatch(format!(
                 "{} snapshots for a group of {} seeds",
                 snapshots.len(),
                 self.seeds.len()
@@ -90,16 +90,18 @@ impl Agent {
         let mut counters = Vec::new();
         let mut per_seed = Vec::new();
         for (seed, snapshot) in self.seeds.iter_mut().zip(snapshots) {
-            let (saved, replay): (Counters, TrajectoryReplay) = postcard::from_bytes(&snapshot.state)
-                .map_err(|e| SnapshotError(format!("the agent state does not decode: {e}")))?;
+            let (saved, replay): (Counters, TrajectoryReplay) =
+                postcard::from_bytes(&snapshot.state).map_err(SnapshotError::Decode)?;
             if saved.method != self.method {
-                return Err(SnapshotError(format!(
+                return Err(SnapshotError::Mismatch(format!(
                     "the snapshot is of a {} agent, not {}",
                     saved.method, self.method
                 )));
             }
             if saved.actions.len() != self.num_envs {
-                return Err(SnapshotError("the snapshot is of an agent of another configuration".into()));
+                return Err(SnapshotError::Mismatch(
+                    "the snapshot is of an agent of another configuration".into(),
+                ));
             }
             replay.check_against(&seed.replay)?;
             seed.replay = replay;
@@ -112,7 +114,7 @@ impl Agent {
         if let Some(other) =
             counters.iter().find(|c| (c.env_steps, c.updates) != (first.env_steps, first.updates))
         {
-            return Err(SnapshotError(format!(
+            return Err(SnapshotError::Mismatch(format!(
                 "the seeds' snapshots are of different steps ({} and {})",
                 first.env_steps, other.env_steps
             )));
@@ -126,7 +128,7 @@ impl Agent {
             own.load("method", &mut tensors)?;
         }
         if let Some(other) = counters.iter().find(|c| c.adam_steps.len() != self.optimizers.len()) {
-            return Err(SnapshotError(format!(
+            return Err(SnapshotError::Mismatch(format!(
                 "the snapshot has {} optimisers, this agent {} (another `step_optimizers`)",
                 other.adam_steps.len(),
                 self.optimizers.len()
@@ -138,7 +140,9 @@ impl Agent {
             self.restore_adam(index, steps, &mut tensors)?;
         }
         if let Some(name) = tensors.keys().next() {
-            return Err(SnapshotError(format!("the snapshot has a parameter '{name}' this agent lacks")));
+            return Err(SnapshotError::Mismatch(format!(
+                "the snapshot has a parameter '{name}' this agent lacks"
+            )));
         }
         self.env_steps = first.env_steps;
         self.updates = first.updates;
@@ -167,7 +171,7 @@ impl Agent {
                             .remove(&name)
                             .filter(|saved| saved.shape == parameter.shape)
                             .ok_or_else(|| {
-                                SnapshotError(format!(
+                                SnapshotError::Mismatch(format!(
                                     "the snapshot lacks '{name}' of shape {:?}",
                                     parameter.shape
                                 ))
@@ -182,7 +186,7 @@ impl Agent {
                 Some((joined("moment_1")?, joined("moment_2")?, steps))
             }
         };
-        self.optimizers[index].load_state(moments, lengths).map_err(|e| SnapshotError(e.0))
+        self.optimizers[index].load_state(moments, lengths).map_err(SnapshotError::from)
     }
 }
 
@@ -215,7 +219,7 @@ fn stack_seeds(per_seed: Vec<Vec<NamedTensor>>) -> Result<HashMap<String, NamedT
                     group.values.extend(tensor.values);
                 }
                 Some(group) => {
-                    return Err(SnapshotError(format!(
+                    return Err(SnapshotError::Mismatch(format!(
                         "parameter '{}' has shapes {:?} and {:?} in the seeds' snapshots",
                         tensor.name,
                         &group.shape[1..],
@@ -230,9 +234,10 @@ fn stack_seeds(per_seed: Vec<Vec<NamedTensor>>) -> Result<HashMap<String, NamedT
         }
     }
     match stacked.values().find(|t| t.shape[0] != seeds) {
-        Some(t) => {
-            Err(SnapshotError(format!("parameter '{}' is missing from some seeds' snapshots", t.name)))
-        }
+        Some(t) => Err(SnapshotError::Mismatch(format!(
+            "parameter '{}' is missing from some seeds' snapshots",
+            t.name
+        ))),
         None => Ok(stacked),
     }
 }

@@ -78,7 +78,7 @@ impl BuildContext<'_> {
 }
 
 /// One method's part of an agent: the networks it adds to DQN and the losses of its steps.
-pub trait GoalMethod: Send {
+pub trait GoalMethod: Send + Sync {
     /// The losses of `step` (one of its [`Declaration::steps`]) on the minibatch of `round`,
     /// at the parameters as the previous step left them; `None` where the step has nothing
     /// to train on this round (Eq. (4) before any commanded goal has been reached).

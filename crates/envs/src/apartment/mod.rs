@@ -28,7 +28,7 @@ use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
 use crate::env::{EpisodeRng, GoalId};
-use crate::error::{ConfigError, check_range};
+use crate::error::{ConfigError, check_range, check_world_size};
 use crate::goal_rows::GoalRows;
 use crate::goal_vectors::{self, SBERT_DIM};
 use crate::spec::{EnvSpec, GoalForm, ImageShape};
@@ -211,7 +211,15 @@ impl ApartmentConfig {
                 format!("accepted 0 to {} (at least one goal must be left for training)", self.goals - 1),
             ));
         }
-        Ok(())
+        // At most every cell of every room, at each heading (furniture takes some).
+        let states = self.rooms * self.room_cells * self.room_cells * HEADINGS;
+        let shape = self.spec().observation;
+        check_world_size(states, shape, || {
+            format!(
+                "the images of its up to {states} states (rooms × room_cells² × {HEADINGS} headings = {} × {}² × {HEADINGS}) at {shape}",
+                self.rooms, self.room_cells
+            )
+        })
     }
 
     /// The products to place: the built-in ones, or the names of `goal_texts` (Object Search).
@@ -537,8 +545,8 @@ fn camera(cells: &[(usize, usize)], state: u32) -> Camera {
 
 /// The non-empty lines of a text file, trimmed; `#` starts a comment line.
 fn read_lines(path: &str) -> Result<Vec<String>, ConfigError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|error| ConfigError::invalid("goal_texts", path, format!("cannot read it: {error}")))?;
+    let text =
+        std::fs::read_to_string(path).map_err(|error| ConfigError::unreadable("goal_texts", path, error))?;
     Ok(text
         .lines()
         .map(str::trim)

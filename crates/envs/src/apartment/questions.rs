@@ -76,8 +76,8 @@ pub fn templates(path: &str) -> Result<Vec<Template>, ConfigError> {
     if path.is_empty() {
         return parse(BUILT_IN_TEMPLATES, "the built-in templates");
     }
-    let text = std::fs::read_to_string(path)
-        .map_err(|error| ConfigError::invalid("goal_texts", path, format!("cannot read it: {error}")))?;
+    let text =
+        std::fs::read_to_string(path).map_err(|error| ConfigError::unreadable("goal_texts", path, error))?;
     parse(&text, path)
 }
 

@@ -23,7 +23,7 @@ use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
 use crate::env::{EpisodeRng, GoalId};
-use crate::error::{ConfigError, check_range};
+use crate::error::{ConfigError, check_range, check_world_size};
 use crate::goal_rows::GoalRows;
 use crate::spec::{EnvSpec, GoalForm, ImageShape};
 use crate::tabular::{GoalMdp, MdpParts};
@@ -163,7 +163,13 @@ impl ObjectManipulationConfig {
                 ),
             ));
         }
-        Ok(())
+        let shape = self.spec().observation;
+        check_world_size(states + self.goals, shape, || {
+            format!(
+                "the images of its {states} states (yaw_steps × pitch_steps × roll_steps = {} × {} × {}) and {} goals at {shape}",
+                self.yaw_steps, self.pitch_steps, self.roll_steps, self.goals
+            )
+        })
     }
 
     /// Renders every state and goal and assembles the world.
@@ -420,6 +426,16 @@ mod tests {
         assert_eq!(
             error(ObjectManipulationConfig { held_out_goals: 8, ..tiny.clone() }),
             "held_out_goals = 8 cannot work: accepted 0 to 7 (at least one of the 8 goals must be left for training)"
+        );
+        // Refused from the sizes, before anything is rendered.
+        assert_eq!(
+            error(ObjectManipulationConfig {
+                yaw_steps: 360,
+                pitch_steps: 180,
+                roll_steps: 360,
+                ..tiny.clone()
+            }),
+            "the images of its 23328000 states (yaw_steps × pitch_steps × roll_steps = 360 × 180 × 360) and 8 goals at 48x48 would take about 53.75 GB, more than the 4.29 GB a world may hold (accepted: fewer states or smaller images)"
         );
         assert_eq!(
             ObjectManipulationConfig::preset("huge").unwrap_err().to_string(),

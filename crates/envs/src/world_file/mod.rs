@@ -122,7 +122,7 @@ impl WorldFile {
     pub fn open(path: &Path) -> Result<Self, WorldFileError> {
         let path = std::fs::canonicalize(path).map_err(|e| fail(path, because("cannot read it", e)))?;
         let bytes = read(&path)?;
-        let world = parse(&bytes).map_err(|fault| fail(&path, fault))?;
+        let (world, _) = parse(&bytes).map_err(|fault| fail(&path, fault))?;
         let file = WorldFile {
             name: world.name().to_string(),
             sha256: sha256_hex(&bytes),
@@ -149,7 +149,7 @@ impl WorldFile {
                 ),
             ));
         }
-        let world = Arc::new(parse(&bytes).map_err(|fault| fail(&self.path, fault))?);
+        let world = Arc::new(parse(&bytes).map_err(|fault| fail(&self.path, fault))?.0);
         if world.name() != self.name {
             return Err(fail(
                 &self.path,
@@ -158,6 +158,14 @@ impl WorldFile {
         }
         Ok(self.world.get_or_init(|| world).clone())
     }
+}
+
+/// The world in `path` and its metadata, every key of it (those pigoal reads and those kept
+/// for people), checked as [`WorldFile::open`] checks them: what python/pigoal_env reads, so
+/// that a file is accepted or refused, with the same words, by both.
+pub fn read_world(path: &Path) -> Result<(GoalMdp, serde_json::Value), WorldFileError> {
+    let path = std::fs::canonicalize(path).map_err(|e| fail(path, because("cannot read it", e)))?;
+    parse(&read(&path)?).map_err(|fault| fail(&path, fault))
 }
 
 /// A world file's part of a run directory's name: the file's stem, e.g. `grid` for
@@ -206,8 +214,7 @@ impl Member {
 
     /// "uint32 [25, 4]", as numpy would name it.
     fn describe(&self) -> String {
-        let shape: Vec<String> = self.shape().iter().map(u64::to_string).collect();
-        format!("{} [{}]", numpy_name(&self.dtype()), shape.join(", "))
+        describe(&self.dtype(), self.shape())
     }
 
     /// The values, if the dtype is one of `dtypes` and there are `ndim` axes; else an error
@@ -226,7 +233,17 @@ impl Member {
     }
 }
 
-fn numpy_name(descr: &str) -> &str {
+/// numpy's name of the dtype `descr`, byte order said where it is big-endian.
+fn numpy_name(descr: &str) -> String {
+    match descr.strip_prefix('>') {
+        Some(little) if little != "u1" => {
+            format!("{} (big-endian)", little_endian_name(&format!("<{little}")))
+        }
+        _ => little_endian_name(descr).to_string(),
+    }
+}
+
+fn little_endian_name(descr: &str) -> &str {
     match descr {
         "|u1" | "<u1" => "uint8",
         "<u4" => "uint32",
@@ -246,14 +263,30 @@ const F32: &[&str] = &["<f4"];
 
 struct Archive<'a> {
     zip: zip::ZipArchive<Cursor<&'a [u8]>>,
+    /// The bytes of the arrays inflated so far.
+    inflated: u64,
 }
 
-/// Reads the world in a file's bytes; the error says what is wrong, naming the array.
-fn parse(bytes: &[u8]) -> Result<GoalMdp, Fault> {
+/// Reads the world in a file's bytes, and its metadata; the error says what is wrong, naming
+/// the array.
+fn parse(bytes: &[u8]) -> Result<(GoalMdp, serde_json::Value), Fault> {
     let mut archive = Archive {
         zip: zip::ZipArchive::new(Cursor::new(bytes))
             .map_err(|e| because("not a .npz (zip) archive, or a truncated one", e))?,
+        inflated: 0,
     };
+    // The arrays the others' sizes follow, checked from their .npy headers before either is
+    // inflated: a small file whose observations would inflate to gigabytes for a world of a
+    // few states is refused without inflating them.
+    let headers = (archive.shape_of("observations")?, archive.shape_of("transitions")?);
+    if let ([num_states, height, width], [rows, num_actions]) = (&headers.0[..], &headers.1[..])
+        && rows != num_states
+    {
+        return Err(format!(
+            "'transitions' is [{rows}, {num_actions}] for {num_states} observations of {height}x{width}, expected [S, A] with S = {num_states} ≥ 1, A ≥ 1 and images of at least 1x1"
+        )
+        .into());
+    }
     let observations = archive.member("observations")?;
     let [num_states, height, width] = dims(&observations, 3)?;
     let observations = observations.values::<u8>(U8, 3, "uint8 [S, H, W]")?;
@@ -307,14 +340,16 @@ fn parse(bytes: &[u8]) -> Result<GoalMdp, Fault> {
     }
     let layout_seed = scalar(&mut archive, "layout_seed")?;
     let metadata = archive.member("metadata")?.values::<u8>(U8, 1, "uint8 [·] (UTF-8 JSON)")?;
-    let metadata: Metadata = serde_json::from_slice(&metadata).map_err(|e| {
+    let not_json = |e| {
         because(
             format!(
                 "'metadata' is not the JSON of a {FORMAT} file (an object with format, env and goal_labels)"
             ),
             e,
         )
-    })?;
+    };
+    let all_metadata: serde_json::Value = serde_json::from_slice(&metadata).map_err(not_json)?;
+    let metadata: Metadata = Metadata::deserialize(&all_metadata).map_err(not_json)?;
     if metadata.format != FORMAT {
         return Err(format!("'metadata' format is '{}', expected '{FORMAT}'", metadata.format).into());
     }
@@ -335,7 +370,7 @@ fn parse(bytes: &[u8]) -> Result<GoalMdp, Fault> {
         num_actions,
         max_steps: max_steps as usize,
     };
-    GoalMdp::new(MdpParts {
+    let world = GoalMdp::new(MdpParts {
         name: metadata.env,
         spec,
         layout_seed,
@@ -347,44 +382,84 @@ fn parse(bytes: &[u8]) -> Result<GoalMdp, Fault> {
         state_labels: (0..num_states).map(|s| format!("state {s}")).collect(),
         held_out: held_out.into_iter().map(GoalId).collect(),
     })
-    .map_err(|e: MdpError| because("its arrays do not make a world", e))
+    .map_err(|e: MdpError| because("its arrays do not make a world", e))?;
+    Ok((world, all_metadata))
 }
 
 const GOAL_INPUTS: &str = "uint8 [G, H, W] (image goals) or float32 [G, D] (vector goals)";
 
-impl Archive<'_> {
-    fn member(&mut self, key: &'static str) -> Result<Member, Fault> {
+impl<'a> Archive<'a> {
+    /// The shape an array's .npy header declares, read without inflating its data.
+    fn shape_of(&mut self, key: &'static str) -> Result<Vec<u64>, Fault> {
+        let entry = self.entry(key)?;
+        let header = npyz::NpyHeader::from_reader(entry)
+            .map_err(|e| because(format!("'{key}' is not a .npy array"), e))?;
+        Ok(header.shape().to_vec())
+    }
+
+    fn entry(&mut self, key: &'static str) -> Result<zip::read::ZipFile<'_, Cursor<&'a [u8]>>, Fault> {
         let name = format!("{key}.npy");
-        let mut entry = self.zip.by_name(&name).map_err(|e| match e {
+        self.zip.by_name(&name).map_err(|e| match e {
             zip::result::ZipError::FileNotFound => {
                 format!("no array '{key}' ({name}), expected the arrays of a {FORMAT} file").into()
             }
             other => because(format!("'{key}' cannot be read"), other),
-        })?;
-        let mut data = Vec::new();
-        let size = entry.size();
+        })
+    }
+
+    /// An array's header and data. Its data is inflated only up to what the header declares,
+    /// and only after the declared size is checked against what is left of
+    /// [`MAX_INFLATED_BYTES`]: a small file that would inflate to more is refused before it is.
+    fn member(&mut self, key: &'static str) -> Result<Member, Fault> {
+        let remaining = MAX_INFLATED_BYTES - self.inflated;
+        let mut entry = self.entry(key)?;
+        let header = npyz::NpyHeader::from_reader(&mut entry)
+            .map_err(|e| because(format!("'{key}' is not a .npy array"), e))?;
+        let item = header.dtype().num_bytes().unwrap_or(0) as u64;
+        let declared = describe(&header.dtype().descr(), header.shape());
+        let needed = header.shape().iter().try_fold(item, |bytes, &n| bytes.checked_mul(n));
+        let Some(needed) = needed.filter(|&needed| needed <= remaining) else {
+            let size = needed.map_or("more than 2^64 bytes".to_string(), gigabytes);
+            return Err(format!(
+                "'{key}' declares {declared} ({size} inflated), more than the {} left of the {} a world file's arrays may inflate to",
+                gigabytes(remaining),
+                gigabytes(MAX_INFLATED_BYTES)
+            )
+            .into());
+        };
+        let mut data = Vec::with_capacity(needed as usize);
         (&mut entry)
-            .take(size)
+            .take(needed)
             .read_to_end(&mut data)
             .map_err(|e| because(format!("'{key}' cannot be read"), e))?;
-        let mut data = Cursor::new(data);
-        let header = npyz::NpyHeader::from_reader(&mut data)
-            .map_err(|e| because(format!("'{key}' is not a .npy array"), e))?;
-        let available = data.get_ref().len() as u64 - data.position();
-        let file = npyz::NpyFile::with_header(header, data);
+        if (data.len() as u64) < needed {
+            return Err(format!("'{key}' is {declared} but its data is cut short").into());
+        }
+        drop(entry);
+        self.inflated += needed;
+        let file = npyz::NpyFile::with_header(header, Cursor::new(data));
         if file.order() != npyz::Order::C {
             return Err(
                 format!("'{key}' is in Fortran order, expected C order (numpy.ascontiguousarray)").into()
             );
         }
-        let member = Member { key, file };
-        let item = member.file.dtype().num_bytes().unwrap_or(0) as u64;
-        let needed = member.shape().iter().try_fold(item, |bytes, &n| bytes.checked_mul(n));
-        if needed.is_none_or(|needed| needed > available) {
-            return Err(format!("'{key}' is {} but its data is cut short", member.describe()).into());
-        }
-        Ok(member)
+        Ok(Member { key, file })
     }
+}
+
+/// The most that a world file's arrays may inflate to, together: the bound of every world's
+/// images, checked before each array is inflated.
+pub const MAX_INFLATED_BYTES: u64 = crate::MAX_WORLD_BYTES;
+
+/// `bytes` in GB, as a message says it.
+fn gigabytes(bytes: u64) -> String {
+    format!("{:.2} GB", bytes as f64 / 1e9)
+}
+
+/// "uint32 [25, 4]", as numpy would name an array of numpy dtype `descr` and `shape`.
+fn describe(descr: &str, shape: &[u64]) -> String {
+    let shape: Vec<String> = shape.iter().map(u64::to_string).collect();
+    format!("{} [{}]", numpy_name(descr.trim_matches('\'')), shape.join(", "))
 }
 
 /// The shape of `member` as `N` sizes, if it has `N` axes.
@@ -451,12 +526,7 @@ fn members(world: &GoalMdp, preset: &str) -> std::io::Result<Vec<(&'static str, 
         }
         (GoalRows::Images(_), GoalForm::Vector { .. }) => unreachable!("GoalMdp::new checks the goal form"),
     });
-    let mut offsets = vec![0u64];
-    let mut goal_states = Vec::new();
-    for &goal in &goals {
-        goal_states.extend_from_slice(world.goal_states(goal));
-        offsets.push(goal_states.len() as u64);
-    }
+    let (offsets, goal_states) = goal_state_table(world);
     members.push(("goal_state_offsets", npy(&offsets, &[offsets.len() as u64])?));
     members.push(("goal_states", npy(&goal_states, &[goal_states.len() as u64])?));
     for (name, pool) in [("train_goals", GoalPool::Train), ("held_out_goals", GoalPool::HeldOut)] {
@@ -478,6 +548,18 @@ fn members(world: &GoalMdp, preset: &str) -> std::io::Result<Vec<(&'static str, 
     let json = serde_json::to_vec(&metadata)?;
     members.push(("metadata", npy(&json, &[json.len() as u64])?));
     Ok(members)
+}
+
+/// Every goal's goal states as the format stores them: offsets into one flat list
+/// (`goal_state_offsets`, `goal_states`).
+pub fn goal_state_table(world: &GoalMdp) -> (Vec<u64>, Vec<u32>) {
+    let mut offsets = vec![0u64];
+    let mut goal_states = Vec::new();
+    for goal in world.all_goals() {
+        goal_states.extend_from_slice(world.goal_states(goal));
+        offsets.push(goal_states.len() as u64);
+    }
+    (offsets, goal_states)
 }
 
 fn write_members(path: &Path, members: &[(&str, Vec<u8>)]) -> Result<(), WorldFileError> {
@@ -596,6 +678,43 @@ mod tests {
         }
         zip.finish().unwrap();
         assert_eq!(WorldFile::open(&path).unwrap().world().unwrap().num_states(), 5);
+    }
+
+    /// A .npy of `values` whose header declares `shape` instead (its data then cut short),
+    /// the header's padding shortened to keep its length.
+    fn declaring(values: &[u8], real: &[u64], shape: &str) -> Vec<u8> {
+        let bytes = npy(values, real).unwrap();
+        let find = |from: usize, what: &[u8]| {
+            from + bytes[from..].windows(what.len()).position(|w| w == what).unwrap()
+        };
+        let open = find(0, b"'shape': (") + b"'shape': ".len();
+        let close = find(open, b")") + 1;
+        let newline = find(close, b"\n");
+        let grown = shape.len() - (close - open);
+        [&bytes[..open], shape.as_bytes(), &bytes[close..newline - grown], &bytes[newline..]].concat()
+    }
+
+    #[test]
+    fn the_arrays_sizes_are_checked_from_their_headers_before_the_data_is_inflated() {
+        // Observations that declare 100,000 images of 64x64 (400 MB) for a 5-state corridor's
+        // transitions: refused for the disagreement, before the observations' data is read
+        // (which, cut short here, would have been the error of a reader that inflated first).
+        let observations = declaring(&[0u8; 5], &[5, 1, 1], "(100000, 64, 64)");
+        assert_eq!(
+            open_error(&altered("observations", Some(observations))),
+            "'transitions' is [5, 2] for 100000 observations of 64x64, expected [S, A] with S = 100000 ≥ 1, A ≥ 1 and images of at least 1x1"
+        );
+    }
+
+    #[test]
+    fn an_array_that_would_inflate_past_the_bound_is_refused_before_it_is_inflated() {
+        // Goal states that declare 5 billion values (5 GB) in a file of a few hundred bytes:
+        // refused from the header, with the estimate.
+        let goal_states = declaring(&[4u8, 0, 0, 0], &[4], "(5000000000,)");
+        assert_eq!(
+            open_error(&altered("goal_states", Some(goal_states))),
+            "'goal_states' declares uint8 [5000000000] (5.00 GB inflated), more than the 4.29 GB left of the 4.29 GB a world file's arrays may inflate to"
+        );
     }
 
     #[test]

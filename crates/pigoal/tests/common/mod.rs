@@ -72,12 +72,27 @@ pub fn metrics_without_sps(run: &Path) -> Vec<String> {
         .collect()
 }
 
+/// The interpreter, if it has numpy, gymnasium and the installed `pigoal` package (whose
+/// extension python/pigoal_env reads world files with); `None` (the test skips) unless CI
+/// requires it (`PIGOAL_REQUIRE_PYTHON`).
+pub fn python_with_pigoal() -> Option<String> {
+    let python = python_with_gymnasium()?;
+    python_importing(python, "pigoal._native, pigoal_env", "python3 -m pip install ./python")
+}
+
 /// The interpreter, if it has numpy and gymnasium; `None` (the test skips) unless CI requires it
 /// (`PIGOAL_REQUIRE_PYTHON`). `$PIGOAL_PYTHON` names another interpreter than python3.
 pub fn python_with_gymnasium() -> Option<String> {
     let python = std::env::var("PIGOAL_PYTHON").unwrap_or_else(|_| "python3".into());
+    python_importing(python, "numpy, gymnasium", "python3 -m pip install numpy gymnasium")
+}
+
+/// `python`, if it imports `modules` (from outside the source tree, so that python/ does not
+/// stand in for the installed package); else `None`, or a failure where CI requires Python.
+fn python_importing(python: String, modules: &str, install: &str) -> Option<String> {
     let ready = Command::new(&python)
-        .args(["-c", "import numpy, gymnasium"])
+        .args(["-c", &format!("import {modules}")])
+        .current_dir(std::env::temp_dir())
         .output()
         .is_ok_and(|o| o.status.success());
     if ready {
@@ -85,8 +100,8 @@ pub fn python_with_gymnasium() -> Option<String> {
     }
     assert!(
         std::env::var_os("PIGOAL_REQUIRE_PYTHON").is_none(),
-        "{python} with numpy and gymnasium is required"
+        "{python} importing {modules} is required ({install})"
     );
-    println!("SKIPPED: {python} cannot import numpy and gymnasium (python3 -m pip install numpy gymnasium)");
+    println!("SKIPPED: {python} cannot import {modules} ({install})");
     None
 }

@@ -1,0 +1,83 @@
+"""PI-Goal on a Gymnasium environment of your own: a 6x6 room where the agent is a lit cell and
+the goal is another, given as an image (or, with ``--vector-goal``, as the goal cell's two
+coordinates in a float vector).
+
+    python3 -m pip install ./python
+    python3 python/examples/lit_room.py --steps 10000
+
+The environment follows pigoal's contract (``pigoal.contract``): ``Discrete`` actions, a ``Dict``
+observation of ``"observation"`` and ``"goal"``, and ``info["is_success"]`` on the step that
+reaches the goal. The agent is never told which cells are goals: it learns the goal states from
+the observations where ``is_success`` was true.
+"""
+
+import argparse
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+SIDE = 6  # cells per row and column
+CELL = 6  # pixels per cell: 36x36 images, the smallest pigoal's convolutional torso takes
+MOVES = [(-1, 0), (1, 0), (0, -1), (0, 1)]  # up, down, left, right
+GOAL_CELLS = [(0, 0), (0, 5), (5, 0), (5, 5)]
+
+
+def render(row: int, col: int) -> np.ndarray:
+    image = np.zeros((SIDE * CELL, SIDE * CELL), dtype=np.uint8)
+    image[row * CELL:(row + 1) * CELL, col * CELL:(col + 1) * CELL] = 255
+    return image
+
+
+class LitRoom(gymnasium.Env):
+    """Reach the commanded corner of a 6x6 room within ``max_steps`` moves."""
+
+    def __init__(self, max_steps: int = 20, vector_goal: bool = False):
+        self.max_steps = max_steps
+        self.vector_goal = vector_goal
+        image = spaces.Box(0, 255, (SIDE * CELL, SIDE * CELL), np.uint8)
+        goal = spaces.Box(0.0, 1.0, (2,), np.float32) if vector_goal else image
+        self.observation_space = spaces.Dict({"observation": image, "goal": goal})
+        self.action_space = spaces.Discrete(len(MOVES))
+
+    def _observation(self):
+        goal_row, goal_col = self.goal
+        goal = (np.array([goal_row, goal_col], dtype=np.float32) / (SIDE - 1) if self.vector_goal
+                else render(goal_row, goal_col))
+        return {"observation": render(*self.position), "goal": goal}
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        self.goal = GOAL_CELLS[self.np_random.integers(len(GOAL_CELLS))]
+        self.position = (int(self.np_random.integers(SIDE)), int(self.np_random.integers(SIDE)))
+        while self.position == self.goal:
+            self.position = (int(self.np_random.integers(SIDE)), int(self.np_random.integers(SIDE)))
+        self.steps = 0
+        return self._observation(), {}
+
+    def step(self, action):
+        row, col = self.position
+        d_row, d_col = MOVES[int(action)]
+        self.position = (min(max(row + d_row, 0), SIDE - 1), min(max(col + d_col, 0), SIDE - 1))
+        self.steps += 1
+        success = self.position == self.goal
+        return self._observation(), float(success), success, self.steps >= self.max_steps, {"is_success": success}
+
+
+def main():
+    import pigoal
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--method", default="pi-goal", choices=pigoal.METHODS)
+    parser.add_argument("--steps", type=int, default=10_000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--vector-goal", action="store_true")
+    args = parser.parse_args()
+    env = LitRoom(vector_goal=args.vector_goal)
+    model = pigoal.make(args.method, env, seed=args.seed).learn(args.steps)
+    rate = pigoal.evaluate(model, LitRoom(vector_goal=args.vector_goal), n_episodes=100, seed=1)
+    print(f"{args.method}: greedy success {rate:.2f} over 100 episodes")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,158 @@
+"""The environment contract, checked once when a model is made: what pigoal's agents may see of
+a Gymnasium environment, and how its arrays are put in the form the learner takes.
+
+Accepted:
+
+- a ``gymnasium.Env``, or a ``gymnasium.vector.VectorEnv`` made with
+  ``autoreset_mode=gymnasium.vector.AutoresetMode.SAME_STEP`` (the last observation of a finished
+  episode is then in ``info["final_obs"]``);
+- ``Discrete`` actions;
+- a ``Dict`` observation space with ``"observation"`` and ``"goal"``: the observation a grey
+  ``uint8`` image (``H×W``, ``H×W×1`` or ``1×H×W``), the goal either such an image or a flat
+  ``float`` vector (a sentence embedding, joint angles);
+- ``info["is_success"]`` true on the step that reaches the commanded goal.
+
+That success is all the agent learns of the goal space: its goal states are the observations of
+the steps where ``is_success`` was true. A success ends the agent's episode (the paper's Eq. 1:
+reward 1 and a terminal state) even where the environment goes on; an episode that the
+environment ends without success counts as cut off by time, as pigoal's own benchmarks have no
+other end.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+try:
+    import gymnasium
+    from gymnasium import spaces
+except ImportError as error:  # pragma: no cover - gymnasium is a dependency of the package
+    raise ImportError("pigoal needs gymnasium (pip install gymnasium)") from error
+
+ACCEPTED_OBSERVATION = ("a Dict space with 'observation' (a uint8 image: HxW, HxWx1 or 1xHxW) and 'goal' "
+                        "(such an image, or a flat float vector)")
+
+
+@dataclass(frozen=True)
+class Image:
+    """A grey image of ``height × width``, stored ``layout`` (``"hw"``, ``"hwc"`` or ``"chw"``)."""
+
+    height: int
+    width: int
+    layout: str
+
+    def rows(self, batch: np.ndarray) -> np.ndarray:
+        """``N × H × W`` uint8 pixels of a batch of images in this layout."""
+        batch = np.asarray(batch)
+        if self.layout == "hwc":
+            batch = batch[..., 0]
+        elif self.layout == "chw":
+            batch = batch[:, 0]
+        return np.ascontiguousarray(batch, dtype=np.uint8)
+
+    def describe(self) -> dict:
+        return {"kind": "image", "height": self.height, "width": self.width, "layout": self.layout}
+
+
+@dataclass(frozen=True)
+class Vector:
+    """A flat vector of ``dim`` floats."""
+
+    dim: int
+
+    def rows(self, batch: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(np.asarray(batch).reshape(len(batch), self.dim), dtype=np.float32)
+
+    def describe(self) -> dict:
+        return {"kind": "vector", "dim": self.dim}
+
+
+@dataclass(frozen=True)
+class Contract:
+    """What a model knows of an environment: the forms of its observations and goals, its
+    number of actions and of environments, and whether it is a vector environment."""
+
+    observation: Image
+    goal: Image | Vector
+    num_actions: int
+    num_envs: int
+    vectorised: bool
+
+    def native_goal(self) -> tuple:
+        """The goal form as the learner's constructor takes it."""
+        if isinstance(self.goal, Image):
+            return ("image", self.goal.height, self.goal.width)
+        return ("vector", self.goal.dim, 0)
+
+    def describe(self) -> dict:
+        return {"observation": self.observation.describe(), "goal": self.goal.describe(),
+                "num_actions": self.num_actions}
+
+    def same_spaces(self, other: "Contract") -> bool:
+        return self.describe() == other.describe()
+
+
+def check(env) -> Contract:
+    """The contract of ``env``, or a ``ValueError`` naming the first violation and what is
+    accepted."""
+    vectorised = isinstance(env, gymnasium.vector.VectorEnv)
+    if not vectorised and not isinstance(env, gymnasium.Env):
+        raise ValueError(f"env is a {type(env).__name__}; accepted: a gymnasium.Env or a gymnasium.vector.VectorEnv")
+    if vectorised:
+        mode = env.metadata.get("autoreset_mode")
+        same_step = gymnasium.vector.AutoresetMode.SAME_STEP
+        if mode != same_step and str(mode) != str(same_step):
+            raise ValueError(f"the vector env's autoreset_mode is {mode}; accepted: {same_step} (make it with "
+                             "autoreset_mode=gymnasium.vector.AutoresetMode.SAME_STEP)")
+        action_space, observation_space = env.single_action_space, env.single_observation_space
+    else:
+        action_space, observation_space = env.action_space, env.observation_space
+    if not isinstance(action_space, spaces.Discrete):
+        raise ValueError(f"the action space is {action_space}; accepted: Discrete")
+    if action_space.start != 0:
+        raise ValueError(f"the action space starts at {action_space.start}; accepted: Discrete(n) from 0")
+    if not isinstance(observation_space, spaces.Dict):
+        raise ValueError(f"the observation space is {observation_space}; accepted: {ACCEPTED_OBSERVATION}")
+    missing = [key for key in ("observation", "goal") if key not in observation_space.spaces]
+    if missing:
+        raise ValueError(f"the observation space has no {missing[0]!r} (it has {sorted(observation_space.spaces)}); "
+                         f"accepted: {ACCEPTED_OBSERVATION}")
+    observation = _image("observation", observation_space["observation"])
+    if observation is None:
+        raise ValueError(_refusal("observation", observation_space["observation"],
+                                  "a uint8 image (HxW, HxWx1 or 1xHxW); vector observations are not supported yet"))
+    goal_space = observation_space["goal"]
+    goal = _image("goal", goal_space) or _vector(goal_space)
+    if goal is None:
+        raise ValueError(_refusal("goal", goal_space, "a uint8 image (HxW, HxWx1 or 1xHxW) or a flat float vector"))
+    return Contract(observation=observation, goal=goal, num_actions=int(action_space.n),
+                    num_envs=int(env.num_envs) if vectorised else 1, vectorised=vectorised)
+
+
+def _image(name: str, space) -> Image | None:
+    if not isinstance(space, spaces.Box) or space.dtype != np.uint8:
+        return None
+    shape = space.shape
+    if len(shape) == 2:
+        return Image(shape[0], shape[1], "hw")
+    if len(shape) == 3 and shape[2] == 1:
+        return Image(shape[0], shape[1], "hwc")
+    if len(shape) == 3 and shape[0] == 1:
+        return Image(shape[1], shape[2], "chw")
+    if len(shape) == 3:
+        raise ValueError(f"the {name} space is {space}: {min(shape)} colour channels; accepted: grey images "
+                         "(HxW, HxWx1 or 1xHxW) for now (convert to grey, e.g. with "
+                         "gymnasium.wrappers.GrayscaleObservation)")
+    return None
+
+
+def _vector(space) -> Vector | None:
+    if isinstance(space, spaces.Box) and np.issubdtype(space.dtype, np.floating) and len(space.shape) == 1:
+        return Vector(int(space.shape[0]))
+    return None
+
+
+def _refusal(name: str, space, accepted: str) -> str:
+    return f"the {name} space is {space}; accepted: {accepted}"
