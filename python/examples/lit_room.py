@@ -1,6 +1,7 @@
 """PI-Goal on a Gymnasium environment of your own: a 6x6 room where the agent is a lit cell and
 the goal is another, given as an image (or, with ``--vector-goal``, as the goal cell's two
-coordinates in a float vector).
+coordinates in a float vector; with ``--vector-observation`` the agent sees its own cell's
+coordinates so too, and learns with the MLP torso).
 
     python3 -m pip install ./python
     python3 python/examples/lit_room.py --steps 10000
@@ -32,19 +33,21 @@ def render(row: int, col: int) -> np.ndarray:
 class LitRoom(gymnasium.Env):
     """Reach the commanded corner of a 6x6 room within ``max_steps`` moves."""
 
-    def __init__(self, max_steps: int = 20, vector_goal: bool = False):
+    def __init__(self, max_steps: int = 20, vector_goal: bool = False, vector_observation: bool = False):
         self.max_steps = max_steps
         self.vector_goal = vector_goal
+        self.vector_observation = vector_observation
         image = spaces.Box(0, 255, (SIDE * CELL, SIDE * CELL), np.uint8)
-        goal = spaces.Box(0.0, 1.0, (2,), np.float32) if vector_goal else image
-        self.observation_space = spaces.Dict({"observation": image, "goal": goal})
+        cell = spaces.Box(0.0, 1.0, (2,), np.float32)
+        self.observation_space = spaces.Dict({"observation": cell if vector_observation else image,
+                                              "goal": cell if vector_goal else image})
         self.action_space = spaces.Discrete(len(MOVES))
 
     def _observation(self):
-        goal_row, goal_col = self.goal
-        goal = (np.array([goal_row, goal_col], dtype=np.float32) / (SIDE - 1) if self.vector_goal
-                else render(goal_row, goal_col))
-        return {"observation": render(*self.position), "goal": goal}
+        def show(cell, as_vector):
+            return np.array(cell, dtype=np.float32) / (SIDE - 1) if as_vector else render(*cell)
+        return {"observation": show(self.position, self.vector_observation),
+                "goal": show(self.goal, self.vector_goal)}
 
     def reset(self, seed=None, options=None):
         super().reset(seed=seed)
@@ -72,10 +75,11 @@ def main():
     parser.add_argument("--steps", type=int, default=10_000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--vector-goal", action="store_true")
+    parser.add_argument("--vector-observation", action="store_true")
     args = parser.parse_args()
-    env = LitRoom(vector_goal=args.vector_goal)
-    model = pigoal.make(args.method, env, seed=args.seed).learn(args.steps)
-    rate = pigoal.evaluate(model, LitRoom(vector_goal=args.vector_goal), n_episodes=100, seed=1)
+    forms = {"vector_goal": args.vector_goal, "vector_observation": args.vector_observation}
+    model = pigoal.make(args.method, LitRoom(**forms), seed=args.seed).learn(args.steps)
+    rate = pigoal.evaluate(model, LitRoom(**forms), n_episodes=100, seed=1)
     print(f"{args.method}: greedy success {rate:.2f} over 100 episodes")
 
 

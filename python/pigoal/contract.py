@@ -7,9 +7,9 @@ Accepted:
   ``autoreset_mode=gymnasium.vector.AutoresetMode.SAME_STEP`` (the last observation of a finished
   episode is then in ``info["final_obs"]``);
 - ``Discrete`` actions;
-- a ``Dict`` observation space with ``"observation"`` and ``"goal"``: the observation a grey
-  ``uint8`` image (``H×W``, ``H×W×1`` or ``1×H×W``), the goal either such an image or a flat
-  ``float`` vector (a sentence embedding, joint angles);
+- a ``Dict`` observation space with ``"observation"`` and ``"goal"``, each either a grey ``uint8``
+  image (``H×W``, ``H×W×1`` or ``1×H×W``: the convolutional torso) or a flat ``float`` vector (joint
+  angles, a position, a sentence embedding: the MLP torso);
 - ``info["is_success"]`` true on the step that reaches the commanded goal.
 
 That success is all the agent learns of the goal space: its goal states are the observations of
@@ -31,8 +31,8 @@ try:
 except ImportError as error:  # pragma: no cover - gymnasium is a dependency of the package
     raise ImportError("pigoal needs gymnasium (pip install gymnasium)") from error
 
-ACCEPTED_OBSERVATION = ("a Dict space with 'observation' (a uint8 image: HxW, HxWx1 or 1xHxW) and 'goal' "
-                        "(such an image, or a flat float vector)")
+ACCEPTED_INPUT = "a uint8 image (HxW, HxWx1 or 1xHxW) or a flat float vector"
+ACCEPTED_OBSERVATION = f"a Dict space with 'observation' and 'goal', each {ACCEPTED_INPUT}"
 
 
 @dataclass(frozen=True)
@@ -74,17 +74,18 @@ class Contract:
     """What a model knows of an environment: the forms of its observations and goals, its
     number of actions and of environments, and whether it is a vector environment."""
 
-    observation: Image
+    observation: Image | Vector
     goal: Image | Vector
     num_actions: int
     num_envs: int
     vectorised: bool
 
-    def native_goal(self) -> tuple:
-        """The goal form as the learner's constructor takes it."""
-        if isinstance(self.goal, Image):
-            return ("image", self.goal.height, self.goal.width)
-        return ("vector", self.goal.dim, 0)
+    @staticmethod
+    def native(form: Image | Vector) -> tuple:
+        """An observation's or a goal's form as the learner's constructor takes it."""
+        if isinstance(form, Image):
+            return ("image", form.height, form.width)
+        return ("vector", form.dim, 0)
 
     def describe(self) -> dict:
         return {"observation": self.observation.describe(), "goal": self.goal.describe(),
@@ -119,14 +120,7 @@ def check(env) -> Contract:
     if missing:
         raise ValueError(f"the observation space has no {missing[0]!r} (it has {sorted(observation_space.spaces)}); "
                          f"accepted: {ACCEPTED_OBSERVATION}")
-    observation = _image("observation", observation_space["observation"])
-    if observation is None:
-        raise ValueError(_refusal("observation", observation_space["observation"],
-                                  "a uint8 image (HxW, HxWx1 or 1xHxW); vector observations are not supported yet"))
-    goal_space = observation_space["goal"]
-    goal = _image("goal", goal_space) or _vector(goal_space)
-    if goal is None:
-        raise ValueError(_refusal("goal", goal_space, "a uint8 image (HxW, HxWx1 or 1xHxW) or a flat float vector"))
+    observation, goal = (_form(key, observation_space[key]) for key in ("observation", "goal"))
     return Contract(observation=observation, goal=goal, num_actions=int(action_space.n),
                     num_envs=int(env.num_envs) if vectorised else 1, vectorised=vectorised)
 
@@ -154,5 +148,8 @@ def _vector(space) -> Vector | None:
     return None
 
 
-def _refusal(name: str, space, accepted: str) -> str:
-    return f"the {name} space is {space}; accepted: {accepted}"
+def _form(name: str, space) -> Image | Vector:
+    form = _image(name, space) or _vector(space)
+    if form is None:
+        raise ValueError(f"the {name} space is {space}; accepted: {ACCEPTED_INPUT}")
+    return form

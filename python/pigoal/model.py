@@ -46,9 +46,8 @@ class Model:
                 settings[key] = value
         if "num_envs" in settings:
             raise ValueError("num_envs is the environment's (a VectorEnv's num_envs); accepted: leave it out")
-        self._learner = _native.Learner(self.method, (self.contract.observation.height,
-                                                      self.contract.observation.width),
-                                        self.contract.native_goal(), self.contract.num_actions,
+        self._learner = _native.Learner(self.method, Contract.native(self.contract.observation),
+                                        Contract.native(self.contract.goal), self.contract.num_actions,
                                         self.contract.num_envs, self.seed, 0, settings,
                                         f"pigoal.{type(self).__name__}", self._record())
         self._stepper = Stepper(env, self.contract)
@@ -229,7 +228,8 @@ def _is_single(observation, contract: Contract) -> bool:
         raise ValueError(f"observation is {type(observation).__name__}; accepted: a dict with 'observation' and "
                          "'goal' (one, or a batch of them)")
     dims = np.ndim(observation["observation"])
-    one = 2 if contract.observation.layout == "hw" else 3
+    form = contract.observation
+    one = 1 if isinstance(form, Vector) else 2 if form.layout == "hw" else 3
     if dims not in (one, one + 1):
         raise ValueError(f"observation['observation'] has {dims} dimensions; accepted: {one} (one) or "
                          f"{one + 1} (a batch)")

@@ -1,7 +1,7 @@
 """pigoal's worlds as Gymnasium environments: ``PigoalEnv`` (a ``gymnasium.Env``) and
 ``PigoalVectorEnv`` (a ``gymnasium.vector.VectorEnv``), over a ``pigoal env export`` file.
 
-The semantics are pigoal's: the agent sees its observation (a grey image) and the goal input
+The semantics are pigoal's: the agent sees its observation (a grey image or a vector) and the goal input
 of the commanded goal, and is told only whether that goal is reached now (reward 1,
 terminated, ``info["is_success"]``). It never gets goal ids: ``info`` says nothing else.
 
@@ -20,21 +20,27 @@ from .mdp import GoalMdp
 from .rng import ChaCha8
 
 
-def _goal_space(mdp):
-    """Image goals as the observation is; vector goals in [-1, 1] where every component lies
-    there (unit-norm sentence embeddings, as pigoal's text goals), unbounded otherwise."""
-    goals = mdp.goal_inputs
-    if goals.dtype == np.uint8:
-        return spaces.Box(0, 255, (1, *goals.shape[1:]), np.uint8)
-    bound = 1.0 if len(goals) and np.abs(goals).max() <= 1.0 else np.inf
-    return spaces.Box(-bound, bound, goals.shape[1:], np.float32)
+def _space(rows):
+    """The space of one row of a world's observations or goal inputs: images uint8 (1, H, W);
+    vectors float32 in [-1, 1] where every component lies there (unit-norm sentence
+    embeddings, as pigoal's text goals), unbounded otherwise."""
+    if rows.dtype == np.uint8:
+        return spaces.Box(0, 255, (1, *rows.shape[1:]), np.uint8)
+    bound = 1.0 if len(rows) and np.abs(rows).max() <= 1.0 else np.inf
+    return spaces.Box(-bound, bound, rows.shape[1:], np.float32)
+
+
+def _row(rows, index):
+    """A fresh copy of one row, in its space's shape."""
+    row = rows[index]
+    return row[None].copy() if row.dtype == np.uint8 else row.copy()
 
 
 class PigoalEnv(gymnasium.Env):
     """One environment: ``reset()`` commands a goal of the pool, ``step(a)`` moves.
 
-    Observations are ``{"observation": uint8 (1, H, W), "goal": the goal input}``: an image
-    goal is uint8 (1, H, W) like the observation, a text goal its float32 embedding. Every
+    Observations are ``{"observation": ..., "goal": the goal input}``, each uint8 (1, H, W) for an
+    image or float32 (D,) for a vector (a text goal's embedding, a world's state vectors). Every
     observation is a fresh array, so changing one in place changes nothing else.
 
     ``reset(seed=s)`` restarts the episode generator from ``s``; ``reset()`` continues it, and
@@ -48,6 +54,9 @@ class PigoalEnv(gymnasium.Env):
         self.mdp = mdp if isinstance(mdp, GoalMdp) else GoalMdp(mdp)
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']} or None")
+        if render_mode is not None and self.mdp.observations.dtype != np.uint8:
+            raise ValueError(f"render_mode {render_mode!r} draws image observations; this world's are vectors "
+                             "(accepted: None)")
         self.render_mode = render_mode
         self._goals = self.mdp.pool(pool)
         self._in_turn = None if goals_in_turn is None else [int(g) for g in goals_in_turn]
@@ -57,18 +66,13 @@ class PigoalEnv(gymnasium.Env):
         self._goal = None
         self._state = None
         self._steps = 0
-        height, width = self.mdp.observations.shape[1:]
         self.observation_space = spaces.Dict(
-            {"observation": spaces.Box(0, 255, (1, height, width), np.uint8), "goal": _goal_space(self.mdp)}
+            {"observation": _space(self.mdp.observations), "goal": _space(self.mdp.goal_inputs)}
         )
         self.action_space = spaces.Discrete(self.mdp.num_actions)
 
     def _observation(self):
-        goal = self.mdp.goal_inputs[self._goal]
-        return {
-            "observation": self.mdp.observations[self._state][None].copy(),
-            "goal": goal[None].copy() if goal.dtype == np.uint8 else goal.copy(),
-        }
+        return {"observation": _row(self.mdp.observations, self._state), "goal": _row(self.mdp.goal_inputs, self._goal)}
 
     def reset(self, *, seed=None, options=None):
         if options:

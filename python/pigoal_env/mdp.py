@@ -84,7 +84,7 @@ def write_mdp(
     """Writes a world in the ``pigoal-mdp/1`` format, after checking that pigoal can run it.
 
     - ``observations``: uint8 [S, H, W], every state's grey image (H and W at least 36 for
-      pigoal's convolutional torso).
+      pigoal's convolutional torso), or float32 [S, D], every state's vector (the MLP torso).
     - ``transitions``: integers [S, A], the next state of every state and action.
     - ``goal_inputs``: uint8 [G, H', W'] (image goals) or float32 [G, D] (vector goals).
     - ``goal_states``: G non-empty lists of state indices, where each goal holds; no goal may
@@ -95,8 +95,13 @@ def write_mdp(
     Raises ``ValueError`` naming the first argument that cannot work and what is accepted.
     """
     observations = np.asarray(observations)
-    if observations.dtype != np.uint8 or observations.ndim != 3 or len(observations) == 0:
-        raise ValueError(f"observations: {observations.dtype} {observations.shape}, not uint8 [S, H, W] with S ≥ 1")
+    image_observations = observations.dtype == np.uint8 and observations.ndim == 3
+    vector_observations = observations.dtype == np.float32 and observations.ndim == 2
+    if not (image_observations or vector_observations) or len(observations) == 0 or observations[0].size == 0:
+        raise ValueError(f"observations: {observations.dtype} {observations.shape}, not uint8 [S, H, W] or "
+                         "float32 [S, D] with S ≥ 1")
+    if vector_observations and not np.isfinite(observations).all():
+        raise ValueError("observations: vector observations must be finite")
     num_states = len(observations)
     transitions = np.asarray(transitions)
     if not np.issubdtype(transitions.dtype, np.integer) or transitions.ndim != 2 or transitions.shape[0] != num_states:

@@ -43,9 +43,9 @@ class ChaCha8MatchesRandChacha(unittest.TestCase):
 def corridor(path, length=6, goal_states=((5,), (0,)), max_steps=8, **kwargs):
     """A corridor written by write_mdp: action 0 right, 1 left; observations are 1×1 images of
     the state index; goal 0 is the right end, goal 1 the left."""
+    kwargs.setdefault("observations", np.arange(length, dtype=np.uint8).reshape(length, 1, 1))
     write_mdp(
         path,
-        observations=np.arange(length, dtype=np.uint8).reshape(length, 1, 1),
         transitions=[[min(s + 1, length - 1), max(s - 1, 0)] for s in range(length)],
         goal_inputs=np.array([[1.0], [-1.0]], dtype=np.float32),
         goal_states=goal_states,
@@ -189,6 +189,26 @@ class WritingAWorld(unittest.TestCase):
         self.assertTrue(mdp.goal_holds(0, 4) and mdp.goal_holds(0, 5) and not mdp.goal_holds(0, 3))
         self.assertEqual(mdp.metadata["goal_labels"], ["right end", "left end"])
         self.assertEqual(int(mdp.transitions[5, 0]), 5)
+
+    def test_a_world_of_vector_observations_steps_with_float_observations(self):
+        observations = np.stack([np.arange(6, dtype=np.float32) / 5, 1 - np.arange(6, dtype=np.float32) / 5], 1)
+        corridor(self.path, observations=observations)
+        env = PigoalEnv(self.path)
+        self.assertEqual(env.observation_space["observation"], gymnasium.spaces.Box(-1, 1, (2,), np.float32))
+        observation, _ = env.reset(seed=3)
+        state = int(round(observation["observation"][0] * 5))
+        self.assertEqual(observation["observation"].tolist(), observations[state].tolist())
+        moved, _, _, _, _ = env.step(0)
+        self.assertEqual(moved["observation"].tolist(), observations[min(state + 1, 5)].tolist())
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            check_env(PigoalEnv(self.path), skip_render_check=True)
+        with self.assertRaisesRegex(ValueError, "draws image observations; this world's are vectors"):
+            PigoalEnv(self.path, render_mode="rgb_array")
+        bad = observations.copy()
+        bad[2, 1] = np.nan
+        with self.assertRaisesRegex(ValueError, "observations: vector observations must be finite"):
+            corridor(self.path, observations=bad)
 
     def test_what_cannot_work_is_refused_naming_the_argument(self):
         cases = [

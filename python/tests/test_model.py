@@ -72,8 +72,10 @@ class TheContractIsCheckedAtConstruction(unittest.TestCase):
         self.refused(Changed(observation_space=spaces.Dict({"observation": image})), "'goal'", "accepted")
         rgb = spaces.Dict({"observation": spaces.Box(0, 255, (36, 36, 3), np.uint8), "goal": image})
         self.refused(Changed(observation_space=rgb), "3 colour channels", "grey")
-        vector_obs = spaces.Dict({"observation": spaces.Box(0, 1, (4,), np.float32), "goal": image})
-        self.refused(Changed(observation_space=vector_obs), "observation space", "not supported yet")
+        grid = spaces.Dict({"observation": spaces.Box(0, 1, (4, 4), np.float32), "goal": image})
+        self.refused(Changed(observation_space=grid), "observation space", "or a flat float vector")
+        text = spaces.Dict({"observation": image, "goal": spaces.Text(8)})
+        self.refused(Changed(observation_space=text), "goal space", "or a flat float vector")
         small = spaces.Dict({"observation": spaces.Box(0, 255, (20, 20), np.uint8), "goal": image})
         self.refused(Changed(observation_space=small), "20x20", "at least 36x36")
         self.refused(object(), "gymnasium.Env")
@@ -102,9 +104,8 @@ class PIGoalLearnsOnAGymnasiumEnvironment(unittest.TestCase):
     BAR = 0.7
     STEPS = 6_000
 
-    def learned(self, cls, **kwargs):
-        model = cls(LitRoom(vector_goal=kwargs.pop("vector_goal", False)), seed=0, verbose=0, **kwargs)
-        return model.learn(self.STEPS)
+    def learned(self, cls, **forms):
+        return cls(LitRoom(**forms), seed=0, verbose=0).learn(self.STEPS)
 
     def test_pi_goal_with_image_goals(self):
         model = self.learned(pigoal.PIGoal)
@@ -115,6 +116,14 @@ class PIGoalLearnsOnAGymnasiumEnvironment(unittest.TestCase):
         model = self.learned(pigoal.DQN, vector_goal=True)
         rate = pigoal.evaluate(model, LitRoom(vector_goal=True), n_episodes=100, seed=1)
         self.assertGreaterEqual(rate, self.BAR)
+
+    def test_pi_goal_with_vector_observations_and_vector_goals(self):
+        forms = {"vector_observation": True, "vector_goal": True}
+        model = self.learned(pigoal.PIGoal, **forms)
+        rate = pigoal.evaluate(model, LitRoom(**forms), n_episodes=100, seed=1)
+        self.assertGreaterEqual(rate, self.BAR)
+        one = model.predict({"observation": np.array([0.0, 0.2], np.float32), "goal": np.zeros(2, np.float32)})
+        self.assertIn(int(one[0]), range(4))
 
 
 @needs_pigoal

@@ -26,7 +26,7 @@ fn main() {
     let mut vec_env = VecEnv::new(envs, 0).unwrap();
     let spec = *world.spec();
     let before = peak_resident_mib();
-    let mut replay = TrajectoryReplay::new(spec.observation.len(), spec.goal, num_envs, capacity, 10_000);
+    let mut replay = TrajectoryReplay::new(spec.observation, spec.goal, num_envs, capacity, 10_000);
     for env in 0..num_envs {
         replay.start_episode(env, vec_env.batch().observation(env), vec_env.batch().goal_input(env));
     }
@@ -47,7 +47,7 @@ fn main() {
             }
         }
     }
-    let frames_mib = (capacity * spec.observation.len()) as f64 / (1024.0 * 1024.0);
+    let frames_mib = (capacity * spec.observation.bytes()) as f64 / (1024.0 * 1024.0);
     println!(
         "replay of {capacity} frames at {}: peak resident {:.0} MiB ({:.0} MiB before the replay; the frames alone are {frames_mib:.0} MiB)",
         spec.observation,

@@ -4,18 +4,18 @@
 
 use rand::RngExt;
 
-use pigoal_envs::{EpisodeRng, GoalForm};
+use pigoal_envs::{EpisodeRng, InputForm};
 
 /// Returns an augmented copy of a batch of goal inputs (`rows × form.len()`).
 pub fn augment(
     goals: &[f32],
-    form: GoalForm,
+    form: InputForm,
     shift: usize,
     amplitude: (f32, f32),
     rng: &mut EpisodeRng,
 ) -> Vec<f32> {
     match form {
-        GoalForm::Image(shape) => {
+        InputForm::Image(shape) => {
             let mut out = vec![0.0; goals.len()];
             for (image, shifted) in goals.chunks_exact(shape.len()).zip(out.chunks_exact_mut(shape.len())) {
                 let span = shift as i64;
@@ -30,7 +30,7 @@ pub fn augment(
             }
             out
         }
-        GoalForm::Vector { dim } => goals
+        InputForm::Vector { dim } => goals
             .chunks_exact(dim)
             .flat_map(|row| {
                 let alpha = rng.random_range(amplitude.0..=amplitude.1);
@@ -53,7 +53,7 @@ mod tests {
         let image: Vec<f32> = (0..9).map(|v| v as f32).collect();
         let mut rng = EpisodeRng::seed_from_u64(0);
         for _ in 0..20 {
-            let out = augment(&image, GoalForm::Image(shape), 1, (1.0, 1.0), &mut rng);
+            let out = augment(&image, InputForm::Image(shape), 1, (1.0, 1.0), &mut rng);
             // Some shift (dx, dy) in [-1, 1]² explains every output pixel.
             let explained = (-1i64..=1).any(|dx| {
                 (-1i64..=1).any(|dy| {
@@ -72,7 +72,7 @@ mod tests {
     fn amplitude_scaling_scales_each_row_by_one_factor_in_range() {
         let goals = vec![1.0, 2.0, -1.0, 4.0];
         let out =
-            augment(&goals, GoalForm::Vector { dim: 2 }, 0, (0.6, 1.4), &mut EpisodeRng::seed_from_u64(1));
+            augment(&goals, InputForm::Vector { dim: 2 }, 0, (0.6, 1.4), &mut EpisodeRng::seed_from_u64(1));
         for (row, scaled) in goals.chunks(2).zip(out.chunks(2)) {
             let alpha = scaled[0] / row[0];
             assert!((0.6..=1.4).contains(&alpha));

@@ -12,6 +12,7 @@ use std::collections::HashMap;
 use std::sync::{Arc, OnceLock};
 
 use burn::tensor::{Device, Int, Tensor, TensorData};
+use pigoal_envs::{InputRow, InputRows};
 
 use crate::networks::{FirstPatches, Gaussian, GaussianEncoder};
 
@@ -78,9 +79,20 @@ impl Inputs {
         }
     }
 
-    /// `pixels` (`u8`, `cols` per row, `seeds` blocks) as network input in [0, 1].
-    pub fn from_pixels(pixels: &[u8], cols: usize, seeds: usize, device: &Device) -> Self {
-        Self::new(&pixels_to_floats(pixels), cols, seeds, device)
+    /// `blocks` of rows (`cols` values a row), one block per seed, as network input: pixels
+    /// scaled to [0, 1], vectors as they are.
+    pub fn from_rows<'a>(
+        blocks: impl IntoIterator<Item = &'a InputRows>,
+        cols: usize,
+        device: &Device,
+    ) -> Self {
+        let mut values = Vec::new();
+        let mut seeds = 0;
+        for rows in blocks {
+            extend_with_rows(&mut values, rows);
+            seeds += 1;
+        }
+        Self::new(&values, cols, seeds, device)
     }
 
     /// Each seed's rows of `first`, then its rows of `second`, each distinct row stored once.
@@ -198,16 +210,21 @@ impl Inputs {
     }
 }
 
-/// Pixels as network input: `u8` scaled to [0, 1].
-pub fn pixels_to_floats(pixels: &[u8]) -> Vec<f32> {
-    let mut out = Vec::with_capacity(pixels.len());
-    extend_with_pixels(&mut out, pixels);
-    out
+/// Appends an observation or a goal input to `out` as network input: pixels scaled to [0, 1]
+/// (the one place a pixel becomes a float), vectors as they are.
+pub fn extend_with_input(out: &mut Vec<f32>, input: InputRow<'_>) {
+    match input {
+        InputRow::Image(pixels) => out.extend(pixels.iter().map(|&p| p as f32 / 255.0)),
+        InputRow::Vector(values) => out.extend_from_slice(values),
+    }
 }
 
-/// Appends `pixels` to `out` as network input: the one place a pixel becomes a float.
-pub fn extend_with_pixels(out: &mut Vec<f32>, pixels: &[u8]) {
-    out.extend(pixels.iter().map(|&p| p as f32 / 255.0));
+/// [`extend_with_input`] of every row of `rows`.
+pub fn extend_with_rows(out: &mut Vec<f32>, rows: &InputRows) {
+    match rows {
+        InputRows::Images(pixels) => extend_with_input(out, InputRow::Image(pixels)),
+        InputRows::Vectors(values) => extend_with_input(out, InputRow::Vector(values)),
+    }
 }
 
 /// The first row of each distinct row of `values` (equal bits), and each row's distinct index.
@@ -245,7 +262,7 @@ pub(crate) fn same_bits(a: &[f32], b: &[f32]) -> bool {
 #[cfg(test)]
 mod tests {
     use burn::module::Module;
-    use pigoal_envs::{GoalForm, ImageShape};
+    use pigoal_envs::{ImageShape, InputForm};
 
     use super::*;
     use crate::networks::Init;
@@ -282,7 +299,7 @@ mod tests {
     fn encoding_distinct_rows_gives_the_outputs_and_gradients_of_the_whole_batch() {
         let device = Device::flex().autodiff();
         let shape = ImageShape { height: 40, width: 36 };
-        let encoder = GaussianEncoder::new(GoalForm::Image(shape), 8, &mut Init::new(&[0, 1], &device));
+        let encoder = GaussianEncoder::new(InputForm::Image(shape), 8, &mut Init::new(&[0, 1], &device));
         let image = |k: usize| (0..shape.len()).map(move |i| ((i * 7919 + k * 104_729) % 256) as f32 / 255.0);
         let values: Vec<f32> = [0, 1, 0, 0, 2, 1, 3, 3, 3, 4, 3, 3].iter().flat_map(|&k| image(k)).collect();
         let inputs = Inputs::new(&values, shape.len(), 2, &device);

@@ -19,7 +19,7 @@
 use burn::module::{Module, Param};
 use burn::tensor::activation::{relu, softplus};
 use burn::tensor::{Device, Int, Tensor, TensorData};
-use pigoal_envs::{GoalForm, ImageShape};
+use pigoal_envs::{ImageShape, InputForm};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -363,7 +363,7 @@ impl Conv {
     }
 }
 
-/// Two hidden layers for vector inputs (sentence embeddings).
+/// Two hidden layers for vector inputs (sentence embeddings, state vectors).
 #[derive(Module, Debug)]
 pub struct MlpTorso {
     layer1: Linear,
@@ -389,10 +389,10 @@ pub enum Torso {
 }
 
 impl Torso {
-    pub fn new(form: GoalForm, init: &mut Init) -> Self {
+    pub fn new(form: InputForm, init: &mut Init) -> Self {
         match form {
-            GoalForm::Image(shape) => Torso::Conv(ConvTorso::new(shape, init)),
-            GoalForm::Vector { dim } => Torso::Mlp(MlpTorso::new(dim, init)),
+            InputForm::Image(shape) => Torso::Conv(ConvTorso::new(shape, init)),
+            InputForm::Vector { dim } => Torso::Mlp(MlpTorso::new(dim, init)),
         }
     }
 
@@ -413,7 +413,7 @@ pub struct GaussianEncoder {
 }
 
 impl GaussianEncoder {
-    pub fn new(input: GoalForm, latent_dim: usize, init: &mut Init) -> Self {
+    pub fn new(input: InputForm, latent_dim: usize, init: &mut Init) -> Self {
         Self { torso: Torso::new(input, init), head: Linear::new(HIDDEN, 2 * latent_dim, init), latent_dim }
     }
 
@@ -495,12 +495,12 @@ pub struct Decoder {
 }
 
 impl Decoder {
-    pub fn new(latent_dim: usize, output: GoalForm, init: &mut Init) -> Self {
+    pub fn new(latent_dim: usize, output: InputForm, init: &mut Init) -> Self {
         Self {
             hidden1: Linear::new(latent_dim, HIDDEN, init),
             hidden2: Linear::new(HIDDEN, 2 * HIDDEN, init),
             out: Linear::new(2 * HIDDEN, output.len(), init),
-            pixels: matches!(output, GoalForm::Image(_)),
+            pixels: matches!(output, InputForm::Image(_)),
         }
     }
 
@@ -550,8 +550,8 @@ mod tests {
     fn a_seed_in_a_group_computes_what_it_computes_alone() {
         let device = Device::flex().autodiff();
         let shape = ImageShape { height: 40, width: 36 };
-        let group = GaussianEncoder::new(GoalForm::Image(shape), 8, &mut Init::new(&[3, 7, 9], &device));
-        let alone = GaussianEncoder::new(GoalForm::Image(shape), 8, &mut Init::new(&[7], &device));
+        let group = GaussianEncoder::new(InputForm::Image(shape), 8, &mut Init::new(&[3, 7, 9], &device));
+        let alone = GaussianEncoder::new(InputForm::Image(shape), 8, &mut Init::new(&[7], &device));
         let inputs = images(3, 5, shape, &device);
         let (ours, theirs) = (group.forward(inputs.clone()), alone.forward(inputs.narrow(0, 1, 1)));
         let bits = |t: Tensor<3>| t.into_data().iter::<f32>().map(f32::to_bits).collect::<Vec<_>>();

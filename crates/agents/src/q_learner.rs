@@ -7,7 +7,7 @@
 use burn::module::Module;
 use burn::tensor::{Int, Tensor};
 
-use pigoal_envs::{EnvSpec, GoalForm};
+use pigoal_envs::EnvSpec;
 
 use crate::inputs::Inputs;
 use crate::networks::{GaussianEncoder, Init, QNetwork};
@@ -26,7 +26,7 @@ pub struct QNets {
 impl QNets {
     pub fn new(spec: &EnvSpec, latent_dim: usize, init: &mut Init) -> Self {
         Self {
-            state_encoder: GaussianEncoder::new(GoalForm::Image(spec.observation), latent_dim, init),
+            state_encoder: GaussianEncoder::new(spec.observation, latent_dim, init),
             goal_encoder_phi: GaussianEncoder::new(spec.goal, latent_dim, init),
             q_network: QNetwork::new(latent_dim, spec.num_actions, init),
         }

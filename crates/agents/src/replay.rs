@@ -2,7 +2,8 @@
 //!
 //! One memory serves the TD loss (s, a, r, s'), the temporally adjacent pairs (s_t, s_{t+1})
 //! of Eq. (3) and — through the goal-state buffer — the (g, s_g) pairs of Eq. (4). Each frame
-//! is stored once as `u8` and linked to the next frame of its trajectory, so there is no
+//! is stored once, as `u8` pixels or `f32` values, and linked to the next frame of its
+//! trajectory, so there is no
 //! separate copy of next observations; each episode's goal input is stored once, not per step.
 //! Frames live in a ring: when a frame is overwritten, the transitions that pointed at it are
 //! recognised as stale by a write stamp and never sampled.
@@ -11,25 +12,21 @@ use rand::RngExt;
 use rand::seq::index;
 use serde::{Deserialize, Serialize};
 
-use pigoal_envs::goal_rows::put_row;
-use pigoal_envs::{EpisodeRng, GoalForm, GoalInput, GoalRows};
+use pigoal_envs::{EpisodeRng, InputForm, InputRow, InputRows};
 
-use crate::inputs::extend_with_pixels;
+use crate::inputs::extend_with_input;
 use crate::snapshot::SnapshotError;
 
 const NO_ACTION: u8 = u8::MAX;
 
-/// Appends row `row` of `goals` as network input: pixels scaled to [0, 1], vectors as they are.
-fn read_goal_into(goals: &GoalRows, row: usize, len: usize, out: &mut Vec<f32>) {
-    match goals.row(row, len) {
-        GoalInput::Image(pixels) => extend_with_pixels(out, pixels),
-        GoalInput::Vector(values) => out.extend_from_slice(values),
-    }
+/// Appends row `row` of `rows` (observations or goal inputs) as network input.
+fn read_row_into(rows: &InputRows, row: usize, len: usize, out: &mut Vec<f32>) {
+    extend_with_input(out, rows.row(row, len));
 }
 
-/// Rows stored in `goals`, given `len` values a row; `None` when the store is not whole rows.
-fn goal_rows(goals: &GoalRows, len: usize) -> Option<usize> {
-    let values = goals.values();
+/// Rows stored in `rows`, given `len` values a row; `None` when the store is not whole rows.
+fn whole_rows(rows: &InputRows, len: usize) -> Option<usize> {
+    let values = rows.values();
     (len > 0 && values.is_multiple_of(len)).then_some(values / len)
 }
 
@@ -59,7 +56,7 @@ struct Cursor {
 /// Sampled transitions as network inputs, in reused buffers.
 #[derive(Clone, Debug, Default)]
 pub struct TransitionBatch {
-    /// s_t, [batch × H·W] in [0, 1].
+    /// s_t, [batch × observation values]: pixels in [0, 1], vectors as they are.
     pub states: Vec<f32>,
     /// s_{t+1}, the next frame of the same trajectory.
     pub next_states: Vec<f32>,
@@ -86,11 +83,10 @@ pub struct TrajectoryReplay {
     obs_len: usize,
     goal_len: usize,
     capacity: usize,
-    #[serde(with = "serde_bytes")]
-    frames: Vec<u8>,
+    frames: InputRows,
     slots: Vec<Slot>,
     frames_written: u64,
-    episode_goals: GoalRows,
+    episode_goals: InputRows,
     episode_capacity: usize,
     episodes_written: u64,
     cursors: Vec<Option<Cursor>>,
@@ -101,8 +97,8 @@ impl TrajectoryReplay {
     /// A memory of `capacity` frames (≈ transitions) for `num_envs` environments, and a
     /// goal-state buffer of `goal_state_capacity` pairs. Storage grows as it fills.
     pub fn new(
-        obs_len: usize,
-        goal: GoalForm,
+        observation: InputForm,
+        goal: InputForm,
         num_envs: usize,
         capacity: usize,
         goal_state_capacity: usize,
@@ -111,17 +107,17 @@ impl TrajectoryReplay {
         // frames always covers the episodes still in the ring.
         let episode_capacity = capacity.div_ceil(2) + num_envs;
         Self {
-            obs_len,
+            obs_len: observation.len(),
             goal_len: goal.len(),
             capacity,
-            frames: Vec::new(),
+            frames: InputRows::with_capacity(observation, 0),
             slots: Vec::new(),
             frames_written: 0,
-            episode_goals: GoalRows::with_capacity(goal, episode_capacity.min(4096)),
+            episode_goals: InputRows::with_capacity(goal, episode_capacity.min(4096)),
             episode_capacity,
             episodes_written: 0,
             cursors: vec![None; num_envs],
-            goal_state_buffer: GoalStateBuffer::new(obs_len, goal, goal_state_capacity),
+            goal_state_buffer: GoalStateBuffer::new(observation, goal, goal_state_capacity),
         }
     }
 
@@ -132,7 +128,10 @@ impl TrajectoryReplay {
     pub fn check_against(&self, fresh: &TrajectoryReplay) -> Result<(), SnapshotError> {
         let sizes =
             |r: &TrajectoryReplay| (r.obs_len, r.goal_len, r.capacity, r.episode_capacity, r.cursors.len());
-        if sizes(self) != sizes(fresh) || !self.episode_goals.same_kind(&fresh.episode_goals) {
+        let kinds = |r: &TrajectoryReplay| {
+            r.episode_goals.same_kind(&fresh.episode_goals) && r.frames.same_kind(&fresh.frames)
+        };
+        if sizes(self) != sizes(fresh) || !kinds(self) {
             return Err(SnapshotError::Mismatch(
                 "its replay memory has other sizes than this run's configuration makes".into(),
             ));
@@ -140,13 +139,13 @@ impl TrajectoryReplay {
         let bad =
             |what: &str| Err(SnapshotError::Mismatch(format!("its replay memory is inconsistent ({what})")));
         let frames = self.slots.len();
-        if self.frames.len() != frames * self.obs_len
+        if whole_rows(&self.frames, self.obs_len) != Some(frames)
             || frames as u64 != self.frames_written.min(self.capacity as u64)
         {
             return bad("frames");
         }
         let episodes = self.episodes_written.min(self.episode_capacity as u64) as usize;
-        if goal_rows(&self.episode_goals, self.goal_len) != Some(episodes) {
+        if whole_rows(&self.episode_goals, self.goal_len) != Some(episodes) {
             return bad("episode goals");
         }
         let slot_ok = |s: &Slot| {
@@ -165,7 +164,7 @@ impl TrajectoryReplay {
     }
 
     /// Begins environment `env`'s trajectory with its first observation and goal input.
-    pub fn start_episode(&mut self, env: usize, observation: &[u8], goal: GoalInput<'_>) {
+    pub fn start_episode(&mut self, env: usize, observation: InputRow<'_>, goal: InputRow<'_>) {
         let episode = (self.episodes_written % self.episode_capacity as u64) as u32;
         self.episodes_written += 1;
         self.episode_goals.put(episode as usize, goal);
@@ -179,7 +178,7 @@ impl TrajectoryReplay {
         &mut self,
         env: usize,
         action: usize,
-        next_observation: &[u8],
+        next_observation: InputRow<'_>,
         reached: bool,
         done: bool,
     ) {
@@ -228,20 +227,16 @@ impl TrajectoryReplay {
             if !linked {
                 continue;
             }
-            extend_with_pixels(&mut out.states, self.frame(index));
-            extend_with_pixels(&mut out.next_states, self.frame(slot.next as usize));
-            read_goal_into(&self.episode_goals, slot.episode as usize, self.goal_len, &mut out.goals);
+            read_row_into(&self.frames, index, self.obs_len, &mut out.states);
+            read_row_into(&self.frames, slot.next as usize, self.obs_len, &mut out.next_states);
+            read_row_into(&self.episode_goals, slot.episode as usize, self.goal_len, &mut out.goals);
             out.actions.push(slot.action as i64);
             out.rewards.push(if slot.reached { 1.0 } else { 0.0 });
             out.terminal.push(if slot.reached { 1.0 } else { 0.0 });
         }
     }
 
-    fn frame(&self, slot: usize) -> &[u8] {
-        &self.frames[slot * self.obs_len..][..self.obs_len]
-    }
-
-    fn write_frame(&mut self, observation: &[u8], episode: u32) -> u32 {
+    fn write_frame(&mut self, observation: InputRow<'_>, episode: u32) -> u32 {
         let index = (self.frames_written % self.capacity as u64) as usize;
         let slot = Slot {
             stamp: self.frames_written,
@@ -252,7 +247,7 @@ impl TrajectoryReplay {
             next_stamp: 0,
         };
         self.frames_written += 1;
-        put_row(&mut self.frames, index, observation);
+        self.frames.put(index, observation);
         if index == self.slots.len() {
             self.slots.push(slot);
         } else {
@@ -269,20 +264,19 @@ pub struct GoalStateBuffer {
     obs_len: usize,
     goal_len: usize,
     capacity: usize,
-    goals: GoalRows,
-    #[serde(with = "serde_bytes")]
-    goal_states: Vec<u8>,
+    goals: InputRows,
+    goal_states: InputRows,
     written: usize,
 }
 
 impl GoalStateBuffer {
-    fn new(obs_len: usize, goal: GoalForm, capacity: usize) -> Self {
+    fn new(observation: InputForm, goal: InputForm, capacity: usize) -> Self {
         Self {
-            obs_len,
+            obs_len: observation.len(),
             goal_len: goal.len(),
             capacity,
-            goals: GoalRows::with_capacity(goal, capacity.min(4096)),
-            goal_states: Vec::new(),
+            goals: InputRows::with_capacity(goal, capacity.min(4096)),
+            goal_states: InputRows::with_capacity(observation, 0),
             written: 0,
         }
     }
@@ -292,19 +286,20 @@ impl GoalStateBuffer {
         let len = self.len();
         if sizes(self) != sizes(fresh)
             || !self.goals.same_kind(&fresh.goals)
-            || goal_rows(&self.goals, self.goal_len) != Some(len)
-            || self.goal_states.len() != len * self.obs_len
+            || !self.goal_states.same_kind(&fresh.goal_states)
+            || whole_rows(&self.goals, self.goal_len) != Some(len)
+            || whole_rows(&self.goal_states, self.obs_len) != Some(len)
         {
             return Err(SnapshotError::Mismatch("its goal-state buffer is inconsistent".into()));
         }
         Ok(())
     }
 
-    fn push_from(&mut self, episode_goals: &GoalRows, row: usize, goal_state: &[u8]) {
+    fn push_from(&mut self, episode_goals: &InputRows, row: usize, goal_state: InputRow<'_>) {
         let index = self.written % self.capacity;
         self.written += 1;
         self.goals.put(index, episode_goals.row(row, self.goal_len));
-        put_row(&mut self.goal_states, index, goal_state);
+        self.goal_states.put(index, goal_state);
     }
 
     /// Pairs stored now.
@@ -331,8 +326,8 @@ impl GoalStateBuffer {
             (0..len).chain((len..batch_size).map(|_| rng.random_range(0..len))).collect()
         };
         for i in indices {
-            read_goal_into(&self.goals, i, self.goal_len, &mut out.goals);
-            extend_with_pixels(&mut out.goal_states, &self.goal_states[i * self.obs_len..][..self.obs_len]);
+            read_row_into(&self.goals, i, self.goal_len, &mut out.goals);
+            read_row_into(&self.goal_states, i, self.obs_len, &mut out.goal_states);
         }
     }
 }
@@ -342,6 +337,9 @@ mod tests {
     use rand::SeedableRng;
 
     use super::*;
+
+    /// Frames of one pixel.
+    const PIXEL: InputForm = InputForm::Image(pigoal_envs::ImageShape::new(1, 1));
 
     /// One-pixel frames that encode (episode, step) as 10·episode + step.
     fn frame(episode: u8, step: u8) -> [u8; 1] {
@@ -355,16 +353,22 @@ mod tests {
     /// Two environments: episode e of env 0 reaches its goal after 3 steps; env 1's is
     /// truncated after 4. Goal inputs are the episode number.
     fn filled(capacity: usize) -> TrajectoryReplay {
-        let mut replay = TrajectoryReplay::new(1, GoalForm::Vector { dim: 1 }, 2, capacity, 16);
+        let mut replay = TrajectoryReplay::new(PIXEL, InputForm::Vector { dim: 1 }, 2, capacity, 16);
         for round in 0..3u8 {
             let (a, b) = (2 * round, 2 * round + 1);
-            replay.start_episode(0, &frame(a, 0), GoalInput::Vector(&[a as f32]));
-            replay.start_episode(1, &frame(b, 0), GoalInput::Vector(&[b as f32]));
+            replay.start_episode(0, InputRow::Image(&frame(a, 0)), InputRow::Vector(&[a as f32]));
+            replay.start_episode(1, InputRow::Image(&frame(b, 0)), InputRow::Vector(&[b as f32]));
             for step in 1..=4u8 {
                 if step <= 3 {
-                    replay.record_step(0, step as usize, &frame(a, step), step == 3, step == 3);
+                    replay.record_step(
+                        0,
+                        step as usize,
+                        InputRow::Image(&frame(a, step)),
+                        step == 3,
+                        step == 3,
+                    );
                 }
-                replay.record_step(1, step as usize, &frame(b, step), false, step == 4);
+                replay.record_step(1, step as usize, InputRow::Image(&frame(b, step)), false, step == 4);
             }
         }
         replay
@@ -404,8 +408,8 @@ mod tests {
 
     #[test]
     fn a_memory_that_decodes_but_is_inconsistent_is_refused_before_it_is_sampled() {
-        let fresh = TrajectoryReplay::new(1, GoalForm::Vector { dim: 1 }, 2, 7, 16);
-        let roomy = TrajectoryReplay::new(1, GoalForm::Vector { dim: 1 }, 2, 1000, 16);
+        let fresh = TrajectoryReplay::new(PIXEL, InputForm::Vector { dim: 1 }, 2, 7, 16);
+        let roomy = TrajectoryReplay::new(PIXEL, InputForm::Vector { dim: 1 }, 2, 1000, 16);
         assert!(filled(1000).check_against(&roomy).is_ok());
         assert!(filled(7).check_against(&fresh).is_ok(), "a wrapped ring is consistent");
         let mut link = filled(7);
@@ -415,7 +419,8 @@ mod tests {
             "its replay memory is inconsistent (a frame's link)"
         );
         let mut frames = filled(7);
-        frames.frames.pop();
+        let InputRows::Images(pixels) = &mut frames.frames else { unreachable!() };
+        pixels.pop();
         assert!(frames.check_against(&fresh).unwrap_err().to_string().contains("(frames)"));
         let mut cursor = filled(7);
         cursor.cursors[0] = Some(Cursor { slot: 99, stamp: 0, episode: 0 });
@@ -426,8 +431,11 @@ mod tests {
             buffer.check_against(&fresh).unwrap_err().to_string(),
             "its goal-state buffer is inconsistent"
         );
-        let other = TrajectoryReplay::new(1, GoalForm::Vector { dim: 1 }, 2, 8, 16);
+        let other = TrajectoryReplay::new(PIXEL, InputForm::Vector { dim: 1 }, 2, 8, 16);
         assert!(filled(7).check_against(&other).unwrap_err().to_string().contains("other sizes"));
+        let vectors =
+            TrajectoryReplay::new(InputForm::Vector { dim: 1 }, InputForm::Vector { dim: 1 }, 2, 7, 16);
+        assert!(filled(7).check_against(&vectors).unwrap_err().to_string().contains("other sizes"));
     }
 
     #[test]
@@ -445,10 +453,10 @@ mod tests {
     fn storage_holds_each_frame_once_and_each_goal_once_per_episode() {
         let replay = filled(1000);
         // 3 rounds × (4 + 5 frames); 6 episodes' goals.
-        assert_eq!(replay.frames.len(), 27);
+        assert_eq!(replay.frames.values(), 27);
         match &replay.episode_goals {
-            GoalRows::Vectors(rows) => assert_eq!(rows.len(), 6),
-            GoalRows::Images(_) => unreachable!(),
+            InputRows::Vectors(rows) => assert_eq!(rows.len(), 6),
+            InputRows::Images(_) => unreachable!(),
         }
     }
 }

@@ -195,14 +195,19 @@ fn encode_block(
 #[cfg(test)]
 mod tests {
     use burn::tensor::Device;
-    use pigoal_envs::{EnvSpec, GoalForm, ImageShape};
+    use pigoal_envs::{EnvSpec, ImageShape, InputForm};
 
     use super::*;
     use crate::networks::Init;
 
     fn spec() -> EnvSpec {
         let shape = ImageShape { height: 36, width: 36 };
-        EnvSpec { observation: shape, goal: GoalForm::Vector { dim: 6 }, num_actions: 4, max_steps: 10 }
+        EnvSpec {
+            observation: InputForm::Image(shape),
+            goal: InputForm::Vector { dim: 6 },
+            num_actions: 4,
+            max_steps: 10,
+        }
     }
 
     fn image(seed: u32, cols: usize) -> Vec<f32> {

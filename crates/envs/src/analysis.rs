@@ -4,9 +4,10 @@
 //! These read the goal space ([`GoalMdp`]) and are for people checking a benchmark, never for
 //! agents.
 
+use std::borrow::Cow;
 use std::collections::HashMap;
 
-use crate::env::{GoalId, GoalPool};
+use crate::env::{GoalId, GoalPool, InputRow};
 use crate::tabular::GoalMdp;
 
 /// Steps to the nearest goal state from every state, by breadth-first search backwards from
@@ -215,9 +216,9 @@ pub struct Aliasing {
 }
 
 pub fn aliasing(mdp: &GoalMdp) -> Aliasing {
-    let mut groups: HashMap<&[u8], Vec<u32>> = HashMap::new();
+    let mut groups: HashMap<Cow<'_, [u8]>, Vec<u32>> = HashMap::new();
     for state in 0..mdp.num_states() as u32 {
-        groups.entry(mdp.observation(state)).or_default().push(state);
+        groups.entry(observation_bits(mdp, state)).or_default().push(state);
     }
     let aliased_states = groups.values().filter(|g| g.len() > 1).map(Vec::len).sum();
     let goals_with_lookalike = mdp
@@ -225,10 +226,18 @@ pub fn aliasing(mdp: &GoalMdp) -> Aliasing {
         .filter(|&goal| {
             mdp.goal_states(goal)
                 .iter()
-                .any(|&s| groups[mdp.observation(s)].iter().any(|&twin| !mdp.goal_holds(goal, twin)))
+                .any(|&s| groups[&observation_bits(mdp, s)].iter().any(|&twin| !mdp.goal_holds(goal, twin)))
         })
         .count();
     Aliasing { distinct_observations: groups.len(), aliased_states, goals_with_lookalike }
+}
+
+/// The observation of `state` as bytes, so that equal observations (to the bit) compare equal.
+fn observation_bits(mdp: &GoalMdp, state: u32) -> Cow<'_, [u8]> {
+    match mdp.observation(state) {
+        InputRow::Image(pixels) => Cow::Borrowed(pixels),
+        InputRow::Vector(values) => Cow::Owned(values.iter().flat_map(|v| v.to_le_bytes()).collect()),
+    }
 }
 
 #[cfg(test)]
@@ -258,9 +267,9 @@ mod tests {
             name: "door".into(),
             spec: *corridor(4, &[1], 10, &[]).spec(),
             layout_seed: 0,
-            observations: vec![0, 1, 2, 3],
+            observations: crate::InputRows::Images(vec![0, 1, 2, 3]),
             transitions: vec![1, 0, 2, 0, 3, 2, 3, 2],
-            goal_inputs: crate::GoalRows::Vectors(vec![1.0]),
+            goal_inputs: crate::InputRows::Vectors(vec![1.0]),
             goal_states: vec![vec![1]],
             goal_labels: vec!["at 1".into()],
             state_labels: (0..4).map(|s| s.to_string()).collect(),
@@ -307,11 +316,15 @@ mod tests {
     fn identical_observations_are_counted_as_aliasing() {
         let world = GoalMdp::new(crate::MdpParts {
             name: "twins".into(),
-            spec: *corridor(3, &[0], 5, &[]).spec(),
+            // Vector observations alias as images do: equal to the bit.
+            spec: crate::EnvSpec {
+                observation: crate::InputForm::Vector { dim: 1 },
+                ..*corridor(3, &[0], 5, &[]).spec()
+            },
             layout_seed: 0,
-            observations: vec![7, 7, 9],
+            observations: crate::InputRows::Vectors(vec![0.7, 0.7, 0.9]),
             transitions: vec![1, 0, 2, 0, 2, 1],
-            goal_inputs: crate::GoalRows::Vectors(vec![0.0, 2.0]),
+            goal_inputs: crate::InputRows::Vectors(vec![0.0, 2.0]),
             goal_states: vec![vec![0], vec![2]],
             goal_labels: vec!["a".into(), "c".into()],
             state_labels: vec!["a".into(), "b".into(), "c".into()],

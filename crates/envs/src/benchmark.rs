@@ -15,7 +15,7 @@ use serde::de::DeserializeOwned;
 
 use crate::contact_sheet::contact_sheet;
 use crate::error::ConfigError;
-use crate::spec::EnvSpec;
+use crate::spec::{EnvSpec, InputForm};
 use crate::tabular::GoalMdp;
 
 /// A benchmark: its names, its presets, and what can be done with one of its configurations.
@@ -84,7 +84,7 @@ pub trait Benchmark {
     /// default a contact sheet of goal inputs above their goal states.
     fn show(config: &Self::Config, columns: usize, zoom: usize) -> Result<Shown, ConfigError> {
         let world = Self::build(config)?;
-        Ok(Shown::contact_sheet(&world, columns, zoom))
+        Shown::contact_sheet(&world, columns, zoom)
     }
 }
 
@@ -110,15 +110,22 @@ pub enum Colour {
 
 impl Shown {
     /// The goal inputs of up to `columns` training goals above their first goal states, as the
-    /// agent sees them.
-    pub fn contact_sheet(world: &GoalMdp, columns: usize, zoom: usize) -> Self {
-        let (sheet, goals) = contact_sheet(world, columns, zoom);
-        Shown {
+    /// agent sees them, each where it is an image; refused where neither is.
+    pub fn contact_sheet(world: &GoalMdp, columns: usize, zoom: usize) -> Result<Self, ConfigError> {
+        let (sheet, goals) = contact_sheet(world, columns, zoom).ok_or(ConfigError::NoPicture)?;
+        Ok(Shown {
             width: sheet.width,
             height: sheet.height,
             colour: Colour::Grey,
             pixels: sheet.pixels,
-            about: "top row the goal inputs, bottom row their goal states as the agent sees them".into(),
+            about: match (world.spec().goal, world.spec().observation) {
+                (InputForm::Image(_), InputForm::Image(_)) => {
+                    "top row the goal inputs, bottom row their goal states as the agent sees them"
+                }
+                (InputForm::Image(_), _) => "the goal inputs (the observations are vectors)",
+                _ => "the goal states as the agent sees them (the goal inputs are vectors)",
+            }
+            .into(),
             captions: goals
                 .iter()
                 .enumerate()
@@ -126,6 +133,6 @@ impl Shown {
                     format!("column {}: goal {} — {}", column + 1, goal.0, world.goal_label(*goal))
                 })
                 .collect(),
-        }
+        })
     }
 }

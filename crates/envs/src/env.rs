@@ -20,21 +20,21 @@ use crate::spec::{EnvSpec, StepOutcome};
 /// generator can be saved with a checkpoint.
 pub type EpisodeRng = ChaCha8Rng;
 
-/// A borrowed goal input in the environment's [`crate::GoalForm`].
+/// A borrowed observation or goal input, in the environment's [`crate::InputForm`] for it.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum GoalInput<'a> {
+pub enum InputRow<'a> {
     /// Grey image pixels, row-major.
     Image(&'a [u8]),
-    /// A goal vector (a sentence embedding).
+    /// A vector (a sentence embedding, a state vector).
     Vector(&'a [f32]),
 }
 
-impl GoalInput<'_> {
+impl InputRow<'_> {
     /// Number of scalars: pixels or vector entries.
     pub fn len(&self) -> usize {
         match self {
-            GoalInput::Image(pixels) => pixels.len(),
-            GoalInput::Vector(values) => values.len(),
+            InputRow::Image(pixels) => pixels.len(),
+            InputRow::Vector(values) => values.len(),
         }
     }
 
@@ -62,11 +62,11 @@ pub trait GoalEnv {
     /// If `action` is out of range or no episode has been started.
     fn step(&mut self, action: usize) -> StepOutcome;
 
-    /// The current observation, `spec().observation.len()` grey pixels.
-    fn observation(&self) -> &[u8];
+    /// The current observation, in `spec().observation`'s form.
+    fn observation(&self) -> InputRow<'_>;
 
     /// The goal input of the commanded goal.
-    fn goal_input(&self) -> GoalInput<'_>;
+    fn goal_input(&self) -> InputRow<'_>;
 }
 
 /// Identifies a goal of an environment's goal set, for evaluation and logging only.

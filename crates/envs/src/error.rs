@@ -34,6 +34,11 @@ pub enum ConfigError {
     TooLarge { what: String, bytes: u64 },
     #[error(transparent)]
     WorldFile(#[from] crate::world_file::WorldFileError),
+    /// `env show` of a world with neither image observations nor image goals.
+    #[error(
+        "this world's observations and goal inputs are vectors, so there is no picture to draw (env show draws image observations and image goals)"
+    )]
+    NoPicture,
 }
 
 impl ConfigError {

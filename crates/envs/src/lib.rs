@@ -2,7 +2,7 @@
 //! of PI-Goal (paper, sections III-A and V-A).
 //!
 //! Each episode an environment commands one goal uniformly from its goal set; the agent gets
-//! the goal input (an image or a vector), grey observations, takes discrete actions, and learns
+//! the goal input and its observations (each a grey image or a vector), takes discrete actions, and learns
 //! only whether the *commanded* goal is reached: reward 1 and the end of the episode exactly
 //! then (Eq. 1), truncation after T steps otherwise.
 //!
@@ -20,7 +20,7 @@
 //! An agent given environments or batches can read observations, goal inputs and outcomes:
 //!
 //! ```
-//! use pigoal_envs::{GoalEnv, GoalInput, ObservationBatch, StepOutcome};
+//! use pigoal_envs::{GoalEnv, InputRow, ObservationBatch, StepOutcome};
 //! fn agent_view(env: &mut dyn GoalEnv, batch: &ObservationBatch) -> (StepOutcome, usize) {
 //!     let seen = batch.observation(0).len() + batch.goal_input(0).len() + env.observation().len();
 //!     (env.step(0), seen + batch.reached(0) as usize)
@@ -56,7 +56,7 @@
 //! let envs = (0..4).map(|_| TabularEnv::new(world.clone(), GoalPool::Train)).collect::<Result<_, _>>()?;
 //! let mut vec_env = VecEnv::new(envs, 7)?;
 //! let batch = vec_env.step(&[0, 1, 2, 3]);
-//! assert_eq!(batch.observations().len(), 4 * 48 * 48);
+//! assert_eq!(batch.observations().values(), 4 * 48 * 48);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
@@ -67,8 +67,8 @@ mod cause;
 pub mod contact_sheet;
 mod env;
 mod error;
-pub mod goal_rows;
 pub mod goal_vectors;
+pub mod input_rows;
 pub mod object_manipulation;
 mod registry;
 mod spec;
@@ -82,13 +82,13 @@ pub mod world_file;
 pub use benchmark::{Benchmark, Colour, Shown};
 pub use cause::{Cause, with_causes};
 pub use env::{
-    EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalId, GoalInput, GoalPool, GoalSchedule, RestoreError,
+    EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalId, GoalPool, GoalSchedule, InputRow, RestoreError,
     ResumableEnv, World,
 };
 pub use error::ConfigError;
-pub use goal_rows::GoalRows;
+pub use input_rows::InputRows;
 pub use registry::{EnvConfig, env_names};
-pub use spec::{EnvSpec, GoalForm, ImageShape, StepOutcome};
+pub use spec::{EnvSpec, ImageShape, InputForm, StepOutcome};
 pub use tabular::{GoalMdp, MAX_WORLD_BYTES, MdpError, MdpParts};
 pub use tabular_env::{EmptyPoolError, Episode, TabularEnv};
 pub use vec_env::{

@@ -30,34 +30,54 @@ impl std::fmt::Display for ImageShape {
     }
 }
 
-/// The form in which goals are given to the agent (paper, section III-A: g ∈ R^{d_g}).
+/// The form of what the agent is given: its observations and its goal inputs (paper, section
+/// III-A: s ∈ S, g ∈ R^{d_g}). Images go through the convolutional torso, vectors through the
+/// MLP torso.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum GoalForm {
-    /// A grey image (Object Manipulation: the object at the goal pose in another scene).
+pub enum InputForm {
+    /// A grey image (the benchmarks' observations; Object Manipulation's goals: the object at
+    /// the goal pose in another scene).
     Image(ImageShape),
-    /// A vector of `dim` floats (a sentence embedding for the text-goal benchmarks).
+    /// A vector of `dim` floats (a sentence embedding for the text-goal benchmarks; a user's
+    /// own state vector or goal vector).
     Vector { dim: usize },
 }
 
-impl GoalForm {
-    /// Number of scalars in one goal input.
+impl InputForm {
+    /// Number of scalars in one input: pixels or vector entries.
     pub const fn len(&self) -> usize {
         match self {
-            GoalForm::Image(shape) => shape.len(),
-            GoalForm::Vector { dim } => *dim,
+            InputForm::Image(shape) => shape.len(),
+            InputForm::Vector { dim } => *dim,
         }
     }
 
     pub const fn is_empty(&self) -> bool {
         self.len() == 0
     }
+
+    /// Bytes of one input as it is stored: a byte a pixel, four a float.
+    pub const fn bytes(&self) -> usize {
+        match self {
+            InputForm::Image(shape) => shape.len(),
+            InputForm::Vector { dim } => 4 * *dim,
+        }
+    }
+
+    /// The image's shape, for an image form.
+    pub const fn image(&self) -> Option<ImageShape> {
+        match self {
+            InputForm::Image(shape) => Some(*shape),
+            InputForm::Vector { .. } => None,
+        }
+    }
 }
 
-impl std::fmt::Display for GoalForm {
+impl std::fmt::Display for InputForm {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            GoalForm::Image(shape) => write!(f, "image {shape}"),
-            GoalForm::Vector { dim } => write!(f, "vector {dim}"),
+            InputForm::Image(shape) => write!(f, "image {shape}"),
+            InputForm::Vector { dim } => write!(f, "vector {dim}"),
         }
     }
 }
@@ -67,10 +87,10 @@ impl std::fmt::Display for GoalForm {
 /// Deliberately absent: the goal set, its size, and any way to test a goal in a state.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct EnvSpec {
-    /// Shape of the grey observation images.
-    pub observation: ImageShape,
+    /// Form of the observations: grey images or vectors.
+    pub observation: InputForm,
     /// Form of the goal input.
-    pub goal: GoalForm,
+    pub goal: InputForm,
     /// Number of discrete actions; actions are `0..num_actions`.
     pub num_actions: usize,
     /// Episode length limit T: an episode is truncated after this many steps.

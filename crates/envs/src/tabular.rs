@@ -9,9 +9,9 @@
 
 use rand::RngExt;
 
-use crate::env::{EpisodeRng, GoalId, GoalInput, GoalPool};
-use crate::goal_rows::GoalRows;
-use crate::spec::{EnvSpec, GoalForm};
+use crate::env::{EpisodeRng, GoalId, GoalPool, InputRow};
+use crate::input_rows::InputRows;
+use crate::spec::{EnvSpec, InputForm};
 
 /// The most a world's images may take, observations and image goals together: 4 GiB (a
 /// million states of 64×64 pixels). A benchmark's sizes are checked against it before anything
@@ -26,12 +26,12 @@ pub struct MdpParts {
     pub spec: EnvSpec,
     /// The seed the world was generated from.
     pub layout_seed: u64,
-    /// `num_states × spec.observation.len()` pixels: the observation of each state.
-    pub observations: Vec<u8>,
+    /// `num_states × spec.observation.len()` pixels or floats: the observation of each state.
+    pub observations: InputRows,
     /// `num_states × spec.num_actions` next states.
     pub transitions: Vec<u32>,
     /// `num_goals × spec.goal.len()` goal inputs.
-    pub goal_inputs: GoalRows,
+    pub goal_inputs: InputRows,
     /// For each goal, the states where it holds.
     pub goal_states: Vec<Vec<u32>>,
     /// A human-readable name per goal (a pose, an object name, a question).
@@ -47,8 +47,8 @@ pub struct MdpParts {
 pub enum MdpError {
     #[error("{what} has {actual} entries, expected {expected}")]
     Size { what: &'static str, actual: usize, expected: usize },
-    #[error("the goal inputs are not in the spec's goal form ({form})")]
-    GoalForm { form: GoalForm },
+    #[error("the {what} are not in the spec's form for them ({form})")]
+    Form { what: &'static str, form: InputForm },
     #[error(
         "transition from state {state} by action {action} leads to state {next}, but there are only {num_states} states"
     )]
@@ -72,9 +72,9 @@ pub struct GoalMdp {
     spec: EnvSpec,
     layout_seed: u64,
     num_states: usize,
-    observations: Vec<u8>,
+    observations: InputRows,
     transitions: Vec<u32>,
-    goal_inputs: GoalRows,
+    goal_inputs: InputRows,
     goal_states: Vec<Vec<u32>>,
     goal_labels: Vec<String>,
     state_labels: Vec<String>,
@@ -99,10 +99,13 @@ impl GoalMdp {
         } = parts;
         let num_states = state_labels.len();
         let num_goals = goal_labels.len();
-        check_size("observations", observations.len(), num_states * spec.observation.len())?;
+        if !observations.matches(&spec.observation) {
+            return Err(MdpError::Form { what: "observations", form: spec.observation });
+        }
+        check_size("observations", observations.values(), num_states * spec.observation.len())?;
         check_size("transitions", transitions.len(), num_states * spec.num_actions)?;
         if !goal_inputs.matches(&spec.goal) {
-            return Err(MdpError::GoalForm { form: spec.goal });
+            return Err(MdpError::Form { what: "goal inputs", form: spec.goal });
         }
         check_size("goal inputs", goal_inputs.values(), num_goals * spec.goal.len())?;
         check_size("goal states", goal_states.len(), num_goals)?;
@@ -181,9 +184,8 @@ impl GoalMdp {
     }
 
     /// The observation of `state`.
-    pub fn observation(&self, state: u32) -> &[u8] {
-        let len = self.spec.observation.len();
-        &self.observations[state as usize * len..][..len]
+    pub fn observation(&self, state: u32) -> InputRow<'_> {
+        self.observations.row(state as usize, self.spec.observation.len())
     }
 
     /// The state reached from `state` by `action`.
@@ -191,10 +193,8 @@ impl GoalMdp {
         self.transitions[state as usize * self.spec.num_actions + action]
     }
 
-    /// The goal input of `goal`.
-    /// Every goal's input, one row per goal in id order (for exports and plots).
-    /// Every state's observation, state after state.
-    pub fn all_observations(&self) -> &[u8] {
+    /// Every state's observation, one row per state in state order (for exports and plots).
+    pub fn all_observations(&self) -> &InputRows {
         &self.observations
     }
 
@@ -203,11 +203,13 @@ impl GoalMdp {
         &self.transitions
     }
 
-    pub fn all_goal_inputs(&self) -> &GoalRows {
+    /// Every goal's input, one row per goal in id order (for exports and plots).
+    pub fn all_goal_inputs(&self) -> &InputRows {
         &self.goal_inputs
     }
 
-    pub fn goal_input(&self, goal: GoalId) -> GoalInput<'_> {
+    /// The goal input of `goal`.
+    pub fn goal_input(&self, goal: GoalId) -> InputRow<'_> {
         let len = self.spec.goal.len();
         self.goal_inputs.row(goal.index(), len)
     }
@@ -265,8 +267,8 @@ fn check_size(what: &'static str, actual: usize, expected: usize) -> Result<(), 
 pub(crate) fn corridor(length: u32, goal_states: &[u32], max_steps: usize, held_out: &[u32]) -> GoalMdp {
     use crate::spec::ImageShape;
     let spec = EnvSpec {
-        observation: ImageShape::new(1, 1),
-        goal: GoalForm::Vector { dim: 1 },
+        observation: InputForm::Image(ImageShape::new(1, 1)),
+        goal: InputForm::Vector { dim: 1 },
         num_actions: 2,
         max_steps,
     };
@@ -274,9 +276,9 @@ pub(crate) fn corridor(length: u32, goal_states: &[u32], max_steps: usize, held_
         name: "corridor".into(),
         spec,
         layout_seed: 0,
-        observations: (0..length).map(|s| s as u8).collect(),
+        observations: InputRows::Images((0..length).map(|s| s as u8).collect()),
         transitions: (0..length).flat_map(|s| [(s + 1).min(length - 1), s.saturating_sub(1)]).collect(),
-        goal_inputs: GoalRows::Vectors(goal_states.iter().map(|&s| s as f32).collect()),
+        goal_inputs: InputRows::Vectors(goal_states.iter().map(|&s| s as f32).collect()),
         goal_states: goal_states.iter().map(|&s| vec![s]).collect(),
         goal_labels: goal_states.iter().map(|s| format!("at {s}")).collect(),
         state_labels: (0..length).map(|s| format!("cell {s}")).collect(),
@@ -284,6 +286,21 @@ pub(crate) fn corridor(length: u32, goal_states: &[u32], max_steps: usize, held_
     })
     .expect("a well-formed corridor")
 }
+/// The corridor with vector observations: state `s` is seen as `[s, 1 - s / length]`.
+#[cfg(test)]
+pub(crate) fn vector_corridor(
+    length: u32,
+    goal_states: &[u32],
+    max_steps: usize,
+    held_out: &[u32],
+) -> GoalMdp {
+    let mut world = corridor(length, goal_states, max_steps, held_out);
+    world.spec.observation = InputForm::Vector { dim: 2 };
+    world.observations =
+        InputRows::Vectors((0..length).flat_map(|s| [s as f32, 1.0 - s as f32 / length as f32]).collect());
+    world
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -293,15 +310,15 @@ mod tests {
         let good = || MdpParts {
             name: "w".into(),
             spec: EnvSpec {
-                observation: crate::spec::ImageShape::new(1, 1),
-                goal: GoalForm::Vector { dim: 1 },
+                observation: InputForm::Vector { dim: 1 },
+                goal: InputForm::Vector { dim: 1 },
                 num_actions: 1,
                 max_steps: 3,
             },
             layout_seed: 0,
-            observations: vec![0, 1],
+            observations: InputRows::Vectors(vec![0.0, 1.0]),
             transitions: vec![1, 0],
-            goal_inputs: GoalRows::Vectors(vec![0.5]),
+            goal_inputs: InputRows::Vectors(vec![0.5]),
             goal_states: vec![vec![1]],
             goal_labels: vec!["g".into()],
             state_labels: vec!["a".into(), "b".into()],
@@ -323,12 +340,16 @@ mod tests {
         );
         assert_eq!(error(MdpParts { held_out: vec![GoalId(0)], ..good() }), MdpError::NoTrainGoal);
         assert_eq!(
-            error(MdpParts { observations: vec![0], ..good() }),
+            error(MdpParts { observations: InputRows::Vectors(vec![0.0]), ..good() }),
             MdpError::Size { what: "observations", actual: 1, expected: 2 }
         );
         assert_eq!(
-            error(MdpParts { goal_inputs: GoalRows::Images(vec![0]), ..good() }),
-            MdpError::GoalForm { form: GoalForm::Vector { dim: 1 } }
+            error(MdpParts { observations: InputRows::Images(vec![0, 1]), ..good() }),
+            MdpError::Form { what: "observations", form: InputForm::Vector { dim: 1 } }
+        );
+        assert_eq!(
+            error(MdpParts { goal_inputs: InputRows::Images(vec![0]), ..good() }),
+            MdpError::Form { what: "goal inputs", form: InputForm::Vector { dim: 1 } }
         );
     }
 }

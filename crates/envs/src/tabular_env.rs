@@ -8,7 +8,7 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use crate::env::{
-    EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalId, GoalInput, GoalPool, GoalSchedule, RestoreError,
+    EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalId, GoalPool, GoalSchedule, InputRow, RestoreError,
     ResumableEnv, World,
 };
 use crate::spec::{EnvSpec, StepOutcome};
@@ -110,11 +110,11 @@ impl GoalEnv for TabularEnv {
         StepOutcome { reached, truncated: !reached && episode.steps >= mdp.spec().max_steps }
     }
 
-    fn observation(&self) -> &[u8] {
+    fn observation(&self) -> InputRow<'_> {
         self.mdp.observation(self.episode().state)
     }
 
-    fn goal_input(&self) -> GoalInput<'_> {
+    fn goal_input(&self) -> InputRow<'_> {
         self.mdp.goal_input(self.episode().goal)
     }
 }
@@ -173,17 +173,25 @@ mod tests {
         TabularEnv::new(Arc::new(world), pool).unwrap()
     }
 
+    /// The corridor cell the environment is in: its one-pixel observation.
+    fn cell(env: &TabularEnv) -> u8 {
+        let InputRow::Image([cell]) = env.observation() else {
+            panic!("a corridor's observation is one pixel")
+        };
+        *cell
+    }
+
     #[test]
     fn reward_and_the_end_come_exactly_when_the_commanded_goal_is_reached() {
         let mut env = env_on(corridor(6, &[5], 20, &[]), GoalPool::Train);
         let mut rng = EpisodeRng::seed_from_u64(3);
         env.reset(&mut rng);
-        let start = env.observation()[0];
+        let start = cell(&env);
         assert_ne!(start, 5, "episodes never start in a goal state");
         for position in start + 1..5 {
             let outcome = env.step(0);
             assert_eq!((outcome, outcome.reward()), (StepOutcome { reached: false, truncated: false }, 0.0));
-            assert_eq!(env.observation(), [position]);
+            assert_eq!(cell(&env), position);
         }
         let outcome = env.step(0);
         assert_eq!((outcome, outcome.reward()), (StepOutcome { reached: true, truncated: false }, 1.0));
@@ -206,7 +214,7 @@ mod tests {
         let mut rng = EpisodeRng::seed_from_u64(0);
         loop {
             env.reset(&mut rng);
-            if env.observation() == [0] {
+            if cell(&env) == 0 {
                 break;
             }
         }
@@ -224,7 +232,7 @@ mod tests {
         for _ in 0..3 {
             assert!(!env.step(0).reached);
         }
-        assert_eq!(env.observation(), [3]);
+        assert_eq!(cell(&env), 3);
         assert!(!env.step(0).reached);
     }
 
@@ -235,7 +243,7 @@ mod tests {
         let mut counts = [0usize; 5];
         for _ in 0..8000 {
             env.reset(&mut rng);
-            counts[env.observation()[0] as usize] += 1;
+            counts[cell(&env) as usize] += 1;
         }
         assert_eq!(counts[2], 0);
         for count in [counts[0], counts[1], counts[3], counts[4]] {

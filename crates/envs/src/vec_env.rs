@@ -9,9 +9,9 @@
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
-use crate::env::{EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalInput, RestoreError, ResumableEnv};
-use crate::goal_rows::GoalRows;
-use crate::spec::{EnvSpec, GoalForm};
+use crate::env::{EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, InputRow, RestoreError, ResumableEnv};
+use crate::input_rows::InputRows;
+use crate::spec::{EnvSpec, InputForm};
 use crate::tabular_env::Episode;
 
 /// What the agent receives from N environments: observations, goal inputs and, per
@@ -22,54 +22,39 @@ use crate::tabular_env::Episode;
 pub struct ObservationBatch {
     num_envs: usize,
     spec: EnvSpec,
-    observations: Vec<u8>,
-    final_observations: Vec<u8>,
-    goal_inputs: GoalRows,
+    observations: InputRows,
+    final_observations: InputRows,
+    goal_inputs: InputRows,
     reached: Vec<bool>,
     truncated: Vec<bool>,
 }
 
 impl ObservationBatch {
     fn new(spec: EnvSpec, num_envs: usize) -> Self {
-        let obs_len = spec.observation.len();
-        let goal_inputs = GoalRows::zeros(spec.goal, num_envs);
         Self {
             num_envs,
             spec,
-            observations: vec![0; num_envs * obs_len],
-            final_observations: vec![0; num_envs * obs_len],
-            goal_inputs,
+            observations: InputRows::zeros(spec.observation, num_envs),
+            final_observations: InputRows::zeros(spec.observation, num_envs),
+            goal_inputs: InputRows::zeros(spec.goal, num_envs),
             reached: vec![false; num_envs],
             truncated: vec![false; num_envs],
         }
     }
 
     /// A batch of `num_envs` environments stepped elsewhere (a Python environment): each
-    /// environment's observation (`num_envs × H × W` pixels), the last observation of the
+    /// environment's observation (`num_envs` rows of the spec's form), the last observation of the
     /// episodes that just ended (read only where `reached` or `truncated`), the goal inputs of
     /// the episodes now running, and how each environment's last step ended.
     pub fn from_parts(spec: EnvSpec, parts: BatchParts) -> Result<Self, BatchError> {
         let num_envs = parts.reached.len();
-        let obs_len = spec.observation.len();
-        let check = |what: &'static str, actual: usize, expected: usize| {
-            if actual == expected { Ok(()) } else { Err(BatchError { what, actual, expected }) }
-        };
-        check("truncated flags", parts.truncated.len(), num_envs)?;
-        check("observation pixels", parts.observations.len(), num_envs * obs_len)?;
-        check("final observation pixels", parts.final_observations.len(), num_envs * obs_len)?;
-        let goal_values = parts.goal_inputs.values();
-        check("goal input values", goal_values, num_envs * spec.goal.len())?;
-        let form_agrees = matches!(
-            (&parts.goal_inputs, spec.goal),
-            (GoalRows::Images(_), GoalForm::Image(_)) | (GoalRows::Vectors(_), GoalForm::Vector { .. })
-        );
-        if !form_agrees {
-            return Err(BatchError {
-                what: "goal inputs of the spec's form",
-                actual: 0,
-                expected: goal_values,
-            });
+        if parts.truncated.len() != num_envs {
+            let (actual, expected) = (parts.truncated.len(), num_envs);
+            return Err(BatchError { what: "truncated", kind: "flags", actual, expected });
         }
+        check_rows("observation", &parts.observations, spec.observation, num_envs)?;
+        check_rows("final observation", &parts.final_observations, spec.observation, num_envs)?;
+        check_rows("goal input", &parts.goal_inputs, spec.goal, num_envs)?;
         Ok(Self {
             num_envs,
             spec,
@@ -89,31 +74,29 @@ impl ObservationBatch {
         &self.spec
     }
 
-    /// All observations, `num_envs × H × W` pixels: the input of one batched forward pass.
-    pub fn observations(&self) -> &[u8] {
+    /// All observations, one row per environment: the input of one batched forward pass.
+    pub fn observations(&self) -> &InputRows {
         &self.observations
     }
 
     /// The observation environment `env` acts on next.
-    pub fn observation(&self, env: usize) -> &[u8] {
-        let len = self.spec.observation.len();
-        &self.observations[env * len..][..len]
+    pub fn observation(&self, env: usize) -> InputRow<'_> {
+        self.observations.row(env, self.spec.observation.len())
     }
 
     /// The last observation of the episode that environment `env` just finished; meaningful
     /// only where [`Self::done`] is true (it then holds s_T, or the goal state s_g).
-    pub fn final_observation(&self, env: usize) -> &[u8] {
-        let len = self.spec.observation.len();
-        &self.final_observations[env * len..][..len]
+    pub fn final_observation(&self, env: usize) -> InputRow<'_> {
+        self.final_observations.row(env, self.spec.observation.len())
     }
 
     /// All goal inputs, one row per environment.
-    pub fn goal_inputs(&self) -> &GoalRows {
+    pub fn goal_inputs(&self) -> &InputRows {
         &self.goal_inputs
     }
 
     /// The goal input of environment `env`'s current episode.
-    pub fn goal_input(&self, env: usize) -> GoalInput<'_> {
+    pub fn goal_input(&self, env: usize) -> InputRow<'_> {
         self.goal_inputs.row(env, self.spec.goal.len())
     }
 
@@ -132,18 +115,22 @@ impl ObservationBatch {
         self.reached[env] || self.truncated[env]
     }
 
-    fn write_observation(&mut self, env: usize, observation: &[u8]) {
-        let len = observation.len();
-        self.observations[env * len..][..len].copy_from_slice(observation);
+    fn write_observation(&mut self, env: usize, observation: InputRow<'_>) {
+        let len = self.spec.observation.len();
+        assert_eq!(
+            observation.len(),
+            len,
+            "environment {env} gave an observation that does not match its spec"
+        );
+        self.observations.put(env, observation);
     }
 
     fn write_final_observation(&mut self, env: usize) {
         let len = self.spec.observation.len();
-        let range = env * len..(env + 1) * len;
-        self.final_observations[range.clone()].copy_from_slice(&self.observations[range]);
+        self.final_observations.put(env, self.observations.row(env, len));
     }
 
-    fn write_goal_input(&mut self, env: usize, goal: GoalInput<'_>) {
+    fn write_goal_input(&mut self, env: usize, goal: InputRow<'_>) {
         let len = self.spec.goal.len();
         assert_eq!(goal.len(), len, "environment {env} gave a goal input that does not match its spec");
         self.goal_inputs.put(env, goal);
@@ -153,18 +140,34 @@ impl ObservationBatch {
 /// The contents of an [`ObservationBatch`] made elsewhere, row after row per environment.
 #[derive(Clone, Debug)]
 pub struct BatchParts {
-    pub observations: Vec<u8>,
-    pub final_observations: Vec<u8>,
-    pub goal_inputs: GoalRows,
+    pub observations: InputRows,
+    pub final_observations: InputRows,
+    pub goal_inputs: InputRows,
     pub reached: Vec<bool>,
     pub truncated: Vec<bool>,
 }
 
+/// Refuses `rows` unless they are `num_envs` rows of `form`.
+fn check_rows(
+    what: &'static str,
+    rows: &InputRows,
+    form: InputForm,
+    num_envs: usize,
+) -> Result<(), BatchError> {
+    let expected = num_envs * form.len();
+    if !rows.matches(&form) {
+        return Err(BatchError { what, kind: "values of the spec's form", actual: 0, expected });
+    }
+    let actual = rows.values();
+    if actual == expected { Ok(()) } else { Err(BatchError { what, kind: "values", actual, expected }) }
+}
+
 /// Parts of a batch that disagree with its spec or with each other.
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
-#[error("a batch of {what}: {actual} where the spec and the number of environments make {expected}")]
+#[error("a batch of {what} {kind}: {actual} where the spec and the number of environments make {expected}")]
 pub struct BatchError {
     pub what: &'static str,
+    pub kind: &'static str,
     pub actual: usize,
     pub expected: usize,
 }
@@ -346,6 +349,12 @@ mod tests {
     use crate::tabular::corridor;
     use crate::tabular_env::TabularEnv;
 
+    /// The corridor cell of a one-pixel observation.
+    fn cell(observation: InputRow<'_>) -> u8 {
+        let InputRow::Image([cell]) = observation else { panic!("a corridor's observation is one pixel") };
+        *cell
+    }
+
     fn vec_env(world: &Arc<crate::GoalMdp>, num_envs: usize, seed: u64) -> VecEnv<TabularEnv> {
         let envs = (0..num_envs).map(|_| TabularEnv::new(world.clone(), GoalPool::Train).unwrap()).collect();
         VecEnv::new(envs, seed).unwrap()
@@ -357,12 +366,12 @@ mod tests {
         let mut envs = vec_env(&world, 3, 11);
         let mut finished = 0;
         for _ in 0..200 {
-            let starts: Vec<Vec<u8>> = (0..3).map(|i| envs.batch().observation(i).to_vec()).collect();
+            let starts: Vec<u8> = (0..3).map(|i| cell(envs.batch().observation(i))).collect();
             let records: Vec<_> = envs.episode_records().collect();
             envs.step(&[0, 0, 0]);
             for i in 0..3 {
                 if !envs.batch().done(i) {
-                    assert_eq!(envs.batch().observation(i)[0], (starts[i][0] + 1).min(7));
+                    assert_eq!(cell(envs.batch().observation(i)), (starts[i] + 1).min(7));
                     continue;
                 }
                 finished += 1;
@@ -370,7 +379,7 @@ mod tests {
                 assert_eq!(episode.record, records[i]);
                 let goal_state = world.goal_states(episode.record.goal)[0] as u8;
                 if episode.reached {
-                    assert_eq!(envs.batch().final_observation(i), [goal_state]);
+                    assert_eq!(cell(envs.batch().final_observation(i)), goal_state);
                 } else {
                     assert!(envs.batch().truncated(i));
                     assert_eq!(episode.length, 30);
@@ -378,7 +387,7 @@ mod tests {
                 // The slot now holds the new episode: its start and its goal input.
                 let new_goal = envs.episode_records().nth(i).unwrap().goal;
                 assert_eq!(envs.batch().goal_input(i), world.goal_input(new_goal));
-                assert!(!world.goal_holds(new_goal, envs.batch().observation(i)[0] as u32));
+                assert!(!world.goal_holds(new_goal, cell(envs.batch().observation(i)) as u32));
             }
         }
         assert!(finished > 20, "only {finished} episodes finished");
@@ -393,8 +402,10 @@ mod tests {
             for step in 0..300 {
                 let actions: Vec<usize> = (0..4).map(|i| (step * 7 + i * 3) % 2).collect();
                 let batch = envs.step(&actions);
-                trace.extend_from_slice(batch.observations());
-                if let GoalRows::Vectors(goals) = batch.goal_inputs() {
+                if let InputRows::Images(cells) = batch.observations() {
+                    trace.extend_from_slice(cells);
+                }
+                if let InputRows::Vectors(goals) = batch.goal_inputs() {
                     trace.extend(goals.iter().flat_map(|g| g.to_le_bytes()));
                 }
                 trace.extend((0..4).map(|i| batch.reached(i) as u8 | (batch.truncated(i) as u8) << 1));

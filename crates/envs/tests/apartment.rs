@@ -7,7 +7,7 @@ use std::collections::HashSet;
 use pigoal_envs::apartment::{
     ACTION_NAMES, Apartment, ApartmentConfig, Cell, HEADINGS, PRESETS, Task, TextGoal, questions,
 };
-use pigoal_envs::{ConfigError, GoalId, GoalInput, GoalMdp, goal_vectors};
+use pigoal_envs::{ConfigError, GoalId, GoalMdp, InputRow, goal_vectors};
 
 const FORWARD: usize = 0;
 const TURN_RIGHT: usize = 4;
@@ -314,7 +314,7 @@ fn the_shipped_vectors_cover_every_preset_and_are_the_goal_inputs() {
     }
     let (_, goals, mdp) = world(&tiny(Task::EmbodiedQa), Task::EmbodiedQa);
     for (index, goal) in goals.iter().enumerate() {
-        let GoalInput::Vector(vector) = mdp.goal_input(GoalId(index as u32)) else { panic!("a vector goal") };
+        let InputRow::Vector(vector) = mdp.goal_input(GoalId(index as u32)) else { panic!("a vector goal") };
         assert_eq!(vector, cache.vector(&goal.text).unwrap());
         let norm: f32 = vector.iter().map(|v| v * v).sum::<f32>().sqrt();
         assert!((norm - 1.0).abs() < 1e-5);

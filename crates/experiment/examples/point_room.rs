@@ -1,9 +1,11 @@
 //! PI-Goal on a world of your own that is not a table: a point in a square room. Its position
 //! is continuous, so there is no state set to tabulate; its 36×36 view is rendered at every
-//! step. Implementing [`World`] (the goal set, its pools and labels, and how to make an
-//! environment) and the agent-side [`GoalEnv`] is all training needs.
+//! step (or, with `position`, the agent sees the point's coordinates and the goal's as two
+//! floats each, and trains with the MLP torso). Implementing [`World`] (the goal set, its
+//! pools and labels, and how to make an environment) and the agent-side [`GoalEnv`] is all
+//! training needs.
 //!
-//!     cargo run --release -p pigoal-experiment --example point_room -- 4000 [RUN_DIR]
+//!     cargo run --release -p pigoal-experiment --example point_room -- 4000 [RUN_DIR] [pixels|position]
 //!
 //! It trains as `pigoal train` does, through [`Run`]: into a run directory (by default
 //! runs/point-room-s0) with the same files, continued where it stopped if run again. The agent sees its view (a bright disc where the point is) and the goal input (the view
@@ -18,8 +20,8 @@ use std::sync::Arc;
 
 use burn::tensor::Device;
 use pigoal_envs::{
-    EnvSpec, EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalForm, GoalId, GoalInput, GoalPool,
-    GoalSchedule, ImageShape, RestoreError, ResumableEnv, StepOutcome, World,
+    EnvSpec, EpisodeLog, EpisodeRecord, EpisodeRng, GoalEnv, GoalId, GoalPool, GoalSchedule, ImageShape,
+    InputForm, InputRow, RestoreError, ResumableEnv, StepOutcome, World,
 };
 use pigoal_experiment::{
     Choices, EVAL_SEED, Method, MetricsRow, Opened, Origin, Run, RunConfig, RunDir, RunRequest, RunWatcher,
@@ -40,31 +42,49 @@ const CENTRES: [(f32, f32); 6] =
 /// Up, down, left, right.
 const MOVES: [(f32, f32); 4] = [(0.0, -MOVE), (0.0, MOVE), (-MOVE, 0.0), (MOVE, 0.0)];
 
-/// The room: what only the world knows (where the goals are), and the goal images.
+/// What the agent is shown of the point and of a goal.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum View {
+    /// A 36×36 grey view: the convolutional torso.
+    Pixels,
+    /// The coordinates (x, y) in [0, 1]²: the MLP torso.
+    Position,
+}
+
+/// The room: what only the world knows (where the goals are), and the goal inputs.
 pub struct PointRoom {
     spec: EnvSpec,
+    view: View,
     train: Vec<GoalId>,
     held_out: Vec<GoalId>,
     labels: Vec<String>,
     goal_images: Vec<Vec<u8>>,
+    goal_positions: Vec<[f32; 2]>,
 }
 
-impl Default for PointRoom {
-    fn default() -> Self {
-        let spec = EnvSpec {
-            observation: ImageShape::new(SIDE, SIDE),
-            goal: GoalForm::Image(ImageShape::new(SIDE, SIDE)),
-            num_actions: MOVES.len(),
-            max_steps: 25,
+impl PointRoom {
+    pub fn new(view: View) -> Self {
+        let form = match view {
+            View::Pixels => InputForm::Image(ImageShape::new(SIDE, SIDE)),
+            View::Position => InputForm::Vector { dim: 2 },
         };
+        let spec = EnvSpec { observation: form, goal: form, num_actions: MOVES.len(), max_steps: 25 };
         let goals = (0..CENTRES.len() as u32).map(GoalId);
         Self {
             spec,
+            view,
             train: goals.clone().filter(|g| g.index() < CENTRES.len() - 1).collect(),
             held_out: vec![GoalId(CENTRES.len() as u32 - 1)],
             labels: CENTRES.iter().map(|(x, y)| format!("({x:.2}, {y:.2})")).collect(),
             goal_images: CENTRES.iter().map(|&(x, y)| render(x, y)).collect(),
+            goal_positions: CENTRES.iter().map(|&(x, y)| [x, y]).collect(),
         }
+    }
+}
+
+impl Default for PointRoom {
+    fn default() -> Self {
+        Self::new(View::Pixels)
     }
 }
 
@@ -107,7 +127,13 @@ impl World for PointRoom {
     }
 
     fn env(world: &Arc<Self>, schedule: GoalSchedule) -> PointRoomEnv {
-        PointRoomEnv { world: world.clone(), schedule, episode: None, view: vec![0; SIDE * SIDE] }
+        PointRoomEnv {
+            world: world.clone(),
+            schedule,
+            episode: None,
+            view: vec![0; SIDE * SIDE],
+            position: [0.0; 2],
+        }
     }
 }
 
@@ -125,13 +151,23 @@ pub struct PointRoomEnv {
     world: Arc<PointRoom>,
     schedule: GoalSchedule,
     episode: Option<PointEpisode>,
-    /// The view of the point now, rendered after every reset and step.
+    /// The view of the point now, rendered after every reset and step ([`View::Pixels`]).
     view: Vec<u8>,
+    /// Where the point is now ([`View::Position`]).
+    position: [f32; 2],
 }
 
 impl PointRoomEnv {
     fn episode(&self) -> &PointEpisode {
         self.episode.as_ref().expect("no episode started: call reset first")
+    }
+
+    /// Shows the agent where the point of `episode` is, as the world's view has it.
+    fn look(&mut self, episode: &PointEpisode) {
+        match self.world.view {
+            View::Pixels => self.view = render(episode.x, episode.y),
+            View::Position => self.position = [episode.x, episode.y],
+        }
     }
 
     fn distance_to_goal(episode: &PointEpisode) -> f32 {
@@ -153,28 +189,37 @@ impl GoalEnv for PointRoomEnv {
                 break start;
             }
         };
-        self.view = render(episode.x, episode.y);
+        self.look(&episode);
         self.episode = Some(episode);
     }
 
     fn step(&mut self, action: usize) -> StepOutcome {
         let (dx, dy) = MOVES[action];
         let max_steps = self.world.spec.max_steps;
-        let episode = self.episode.as_mut().expect("no episode started: call reset first");
+        let mut episode = self.episode.take().expect("no episode started: call reset first");
         episode.x = (episode.x + dx).clamp(0.0, 1.0);
         episode.y = (episode.y + dy).clamp(0.0, 1.0);
         episode.steps += 1;
-        let reached = Self::distance_to_goal(episode) <= RADIUS;
-        self.view = render(episode.x, episode.y);
-        StepOutcome { reached, truncated: !reached && episode.steps >= max_steps }
+        let reached = Self::distance_to_goal(&episode) <= RADIUS;
+        self.look(&episode);
+        let steps = episode.steps;
+        self.episode = Some(episode);
+        StepOutcome { reached, truncated: !reached && steps >= max_steps }
     }
 
-    fn observation(&self) -> &[u8] {
-        &self.view
+    fn observation(&self) -> InputRow<'_> {
+        match self.world.view {
+            View::Pixels => InputRow::Image(&self.view),
+            View::Position => InputRow::Vector(&self.position),
+        }
     }
 
-    fn goal_input(&self) -> GoalInput<'_> {
-        GoalInput::Image(&self.world.goal_images[self.episode().goal.index()])
+    fn goal_input(&self) -> InputRow<'_> {
+        let goal = self.episode().goal.index();
+        match self.world.view {
+            View::Pixels => InputRow::Image(&self.world.goal_images[goal]),
+            View::Position => InputRow::Vector(&self.world.goal_positions[goal]),
+        }
     }
 }
 
@@ -192,7 +237,7 @@ impl ResumableEnv for PointRoomEnv {
     }
 
     fn restore_episode(&mut self, episode: PointEpisode) -> Result<(), RestoreError> {
-        self.view = render(episode.x, episode.y);
+        self.look(&episode);
         self.episode = Some(episode);
         Ok(())
     }
@@ -219,6 +264,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let steps: usize = args.next().map_or(Ok(4000), |s| s.parse())?;
     let out = RunDir::new(args.next().unwrap_or_else(|| "runs/point-room-s0".into()));
+    let view = match args.next().as_deref() {
+        None | Some("pixels") => View::Pixels,
+        Some("position") => View::Position,
+        Some(other) => return Err(format!("unknown view '{other}' (accepted: pixels, position)").into()),
+    };
     // The run's method, seed, length, schedule and agent; its [env] table is not used, for the
     // world is this file's.
     let choices = Choices {
@@ -237,7 +287,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             command: std::env::args().collect(),
         },
     };
-    let world = Arc::new(PointRoom::default());
+    let world = Arc::new(PointRoom::new(view));
     let mut run = match Run::open_with(request, |_| Ok(world.clone()))? {
         Opened::Ready(run) => run,
         Opened::Finished(_) => {

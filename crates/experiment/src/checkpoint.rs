@@ -30,8 +30,10 @@ use crate::run_dir::write_atomically;
 /// update step).
 /// Version 4 added the checksums; version 3 had none. Version 5 holds an Adam per update step
 /// (Algorithm 1's three for PI-Goal), where version 4 held the one Adam of a joint update, and
-/// its `pi-goal` is Algorithm 1's, where version 4's is today's `pi-goal-joint`.
-pub const FORMAT: &str = "pigoal-checkpoint/5";
+/// its `pi-goal` is Algorithm 1's, where version 4's is today's `pi-goal-joint`. Version 6
+/// stores replay frames and goal states as pixels or floats (vector observations), where
+/// version 5 stored pixels only.
+pub const FORMAT: &str = "pigoal-checkpoint/6";
 /// Checkpoints kept in a run directory; older ones are removed once a newer one is written.
 pub const KEPT: usize = 2;
 
@@ -298,10 +300,10 @@ mod tests {
         let (at, len) =
             (bytes.windows(FORMAT.len()).position(|w| w == FORMAT.as_bytes()).unwrap(), FORMAT.len());
         let mut old = bytes.clone();
-        old[at..at + len].copy_from_slice(b"pigoal-checkpoint/4");
+        old[at..at + len].copy_from_slice(b"pigoal-checkpoint/5");
         fs::write(&path, &old).unwrap();
         let error = Checkpoint::read(&path).unwrap_err().to_string();
-        assert!(error.contains("format pigoal-checkpoint/4 is not pigoal-checkpoint/5"), "{error}");
+        assert!(error.contains("format pigoal-checkpoint/5 is not pigoal-checkpoint/6"), "{error}");
         assert!(!error.contains('\n'), "{error}");
     }
 

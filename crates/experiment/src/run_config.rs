@@ -354,8 +354,8 @@ impl RunConfig {
     /// and the goal-state pairs.
     fn replay_bytes(&self, spec: &pigoal_envs::EnvSpec) -> usize {
         let goal = match spec.goal {
-            pigoal_envs::GoalForm::Image(shape) => shape.len(),
-            pigoal_envs::GoalForm::Vector { dim } => 4 * dim,
+            pigoal_envs::InputForm::Image(shape) => shape.len(),
+            pigoal_envs::InputForm::Vector { dim } => 4 * dim,
         };
         let frames = self.agent.replay_capacity.min(self.steps + self.agent.num_envs);
         let pairs = self.agent.goal_state_capacity.min(self.steps);

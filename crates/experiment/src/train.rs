@@ -342,22 +342,25 @@ impl<W: World> Training<W> {
         if data.env != self.world.name()
             || data.layout_seed != self.world.layout_seed()
             || data.frame_len != self.world.spec().observation.len()
+            || !data.frames.matches(&self.world.spec().observation)
         {
+            let form = |images: bool| if images { "pixels" } else { "floats" };
             return Err(TrainError::Pretrain(format!(
-                "trajectories {} are of {} (layout seed {}, {} pixels a frame), not of this run's {} (layout seed {}, {} pixels)",
+                "trajectories {} are of {} (layout seed {}, {} {} a frame), not of this run's {} (layout seed {}, {} {})",
                 pretrain.data.display(),
                 data.env,
                 data.layout_seed,
                 data.frame_len,
+                form(matches!(data.frames, pigoal_envs::InputRows::Images(_))),
                 self.world.name(),
                 self.world.layout_seed(),
-                self.world.spec().observation.len()
+                self.world.spec().observation.len(),
+                form(self.world.spec().observation.image().is_some()),
             )));
         }
         let (seed, batch_size) = (config.seed, config.agent.batch_size);
         let mut rng = pigoal_envs::EpisodeRng::seed_from_u64(seed);
         rng.set_stream(0x09E7_4A10);
-        let (mut states, mut next) = (Vec::new(), Vec::new());
         let mut summary = PretrainSummary {
             steps: pretrain.steps,
             data_env_steps: data.env_steps(),
@@ -367,7 +370,7 @@ impl<W: World> Training<W> {
         };
         let starts = data.pair_starts();
         for step in 0..pretrain.steps {
-            data.sample_pairs(&starts, batch_size, &mut rng, &mut states, &mut next);
+            let (states, next) = data.sample_pairs(&starts, batch_size, &mut rng);
             let losses = self.agent.pretrain_state_encoder(&states, &next)?.swap_remove(0);
             if let Some((name, value)) = losses.iter().find(|(_, v)| !v.is_finite()) {
                 return Err(TrainError::NonFinite {

@@ -1,8 +1,8 @@
 //! Pre-collected trajectories, for pre-training PI-Goal's state encoder ψ with Eq. (3)
 //! before reinforcement learning starts (section IV-D).
 //!
-//! A dataset is one safetensors file: every episode's frames in order (`u8`, one row per
-//! frame, s_0 … s_T) and each episode's frame count, with metadata naming the benchmark, its
+//! A dataset is one safetensors file: every episode's frames in order (one row per frame,
+//! s_0 … s_T: `u8` pixels for image observations, `f32` for vector observations) and each episode's frame count, with metadata naming the benchmark, its
 //! layout seed, the policy that collected it and the environment steps that cost, so that a
 //! comparison can count them.
 
@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use pigoal_agents::Agent;
-use pigoal_envs::{EpisodeRng, GoalMdp, GoalPool, TabularEnv, VecEnv};
+use pigoal_envs::{EpisodeRng, GoalMdp, GoalPool, InputRows, TabularEnv, VecEnv};
 use rand::{RngExt, SeedableRng};
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 
@@ -26,10 +26,10 @@ pub struct Trajectories {
     /// The benchmark (`GoalMdp::name`) and its layout seed.
     pub env: String,
     pub layout_seed: u64,
-    /// Pixels per frame.
+    /// Values (pixels or floats) per frame.
     pub frame_len: usize,
     /// Every episode's frames, one after the other.
-    pub frames: Vec<u8>,
+    pub frames: InputRows,
     /// Frames of each episode (its steps + 1).
     pub episode_frames: Vec<u32>,
     /// `random`, or the run and ε of the agent that acted.
@@ -69,43 +69,46 @@ impl Trajectories {
             .collect()
     }
 
-    /// Samples `rows` adjacent pairs uniformly (with replacement) into `states` and `next`;
-    /// `starts` is [`Self::pair_starts`].
+    /// Samples `rows` adjacent pairs uniformly (with replacement): the states and the next
+    /// states, row for row; `starts` is [`Self::pair_starts`].
     pub fn sample_pairs(
         &self,
         starts: &[usize],
         rows: usize,
         rng: &mut EpisodeRng,
-        states: &mut Vec<u8>,
-        next: &mut Vec<u8>,
-    ) {
-        states.clear();
-        next.clear();
+    ) -> (InputRows, InputRows) {
         let len = self.frame_len;
-        for _ in 0..rows {
+        let empty = || match self.frames {
+            InputRows::Images(_) => InputRows::Images(Vec::with_capacity(rows * len)),
+            InputRows::Vectors(_) => InputRows::Vectors(Vec::with_capacity(rows * len)),
+        };
+        let (mut states, mut next) = (empty(), empty());
+        for row in 0..rows {
             let frame = starts[rng.random_range(0..starts.len())];
-            states.extend_from_slice(&self.frames[frame * len..][..len]);
-            next.extend_from_slice(&self.frames[(frame + 1) * len..][..len]);
+            states.put(row, self.frames.row(frame, len));
+            next.put(row, self.frames.row(frame + 1, len));
         }
+        (states, next)
     }
 
     /// Writes the dataset atomically.
     pub fn write(&self, path: &Path) -> std::io::Result<()> {
-        let frames = self.frames.len() / self.frame_len.max(1);
+        let frames = self.frames.values() / self.frame_len.max(1);
+        let (dtype, frame_bytes) = match &self.frames {
+            InputRows::Images(pixels) => (Dtype::U8, pixels.clone()),
+            InputRows::Vectors(values) => (Dtype::F32, values.iter().flat_map(|v| v.to_le_bytes()).collect()),
+        };
         let counts: Vec<u8> = self.episode_frames.iter().flat_map(|f| f.to_le_bytes()).collect();
         let invalid = |e: safetensors::SafeTensorError| std::io::Error::other(e.to_string());
         let views = [
-            (
-                "frames",
-                TensorView::new(Dtype::U8, vec![frames, self.frame_len], &self.frames).map_err(invalid)?,
-            ),
+            ("frames", TensorView::new(dtype, vec![frames, self.frame_len], &frame_bytes).map_err(invalid)?),
             (
                 "episode_frames",
                 TensorView::new(Dtype::U32, vec![self.episode_frames.len()], &counts).map_err(invalid)?,
             ),
         ];
         let layout_seed = self.layout_seed.to_string();
-        let checksum = checksum(&self.frames, &counts, [&self.env, &layout_seed, &self.policy]);
+        let checksum = checksum(&frame_bytes, &counts, [&self.env, &layout_seed, &self.policy]);
         let metadata = HashMap::from([
             ("format".to_string(), FORMAT.to_string()),
             ("env".to_string(), self.env.clone()),
@@ -155,11 +158,22 @@ impl Trajectories {
         {
             return Err(bad("its frames or metadata do not match its checksum: the file is damaged".into()));
         }
+        let frames = match frames.dtype() {
+            Dtype::U8 => InputRows::Images(frames.data().to_vec()),
+            Dtype::F32 => InputRows::Vectors(
+                frames.data().chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect(),
+            ),
+            other => {
+                return Err(bad(format!(
+                    "`frames` is {other:?}, expected U8 (image observations) or F32 (vector observations)"
+                )));
+            }
+        };
         Ok(Self {
             env,
             layout_seed: layout_seed.parse().map_err(|_| bad("bad `layout_seed`".into()))?,
             frame_len,
-            frames: frames.data().to_vec(),
+            frames,
             episode_frames,
             policy,
         })
@@ -204,8 +218,15 @@ pub fn collect(
     let mut rng = EpisodeRng::seed_from_u64(seed);
     rng.set_stream(0x0C01_1EC7);
     let num_actions = world.spec().num_actions;
-    let mut running: Vec<Vec<u8>> = (0..num_envs).map(|i| vec_env.batch().observation(i).to_vec()).collect();
-    let (mut frames, mut episode_frames) = (Vec::new(), Vec::new());
+    let form = world.spec().observation;
+    let mut running: Vec<InputRows> = (0..num_envs)
+        .map(|i| {
+            let mut episode = InputRows::with_capacity(form, 0);
+            episode.put(0, vec_env.batch().observation(i));
+            episode
+        })
+        .collect();
+    let (mut frames, mut episode_frames) = (InputRows::with_capacity(form, 0), Vec::new());
     while episode_frames.len() < episodes {
         let actions: Vec<usize> = match policy {
             CollectPolicy::Random => (0..num_envs).map(|_| rng.random_range(0..num_actions)).collect(),
@@ -219,14 +240,14 @@ pub fn collect(
         let batch = vec_env.step(&actions);
         for (env, episode) in running.iter_mut().enumerate() {
             if batch.done(env) {
-                episode.extend_from_slice(batch.final_observation(env));
+                episode.put(episode.values() / form.len(), batch.final_observation(env));
                 if episode_frames.len() < episodes {
-                    episode_frames.push((episode.len() / world.spec().observation.len()) as u32);
-                    frames.extend_from_slice(episode);
+                    episode_frames.push((episode.values() / form.len()) as u32);
+                    frames.extend(episode);
                 }
-                episode.clear();
+                *episode = InputRows::with_capacity(form, 0);
             }
-            episode.extend_from_slice(batch.observation(env));
+            episode.put(episode.values() / form.len(), batch.observation(env));
         }
     }
     Ok(Trajectories {
@@ -251,17 +272,21 @@ mod tests {
         let world = pigoal_envs::EnvConfig::preset("object-manipulation", "tiny").unwrap().build().unwrap();
         let data = collect(&world, 5, 2, 3, &CollectPolicy::Random).unwrap();
         assert_eq!(data.episode_frames.len(), 5);
-        assert_eq!(data.frames.len(), data.episode_frames.iter().sum::<u32>() as usize * data.frame_len);
+        assert_eq!(data.frames.values(), data.episode_frames.iter().sum::<u32>() as usize * data.frame_len);
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("data.safetensors");
         data.write(&path).unwrap();
         assert_eq!(Trajectories::read(&path).unwrap(), data);
         // A pair is two consecutive frames of one episode: one action apart. (Every state of
         // Object Manipulation looks different, so a frame tells its state.)
-        let state_of: HashMap<&[u8], u32> =
-            (0..world.num_states() as u32).map(|s| (world.observation(s), s)).collect();
-        let (mut s, mut n) = (Vec::new(), Vec::new());
-        data.sample_pairs(&data.pair_starts(), 64, &mut EpisodeRng::seed_from_u64(1), &mut s, &mut n);
+        let pixels = |rows: &InputRows| match rows {
+            InputRows::Images(pixels) => pixels.clone(),
+            InputRows::Vectors(_) => panic!("Object Manipulation's observations are images"),
+        };
+        let all = pixels(world.all_observations());
+        let state_of: HashMap<&[u8], u32> = all.chunks(data.frame_len).zip(0..).collect();
+        let (s, n) = data.sample_pairs(&data.pair_starts(), 64, &mut EpisodeRng::seed_from_u64(1));
+        let (s, n) = (pixels(&s), pixels(&n));
         assert_eq!(s.len(), 64 * data.frame_len);
         for (from, to) in s.chunks(data.frame_len).zip(n.chunks(data.frame_len)) {
             let (from, to) = (state_of[from], state_of[to]);
@@ -272,7 +297,7 @@ mod tests {
         assert!(Trajectories::read(&path).unwrap_err().to_string().contains("corrupt or truncated"));
         // Eight flipped bytes among the frames: refused before anything is pre-trained on them.
         let mut flipped = bytes.clone();
-        let middle = flipped.len() - data.frames.len() / 2;
+        let middle = flipped.len() - data.frames.values() / 2;
         for byte in &mut flipped[middle..middle + 8] {
             *byte = !*byte;
         }

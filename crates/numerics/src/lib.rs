@@ -19,7 +19,7 @@ use burn::tensor::{Device, Int, Tensor, TensorData};
 use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
 
-use pigoal_envs::{EnvSpec, EpisodeRng, GoalForm, ImageShape};
+use pigoal_envs::{EnvSpec, EpisodeRng, ImageShape, InputForm};
 
 use pigoal_agents::AgentConfig;
 use pigoal_agents::agent::step_trained;
@@ -71,10 +71,10 @@ impl CaseGoal {
         }
     }
 
-    fn form(self) -> GoalForm {
+    fn form(self) -> InputForm {
         match self {
-            CaseGoal::Image => GoalForm::Image(ImageShape::new(SIDE, SIDE)),
-            CaseGoal::Vector => GoalForm::Vector { dim: GOAL_DIM },
+            CaseGoal::Image => InputForm::Image(ImageShape::new(SIDE, SIDE)),
+            CaseGoal::Vector => InputForm::Vector { dim: GOAL_DIM },
         }
     }
 }
@@ -159,7 +159,7 @@ impl Case {
 
     fn spec(&self) -> EnvSpec {
         EnvSpec {
-            observation: ImageShape::new(SIDE, SIDE),
+            observation: InputForm::Image(ImageShape::new(SIDE, SIDE)),
             goal: self.goal.form(),
             num_actions: NUM_ACTIONS,
             max_steps: 10,
@@ -324,9 +324,9 @@ impl MinibatchValues {
         let (obs, goal) = (spec.observation.len(), spec.goal.len());
         let goal_row = |id: usize| -> Vec<f32> {
             match spec.goal {
-                GoalForm::Image(_) => values(1000 + id, goal),
+                InputForm::Image(_) => values(1000 + id, goal),
                 // Sentence-vector-like: centred, small.
-                GoalForm::Vector { .. } => values(1000 + id, goal).iter().map(|v| (v - 0.5) * 0.2).collect(),
+                InputForm::Vector { .. } => values(1000 + id, goal).iter().map(|v| (v - 0.5) * 0.2).collect(),
             }
         };
         // Frames repeat too: pair i's next state is pair i + 1's state for the first half.

@@ -88,7 +88,7 @@ pub fn run(args: CollectArgs) -> Result<ExitCode> {
         data.episode_frames.len(),
         config.env.name(),
         config.preset,
-        data.frames.len() / data.frame_len,
+        data.frames.values() / data.frame_len,
         data.env_steps(),
         data.policy
     );
@@ -96,10 +96,10 @@ pub fn run(args: CollectArgs) -> Result<ExitCode> {
 }
 
 /// Refuses a collection that may not fit in memory, before any of it is recorded: every
-/// episode holds at most T + 1 frames of the observation's pixels.
+/// episode holds at most T + 1 frames of the observation's bytes.
 fn check_size(episodes: usize, spec: &EnvSpec) -> Result<()> {
     let frames = episodes.saturating_mul(spec.max_steps + 1);
-    let bytes = frames.saturating_mul(spec.observation.len());
+    let bytes = frames.saturating_mul(spec.observation.bytes());
     let Some(total) = physical_memory() else { return Ok(()) };
     if bytes > total / 2 {
         let gib = |bytes: usize| bytes as f64 / (1u64 << 30) as f64;
@@ -107,7 +107,7 @@ fn check_size(episodes: usize, spec: &EnvSpec) -> Result<()> {
             "--episodes {episodes} may record up to {frames} frames, about {:.1} GiB, more than half this machine's {:.1} GiB (accepted here: at most about {} episodes)",
             gib(bytes),
             gib(total),
-            total / 2 / ((spec.max_steps + 1) * spec.observation.len()).max(1)
+            total / 2 / ((spec.max_steps + 1) * spec.observation.bytes()).max(1)
         );
     }
     Ok(())

@@ -232,11 +232,12 @@ fn print_check(world: &GoalMdp, preset: &str) -> bool {
     let spec = world.spec();
     let (train, held_out) = (world.goals(GoalPool::Train).len(), world.goals(GoalPool::HeldOut).len());
     println!(
-        "{} / {preset} (layout seed {}): {} states, {} goals ({train} train, {held_out} held out), goal {}, {} actions, T = {}",
+        "{} / {preset} (layout seed {}): {} states, {} goals ({train} train, {held_out} held out), observation {}, goal {}, {} actions, T = {}",
         world.name(),
         world.layout_seed(),
         world.num_states(),
         world.num_goals(),
+        spec.observation,
         spec.goal,
         spec.num_actions,
         spec.max_steps
@@ -337,7 +338,7 @@ fn bench(args: &EnvArgs, num_envs: usize, seconds: f64, seed: u64) -> Result<Exi
     println!(
         "  method: {steps} steps in {elapsed:.2} s; {num_envs} environments in lock step on one thread, uniformly random actions, \
          each step's {}-byte observation copied into the batch buffer, finished episodes reset automatically",
-        spec.observation.len()
+        spec.observation.bytes()
     );
     println!(
         "  random-policy episodes: {episodes}, success rate {:.4} (compare `pigoal env check`)",

@@ -9,7 +9,7 @@
 
 use std::process::Command;
 
-use pigoal_envs::{EnvConfig, GoalInput, GoalPool, TabularEnv, VecEnv};
+use pigoal_envs::{EnvConfig, GoalPool, InputRow, TabularEnv, VecEnv};
 
 mod common;
 use common::python_with_pigoal;
@@ -21,6 +21,14 @@ const SEED: u64 = 7;
 /// FNV-1a, 64 bits: the same few lines in the Python script below.
 fn fnv(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
+}
+
+/// [`fnv`] of an input's bytes: its pixels, or its floats little-endian (as numpy's `tobytes`).
+fn fnv_of(input: InputRow<'_>) -> u64 {
+    match input {
+        InputRow::Image(pixels) => fnv(pixels),
+        InputRow::Vector(values) => fnv(&values.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>()),
+    }
 }
 
 fn action(t: usize, env: usize) -> usize {
@@ -119,17 +127,12 @@ fn python_environments_over_an_export_repeat_pigoal_step_for_step() {
             let actions: Vec<usize> = (0..NUM_ENVS).map(|e| action(t, e)).collect();
             let batch = vec_env.step(&actions);
             for e in 0..NUM_ENVS {
-                let goal = match batch.goal_input(e) {
-                    GoalInput::Image(pixels) => fnv(pixels),
-                    GoalInput::Vector(values) => {
-                        fnv(&values.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>())
-                    }
-                };
+                let goal = fnv_of(batch.goal_input(e));
                 let (reached, truncated) = (batch.reached(e) as u8, batch.truncated(e) as u8);
                 episodes += usize::from(batch.done(e));
                 from_pigoal.push_str(&format!(
                     "{} {goal} {reached} {reached} {truncated}\n",
-                    fnv(batch.observation(e))
+                    fnv_of(batch.observation(e))
                 ));
             }
         }

@@ -137,3 +137,31 @@ fn the_readme_grid_world_goes_from_python_through_check_sweep_and_report() {
     let tidy = std::fs::read_to_string(dir.path().join("sweep/report/results.csv")).unwrap();
     assert!(tidy.lines().any(|l| l.starts_with("grid-file-dqn-s1,file:grid.npz/file,dqn,1,600,")), "{tidy}");
 }
+
+/// A world file of vector observations and vector goals (`grid_world.py --vectors`: each cell
+/// as its two coordinates) trains with the MLP torso, and PI-Goal learns it: its greedy
+/// success on the training goals ends well above what a random policy gets (about 0.1 in 20
+/// moves on a 6x6 grid).
+#[test]
+fn pi_goal_learns_a_world_file_of_vector_observations() {
+    let Some(python) = python_with_gymnasium() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let example = concat!(env!("CARGO_MANIFEST_DIR"), "/../../python/examples/grid_world.py");
+    let written = Command::new(python)
+        .args([example, "grid.npz", "--vectors"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(written.status.success(), "{}", String::from_utf8_lossy(&written.stderr));
+    let steps = "6000";
+    let args = ["train", "--env", "file:grid.npz", "--method", "pi-goal", "--steps", steps, "--out", "run"];
+    let sets = ["--set", "eval_interval=6000", "--set", "eval_episodes=200"];
+    let trained = pigoal(&[&args[..], &sets[..]].concat(), dir.path());
+    assert!(trained.status.success(), "{}", String::from_utf8_lossy(&trained.stderr));
+    let metrics = std::fs::read_to_string(dir.path().join("run/metrics.csv")).unwrap();
+    let header: Vec<&str> = metrics.lines().next().unwrap().split(',').collect();
+    let last: Vec<&str> = metrics.lines().last().unwrap().split(',').collect();
+    let column = header.iter().position(|&name| name == "eval_success_rate").unwrap();
+    let greedy: f64 = last[column].parse().unwrap();
+    assert!(greedy >= 0.5, "greedy success {greedy} after {steps} steps\n{metrics}");
+}

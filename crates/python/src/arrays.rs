@@ -1,17 +1,17 @@
 //! NumPy arrays in, one [`ObservationBatch`] out: each array's dtype and shape are checked
 //! against the learner's spec, and a mismatch is a `ValueError` naming the array, what it is
-//! and what the spec accepts. The Python side has already put images in `N × H × W` grey
-//! pixels and vectors in `N × D` float32 rows.
+//! and what the spec accepts. The Python side has already put images, observations and goals
+//! alike, in `N × H × W` grey pixels and vectors in `N × D` float32 rows.
 
 use numpy::{PyReadonlyArray1, PyReadonlyArrayDyn, PyUntypedArrayMethods};
-use pigoal_envs::{BatchParts, EnvSpec, GoalForm, GoalRows, ObservationBatch};
+use pigoal_envs::{BatchParts, EnvSpec, InputForm, InputRows, ObservationBatch};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 /// One step's arrays of `rows` environments, as Python hands them over.
 pub struct StepArrays<'py> {
-    pub observations: PyReadonlyArrayDyn<'py, u8>,
-    pub final_observations: Option<PyReadonlyArrayDyn<'py, u8>>,
+    pub observations: Bound<'py, PyAny>,
+    pub final_observations: Option<Bound<'py, PyAny>>,
     pub goals: Bound<'py, PyAny>,
     pub reached: Option<PyReadonlyArray1<'py, bool>>,
     pub truncated: Option<PyReadonlyArray1<'py, bool>>,
@@ -19,18 +19,17 @@ pub struct StepArrays<'py> {
 
 impl<'py> StepArrays<'py> {
     /// Observations and goals alone (acting, not a step's end).
-    pub fn inputs(observations: PyReadonlyArrayDyn<'py, u8>, goals: Bound<'py, PyAny>) -> Self {
+    pub fn inputs(observations: Bound<'py, PyAny>, goals: Bound<'py, PyAny>) -> Self {
         Self { observations, final_observations: None, goals, reached: None, truncated: None }
     }
 
     /// The batch of these arrays; flags not given are false, and the final observations not
     /// given are the observations.
     pub fn batch(&self, spec: &EnvSpec) -> PyResult<ObservationBatch> {
-        let (height, width) = (spec.observation.height, spec.observation.width);
-        let observations = pixels("observations", &self.observations, height, width)?;
-        let rows = observations.len() / spec.observation.len();
+        let observations = input_rows("observations", &self.observations, spec.observation)?;
+        let rows = observations.values() / spec.observation.len();
         let final_observations = match &self.final_observations {
-            Some(array) => pixels("final_observations", array, height, width)?,
+            Some(array) => input_rows("final_observations", array, spec.observation)?,
             None => observations.clone(),
         };
         let flags = |name: &str, array: &Option<PyReadonlyArray1<'_, bool>>| -> PyResult<Vec<bool>> {
@@ -42,7 +41,7 @@ impl<'py> StepArrays<'py> {
         let parts = BatchParts {
             observations,
             final_observations,
-            goal_inputs: goal_rows(&self.goals, spec.goal)?,
+            goal_inputs: input_rows("goals", &self.goals, spec.goal)?,
             reached: flags("reached", &self.reached)?,
             truncated: flags("truncated", &self.truncated)?,
         };
@@ -50,45 +49,39 @@ impl<'py> StepArrays<'py> {
     }
 }
 
-/// `N × height × width` grey pixels.
-fn pixels(name: &str, array: &PyReadonlyArrayDyn<'_, u8>, height: usize, width: usize) -> PyResult<Vec<u8>> {
-    let shape = array.shape();
-    if shape.len() != 3 || shape[1] != height || shape[2] != width {
-        return Err(PyValueError::new_err(format!(
-            "{name} has shape {shape:?}; accepted: (N, {height}, {width}) uint8 images"
-        )));
-    }
-    Ok(contiguous(name, array.as_slice())?.to_vec())
-}
-
-/// The goal inputs in the spec's form: `N × H × W` uint8 images or `N × D` float32 vectors.
-fn goal_rows(goals: &Bound<'_, PyAny>, form: GoalForm) -> PyResult<GoalRows> {
+/// The array `name` (observations or goals) in its form: `N × H × W` uint8 images or `N × D`
+/// finite float32 vectors.
+fn input_rows(name: &str, array: &Bound<'_, PyAny>, form: InputForm) -> PyResult<InputRows> {
     match form {
-        GoalForm::Image(shape) => {
-            let array: PyReadonlyArrayDyn<'_, u8> = goals.extract().map_err(|_| {
-                PyValueError::new_err(format!(
-                    "goals are not uint8 arrays; accepted: (N, {shape}) uint8 images"
-                ))
+        InputForm::Image(shape) => {
+            let accepted = format!("(N, {}, {}) uint8 images", shape.height, shape.width);
+            let array: PyReadonlyArrayDyn<'_, u8> = array.extract().map_err(|_| {
+                PyValueError::new_err(format!("{name} are not uint8 arrays; accepted: {accepted}"))
             })?;
-            Ok(GoalRows::Images(pixels("goals", &array, shape.height, shape.width)?))
-        }
-        GoalForm::Vector { dim } => {
-            let array: PyReadonlyArrayDyn<'_, f32> = goals.extract().map_err(|_| {
-                PyValueError::new_err(format!(
-                    "goals are not float32 arrays; accepted: (N, {dim}) float32 vectors"
-                ))
-            })?;
-            let shape = array.shape();
-            if shape.len() != 2 || shape[1] != dim {
+            let dims = array.shape();
+            if dims.len() != 3 || dims[1] != shape.height || dims[2] != shape.width {
                 return Err(PyValueError::new_err(format!(
-                    "goals have shape {shape:?}; accepted: (N, {dim}) float32 vectors"
+                    "{name} have shape {dims:?}; accepted: {accepted}"
                 )));
             }
-            let values = contiguous("goals", array.as_slice())?;
-            if let Some(bad) = values.iter().find(|v| !v.is_finite()) {
-                return Err(PyValueError::new_err(format!("goals hold {bad}; accepted: finite values")));
+            Ok(InputRows::Images(contiguous(name, array.as_slice())?.to_vec()))
+        }
+        InputForm::Vector { dim } => {
+            let accepted = format!("(N, {dim}) float32 vectors");
+            let array: PyReadonlyArrayDyn<'_, f32> = array.extract().map_err(|_| {
+                PyValueError::new_err(format!("{name} are not float32 arrays; accepted: {accepted}"))
+            })?;
+            let dims = array.shape();
+            if dims.len() != 2 || dims[1] != dim {
+                return Err(PyValueError::new_err(format!(
+                    "{name} have shape {dims:?}; accepted: {accepted}"
+                )));
             }
-            Ok(GoalRows::Vectors(values.to_vec()))
+            let values = contiguous(name, array.as_slice())?;
+            if let Some(bad) = values.iter().find(|v| !v.is_finite()) {
+                return Err(PyValueError::new_err(format!("{name} hold {bad}; accepted: finite values")));
+            }
+            Ok(InputRows::Vectors(values.to_vec()))
         }
     }
 }

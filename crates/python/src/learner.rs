@@ -7,9 +7,9 @@
 use std::path::Path;
 
 use burn::tensor::Device;
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArrayDyn};
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pigoal_agents::{Agent, AgentConfig, Method, UpdateStats};
-use pigoal_envs::{EnvSpec, GoalForm, ImageShape, ObservationBatch};
+use pigoal_envs::{EnvSpec, ImageShape, InputForm, ObservationBatch};
 use pigoal_experiment::Checkpoint;
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
@@ -31,16 +31,16 @@ pub struct Learner {
 
 #[pymethods]
 impl Learner {
-    /// A fresh agent of `method` for `num_envs` environments whose observations are grey
-    /// `observation` (height, width) images, whose goals are `goal` (`("image", h, w)` or
-    /// `("vector", dim)`), with `num_actions` discrete actions; `settings` are hyper-parameters
+    /// A fresh agent of `method` for `num_envs` environments whose observations are
+    /// `observation` and whose goals are `goal` (each `("image", h, w)` or `("vector", dim, 0)`),
+    /// with `num_actions` discrete actions; `settings` are hyper-parameters
     /// by the command line's names, `caller` names the model in errors.
     #[new]
     #[pyo3(signature = (method, observation, goal, num_actions, num_envs, seed, total_steps, settings=None, caller="pigoal", python=String::new()))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         method: &str,
-        observation: (usize, usize),
+        observation: (String, usize, usize),
         goal: (String, usize, usize),
         num_actions: usize,
         num_envs: usize,
@@ -53,7 +53,7 @@ impl Learner {
         let method = Method::parse(method).map_err(|e| PyValueError::new_err(e.to_string()))?;
         let mut config = agent_config(settings, caller)?;
         config.num_envs = num_envs;
-        let spec = spec_of(observation, &goal, num_actions)?;
+        let spec = spec_of(&observation, &goal, num_actions)?;
         Self::build(method, config, spec, seed, total_steps, python)
     }
 
@@ -98,7 +98,7 @@ impl Learner {
     }
 
     /// Starts every environment's episode: its first observation and its goal.
-    fn begin(&mut self, observations: PyReadonlyArrayDyn<'_, u8>, goals: Bound<'_, PyAny>) -> PyResult<()> {
+    fn begin(&mut self, observations: Bound<'_, PyAny>, goals: Bound<'_, PyAny>) -> PyResult<()> {
         let batch = StepArrays::inputs(observations, goals).batch(&self.spec)?;
         self.agent.begin(&[&batch]).map_err(|e| PyValueError::new_err(e.to_string()))
     }
@@ -107,7 +107,7 @@ impl Learner {
     fn act<'py>(
         &mut self,
         py: Python<'py>,
-        observations: PyReadonlyArrayDyn<'py, u8>,
+        observations: Bound<'py, PyAny>,
         goals: Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
         let batch = StepArrays::inputs(observations, goals).batch(&self.spec)?;
@@ -129,8 +129,8 @@ impl Learner {
     fn observe<'py>(
         &mut self,
         py: Python<'py>,
-        observations: PyReadonlyArrayDyn<'py, u8>,
-        final_observations: PyReadonlyArrayDyn<'py, u8>,
+        observations: Bound<'py, PyAny>,
+        final_observations: Bound<'py, PyAny>,
         goals: Bound<'py, PyAny>,
         reached: PyReadonlyArray1<'py, bool>,
         truncated: PyReadonlyArray1<'py, bool>,
@@ -154,7 +154,7 @@ impl Learner {
     fn greedy<'py>(
         &self,
         py: Python<'py>,
-        observations: PyReadonlyArrayDyn<'py, u8>,
+        observations: Bound<'py, PyAny>,
         goals: Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
         let batch = StepArrays::inputs(observations, goals).batch(&self.spec)?;
@@ -240,26 +240,28 @@ impl Learner {
 
 /// The environment spec of the constructor's arguments.
 fn spec_of(
-    observation: (usize, usize),
+    observation: &(String, usize, usize),
     goal: &(String, usize, usize),
     num_actions: usize,
 ) -> PyResult<EnvSpec> {
-    let goal = match goal.0.as_str() {
-        "image" => GoalForm::Image(ImageShape::new(goal.1, goal.2)),
-        "vector" => GoalForm::Vector { dim: goal.1 },
-        other => {
-            return Err(PyValueError::new_err(format!("goal form '{other}' (accepted: 'image', 'vector')")));
-        }
-    };
     if num_actions == 0 {
         return Err(PyValueError::new_err("num_actions = 0 (accepted: at least 1)"));
     }
     Ok(EnvSpec {
-        observation: ImageShape::new(observation.0, observation.1),
-        goal,
+        observation: form_of("observation", observation)?,
+        goal: form_of("goal", goal)?,
         num_actions,
         max_steps: 0,
     })
+}
+
+/// The input form `(kind, a, b)` names: `("image", height, width)` or `("vector", dim, 0)`.
+fn form_of(name: &str, (kind, a, b): &(String, usize, usize)) -> PyResult<InputForm> {
+    match kind.as_str() {
+        "image" => Ok(InputForm::Image(ImageShape::new(*a, *b))),
+        "vector" => Ok(InputForm::Vector { dim: *a }),
+        other => Err(PyValueError::new_err(format!("{name} form '{other}' (accepted: 'image', 'vector')"))),
+    }
 }
 
 /// A round's losses by name, with the mean Q value.

@@ -9,8 +9,9 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use serde::{Deserialize, Serialize};
 
-/// The format of a saved model's description.
-pub const FORMAT: &str = "pigoal-python-model/1";
+/// The format of a saved model's description. Version 2 holds the observation's form beside
+/// the goal's (vector observations) and the version 6 agent checkpoint's replay memory.
+pub const FORMAT: &str = "pigoal-python-model/2";
 
 /// What a saved model is of, beside the agent's own state.
 #[derive(Clone, Debug, Serialize, Deserialize)]

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use numpy::{IntoPyArray, PyArrayMethods};
 use pigoal_envs::world_file;
-use pigoal_envs::{GoalForm, GoalId, GoalPool, GoalRows, with_causes};
+use pigoal_envs::{GoalId, GoalPool, InputForm, InputRows, with_causes};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -22,23 +22,11 @@ pub fn read_world<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, Py
         .map_err(|error| PyValueError::new_err(with_causes(&error)))?;
     let spec = world.spec();
     let (states, actions) = (world.num_states(), spec.num_actions);
-    let (height, width) = (spec.observation.height, spec.observation.width);
     let arrays = PyDict::new(py);
-    let observations = world.all_observations().to_vec().into_pyarray(py);
-    arrays.set_item("observations", observations.reshape([states, height, width])?)?;
+    arrays.set_item("observations", rows_array(py, world.all_observations(), spec.observation, states)?)?;
     let transitions = world.all_transitions().to_vec().into_pyarray(py);
     arrays.set_item("transitions", transitions.reshape([states, actions])?)?;
-    let goals = world.num_goals();
-    let goal_inputs = match (world.all_goal_inputs(), spec.goal) {
-        (GoalRows::Images(pixels), GoalForm::Image(shape)) => {
-            pixels.clone().into_pyarray(py).reshape([goals, shape.height, shape.width])?.into_any()
-        }
-        (GoalRows::Vectors(values), GoalForm::Vector { dim }) => {
-            values.clone().into_pyarray(py).reshape([goals, dim])?.into_any()
-        }
-        _ => unreachable!("GoalMdp::new checks the goal inputs' form against the spec"),
-    };
-    arrays.set_item("goal_inputs", goal_inputs)?;
+    arrays.set_item("goal_inputs", rows_array(py, world.all_goal_inputs(), spec.goal, world.num_goals())?)?;
     let (offsets, goal_states) = world_file::goal_state_table(&world);
     arrays.set_item("goal_state_offsets", offsets.into_pyarray(py))?;
     arrays.set_item("goal_states", goal_states.into_pyarray(py))?;
@@ -51,4 +39,22 @@ pub fn read_world<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, Py
     arrays.set_item("layout_seed", scalar(world.layout_seed())?)?;
     arrays.set_item("metadata", metadata.to_string())?;
     Ok(arrays)
+}
+
+/// `count` rows of `form` as numpy has them in a world file: uint8 [N, H, W] or float32 [N, D].
+fn rows_array<'py>(
+    py: Python<'py>,
+    rows: &InputRows,
+    form: InputForm,
+    count: usize,
+) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match (rows, form) {
+        (InputRows::Images(pixels), InputForm::Image(shape)) => {
+            pixels.clone().into_pyarray(py).reshape([count, shape.height, shape.width])?.into_any()
+        }
+        (InputRows::Vectors(values), InputForm::Vector { dim }) => {
+            values.clone().into_pyarray(py).reshape([count, dim])?.into_any()
+        }
+        _ => unreachable!("GoalMdp::new checks that rows are of their form"),
+    })
 }

@@ -14,7 +14,7 @@ use burn::tensor::{Device, Gradients, Int, Tensor, TensorData};
 use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
 
-use pigoal_envs::{EnvSpec, EpisodeRng, GoalForm, GoalRows, ObservationBatch};
+use pigoal_envs::{EnvSpec, EpisodeRng, InputForm, InputRows, ObservationBatch};
 
 use crate::augment::augment;
 use crate::config::{AgentConfig, InvalidConfig};
@@ -128,7 +128,7 @@ impl Agent {
                 rng.set_stream(0x5EED_A6E7);
                 Seed {
                     replay: TrajectoryReplay::new(
-                        spec.observation.len(),
+                        spec.observation,
                         spec.goal,
                         config.num_envs,
                         config.replay_capacity,
@@ -250,9 +250,9 @@ impl Agent {
     /// Each seed's greedy actions for its batch (evaluation): one batched forward pass.
     pub fn greedy(&self, batches: &[&ObservationBatch]) -> Vec<Vec<usize>> {
         let device = &self.base_device;
-        let pixels: Vec<u8> = batches.iter().flat_map(|b| b.observations().iter().copied()).collect();
-        let observations = Inputs::from_pixels(&pixels, self.spec.observation.len(), batches.len(), device);
-        let goals = self.goal_inputs(batches.iter().map(|b| b.goal_inputs()), device);
+        let observations =
+            Inputs::from_rows(batches.iter().map(|b| b.observations()), self.spec.observation.len(), device);
+        let goals = Inputs::from_rows(batches.iter().map(|b| b.goal_inputs()), self.spec.goal.len(), device);
         let actions = self.online.get().valid().greedy_actions(&observations, &goals);
         actions.chunks_exact(actions.len() / batches.len()).map(<[usize]>::to_vec).collect()
     }
@@ -260,30 +260,15 @@ impl Agent {
     /// φ(g) of seed `seed` for each goal input of `goals` (one row each): the means and the
     /// standard deviations, `rows × d_z` each, for plots of the learned goal representations
     /// (Fig. 4).
-    pub fn goal_representations(&self, seed: usize, goals: &GoalRows) -> (Vec<f32>, Vec<f32>) {
-        let goals = self.goal_inputs(std::iter::repeat_n(goals, self.seeds.len()), &self.base_device);
+    pub fn goal_representations(&self, seed: usize, goals: &InputRows) -> (Vec<f32>, Vec<f32>) {
+        let goals = Inputs::from_rows(
+            std::iter::repeat_n(goals, self.seeds.len()),
+            self.spec.goal.len(),
+            &self.base_device,
+        );
         let phi = goals.encode(&self.online.get().valid().goal_encoder_phi);
         let read = |t: Tensor<3>| t.narrow(0, seed, 1).into_data().try_to_vec::<f32>().expect("f32 outputs");
         (read(phi.mean), read(phi.std))
-    }
-
-    /// One block of goal inputs per seed.
-    fn goal_inputs<'a>(&self, goals: impl Iterator<Item = &'a GoalRows> + Clone, device: &Device) -> Inputs {
-        let seeds = goals.clone().count();
-        let cols = self.spec.goal.len();
-        let mut pixels = Vec::new();
-        let mut values = Vec::new();
-        for batch in goals {
-            match batch {
-                GoalRows::Images(p) => pixels.extend_from_slice(p),
-                GoalRows::Vectors(v) => values.extend_from_slice(v),
-            }
-        }
-        if values.is_empty() {
-            Inputs::from_pixels(&pixels, cols, seeds, device)
-        } else {
-            Inputs::new(&values, cols, seeds, device)
-        }
     }
 
     /// Records the step just taken with the last [`Self::act`] actions, whose results are in
@@ -365,19 +350,25 @@ impl Agent {
     }
 
     /// One update of ψ (and its critic) by Eq. (3) alone on the adjacent frames `states[i]` →
-    /// `next_states[i]` (`u8` pixels, one row each), the same for every seed: pre-training on
+    /// `next_states[i]` (observations, one row each), the same for every seed: pre-training on
     /// pre-collected trajectories before reinforcement learning (section IV-D), by the Adam of
     /// the step that trains Eq. (3) in a round. Returns each seed's losses.
     pub fn pretrain_state_encoder(
         &mut self,
-        states: &[u8],
-        next_states: &[u8],
+        states: &InputRows,
+        next_states: &InputRows,
     ) -> Result<Vec<Vec<(&'static str, f32)>>, AgentError> {
         let step =
             self.method.declaration().pretrains.ok_or(AgentError::NoStateEncoder { method: self.method })?;
-        let frames = [states, next_states].concat().repeat(self.seeds.len());
-        let frames =
-            Inputs::from_pixels(&frames, self.spec.observation.len(), self.seeds.len(), &self.device);
+        let mut frames = InputRows::with_capacity(self.spec.observation, 0);
+        for rows in [states, next_states] {
+            frames.extend(rows);
+        }
+        let frames = Inputs::from_rows(
+            std::iter::repeat_n(&frames, self.seeds.len()),
+            self.spec.observation.len(),
+            &self.device,
+        );
         let losses = {
             let Self { online, goal_method, config, spec, device, seeds, .. } = self;
             let mut draws = AgentDraws { seeds, spec, config, device };
@@ -480,11 +471,7 @@ pub fn step_trained(
 }
 
 fn check_image_sizes(spec: &EnvSpec) -> Result<(), AgentError> {
-    let goal_image = match spec.goal {
-        GoalForm::Image(shape) => Some(shape),
-        GoalForm::Vector { .. } => None,
-    };
-    for shape in std::iter::once(spec.observation).chain(goal_image) {
+    for shape in [spec.observation, spec.goal].iter().filter_map(InputForm::image) {
         if shape.height.min(shape.width) < MIN_IMAGE_SIDE {
             return Err(AgentError::ImageTooSmall {
                 height: shape.height,
@@ -576,8 +563,12 @@ mod tests {
     #[test]
     fn tiny_images_are_refused_with_the_minimum() {
         let shape = ImageShape::new(24, 24);
-        let spec =
-            EnvSpec { observation: shape, goal: GoalForm::Image(shape), num_actions: 6, max_steps: 10 };
+        let spec = EnvSpec {
+            observation: InputForm::Image(shape),
+            goal: InputForm::Image(shape),
+            num_actions: 6,
+            max_steps: 10,
+        };
         let error =
             Agent::new(Method::Dqn, AgentConfig::default(), spec, Device::flex(), &[0], 100).err().unwrap();
         assert_eq!(
@@ -589,11 +580,15 @@ mod tests {
     #[test]
     fn pretraining_is_refused_for_methods_without_psi() {
         let shape = ImageShape::new(36, 36);
-        let spec =
-            EnvSpec { observation: shape, goal: GoalForm::Image(shape), num_actions: 6, max_steps: 10 };
+        let spec = EnvSpec {
+            observation: InputForm::Image(shape),
+            goal: InputForm::Image(shape),
+            num_actions: 6,
+            max_steps: 10,
+        };
         let mut agent =
             Agent::new(Method::Curl, AgentConfig::default(), spec, Device::flex(), &[0], 100).unwrap();
-        let frame = vec![0u8; shape.len()];
+        let frame = InputRows::Images(vec![0u8; shape.len()]);
         let error = agent.pretrain_state_encoder(&frame, &frame).unwrap_err();
         assert_eq!(
             error.to_string(),

@@ -134,7 +134,7 @@ fn momentum_update(key: GaussianEncoder, query: &GaussianEncoder, tau: f32) -> G
 #[cfg(test)]
 mod tests {
     use burn::tensor::{Device, TensorData};
-    use pigoal_envs::GoalForm;
+    use pigoal_envs::InputForm;
 
     use super::*;
     use crate::networks::Init;
@@ -142,8 +142,8 @@ mod tests {
     #[test]
     fn the_momentum_update_moves_the_key_encoder_part_way_to_the_query() {
         let device = Device::flex();
-        let query = GaussianEncoder::new(GoalForm::Vector { dim: 3 }, 2, &mut Init::new(&[1], &device));
-        let key = GaussianEncoder::new(GoalForm::Vector { dim: 3 }, 2, &mut Init::new(&[2], &device));
+        let query = GaussianEncoder::new(InputForm::Vector { dim: 3 }, 2, &mut Init::new(&[1], &device));
+        let key = GaussianEncoder::new(InputForm::Vector { dim: 3 }, 2, &mut Init::new(&[2], &device));
         let input = Tensor::<3>::from_data(TensorData::new(vec![0.5f32, -1.0, 2.0], [1, 1, 3]), &device);
         let (q, k) = (query.forward(input.clone()).mean, key.forward(input.clone()).mean);
         let same = momentum_update(key.clone(), &query, 1.0).forward(input.clone()).mean;

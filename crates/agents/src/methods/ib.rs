@@ -47,7 +47,7 @@ mod tests {
     use burn::tensor::{Device, Distribution, Tensor};
 
     use crate::networks::Init;
-    use pigoal_envs::GoalForm;
+    use pigoal_envs::InputForm;
 
     use crate::config::AgentConfig;
     use crate::losses::kl_to_standard_normal;
@@ -66,7 +66,7 @@ mod tests {
         let device = Device::flex();
         device.seed(0);
         let phi = GaussianEncoder::new(
-            GoalForm::Vector { dim: 384 },
+            InputForm::Vector { dim: 384 },
             config.latent_dim,
             &mut Init::new(&[0], &device),
         );

@@ -29,8 +29,6 @@
 use burn::module::Module;
 use burn::tensor::Tensor;
 
-use pigoal_envs::GoalForm;
-
 use super::contract::{
     BuildContext, Declaration, Draws, GoalMethod, GoalStatePairs, NamedLoss, Round, StepLosses, UpdateStep,
 };
@@ -145,7 +143,7 @@ impl PiGoal {
         let d_z = context.config.latent_dim;
         let nets = context.networks(|spec, _, init| PiGoalNets {
             state_encoder_psi: (variant != Variant::SharedStateEncoder)
-                .then(|| GaussianEncoder::new(GoalForm::Image(spec.observation), d_z, init)),
+                .then(|| GaussianEncoder::new(spec.observation, d_z, init)),
             state_critic: BilinearCritic::new(d_z, init),
             goal_critic: BilinearCritic::new(d_z, init),
         });

@@ -3,7 +3,7 @@
 
 use burn::module::Module;
 use burn::tensor::{Device, Int, Tensor, TensorData};
-use pigoal_envs::{EnvSpec, EpisodeRng, GoalForm, GoalInput, ImageShape};
+use pigoal_envs::{EnvSpec, EpisodeRng, ImageShape, InputForm, InputRow};
 use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
 
@@ -55,8 +55,12 @@ impl Fixture {
 
     fn with_goals(goal_ids: &[usize; BATCH]) -> Self {
         let shape = ImageShape::new(SIDE, SIDE);
-        let spec =
-            EnvSpec { observation: shape, goal: GoalForm::Image(shape), num_actions: 6, max_steps: 10 };
+        let spec = EnvSpec {
+            observation: InputForm::Image(shape),
+            goal: InputForm::Image(shape),
+            num_actions: 6,
+            max_steps: 10,
+        };
         let config = AgentConfig { latent_dim: D_Z, batch_size: BATCH, ..AgentConfig::default() };
         let device = Device::flex().autodiff();
         let mut init = Init::new(&[0], &device);
@@ -204,7 +208,12 @@ pub fn group_agent(method: Method, beta: f32, seeds: &[u64]) -> Agent {
 /// end at the same steps by truncation, leaving the goal-state buffer empty.
 pub fn agent_with_episodes(method: Method, beta: f32, seeds: &[u64], reach: bool) -> Agent {
     let shape = ImageShape::new(SIDE, SIDE);
-    let spec = EnvSpec { observation: shape, goal: GoalForm::Image(shape), num_actions: 6, max_steps: 10 };
+    let spec = EnvSpec {
+        observation: InputForm::Image(shape),
+        goal: InputForm::Image(shape),
+        num_actions: 6,
+        max_steps: 10,
+    };
     let config = AgentConfig { beta, batch_size: BATCH, num_envs: 1, ..AgentConfig::default() };
     let mut agent = Agent::new(method, config, spec, Device::flex(), seeds, 1000).unwrap();
     let frame = |seed: usize| -> Vec<u8> { pixels(seed).iter().map(|&p| (p * 255.0) as u8).collect() };
@@ -213,13 +222,17 @@ pub fn agent_with_episodes(method: Method, beta: f32, seeds: &[u64], reach: bool
             if *seed == 3 { (0, 3, 4) } else { (5000 + *seed as usize * 100, 2, 7) };
         for episode in 0..6 {
             let goal = frame(2000 + frames + episode % goals);
-            state.replay.start_episode(0, &frame(frames + episode * 10), GoalInput::Image(&goal));
+            state.replay.start_episode(
+                0,
+                InputRow::Image(&frame(frames + episode * 10)),
+                InputRow::Image(&goal),
+            );
             for step in 1..=length {
                 let done = step == length;
                 state.replay.record_step(
                     0,
                     step % 6,
-                    &frame(frames + episode * 10 + step),
+                    InputRow::Image(&frame(frames + episode * 10 + step)),
                     done && reach,
                     done,
                 );

@@ -29,9 +29,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::env::{EpisodeRng, GoalId};
 use crate::error::{ConfigError, check_range, check_world_size};
-use crate::goal_rows::GoalRows;
 use crate::goal_vectors::{self, SBERT_DIM};
-use crate::spec::{EnvSpec, GoalForm, ImageShape};
+use crate::input_rows::InputRows;
+use crate::spec::{EnvSpec, ImageShape, InputForm};
 use crate::tabular::{GoalMdp, MdpParts};
 pub use catalogue::{PRODUCTS, Product};
 pub use layout::{CELL_METRES, Cell, Layout};
@@ -159,10 +159,15 @@ impl ApartmentConfig {
         }
     }
 
+    /// The size of the robot's camera images, its observations.
+    pub fn image_shape(&self) -> ImageShape {
+        ImageShape::new(self.image_height, self.image_width)
+    }
+
     pub fn spec(&self) -> EnvSpec {
         EnvSpec {
-            observation: ImageShape::new(self.image_height, self.image_width),
-            goal: GoalForm::Vector { dim: SBERT_DIM },
+            observation: InputForm::Image(self.image_shape()),
+            goal: InputForm::Vector { dim: SBERT_DIM },
             num_actions: ACTION_NAMES.len(),
             max_steps: self.max_steps,
         }
@@ -213,7 +218,7 @@ impl ApartmentConfig {
         }
         // At most every cell of every room, at each heading (furniture takes some).
         let states = self.rooms * self.room_cells * self.room_cells * HEADINGS;
-        let shape = self.spec().observation;
+        let shape = self.image_shape();
         check_world_size(states, shape, || {
             format!(
                 "the images of its up to {states} states (rooms × room_cells² × {HEADINGS} headings = {} × {}² × {HEADINGS}) at {shape}",
@@ -279,7 +284,7 @@ impl ApartmentConfig {
                     continue;
                 }
             };
-            let apartment = Apartment::new(layout, self.spec().observation);
+            let apartment = Apartment::new(layout, self.image_shape());
             let close = self.goal_distance_cm as f32 / 100.0;
             let goals = match task {
                 Task::ObjectSearch => {
@@ -315,8 +320,8 @@ impl ApartmentConfig {
             layout_seed: self.layout_seed,
             transitions: apartment.transitions(),
             state_labels: (0..apartment.num_states() as u32).map(|s| apartment.state_label(s)).collect(),
-            observations: apartment.observations,
-            goal_inputs: GoalRows::Vectors(vectors),
+            observations: InputRows::Images(apartment.observations),
+            goal_inputs: InputRows::Vectors(vectors),
             goal_labels: goals.iter().map(TextGoal::label).collect(),
             goal_states: goals.into_iter().map(|g| g.states).collect(),
             // Goals are in random order already, so the last ones are a random split.

@@ -24,8 +24,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::env::{EpisodeRng, GoalId};
 use crate::error::{ConfigError, check_range, check_world_size};
-use crate::goal_rows::GoalRows;
-use crate::spec::{EnvSpec, GoalForm, ImageShape};
+use crate::input_rows::InputRows;
+use crate::spec::{EnvSpec, ImageShape, InputForm};
 use crate::tabular::{GoalMdp, MdpParts};
 use geometry::Rotation;
 use raster::Renderer;
@@ -119,11 +119,16 @@ impl ObjectManipulationConfig {
         self.yaw_steps * self.pitch_steps * self.roll_steps
     }
 
+    /// The size of every image: the observations and the goal images alike.
+    pub fn image_shape(&self) -> ImageShape {
+        ImageShape::new(self.image_height, self.image_width)
+    }
+
     pub fn spec(&self) -> EnvSpec {
-        let shape = ImageShape::new(self.image_height, self.image_width);
+        let shape = self.image_shape();
         EnvSpec {
-            observation: shape,
-            goal: GoalForm::Image(shape),
+            observation: InputForm::Image(shape),
+            goal: InputForm::Image(shape),
             num_actions: ACTION_NAMES.len(),
             max_steps: self.max_steps,
         }
@@ -163,7 +168,7 @@ impl ObjectManipulationConfig {
                 ),
             ));
         }
-        let shape = self.spec().observation;
+        let shape = self.image_shape();
         check_world_size(states + self.goals, shape, || {
             format!(
                 "the images of its {states} states (yaw_steps × pitch_steps × roll_steps = {} × {} × {}) and {} goals at {shape}",
@@ -176,7 +181,7 @@ impl ObjectManipulationConfig {
     pub fn build(&self) -> Result<GoalMdp, ConfigError> {
         self.validate()?;
         let spec = self.spec();
-        let shape = spec.observation;
+        let shape = self.image_shape();
         let poses = Poses::new(self);
         let mut renderer = Renderer::new(mesh::iron(), shape);
 
@@ -205,9 +210,9 @@ impl ObjectManipulationConfig {
             name: NAME.into(),
             spec,
             layout_seed: self.layout_seed,
-            observations,
+            observations: InputRows::Images(observations),
             transitions: (0..poses.count()).flat_map(|s| poses.neighbours(s)).map(|s| s as u32).collect(),
-            goal_inputs: GoalRows::Images(goal_images),
+            goal_inputs: InputRows::Images(goal_images),
             goal_states: goal_poses.iter().map(|&pose| vec![pose as u32]).collect(),
             goal_labels: goal_poses
                 .iter()
@@ -289,7 +294,7 @@ impl Poses {
 mod tests {
     use super::*;
     use crate::analysis;
-    use crate::env::{GoalInput, GoalPool};
+    use crate::env::{GoalPool, InputRow};
 
     fn preset(name: &str) -> ObjectManipulationConfig {
         ObjectManipulationConfig::preset(name).unwrap()
@@ -336,8 +341,10 @@ mod tests {
         let stats = analysis::goal_states(&world);
         assert_eq!((stats.min, stats.max, stats.goals_sharing), (1, 1, 0));
         for goal in world.all_goals() {
-            let GoalInput::Image(goal_image) = world.goal_input(goal) else { panic!("image goals") };
-            let goal_state = world.observation(world.goal_states(goal)[0]);
+            let InputRow::Image(goal_image) = world.goal_input(goal) else { panic!("image goals") };
+            let InputRow::Image(goal_state) = world.observation(world.goal_states(goal)[0]) else {
+                panic!("image observations")
+            };
             let differing = goal_image.iter().zip(goal_state).filter(|(a, b)| a != b).count();
             assert!(differing > goal_image.len() / 2, "goal {goal:?} is shown in the agent's own scene");
         }

@@ -10,8 +10,8 @@ use serde::{Deserialize, Serialize};
 use crate::benchmark::Benchmark;
 use crate::env::GoalId;
 use crate::error::{ConfigError, check_range};
-use crate::goal_rows::GoalRows;
-use crate::spec::{EnvSpec, GoalForm, ImageShape};
+use crate::input_rows::InputRows;
+use crate::spec::{EnvSpec, ImageShape, InputForm};
 use crate::tabular::{GoalMdp, MdpParts};
 
 /// The toy's `[env]` table: its keys are what `--set env.KEY=VALUE` accepts.
@@ -50,8 +50,8 @@ impl Benchmark for Toy {
 
     fn spec(config: &ToyConfig) -> Result<EnvSpec, ConfigError> {
         Ok(EnvSpec {
-            observation: ImageShape::new(SIDE, SIDE),
-            goal: GoalForm::Vector { dim: config.cells },
+            observation: InputForm::Image(ImageShape::new(SIDE, SIDE)),
+            goal: InputForm::Vector { dim: config.cells },
             num_actions: 2,
             max_steps: config.max_steps,
         })
@@ -89,11 +89,11 @@ impl Benchmark for Toy {
             name: Self::NAME.into(),
             spec: Self::spec(config)?,
             layout_seed: config.layout_seed,
-            observations: (0..cells).flat_map(lit).collect(),
+            observations: InputRows::Images((0..cells).flat_map(lit).collect()),
             transitions: (0..cells)
                 .flat_map(|c| [c.saturating_sub(1) as u32, (c + 1).min(cells - 1) as u32])
                 .collect(),
-            goal_inputs: GoalRows::Vectors((0..cells).flat_map(one_hot).collect()),
+            goal_inputs: InputRows::Vectors((0..cells).flat_map(one_hot).collect()),
             goal_states: (0..cells as u32).map(|c| vec![c]).collect(),
             goal_labels: (0..cells).map(|c| format!("cell {c}")).collect(),
             state_labels: (0..cells).map(|c| format!("at cell {c}")).collect(),

@@ -7,7 +7,7 @@
 //!
 //! | name | dtype, shape | what |
 //! |---|---|---|
-//! | `observations` | uint8 [S, H, W] | every state's grey image |
+//! | `observations` | uint8 [S, H, W] or float32 [S, D] | every state's observation: a grey image or a vector |
 //! | `transitions` | uint32 [S, A] | the next state of every state and action |
 //! | `goal_inputs` | uint8 [G, H', W'] or float32 [G, D] | every goal's input |
 //! | `goal_state_offsets`, `goal_states` | uint64 [G + 1], uint32 [·] | goal g's goal states are `goal_states[offsets[g]:offsets[g+1]]` |
@@ -34,8 +34,8 @@ use sha2::{Digest, Sha256};
 
 use crate::cause::Cause;
 use crate::env::{GoalId, GoalPool};
-use crate::goal_rows::GoalRows;
-use crate::spec::{EnvSpec, GoalForm, ImageShape};
+use crate::input_rows::InputRows;
+use crate::spec::{EnvSpec, ImageShape, InputForm};
 use crate::tabular::{GoalMdp, MdpError, MdpParts};
 
 /// The value of the metadata's `format` key.
@@ -279,47 +279,25 @@ fn parse(bytes: &[u8]) -> Result<(GoalMdp, serde_json::Value), Fault> {
     // inflated: a small file whose observations would inflate to gigabytes for a world of a
     // few states is refused without inflating them.
     let headers = (archive.shape_of("observations")?, archive.shape_of("transitions")?);
-    if let ([num_states, height, width], [rows, num_actions]) = (&headers.0[..], &headers.1[..])
+    if let ([num_states, each @ ..], [rows, num_actions]) = (&headers.0[..], &headers.1[..])
+        && (1..=2).contains(&each.len())
         && rows != num_states
     {
-        return Err(format!(
-            "'transitions' is [{rows}, {num_actions}] for {num_states} observations of {height}x{width}, expected [S, A] with S = {num_states} ≥ 1, A ≥ 1 and images of at least 1x1"
-        )
-        .into());
+        return Err(unfit_transitions(*rows, *num_actions, *num_states, &shape_text(each)));
     }
-    let observations = archive.member("observations")?;
-    let [num_states, height, width] = dims(&observations, 3)?;
-    let observations = observations.values::<u8>(U8, 3, "uint8 [S, H, W]")?;
+    let (num_states, observation, observations) = input_rows(archive.member("observations")?, OBSERVATIONS)?;
     let transitions = archive.member("transitions")?;
     let [rows, num_actions] = dims(&transitions, 2)?;
     let transitions = transitions.values::<u32>(U32, 2, "uint32 [S, A]")?;
-    if rows != num_states || num_actions == 0 || num_states == 0 || height == 0 || width == 0 {
-        return Err(format!(
-            "'transitions' is [{rows}, {num_actions}] for {num_states} observations of {height}x{width}, expected [S, A] with S = {num_states} ≥ 1, A ≥ 1 and images of at least 1x1"
-        )
-        .into());
+    if rows != num_states || num_actions == 0 || num_states == 0 || observation.is_empty() {
+        return Err(unfit_transitions(
+            rows as u64,
+            num_actions as u64,
+            num_states as u64,
+            &form_text(observation),
+        ));
     }
-    let goal_inputs = archive.member("goal_inputs")?;
-    let (num_goals, goal, goal_inputs) = match goal_inputs.shape().len() {
-        3 => {
-            let [goals, h, w] = dims(&goal_inputs, 3)?;
-            (
-                goals,
-                GoalForm::Image(ImageShape::new(h, w)),
-                GoalRows::Images(goal_inputs.values(U8, 3, GOAL_INPUTS)?),
-            )
-        }
-        _ => {
-            let [goals, dim] = dims(&goal_inputs, 2).map_err(|_| wrong(&goal_inputs, GOAL_INPUTS))?;
-            let values: Vec<f32> = goal_inputs.values(F32, 2, GOAL_INPUTS)?;
-            if values.iter().any(|v| !v.is_finite()) {
-                return Err(
-                    "'goal_inputs' holds a value that is not finite, expected finite float32 vectors".into(),
-                );
-            }
-            (goals, GoalForm::Vector { dim }, GoalRows::Vectors(values))
-        }
-    };
+    let (num_goals, goal, goal_inputs) = input_rows(archive.member("goal_inputs")?, GOAL_INPUTS)?;
     if num_goals == 0 || goal.is_empty() {
         return Err(format!("'goal_inputs' is empty, expected {GOAL_INPUTS} with G ≥ 1").into());
     }
@@ -364,12 +342,7 @@ fn parse(bytes: &[u8]) -> Result<(GoalMdp, serde_json::Value), Fault> {
         }
         None => (0..num_goals).map(|g| format!("goal {g}")).collect(),
     };
-    let spec = EnvSpec {
-        observation: ImageShape::new(height, width),
-        goal,
-        num_actions,
-        max_steps: max_steps as usize,
-    };
+    let spec = EnvSpec { observation, goal, num_actions, max_steps: max_steps as usize };
     let world = GoalMdp::new(MdpParts {
         name: metadata.env,
         spec,
@@ -386,7 +359,52 @@ fn parse(bytes: &[u8]) -> Result<(GoalMdp, serde_json::Value), Fault> {
     Ok((world, all_metadata))
 }
 
+const OBSERVATIONS: &str = "uint8 [S, H, W] (image observations) or float32 [S, D] (vector observations)";
 const GOAL_INPUTS: &str = "uint8 [G, H, W] (image goals) or float32 [G, D] (vector goals)";
+
+/// An array of one input per row, and its rows' form: uint8 [N, H, W] grey images or finite
+/// float32 [N, D] vectors.
+fn input_rows(member: Member, expected: &str) -> Result<(usize, InputForm, InputRows), Fault> {
+    if member.shape().len() == 3 {
+        let [rows, height, width] = dims(&member, 3)?;
+        let images = member.values(U8, 3, expected)?;
+        return Ok((rows, InputForm::Image(ImageShape::new(height, width)), InputRows::Images(images)));
+    }
+    let [rows, dim] = dims(&member, 2).map_err(|_| wrong(&member, expected))?;
+    let key = member.key;
+    let values: Vec<f32> = member.values(F32, 2, expected)?;
+    if values.iter().any(|v| !v.is_finite()) {
+        return Err(
+            format!("'{key}' holds a value that is not finite, expected finite float32 vectors").into()
+        );
+    }
+    Ok((rows, InputForm::Vector { dim }, InputRows::Vectors(values)))
+}
+
+/// The refusal of transitions that do not fit the observations: `[rows, num_actions]` for
+/// `num_states` observations of `each` (as [`form_text`] writes it).
+fn unfit_transitions(rows: u64, num_actions: u64, num_states: u64, each: &str) -> Fault {
+    format!(
+        "'transitions' is [{rows}, {num_actions}] for {num_states} observations of {each}, expected [S, A] with S = {num_states} ≥ 1, A ≥ 1 and observations of at least one value"
+    )
+    .into()
+}
+
+/// An observation's shape as the messages say it: `64x64` for an image, `4 values` for a vector.
+fn form_text(form: InputForm) -> String {
+    match form {
+        InputForm::Image(shape) => shape.to_string(),
+        InputForm::Vector { dim } => format!("{dim} values"),
+    }
+}
+
+/// [`form_text`] of the shape an array's header gives one row: [H, W] or [D].
+fn shape_text(each: &[u64]) -> String {
+    match each {
+        [height, width] => format!("{height}x{width}"),
+        dims => format!("{} values", dims.iter().product::<u64>()),
+    }
+}
 
 impl<'a> Archive<'a> {
     /// The shape an array's .npy header declares, read without inflating its data.
@@ -508,24 +526,13 @@ pub fn write(world: &GoalMdp, preset: &str, path: &Path) -> Result<(), WorldFile
 fn members(world: &GoalMdp, preset: &str) -> std::io::Result<Vec<(&'static str, Vec<u8>)>> {
     let spec = world.spec();
     let (s, a) = (world.num_states(), spec.num_actions);
-    let (h, w) = (spec.observation.height as u64, spec.observation.width as u64);
     let goals: Vec<_> = world.all_goals().collect();
-    let num_goals = goals.len() as u64;
     let mut members = Vec::new();
-    let observations: Vec<u8> = (0..s as u32).flat_map(|state| world.observation(state).to_vec()).collect();
-    members.push(("observations", npy(&observations, &[s as u64, h, w])?));
+    members.push(("observations", rows_npy(world.all_observations(), spec.observation, s)?));
     let transitions: Vec<u32> =
         (0..s as u32).flat_map(|state| (0..a).map(move |action| world.next_state(state, action))).collect();
     members.push(("transitions", npy(&transitions, &[s as u64, a as u64])?));
-    members.push(match (world.all_goal_inputs(), spec.goal) {
-        (GoalRows::Images(pixels), GoalForm::Image(shape)) => {
-            ("goal_inputs", npy(pixels, &[num_goals, shape.height as u64, shape.width as u64])?)
-        }
-        (GoalRows::Vectors(values), _) => {
-            ("goal_inputs", npy(values, &[num_goals, values.len() as u64 / num_goals])?)
-        }
-        (GoalRows::Images(_), GoalForm::Vector { .. }) => unreachable!("GoalMdp::new checks the goal form"),
-    });
+    members.push(("goal_inputs", rows_npy(world.all_goal_inputs(), spec.goal, goals.len())?));
     let (offsets, goal_states) = goal_state_table(world);
     members.push(("goal_state_offsets", npy(&offsets, &[offsets.len() as u64])?));
     members.push(("goal_states", npy(&goal_states, &[goal_states.len() as u64])?));
@@ -548,6 +555,18 @@ fn members(world: &GoalMdp, preset: &str) -> std::io::Result<Vec<(&'static str, 
     let json = serde_json::to_vec(&metadata)?;
     members.push(("metadata", npy(&json, &[json.len() as u64])?));
     Ok(members)
+}
+
+/// `count` rows of `form` as their array: uint8 [N, H, W] or float32 [N, D].
+fn rows_npy(rows: &InputRows, form: InputForm, count: usize) -> std::io::Result<Vec<u8>> {
+    let count = count as u64;
+    match (rows, form) {
+        (InputRows::Images(pixels), InputForm::Image(shape)) => {
+            npy(pixels, &[count, shape.height as u64, shape.width as u64])
+        }
+        (InputRows::Vectors(values), InputForm::Vector { dim }) => npy(values, &[count, dim as u64]),
+        _ => unreachable!("GoalMdp::new checks that rows are of their form"),
+    }
 }
 
 /// Every goal's goal states as the format stores them: offsets into one flat list
@@ -599,7 +618,7 @@ fn npy<T: npyz::Serialize + npyz::AutoSerialize + Copy>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tabular::corridor;
+    use crate::tabular::{corridor, vector_corridor};
 
     /// The corridor's members with `key` replaced by `value` (or dropped, for `None`).
     fn altered(key: &str, value: Option<Vec<u8>>) -> Vec<(&'static str, Vec<u8>)> {
@@ -648,6 +667,25 @@ mod tests {
         }
         assert_eq!(read.goals(GoalPool::HeldOut), [GoalId(1)]);
         assert_eq!(read.goals(GoalPool::Train), [GoalId(0), GoalId(2)]);
+    }
+
+    #[test]
+    fn a_world_of_vector_observations_reads_back_and_refuses_a_value_that_is_not_finite() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("vectors.npz");
+        let world = vector_corridor(5, &[4, 0], 9, &[]);
+        write(&world, "test", &path).unwrap();
+        let read = WorldFile::open(&path).unwrap().world().unwrap();
+        assert_eq!(read.spec().observation, InputForm::Vector { dim: 2 });
+        assert_eq!(read.all_observations(), world.all_observations());
+        let mut members = members(&world, "test").unwrap();
+        let mut values = vec![0.5f32; 10];
+        values[3] = f32::NAN;
+        members[0] = ("observations", npy(&values, &[5, 2]).unwrap());
+        assert_eq!(
+            open_error(&members),
+            "'observations' holds a value that is not finite, expected finite float32 vectors"
+        );
     }
 
     #[test]
@@ -702,7 +740,7 @@ mod tests {
         let observations = declaring(&[0u8; 5], &[5, 1, 1], "(100000, 64, 64)");
         assert_eq!(
             open_error(&altered("observations", Some(observations))),
-            "'transitions' is [5, 2] for 100000 observations of 64x64, expected [S, A] with S = 100000 ≥ 1, A ≥ 1 and images of at least 1x1"
+            "'transitions' is [5, 2] for 100000 observations of 64x64, expected [S, A] with S = 100000 ≥ 1, A ≥ 1 and observations of at least one value"
         );
     }
 
@@ -727,7 +765,7 @@ mod tests {
         let observations = npy(&[0u8; 10], &[5, 2]).unwrap();
         assert_eq!(
             open_error(&altered("observations", Some(observations))),
-            "'observations' is uint8 [5, 2], expected 3 axes"
+            "'observations' is uint8 [5, 2], expected uint8 [S, H, W] (image observations) or float32 [S, D] (vector observations)"
         );
     }
 
