@@ -3,9 +3,12 @@ a Gymnasium environment, and how its arrays are put in the form the learner take
 
 Accepted:
 
-- a ``gymnasium.Env``, or a ``gymnasium.vector.VectorEnv`` made with
-  ``autoreset_mode=gymnasium.vector.AutoresetMode.SAME_STEP`` (the last observation of a finished
-  episode is then in ``info["final_obs"]``);
+- a ``gymnasium.Env``, or a ``gymnasium.vector.VectorEnv`` in any autoreset mode:
+  ``SAME_STEP`` (the last observation of a finished episode is in ``info["final_obs"]``),
+  ``NEXT_STEP`` (Gymnasium's default) or ``DISABLED``; in the last two the stepper resets the
+  environments whose episode ended at once, by ``reset(options={"reset_mask": ended})``, so
+  that every environment acts in every step (a ``NEXT_STEP`` env would otherwise spend the
+  next step on its reset, its action ignored);
 - ``Discrete`` actions;
 - a ``Dict`` observation space with ``"observation"`` and ``"goal"``, each either a grey ``uint8``
   image (``H×W``, ``H×W×1`` or ``1×H×W``: the convolutional torso) or a flat ``float`` vector (joint
@@ -79,6 +82,9 @@ class Contract:
     num_actions: int
     num_envs: int
     vectorised: bool
+    #: A vector env that resets within the step (``SAME_STEP``); else the stepper resets the
+    #: ended environments itself.
+    same_step: bool = True
 
     @staticmethod
     def native(form: Image | Vector) -> tuple:
@@ -102,11 +108,7 @@ def check(env) -> Contract:
     if not vectorised and not isinstance(env, gymnasium.Env):
         raise ValueError(f"env is a {type(env).__name__}; accepted: a gymnasium.Env or a gymnasium.vector.VectorEnv")
     if vectorised:
-        mode = env.metadata.get("autoreset_mode")
-        same_step = gymnasium.vector.AutoresetMode.SAME_STEP
-        if mode != same_step and str(mode) != str(same_step):
-            raise ValueError(f"the vector env's autoreset_mode is {mode}; accepted: {same_step} (make it with "
-                             "autoreset_mode=gymnasium.vector.AutoresetMode.SAME_STEP)")
+        same_step = _autoreset_mode(env) == gymnasium.vector.AutoresetMode.SAME_STEP
         action_space, observation_space = env.single_action_space, env.single_observation_space
     else:
         action_space, observation_space = env.action_space, env.observation_space
@@ -122,7 +124,20 @@ def check(env) -> Contract:
                          f"accepted: {ACCEPTED_OBSERVATION}")
     observation, goal = (_form(key, observation_space[key]) for key in ("observation", "goal"))
     return Contract(observation=observation, goal=goal, num_actions=int(action_space.n),
-                    num_envs=int(env.num_envs) if vectorised else 1, vectorised=vectorised)
+                    num_envs=int(env.num_envs) if vectorised else 1, vectorised=vectorised,
+                    same_step=same_step if vectorised else True)
+
+
+def _autoreset_mode(env):
+    """The vector env's autoreset mode (its metadata's ``autoreset_mode``, ``NEXT_STEP`` where
+    it says none, as Gymnasium's own vector envs default to)."""
+    modes = gymnasium.vector.AutoresetMode
+    mode = env.metadata.get("autoreset_mode", modes.NEXT_STEP)
+    for known in modes:
+        if mode == known or str(mode) == str(known):
+            return known
+    raise ValueError(f"the vector env's autoreset_mode is {mode!r}; accepted: "
+                     f"{', '.join(str(m) for m in modes)}")
 
 
 def _image(name: str, space) -> Image | None:

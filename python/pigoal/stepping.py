@@ -1,7 +1,9 @@
-"""Steps a Gymnasium environment (one ``gymnasium.Env``, or a ``VectorEnv`` in SAME_STEP
-autoreset mode) in lock step and hands the learner what it takes: the observations to act on
-next, the last observation of each episode that ended, the goals now running, and whether each
-environment's step reached its goal or ended without it."""
+"""Steps a Gymnasium environment (one ``gymnasium.Env``, or a ``VectorEnv`` in any autoreset
+mode) in lock step and hands the learner what it takes: the observations to act on next, the
+last observation of each episode that ended, the goals now running, and whether each
+environment's step reached its goal or ended without it. A vector env that does not reset in
+the step (``NEXT_STEP``, ``DISABLED``) has its ended environments reset at once by a masked
+``reset``, so every environment acts in every step, as in ``SAME_STEP``."""
 
 from __future__ import annotations
 
@@ -66,13 +68,17 @@ class Stepper:
         n = self.contract.num_envs
         success = _flags(info, "is_success", n)
         ended_by_env = np.asarray(terminated, dtype=bool) | np.asarray(truncated, dtype=bool)
-        if ended_by_env.any():
+        if ended_by_env.any() and self.contract.same_step:
             finished_success = _flags(info.get("final_info", {}), "is_success", n)
             success = np.where(ended_by_env, finished_success, success)
             final_obs = info["final_obs"]
             for env in np.flatnonzero(ended_by_env):
                 rows, _ = self._rows(_batched(final_obs[env]))
                 final[env] = rows[0]
+        elif ended_by_env.any():
+            # The step's observations are the ended episodes' last: reset those environments now.
+            observation, _ = self.env.reset(options={"reset_mask": ended_by_env})
+            observations, goals = self._rows(observation)
         ended = success | ended_by_env
         return Step(observations, final, goals, success, ended & ~success)
 

@@ -80,9 +80,10 @@ class TheContractIsCheckedAtConstruction(unittest.TestCase):
         self.refused(Changed(observation_space=small), "20x20", "at least 36x36")
         self.refused(object(), "gymnasium.Env")
 
-    def test_a_vector_env_must_reset_in_the_same_step(self):
+    def test_a_vector_env_of_an_unknown_autoreset_mode_is_refused(self):
         envs = gymnasium.vector.SyncVectorEnv([LitRoom, LitRoom])
-        self.refused(envs, "autoreset_mode", "SAME_STEP")
+        envs.metadata = {**envs.metadata, "autoreset_mode": "sometimes"}
+        self.refused(envs, "autoreset_mode is 'sometimes'", "NEXT_STEP")
 
     def test_hyper_parameters_keep_the_command_lines_names_and_checks(self):
         self.refused(LitRoom(), "unknown key 'learning_rat'", "learning_rate", learning_rat=1e-3)
@@ -274,6 +275,32 @@ class VectorEnvironments(unittest.TestCase):
         self.assertEqual(pigoal.evaluate(model, LitRoom(), n_episodes=5, seed=2) * 5 % 1, 0)
         with self.assertRaises(ValueError):
             pigoal.evaluate(model, LitRoom(), n_episodes=0)
+
+    def test_every_autoreset_mode_learns_exactly_what_same_step_learns(self):
+        """NEXT_STEP (Gymnasium's default) and DISABLED envs are reset by the stepper as soon as
+        an episode ends, so each sub-environment sees the same episodes, and the model learns
+        the same losses, bit for bit, as in SAME_STEP."""
+        def losses(mode):
+            seen = []
+
+            def record(locals_, globals_):
+                if locals_["stats"] is not None:
+                    seen.append(dict(locals_["stats"]))
+                return True
+
+            envs = gymnasium.vector.SyncVectorEnv([LitRoom] * 3, autoreset_mode=mode)
+            model = pigoal.DQN(envs, seed=5, verbose=0, learning_starts=100)
+            model.learn(600, callback=record)
+            rate = pigoal.evaluate(model, gymnasium.vector.SyncVectorEnv([LitRoom] * 3, autoreset_mode=mode),
+                                   n_episodes=30, seed=4)
+            return seen, model._episodes, rate
+
+        modes = gymnasium.vector.AutoresetMode
+        same_step = losses(modes.SAME_STEP)
+        self.assertGreater(len(same_step[0]), 100)
+        self.assertGreater(same_step[1], 20, "many episodes ended, so resets were exercised")
+        self.assertEqual(losses(modes.NEXT_STEP), same_step)
+        self.assertEqual(losses(modes.DISABLED), same_step)
 
 
 if __name__ == "__main__":
