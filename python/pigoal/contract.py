@@ -10,9 +10,10 @@ Accepted:
   that every environment acts in every step (a ``NEXT_STEP`` env would otherwise spend the
   next step on its reset, its action ignored);
 - ``Discrete`` actions;
-- a ``Dict`` observation space with ``"observation"`` and ``"goal"``, each either a grey ``uint8``
-  image (``H×W``, ``H×W×1`` or ``1×H×W``: the convolutional torso) or a flat ``float`` vector (joint
-  angles, a position, a sentence embedding: the MLP torso);
+- a ``Dict`` observation space with ``"observation"`` and ``"goal"``, each either a ``uint8`` image
+  (``H×W`` grey, ``H×W×C`` or ``C×H×W`` with 1 to 4 channels: the convolutional torso, which
+  reads every channel) or a flat ``float`` vector (joint angles, a position, a sentence
+  embedding: the MLP torso);
 - ``info["is_success"]`` true on the step that reaches the commanded goal.
 
 That success is all the agent learns of the goal space: its goal states are the observations of
@@ -34,29 +35,35 @@ try:
 except ImportError as error:  # pragma: no cover - gymnasium is a dependency of the package
     raise ImportError("pigoal needs gymnasium (pip install gymnasium)") from error
 
-ACCEPTED_INPUT = "a uint8 image (HxW, HxWx1 or 1xHxW) or a flat float vector"
+ACCEPTED_INPUT = "a uint8 image (HxW grey, HxWxC or CxHxW with C from 1 to 4) or a flat float vector"
+#: The most channels an image may have; a 3-D image's channels are its smaller outer axis.
+MAX_CHANNELS = 4
 ACCEPTED_OBSERVATION = f"a Dict space with 'observation' and 'goal', each {ACCEPTED_INPUT}"
 
 
 @dataclass(frozen=True)
 class Image:
-    """A grey image of ``height × width``, stored ``layout`` (``"hw"``, ``"hwc"`` or ``"chw"``)."""
+    """An image of ``height × width`` and ``channels`` channels (1: grey), stored ``layout``
+    (``"hw"``, ``"hwc"`` or ``"chw"``)."""
 
     height: int
     width: int
     layout: str
+    channels: int = 1
 
     def rows(self, batch: np.ndarray) -> np.ndarray:
-        """``N × H × W`` uint8 pixels of a batch of images in this layout."""
+        """The learner's uint8 rows of a batch of images in this layout: ``N × H × W`` grey
+        pixels, or ``N × H × W × C`` channels last."""
         batch = np.asarray(batch)
-        if self.layout == "hwc":
+        if self.layout == "chw":
+            batch = batch.transpose(0, 2, 3, 1)
+        if self.channels == 1 and self.layout != "hw":
             batch = batch[..., 0]
-        elif self.layout == "chw":
-            batch = batch[:, 0]
         return np.ascontiguousarray(batch, dtype=np.uint8)
 
     def describe(self) -> dict:
-        return {"kind": "image", "height": self.height, "width": self.width, "layout": self.layout}
+        return {"kind": "image", "height": self.height, "width": self.width, "layout": self.layout,
+                "channels": self.channels}
 
 
 @dataclass(frozen=True)
@@ -90,8 +97,8 @@ class Contract:
     def native(form: Image | Vector) -> tuple:
         """An observation's or a goal's form as the learner's constructor takes it."""
         if isinstance(form, Image):
-            return ("image", form.height, form.width)
-        return ("vector", form.dim, 0)
+            return ("image", form.height, form.width, form.channels)
+        return ("vector", form.dim, 0, 0)
 
     def describe(self) -> dict:
         return {"observation": self.observation.describe(), "goal": self.goal.describe(),
@@ -146,14 +153,13 @@ def _image(name: str, space) -> Image | None:
     shape = space.shape
     if len(shape) == 2:
         return Image(shape[0], shape[1], "hw")
-    if len(shape) == 3 and shape[2] == 1:
-        return Image(shape[0], shape[1], "hwc")
-    if len(shape) == 3 and shape[0] == 1:
-        return Image(shape[1], shape[2], "chw")
+    if len(shape) == 3 and 1 <= shape[2] <= MAX_CHANNELS:
+        return Image(shape[0], shape[1], "hwc", shape[2])
+    if len(shape) == 3 and 1 <= shape[0] <= MAX_CHANNELS:
+        return Image(shape[1], shape[2], "chw", shape[0])
     if len(shape) == 3:
-        raise ValueError(f"the {name} space is {space}: {min(shape)} colour channels; accepted: grey images "
-                         "(HxW, HxWx1 or 1xHxW) for now (convert to grey, e.g. with "
-                         "gymnasium.wrappers.GrayscaleObservation)")
+        raise ValueError(f"the {name} space is {space}: neither axis at its ends holds 1 to {MAX_CHANNELS} "
+                         f"channels; accepted: {ACCEPTED_INPUT}")
     return None
 
 

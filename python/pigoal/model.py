@@ -217,7 +217,7 @@ class Model:
 def _contract_of(record: dict) -> Contract:
     def form(entry):
         if entry["kind"] == "image":
-            return Image(entry["height"], entry["width"], entry["layout"])
+            return Image(entry["height"], entry["width"], entry["layout"], entry.get("channels", 1))
         return Vector(entry["dim"])
     return Contract(observation=form(record["observation"]), goal=form(record["goal"]),
                     num_actions=record["num_actions"], num_envs=record["num_envs"], vectorised=record["num_envs"] > 1)

@@ -70,8 +70,8 @@ class TheContractIsCheckedAtConstruction(unittest.TestCase):
         self.refused(Changed(action_space=spaces.Box(-1, 1, (2,))), "action space", "Discrete")
         self.refused(Changed(observation_space=image), "observation space", "Dict")
         self.refused(Changed(observation_space=spaces.Dict({"observation": image})), "'goal'", "accepted")
-        rgb = spaces.Dict({"observation": spaces.Box(0, 255, (36, 36, 3), np.uint8), "goal": image})
-        self.refused(Changed(observation_space=rgb), "3 colour channels", "grey")
+        wide = spaces.Dict({"observation": spaces.Box(0, 255, (36, 36, 5), np.uint8), "goal": image})
+        self.refused(Changed(observation_space=wide), "1 to 4 channels", "HxWxC or CxHxW")
         grid = spaces.Dict({"observation": spaces.Box(0, 1, (4, 4), np.float32), "goal": image})
         self.refused(Changed(observation_space=grid), "observation space", "or a flat float vector")
         text = spaces.Dict({"observation": image, "goal": spaces.Text(8)})
@@ -79,6 +79,14 @@ class TheContractIsCheckedAtConstruction(unittest.TestCase):
         small = spaces.Dict({"observation": spaces.Box(0, 255, (20, 20), np.uint8), "goal": image})
         self.refused(Changed(observation_space=small), "20x20", "at least 36x36")
         self.refused(object(), "gymnasium.Env")
+
+    def test_colour_images_reach_the_learner_channels_last_whatever_their_layout(self):
+        from pigoal.contract import Image
+        hwc = np.arange(2 * 4 * 5 * 3, dtype=np.uint8).reshape(2, 4, 5, 3)
+        rows = Image(4, 5, "hwc", 3).rows(hwc)
+        self.assertEqual(rows.shape, (2, 4, 5, 3))
+        self.assertEqual(Image(4, 5, "chw", 3).rows(hwc.transpose(0, 3, 1, 2)).tolist(), rows.tolist())
+        self.assertEqual(Image(4, 5, "hwc", 1).rows(hwc[..., :1]).shape, (2, 4, 5))
 
     def test_a_vector_env_of_an_unknown_autoreset_mode_is_refused(self):
         envs = gymnasium.vector.SyncVectorEnv([LitRoom, LitRoom])
@@ -117,6 +125,11 @@ class PIGoalLearnsOnAGymnasiumEnvironment(unittest.TestCase):
         model = self.learned(pigoal.DQN, vector_goal=True)
         rate = pigoal.evaluate(model, LitRoom(vector_goal=True), n_episodes=100, seed=1)
         self.assertGreaterEqual(rate, self.BAR)
+
+    def test_pi_goal_with_colour_images(self):
+        model = self.learned(pigoal.PIGoal, colour=True)
+        self.assertEqual(model.contract.observation.channels, 3)
+        self.assertGreaterEqual(pigoal.evaluate(model, LitRoom(colour=True), n_episodes=100, seed=1), self.BAR)
 
     def test_pi_goal_with_vector_observations_and_vector_goals(self):
         forms = {"vector_observation": True, "vector_goal": True}

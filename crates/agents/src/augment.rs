@@ -24,7 +24,9 @@ pub fn augment(
                     let source_y = (y as i64 + dy).clamp(0, shape.height as i64 - 1) as usize;
                     for x in 0..shape.width {
                         let source_x = (x as i64 + dx).clamp(0, shape.width as i64 - 1) as usize;
-                        shifted[y * shape.width + x] = image[source_y * shape.width + source_x];
+                        let (to, from) = (y * shape.width + x, source_y * shape.width + source_x);
+                        let c = shape.channels;
+                        shifted[to * c..][..c].copy_from_slice(&image[from * c..][..c]);
                     }
                 }
             }

@@ -298,7 +298,7 @@ mod tests {
     #[test]
     fn encoding_distinct_rows_gives_the_outputs_and_gradients_of_the_whole_batch() {
         let device = Device::flex().autodiff();
-        let shape = ImageShape { height: 40, width: 36 };
+        let shape = ImageShape::new(40, 36);
         let encoder = GaussianEncoder::new(InputForm::Image(shape), 8, &mut Init::new(&[0, 1], &device));
         let image = |k: usize| (0..shape.len()).map(move |i| ((i * 7919 + k * 104_729) % 256) as f32 / 255.0);
         let values: Vec<f32> = [0, 1, 0, 0, 2, 1, 3, 3, 3, 4, 3, 3].iter().flat_map(|&k| image(k)).collect();

@@ -138,22 +138,24 @@ pub struct ConvTorso {
     linear: Linear,
     height: usize,
     width: usize,
+    channels: usize,
 }
 
 impl ConvTorso {
     pub fn new(shape: ImageShape, init: &mut Init) -> Self {
         let out = |side: usize| ((side - FIRST_KERNEL) / 4 + 1 - 4) / 2 + 1 - 2;
         Self {
-            conv1: Conv::new([1, 32], FIRST_KERNEL, 4, init),
+            conv1: Conv::new([shape.channels, 32], FIRST_KERNEL, 4, init),
             conv2: Conv::new([32, 64], 4, 2, init),
             conv3: Conv::new([64, 64], 3, 1, init),
             linear: Linear::new(64 * out(shape.height) * out(shape.width), HIDDEN, init),
             height: shape.height,
             width: shape.width,
+            channels: shape.channels,
         }
     }
 
-    /// `pixels`: [S, rows, H·W] in [0, 1].
+    /// `pixels`: [S, rows, H·W·C] in [0, 1], channels last.
     pub fn forward(&self, pixels: Tensor<3>) -> Tensor<3> {
         let [seeds, rows, _] = pixels.dims();
         let patches = self.conv1.patches(pixels, self.input());
@@ -180,8 +182,13 @@ impl ConvTorso {
     }
 
     /// The three convolutions and their ReLUs as one operation of burn-flex
-    /// ([`crate::torso_op`]); `None` on other backends.
+    /// ([`crate::torso_op`]); `None` on other backends, and for colour images (the operation
+    /// orders a patch's values kernel row, kernel column, channel, the first layer's patches
+    /// channel first: equal orders for one channel only).
     fn fused(&self, patches: Tensor<3>, seeds: usize, rows: usize) -> Option<(Tensor<3>, Plane)> {
+        if self.channels > 1 {
+            return None;
+        }
         let first = self.first_patches();
         let planes = [self.input(), first.output()];
         let layer = |conv: &Conv, input: Plane| {
@@ -217,7 +224,7 @@ impl ConvTorso {
 
     /// How the first convolution cuts its input into patches.
     pub fn first_patches(&self) -> FirstPatches {
-        FirstPatches { input: self.input(), stride: self.conv1.stride }
+        FirstPatches { input: self.input(), channels: self.channels, stride: self.conv1.stride }
     }
 
     fn input(&self) -> Plane {
@@ -234,24 +241,36 @@ impl ConvTorso {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FirstPatches {
     input: Plane,
+    channels: usize,
     stride: usize,
 }
 
 impl FirstPatches {
-    /// The patches of `values` (`seeds` blocks of `rows` single-channel images, row-major) as
-    /// [S, rows·positions, k·k].
+    /// The patches of `values` (`seeds` blocks of `rows` images, row-major, channels last) as
+    /// [S, rows·positions, C·k·k], each patch channel by channel.
     pub fn of(&self, values: &[f32], seeds: usize, rows: usize, device: &Device) -> Tensor<3> {
-        let image = self.input.height * self.input.width;
+        let image = self.input.height * self.input.width * self.channels;
         assert_eq!(values.len(), seeds * rows * image, "{seeds}×{rows} images of {image} values");
         let runs = patch_runs(self.input, FIRST_KERNEL, self.stride);
-        let patch = FIRST_KERNEL * FIRST_KERNEL;
+        let patch = self.channels * FIRST_KERNEL * FIRST_KERNEL;
         let positions = runs.len() / FIRST_KERNEL;
         let mut patches = Vec::with_capacity(seeds * rows * positions * patch);
         for image_values in values.chunks_exact(image) {
-            for &start in &runs {
-                let run: &[f32; FIRST_KERNEL] =
-                    image_values[start..][..FIRST_KERNEL].try_into().expect("a run");
-                patches.extend_from_slice(run);
+            if self.channels == 1 {
+                for &start in &runs {
+                    let run: &[f32; FIRST_KERNEL] =
+                        image_values[start..][..FIRST_KERNEL].try_into().expect("a run");
+                    patches.extend_from_slice(run);
+                }
+            } else {
+                for position in runs.chunks_exact(FIRST_KERNEL) {
+                    for c in 0..self.channels {
+                        for &start in position {
+                            let pixels = start..start + FIRST_KERNEL;
+                            patches.extend(pixels.map(|pixel| image_values[pixel * self.channels + c]));
+                        }
+                    }
+                }
             }
         }
         Tensor::from_data(TensorData::new(patches, [seeds, rows * positions, patch]), device)
@@ -549,7 +568,7 @@ mod tests {
     #[test]
     fn a_seed_in_a_group_computes_what_it_computes_alone() {
         let device = Device::flex().autodiff();
-        let shape = ImageShape { height: 40, width: 36 };
+        let shape = ImageShape::new(40, 36);
         let group = GaussianEncoder::new(InputForm::Image(shape), 8, &mut Init::new(&[3, 7, 9], &device));
         let alone = GaussianEncoder::new(InputForm::Image(shape), 8, &mut Init::new(&[7], &device));
         let inputs = images(3, 5, shape, &device);
@@ -575,19 +594,20 @@ mod tests {
     }
 
     /// The first layer's patches cut on the host are the gather's, bit for bit, and so is the
-    /// torso's output from them.
+    /// torso's output from them: for grey images and for colour ones.
     #[test]
     fn first_patches_cut_on_the_host_are_the_gathers() {
         let device = Device::flex();
-        let shape = ImageShape { height: 48, width: 40 };
-        let torso = ConvTorso::new(shape, &mut Init::new(&[1, 2], &device));
-        let pixels = images(2, 3, shape, &device);
-        let values = pixels.clone().into_data().try_to_vec::<f32>().unwrap();
-        let bits = |t: Tensor<3>| t.into_data().iter::<f32>().map(f32::to_bits).collect::<Vec<_>>();
-        let host = torso.first_patches().of(&values, 2, 3, &device);
-        assert_eq!(host.dims(), [2, 3 * 11 * 9, 64]);
-        assert_eq!(bits(host.clone()), bits(torso.conv1.patches(pixels.clone(), torso.input())));
-        assert_eq!(bits(torso.forward_from_first_patches(host, 2, 3)), bits(torso.forward(pixels)));
+        for shape in [ImageShape::new(48, 40), ImageShape::with_channels(48, 40, 3)] {
+            let torso = ConvTorso::new(shape, &mut Init::new(&[1, 2], &device));
+            let pixels = images(2, 3, shape, &device);
+            let values = pixels.clone().into_data().try_to_vec::<f32>().unwrap();
+            let bits = |t: Tensor<3>| t.into_data().iter::<f32>().map(f32::to_bits).collect::<Vec<_>>();
+            let host = torso.first_patches().of(&values, 2, 3, &device);
+            assert_eq!(host.dims(), [2, 3 * 11 * 9, 64 * shape.channels]);
+            assert_eq!(bits(host.clone()), bits(torso.conv1.patches(pixels.clone(), torso.input())));
+            assert_eq!(bits(torso.forward_from_first_patches(host, 2, 3)), bits(torso.forward(pixels)));
+        }
     }
 
     /// burn's own `Conv2d` and ReLU layers and a linear layer with one seed's weights, on NCHW
@@ -614,7 +634,10 @@ mod tests {
         let weight = torso.linear.weight.val().narrow(0, seed, 1).squeeze_dim::<2>(0).detach().require_grad();
         let bias = torso.linear.bias.val().narrow(0, seed, 1).detach();
         let [_, rows, _] = pixels.dims();
-        let x = pixels.narrow(0, seed, 1).reshape([rows, 1, shape.height, shape.width]);
+        let x = pixels
+            .narrow(0, seed, 1)
+            .reshape([rows, shape.height, shape.width, shape.channels])
+            .permute([0, 3, 1, 2]);
         let x = relu(conv3.forward(relu(conv2.forward(relu(conv1.forward(x))))));
         let [_, channels, height, width] = x.dims();
         let out = relu(x.reshape([rows, channels * height * width]).matmul(weight.clone()) + bias);
@@ -640,12 +663,14 @@ mod tests {
 
     /// The torso (host patches, channels-last maps, gathers in the weights' order) computes
     /// what burn's `Conv2d` layers compute on NCHW maps, forward and backward, for a seed of a
-    /// group: on 48×40 images, where every layer's output has several positions, and on 36×36
-    /// ones (the `small` presets), where the last convolution's has one.
+    /// group: on 48×40 images, where every layer's output has several positions, on 36×36
+    /// ones (the `small` presets), where the last convolution's has one, and on 36×36 colour
+    /// images (three channels, stored channels last).
     #[test]
     fn the_torso_computes_burns_conv2d_layers_forward_and_backward() {
         let device = Device::flex().autodiff();
-        for shape in [ImageShape { height: 48, width: 40 }, ImageShape { height: 36, width: 36 }] {
+        for shape in [ImageShape::new(48, 40), ImageShape::new(36, 36), ImageShape::with_channels(36, 36, 3)]
+        {
             let torso = ConvTorso::new(shape, &mut Init::new(&[1, 2], &device));
             let pixels = images(2, 3, shape, &device);
             let ours = torso.forward(pixels.clone());
@@ -683,7 +708,7 @@ mod tests {
     #[test]
     fn the_fused_torso_computes_the_composed_operations_forward_and_backward() {
         let device = Device::flex().autodiff();
-        for shape in [ImageShape { height: 48, width: 40 }, ImageShape { height: 36, width: 36 }] {
+        for shape in [ImageShape::new(48, 40), ImageShape::new(36, 36)] {
             let torso = ConvTorso::new(shape, &mut Init::new(&[1, 2], &device));
             let pixels = images(2, 3, shape, &device);
             let patches = torso.conv1.patches(pixels, torso.input());
@@ -727,7 +752,7 @@ mod tests {
     fn the_convolution_by_matmul_equals_burns_conv2d() {
         let device = Device::flex();
         // Not square, so that a height mixed up with a width shows; two seeds.
-        let shape = ImageShape { height: 48, width: 40 };
+        let shape = ImageShape::new(48, 40);
         let torso = ConvTorso::new(shape, &mut Init::new(&[1, 2], &device));
         let pixels = images(2, 3, shape, &device);
         let (ours, _) = torso.conv1.forward(pixels.clone(), Plane { height: 48, width: 40 });

@@ -201,7 +201,7 @@ mod tests {
     use crate::networks::Init;
 
     fn spec() -> EnvSpec {
-        let shape = ImageShape { height: 36, width: 36 };
+        let shape = ImageShape::new(36, 36);
         EnvSpec {
             observation: InputForm::Image(shape),
             goal: InputForm::Vector { dim: 6 },

@@ -18,14 +18,18 @@ const BACKDROP: u8 = 255;
 
 /// Lays out `columns` training goals, spread evenly over the goal set: the top row shows each
 /// goal's input, the row below the goal's first goal state as the agent observes it, each row
-/// where its inputs are images; every image is magnified `zoom` times without smoothing.
+/// where its inputs are grey images; every image is magnified `zoom` times without smoothing.
 /// Returns the sheet and the goals shown, left to right; none where neither is an image.
 pub fn contact_sheet(mdp: &GoalMdp, columns: usize, zoom: usize) -> Option<(GreyImage, Vec<GoalId>)> {
     let goals = mdp.goals(GoalPool::Train);
     let columns = columns.clamp(1, goals.len());
     let shown: Vec<GoalId> = (0..columns).map(|i| goals[i * goals.len() / columns]).collect();
     let spec = mdp.spec();
-    let tiles: Vec<ImageShape> = [spec.goal, spec.observation].iter().filter_map(InputForm::image).collect();
+    let tiles: Vec<ImageShape> = [spec.goal, spec.observation]
+        .iter()
+        .filter_map(InputForm::image)
+        .filter(ImageShape::is_grey)
+        .collect();
     let tile_w = tiles.iter().map(|t| t.width * zoom).max()?;
     let mut sheet = GreyImage {
         width: MARGIN + columns * (tile_w + MARGIN),
@@ -40,7 +44,9 @@ pub fn contact_sheet(mdp: &GoalMdp, columns: usize, zoom: usize) -> Option<(Grey
         for (row, form) in
             [(mdp.goal_input(goal), spec.goal), (mdp.observation(goal_state), spec.observation)]
         {
-            if let (InputRow::Image(pixels), InputForm::Image(shape)) = (row, form) {
+            if let (InputRow::Image(pixels), InputForm::Image(shape)) = (row, form)
+                && shape.is_grey()
+            {
                 blit(&mut sheet, pixels, shape, zoom, (x, y));
                 y += shape.height * zoom + MARGIN;
             }

@@ -2,21 +2,38 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Height and width of a grey image, in pixels, stored row-major as `u8`.
+/// Height, width and channels of an image, stored row-major as `u8`, channels last (a grey
+/// image has one channel; the benchmarks' are grey).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub struct ImageShape {
     pub height: usize,
     pub width: usize,
+    #[serde(default = "one_channel")]
+    pub channels: usize,
+}
+
+const fn one_channel() -> usize {
+    1
 }
 
 impl ImageShape {
+    /// A grey image.
     pub const fn new(height: usize, width: usize) -> Self {
-        Self { height, width }
+        Self { height, width, channels: 1 }
     }
 
-    /// Number of pixels (and bytes) of one image.
+    /// An image of `channels` channels (3 for RGB), channels last.
+    pub const fn with_channels(height: usize, width: usize, channels: usize) -> Self {
+        Self { height, width, channels }
+    }
+
+    /// Number of values (and bytes) of one image: pixels times channels.
     pub const fn len(&self) -> usize {
-        self.height * self.width
+        self.height * self.width * self.channels
+    }
+
+    pub const fn is_grey(&self) -> bool {
+        self.channels == 1
     }
 
     pub const fn is_empty(&self) -> bool {
@@ -26,7 +43,11 @@ impl ImageShape {
 
 impl std::fmt::Display for ImageShape {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}x{}", self.height, self.width)
+        if self.is_grey() {
+            write!(f, "{}x{}", self.height, self.width)
+        } else {
+            write!(f, "{}x{}x{}", self.height, self.width, self.channels)
+        }
     }
 }
 

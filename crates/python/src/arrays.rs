@@ -49,17 +49,22 @@ impl<'py> StepArrays<'py> {
     }
 }
 
-/// The array `name` (observations or goals) in its form: `N × H × W` uint8 images or `N × D`
-/// finite float32 vectors.
+/// The array `name` (observations or goals) in its form: `N × H × W` (grey) or `N × H × W × C`
+/// uint8 images, or `N × D` finite float32 vectors.
 fn input_rows(name: &str, array: &Bound<'_, PyAny>, form: InputForm) -> PyResult<InputRows> {
     match form {
         InputForm::Image(shape) => {
-            let accepted = format!("(N, {}, {}) uint8 images", shape.height, shape.width);
+            let mut each = vec![shape.height, shape.width];
+            if !shape.is_grey() {
+                each.push(shape.channels);
+            }
+            let sides: Vec<String> = each.iter().map(usize::to_string).collect();
+            let accepted = format!("(N, {}) uint8 images", sides.join(", "));
             let array: PyReadonlyArrayDyn<'_, u8> = array.extract().map_err(|_| {
                 PyValueError::new_err(format!("{name} are not uint8 arrays; accepted: {accepted}"))
             })?;
             let dims = array.shape();
-            if dims.len() != 3 || dims[1] != shape.height || dims[2] != shape.width {
+            if dims.len() != each.len() + 1 || dims[1..] != each[..] {
                 return Err(PyValueError::new_err(format!(
                     "{name} have shape {dims:?}; accepted: {accepted}"
                 )));

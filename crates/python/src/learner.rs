@@ -32,7 +32,8 @@ pub struct Learner {
 #[pymethods]
 impl Learner {
     /// A fresh agent of `method` for `num_envs` environments whose observations are
-    /// `observation` and whose goals are `goal` (each `("image", h, w)` or `("vector", dim, 0)`),
+    /// `observation` and whose goals are `goal` (each `("image", h, w, channels)` or
+    /// `("vector", dim, 0, 0)`),
     /// with `num_actions` discrete actions; `settings` are hyper-parameters
     /// by the command line's names, `caller` names the model in errors.
     #[new]
@@ -40,8 +41,8 @@ impl Learner {
     #[allow(clippy::too_many_arguments)]
     fn new(
         method: &str,
-        observation: (String, usize, usize),
-        goal: (String, usize, usize),
+        observation: Form,
+        goal: Form,
         num_actions: usize,
         num_envs: usize,
         seed: u64,
@@ -239,11 +240,11 @@ impl Learner {
 }
 
 /// The environment spec of the constructor's arguments.
-fn spec_of(
-    observation: &(String, usize, usize),
-    goal: &(String, usize, usize),
-    num_actions: usize,
-) -> PyResult<EnvSpec> {
+/// An input's form as Python names it: `("image", height, width, channels)` or
+/// `("vector", dim, 0, 0)`.
+type Form = (String, usize, usize, usize);
+
+fn spec_of(observation: &Form, goal: &Form, num_actions: usize) -> PyResult<EnvSpec> {
     if num_actions == 0 {
         return Err(PyValueError::new_err("num_actions = 0 (accepted: at least 1)"));
     }
@@ -255,10 +256,13 @@ fn spec_of(
     })
 }
 
-/// The input form `(kind, a, b)` names: `("image", height, width)` or `("vector", dim, 0)`.
-fn form_of(name: &str, (kind, a, b): &(String, usize, usize)) -> PyResult<InputForm> {
+/// The input form a [`Form`] names.
+fn form_of(name: &str, (kind, a, b, c): &Form) -> PyResult<InputForm> {
     match kind.as_str() {
-        "image" => Ok(InputForm::Image(ImageShape::new(*a, *b))),
+        "image" if *c == 0 => {
+            Err(PyValueError::new_err(format!("{name} images of 0 channels (accepted: 1 or more)")))
+        }
+        "image" => Ok(InputForm::Image(ImageShape::with_channels(*a, *b, *c))),
         "vector" => Ok(InputForm::Vector { dim: *a }),
         other => Err(PyValueError::new_err(format!("{name} form '{other}' (accepted: 'image', 'vector')"))),
     }
