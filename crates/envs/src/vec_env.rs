@@ -187,7 +187,7 @@ pub enum VecEnvError {
     #[error("a vectorised environment needs at least one environment")]
     Empty,
     #[error("environment {index} has spec {actual:?}, unlike environment 0's {expected:?}")]
-    SpecMismatch { index: usize, expected: EnvSpec, actual: EnvSpec },
+    SpecMismatch { index: usize, expected: Box<EnvSpec>, actual: Box<EnvSpec> },
 }
 
 /// Steps N environments of one spec in lock step, resetting finished ones automatically.
@@ -207,7 +207,11 @@ impl<E: GoalEnv + EpisodeLog> VecEnv<E> {
     pub fn new(envs: Vec<E>, seed: u64) -> Result<Self, VecEnvError> {
         let spec = *envs.first().ok_or(VecEnvError::Empty)?.spec();
         if let Some((index, env)) = envs.iter().enumerate().find(|(_, env)| *env.spec() != spec) {
-            return Err(VecEnvError::SpecMismatch { index, expected: spec, actual: *env.spec() });
+            return Err(VecEnvError::SpecMismatch {
+                index,
+                expected: Box::new(spec),
+                actual: Box::new(*env.spec()),
+            });
         }
         let rngs = (0..envs.len())
             .map(|index| {
