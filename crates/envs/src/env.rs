@@ -23,7 +23,7 @@ pub type EpisodeRng = ChaCha8Rng;
 /// A borrowed observation or goal input, in the environment's [`crate::InputForm`] for it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum InputRow<'a> {
-    /// Grey image pixels, row-major.
+    /// Image pixels, row-major, channels last.
     Image(&'a [u8]),
     /// A vector (a sentence embedding, a state vector).
     Vector(&'a [f32]),

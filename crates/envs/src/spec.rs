@@ -56,7 +56,7 @@ impl std::fmt::Display for ImageShape {
 /// MLP torso.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum InputForm {
-    /// A grey image (the benchmarks' observations; Object Manipulation's goals: the object at
+    /// An image, grey or colour (the benchmarks' observations; Object Manipulation's goals: the object at
     /// the goal pose in another scene).
     Image(ImageShape),
     /// A vector of `dim` floats (a sentence embedding for the text-goal benchmarks; a user's
@@ -108,7 +108,7 @@ impl std::fmt::Display for InputForm {
 /// Deliberately absent: the goal set, its size, and any way to test a goal in a state.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct EnvSpec {
-    /// Form of the observations: grey images or vectors.
+    /// Form of the observations: images or vectors.
     pub observation: InputForm,
     /// Form of the goal input.
     pub goal: InputForm,

@@ -1,7 +1,7 @@
 //! NumPy arrays in, one [`ObservationBatch`] out: each array's dtype and shape are checked
 //! against the learner's spec, and a mismatch is a `ValueError` naming the array, what it is
 //! and what the spec accepts. The Python side has already put images, observations and goals
-//! alike, in `N × H × W` grey pixels and vectors in `N × D` float32 rows.
+//! alike, in `N × H × W` grey or `N × H × W × C` colour pixels and vectors in `N × D` float32 rows.
 
 use numpy::{PyReadonlyArray1, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pigoal_envs::{BatchParts, EnvSpec, InputForm, InputRows, ObservationBatch};
