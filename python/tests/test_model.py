@@ -105,6 +105,51 @@ class TheContractIsCheckedAtConstruction(unittest.TestCase):
         self.assertIn("accepted: pi-goal, dqn", str(caught.exception))
 
 
+class PointOnALine(gymnasium.Env):
+    """An environment of one's own, written here as a user would: a point on a line of 11 cells,
+    moved left or right; it sees its position and the target's as one float each, and succeeds
+    on the target, one of four, within 12 moves."""
+
+    TARGETS = (0, 3, 7, 10)
+
+    def __init__(self):
+        place = spaces.Box(0.0, 1.0, (1,), np.float32)
+        self.observation_space = spaces.Dict({"observation": place, "goal": place})
+        self.action_space = spaces.Discrete(2)
+
+    def _observation(self):
+        return {"observation": np.array([self.position / 10], np.float32),
+                "goal": np.array([self.target / 10], np.float32)}
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        self.target = int(self.np_random.choice(self.TARGETS))
+        self.position = self.target
+        while self.position == self.target:
+            self.position = int(self.np_random.integers(11))
+        self.steps = 0
+        return self._observation(), {}
+
+    def step(self, action):
+        self.position = min(max(self.position + (1 if int(action) == 1 else -1), 0), 10)
+        self.steps += 1
+        success = self.position == self.target
+        return self._observation(), float(success), success, self.steps >= 12, {"is_success": success}
+
+
+def random_success(env, episodes, seed):
+    """The success rate of uniformly random actions on ``env``."""
+    rng, successes = np.random.default_rng(seed), 0
+    for episode in range(episodes):
+        env.reset(seed=seed + episode)
+        while True:
+            _, _, terminated, truncated, info = env.step(int(rng.integers(env.action_space.n)))
+            if terminated or truncated:
+                successes += bool(info["is_success"])
+                break
+    return successes / episodes
+
+
 @needs_pigoal
 class PIGoalLearnsOnAGymnasiumEnvironment(unittest.TestCase):
     """Success against a bar on the user's own environment: a random policy reaches its corner
@@ -125,6 +170,12 @@ class PIGoalLearnsOnAGymnasiumEnvironment(unittest.TestCase):
         model = self.learned(pigoal.DQN, vector_goal=True)
         rate = pigoal.evaluate(model, LitRoom(vector_goal=True), n_episodes=100, seed=1)
         self.assertGreaterEqual(rate, self.BAR)
+
+    def test_pi_goal_on_an_environment_of_vector_observations_written_here(self):
+        model = pigoal.PIGoal(PointOnALine(), seed=0, verbose=0).learn(4_000)
+        greedy = pigoal.evaluate(model, PointOnALine(), n_episodes=200, seed=1)
+        random = random_success(PointOnALine(), 200, seed=1)
+        self.assertGreaterEqual(greedy, random + 0.3, f"greedy {greedy:.3f}, random {random:.3f}")
 
     def test_pi_goal_with_colour_images(self):
         model = self.learned(pigoal.PIGoal, colour=True)
