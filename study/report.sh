@@ -112,6 +112,17 @@ for extra in om-goals96 om-goals384 eqa-goals8 eqa-goals32 om-heldout eqa-heldou
 done
 python3 study/extras_pairs.py > study/report/extras-seeds-0-2.md   # the plan's seeds, every count
 python3 study/random_policy.py "$PIGOAL" > study/report/random-policy.md   # the floor they read against
+# The second edition (PLAN.md, Part 2) into study/report/second/: Table I with a seventh arm,
+# `pi-goal-joint`, the first edition's joint update, on the same seeds as Algorithm 1's PI-Goal.
+SECOND_ORDER=(pi-goal pi-goal-joint ib vae rad curl dqn)
+table1=()
+for env in "${ENVS[@]}"; do
+  mapfile -t sweeps < <(for method in "${SECOND_ORDER[@]}"; do existing "study/second/table1/$env-$method"; done)
+  table1+=("${sweeps[@]}")
+  report "second/table1-$env" "${sweeps[@]}" -- --fractions 2/3,1
+done
+report second/table1 "${table1[@]}" -- --fractions 2/3,1 --paper 1M,5M --format md,csv,latex
+report second/table1-train "${table1[@]}" -- --fractions 2/3,1 --metric train
 # The machine time the finished runs took, beside PLAN.md's estimate.
 python3 study/machine_hours.py > study/report/machine-hours.md
-echo "study/report/ holds: $(ls study/report | paste -sd' ')"
+echo "study/report/ holds: $(ls study/report | paste -sd' '); study/report/second/: $(ls study/report/second 2>/dev/null | paste -sd' ')"
