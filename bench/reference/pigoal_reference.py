@@ -95,6 +95,15 @@ class Args:
     step_optimizers = "per-step"
 
 
+
+# Where the networks run (`--device`); the environments and the replay stay numpy's.
+DEVICE = torch.device("cpu")
+
+
+def host(tensor):
+    """A tensor's values as a numpy array on the host."""
+    return tensor.detach().cpu().numpy()
+
 # --- networks ---------------------------------------------------------------------------------
 
 class ConvTorso(nn.Module):
@@ -202,7 +211,7 @@ def false_negatives(anchor_rows, positive_rows):
     a, p = row_ids(anchor_rows), row_ids(positive_rows)
     mask = (a[:, None] == a[None, :]) | (p[:, None] == p[None, :])
     np.fill_diagonal(mask, False)
-    return torch.from_numpy(mask)
+    return torch.from_numpy(mask).to(DEVICE)
 
 
 def info_nce(critic, anchors, positives, mask):
@@ -295,7 +304,7 @@ class Curl(nn.Module):
         queries = online.goal_encoder_phi(query_view)[0]
         with torch.no_grad():
             keys = self.key_encoder(key_view)[0]
-        mask = false_negatives(batch["goals"].numpy(), batch["goals"].numpy())
+        mask = false_negatives(host(batch["goals"]), host(batch["goals"]))
         return {"curl_infonce": info_nce(self.critic, queries, keys, mask)}, None
 
     @torch.no_grad()
@@ -333,7 +342,7 @@ class PiGoal(nn.Module):
         if self.infomax:
             z_s = sample(current, draws.normal(len(states)))
             z_next = sample(self.psi(online)(next_states), draws.normal(len(states)))
-            mask = false_negatives(states.numpy(), next_states.numpy())
+            mask = false_negatives(host(states), host(next_states))
             losses["state_infomax"] = info_nce(self.state_critic, z_s, z_next, mask)
         return losses
 
@@ -347,7 +356,7 @@ class PiGoal(nn.Module):
             z = sample(goal, draws.normal(len(goals)))
             with torch.no_grad():
                 z_goal_state = sample(self.psi(online)(goal_states), draws.normal(len(goals)))
-            mask = false_negatives(goals.numpy(), goal_states.numpy())
+            mask = false_negatives(host(goals), host(goal_states))
             losses["goal_infomax"] = weight * info_nce(self.goal_critic, z, z_goal_state, mask)
         return losses
 
@@ -422,7 +431,7 @@ class TrainingDraws:
         return torch.randn(rows, self.args.latent_dim)
 
     def augmented_goals(self):
-        return torch.from_numpy(augment(self.goals.numpy(), self.pixels, self.goal_shape, self.args, self.rng))
+        return torch.from_numpy(augment(host(self.goals), self.pixels, self.goal_shape, self.args, self.rng)).to(DEVICE)
 
     def goal_state_pairs(self):
         if self.goal_states is None or self.goal_states.size < 2:
@@ -455,7 +464,7 @@ class GoalStateBuffer:
 
 
 def as_input(array, pixels):
-    tensor = torch.from_numpy(np.ascontiguousarray(array))
+    tensor = torch.from_numpy(np.ascontiguousarray(array)).to(DEVICE)
     return tensor.float().div_(255.0).flatten(1) if pixels else tensor.float()
 
 
@@ -549,7 +558,12 @@ def main():
     parser.add_argument("--log-interval", type=int, default=1000)
     parser.add_argument("--eval-episodes", type=int, default=200)
     parser.add_argument("--no-eval", action="store_true", help="skip the evaluations (timing runs)")
+    parser.add_argument("--device", default="cpu", help="torch's device: cpu (default) or cuda")
     cli = parser.parse_args()
+    global DEVICE
+    DEVICE = torch.device(cli.device)
+    # Modules, parameters and the noise draws are made on the device; numpy's arrays are moved.
+    torch.set_default_device(DEVICE)
     args = Args()
 
     torch.manual_seed(cli.seed)
@@ -580,7 +594,7 @@ def main():
         epsilon = args.exploration_initial + progress * (args.exploration_final - args.exploration_initial)
         tic = time.perf_counter()
         with torch.no_grad():
-            greedy = online(as_input(observations, True), as_input(goals, goal_pixels)).argmax(1).numpy()
+            greedy = online(as_input(observations, True), as_input(goals, goal_pixels)).argmax(1).cpu().numpy()
         act_seconds += time.perf_counter() - tic
         explore = rng.random(args.num_envs) < epsilon
         actions = np.where(explore, rng.integers(0, mdp.num_actions, args.num_envs), greedy)
@@ -599,10 +613,10 @@ def main():
         interval_steps += args.num_envs
         while updates < max(env_steps - args.learning_starts, 0) // args.train_frequency:
             s, s2, g, a, r = replay.sample(rng, args.batch_size)
-            reward = torch.from_numpy(r)
+            reward = torch.from_numpy(r).to(DEVICE)
             # Rewards are 1 exactly where the step reached the goal, which is terminal.
             batch = {"states": as_input(s, True), "next_states": as_input(s2, True), "goals": as_input(g, goal_pixels),
-                     "actions": torch.from_numpy(a), "rewards": reward, "terminal": reward}
+                     "actions": torch.from_numpy(a).to(DEVICE), "rewards": reward, "terminal": reward}
             draws = TrainingDraws(args, rng, batch["goals"], goal_pixels, goal_shape, goal_states)
             update(args, optimizers, parameters, method, online, target, batch, draws)
             updates += 1

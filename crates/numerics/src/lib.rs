@@ -126,8 +126,14 @@ impl Case {
     /// Runs the first round: the initial weights (`nets.`, `method.`), the inputs and draws it
     /// read, and the outcome of each of its steps.
     pub fn run(&self) -> (Vec<NamedTensor>, Vec<CaseInput>, Vec<StepOutcome>) {
+        self.run_on(Device::flex())
+    }
+
+    /// [`Case::run`] on another device: the same weights, inputs and draws, for checking a
+    /// backend against burn-flex.
+    pub fn run_on(&self, device: Device) -> (Vec<NamedTensor>, Vec<CaseInput>, Vec<StepOutcome>) {
         let spec = self.spec();
-        let device = Device::flex().autodiff();
+        let device = device.autodiff();
         let mut setup = Setup::new(self, &spec, &device);
         let steps = setup.round(true);
         let (weights, inputs) = setup.finish();

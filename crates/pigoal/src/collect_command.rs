@@ -72,7 +72,7 @@ pub fn run(args: CollectArgs) -> Result<ExitCode> {
     check_size(args.episodes, world.spec())?;
     let agent = match saved {
         Some((checkpoint, name)) => {
-            Some((load_agent(world.spec(), &config, args.device.device(), checkpoint)?, name))
+            Some((load_agent(world.spec(), &config, args.device.device()?, checkpoint)?, name))
         }
         None => None,
     };

@@ -58,7 +58,7 @@ pub fn run(args: EvalArgs) -> Result<ExitCode> {
         bail!("--epsilon {epsilon} cannot work (accepted 0 to 1)");
     }
     let world = config.env.build()?;
-    let agent = load_agent(world.spec(), &config, args.device.device(), checkpoint)?;
+    let agent = load_agent(world.spec(), &config, args.device.device()?, checkpoint)?;
     let mut evaluations = Vec::new();
     for pool in [GoalPool::Train, GoalPool::HeldOut] {
         if world.goals(pool).is_empty() {

@@ -141,7 +141,7 @@ pub fn run(args: TrainArgs) -> Result<ExitCode> {
     let request = RunRequest {
         runs: args.runs()?,
         resume: args.resume,
-        device: args.device.device(),
+        device: args.device.device()?,
         origin: Origin {
             pigoal_version: env!("CARGO_PKG_VERSION").into(),
             git_commit: GIT_COMMIT.into(),

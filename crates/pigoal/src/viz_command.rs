@@ -52,7 +52,7 @@ pub fn run(command: VizCommand) -> Result<ExitCode> {
     let SavedRun { run_dir, config, checkpoint, .. } = saved_run::open(&args.run, args.checkpoint)?;
     let env_steps = checkpoint.env_steps;
     let world = config.env.build()?;
-    let agent = load_agent(world.spec(), &config, args.device.device(), checkpoint)?;
+    let agent = load_agent(world.spec(), &config, args.device.device()?, checkpoint)?;
     let goals: Vec<_> = world.all_goals().collect();
     let (means, stds) = agent.goal_representations(0, world.all_goal_inputs());
     let d_z = config.agent.latent_dim;
