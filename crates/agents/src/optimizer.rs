@@ -281,9 +281,10 @@ struct StepConstants {
 }
 
 /// Value and both moments of one segment in one pass, indexed so that it compiles to vector
-/// instructions, compiled for AVX2 too and chosen at run time (`multiversion`): the same
-/// operations on each value in the same order however wide the vectors, so the same bits.
-#[multiversion(targets("x86_64+avx2"))]
+/// instructions, compiled for AVX-512 and AVX2 too and chosen at run time (`multiversion`):
+/// the same operations on each value in the same order however wide the vectors, so the same
+/// bits.
+#[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2"))]
 fn adam_update(
     value: &mut [f32],
     gradient: &[f32],
@@ -305,8 +306,8 @@ fn adam_update(
 }
 
 /// The L2 norm of `values`, summed in f64 in eight interleaved partial sums (a fixed order, so
-/// that it vectorises and stays deterministic; AVX2 where the CPU has it, as [`adam_update`]).
-#[multiversion(targets("x86_64+avx2"))]
+/// that it vectorises and stays deterministic; AVX-512 or AVX2 where the CPU has it, as [`adam_update`]).
+#[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2"))]
 fn norm(values: &[f32]) -> f32 {
     const LANES: usize = 8;
     let mut partial = [0.0f64; LANES];

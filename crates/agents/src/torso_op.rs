@@ -272,12 +272,12 @@ fn layer_forward(
     out
 }
 
-// The element-wise passes below are compiled for AVX2 too and chosen at run time
+// The element-wise passes below are compiled for AVX-512 and AVX2 too and chosen at run time
 // (`multiversion`): each value gets the same operations in the same order however wide the
 // vectors, so the results are the same bits on every CPU.
 
 /// Each row of `rows` (row-major, `bias.len()` columns) plus the bias, through the ReLU.
-#[multiversion(targets("x86_64+avx2"))]
+#[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2"))]
 fn add_bias_relu(rows: &mut [f32], bias: &[f32]) {
     for row in rows.chunks_exact_mut(bias.len()) {
         for (value, b) in row.iter_mut().zip(bias) {
@@ -287,7 +287,7 @@ fn add_bias_relu(rows: &mut [f32], bias: &[f32]) {
 }
 
 /// The gradient through the ReLU: zero where its output `output` was not positive.
-#[multiversion(targets("x86_64+avx2"))]
+#[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2"))]
 fn mask_by_relu(grad: &mut [f32], output: &[f32]) {
     for (g, &y) in grad.iter_mut().zip(output) {
         *g = if y > 0.0 { *g } else { 0.0 };
@@ -302,7 +302,7 @@ fn add_column_sums(sums: &mut [f32], rows: &[f32]) {
 }
 
 /// `values` added to `into`, value by value.
-#[multiversion(targets("x86_64+avx2"))]
+#[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2"))]
 fn add_into(into: &mut [f32], values: &[f32]) {
     for (value, add) in into.iter_mut().zip(values) {
         *value += add;
