@@ -123,6 +123,16 @@ for env in "${ENVS[@]}"; do
 done
 report second/table1 "${table1[@]}" -- --fractions 2/3,1 --paper 1M,5M --format md,csv,latex
 report second/table1-train "${table1[@]}" -- --fractions 2/3,1 --metric train
+# ψ pre-training (Part 2, item 3): the pre-trained runs beside Table I's PI-Goal on the same seeds,
+# P(pre-trained > not) as the probability of improvement.
+for env in object-manipulation embodied-qa; do
+  mapfile -t pretrained < <(existing "study/second/pretrain/$env-pi-goal")
+  mapfile -t pi_goal < <(existing "study/second/table1/$env-pi-goal")
+  if [ ${#pretrained[@]} -gt 0 ]; then
+    report "second/pretrain-$env" "${pi_goal[@]}" "${pretrained[@]}" -- --fractions 2/3,1 \
+      --reference "pi-goal pretrain_steps=5000"
+  fi
+done
 # The machine time the finished runs took, beside PLAN.md's estimate.
 python3 study/machine_hours.py > study/report/machine-hours.md
 echo "study/report/ holds: $(ls study/report | paste -sd' '); study/report/second/: $(ls study/report/second 2>/dev/null | paste -sd' ')"

@@ -116,6 +116,7 @@ mod tests {
             commit: None,
             planned_steps: Some(200),
             beta: None,
+            pretrain_steps: None,
             per_goal: Vec::new(),
         }
     }

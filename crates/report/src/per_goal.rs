@@ -77,6 +77,7 @@ mod tests {
             commit: None,
             planned_steps: Some(200),
             beta: None,
+            pretrain_steps: None,
             per_goal: rates.iter().map(|&(label, rate)| GoalSuccess { label: label.into(), rate }).collect(),
         }
     }

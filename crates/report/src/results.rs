@@ -79,6 +79,9 @@ pub struct RunResult {
     /// or the default gave it, so that Fig. 5 can set the tuned β of Table I's runs beside a
     /// sweep of the others; 0 for `pi-goal-no-infomin`, which drops the terms β weighs.
     pub beta: Option<f64>,
+    /// The gradient steps of ψ's pre-training before the run (its `config.toml`'s
+    /// `[pretrain] steps`, section IV-D); `None` for a run without.
+    pub pretrain_steps: Option<usize>,
     /// The success per goal at the run's last evaluation of the metric's pool, in the
     /// evaluation's goal order; empty before one, or for the training success.
     pub per_goal: Vec<GoalSuccess>,
@@ -98,13 +101,16 @@ impl RunResult {
         format!("{} / {}", self.run.env, self.run.preset)
     }
 
-    /// The method as the report names it: the method, then the run's grid values.
+    /// The method as the report names it: the method, then the run's grid values, then
+    /// `pretrain_steps=N` where ψ was pre-trained (a config file's choice, not a grid's, which
+    /// must still keep the run apart from the same method without).
     pub fn method(&self) -> String {
-        if self.run.grid.is_empty() {
-            self.run.method.to_string()
-        } else {
-            format!("{} {}", self.run.method, self.run.grid.join(" "))
-        }
+        let pretrain = self.pretrain_steps.map(|steps| format!("pretrain_steps={steps}"));
+        std::iter::once(self.run.method.to_string())
+            .chain(self.run.grid.iter().cloned())
+            .chain(pretrain)
+            .collect::<Vec<_>>()
+            .join(" ")
     }
 
     /// The success rate at the first row at or after `step`, if the run got there.
@@ -142,11 +148,12 @@ pub fn load(sweep: &SweepDir, metric: Metric) -> Result<Vec<RunResult>, ReportEr
             let config = configuration(&run_dir.config_path());
             let planned_steps = config.as_ref().and_then(planned_steps);
             let beta = if run.method == WITHOUT_INFOMIN { Some(0.0) } else { config.as_ref().and_then(beta) };
+            let pretrain_steps = config.as_ref().and_then(pretrain_steps);
             let per_goal = match metric.pool() {
                 Some(pool) => last_per_goal(&run_dir, pool)?,
                 None => Vec::new(),
             };
-            Ok(RunResult { run, state, curve, commit, planned_steps, beta, per_goal })
+            Ok(RunResult { run, state, curve, commit, planned_steps, beta, pretrain_steps, per_goal })
         })
         .collect()
 }
@@ -175,6 +182,10 @@ fn configuration(config: &std::path::Path) -> Option<toml::Table> {
 
 fn planned_steps(config: &toml::Table) -> Option<usize> {
     usize::try_from(config.get("steps")?.as_integer()?).ok()
+}
+
+fn pretrain_steps(config: &toml::Table) -> Option<usize> {
+    usize::try_from(config.get("pretrain")?.get("steps")?.as_integer()?).ok()
 }
 
 fn beta(config: &toml::Table) -> Option<f64> {
@@ -255,5 +266,33 @@ mod tests {
         assert!(curve("\u{1}\u{2}garbage", Metric::Eval).is_err());
         assert!(curve(&format!("{HEADER}\n1000,5\n"), Metric::Eval).unwrap_err().contains("line 2"));
         assert_eq!(curve("env_steps\n1000\n", Metric::Eval).unwrap_err(), "no column eval_success_rate");
+    }
+
+    #[test]
+    fn a_run_with_pretrained_psi_is_named_apart_from_the_same_method_without() {
+        let config: toml::Table =
+            toml::from_str("steps = 30000\n[pretrain]\ndata = \"d.safetensors\"\nsteps = 5000\n").unwrap();
+        assert_eq!(pretrain_steps(&config), Some(5000));
+        assert_eq!(pretrain_steps(&toml::from_str("steps = 30000\n").unwrap()), None);
+        let run = |grid: &[&str], pretrain_steps| RunResult {
+            run: PlannedRun {
+                name: "om-pi-goal-s0".into(),
+                env: "object-manipulation".into(),
+                preset: "small".into(),
+                method: Method::PiGoal,
+                seed: 0,
+                grid: grid.iter().map(|g| g.to_string()).collect(),
+            },
+            state: RunState::Finished,
+            curve: Vec::new(),
+            commit: None,
+            planned_steps: None,
+            beta: None,
+            pretrain_steps,
+            per_goal: Vec::new(),
+        };
+        assert_eq!(run(&[], None).method(), "pi-goal");
+        assert_eq!(run(&[], Some(5000)).method(), "pi-goal pretrain_steps=5000");
+        assert_eq!(run(&["beta=0.01"], Some(5000)).method(), "pi-goal beta=0.01 pretrain_steps=5000");
     }
 }
