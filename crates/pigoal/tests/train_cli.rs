@@ -257,28 +257,7 @@ fn bad_train_input_gets_one_line_and_status_2() {
 #[test]
 fn the_libtorch_backend_trains_the_same_agent_reproducibly() {
     let dir = tempfile::tempdir().unwrap();
-    let run = |out: &str| {
-        let args = [
-            "train",
-            "--device",
-            "libtorch",
-            "--method",
-            "pi-goal",
-            "--steps",
-            "400",
-            "--log-interval",
-            "200",
-            "--eval-episodes",
-            "8",
-            "--out",
-            out,
-            "--set",
-            "learning_starts=200",
-        ];
-        let output = pigoal(&args, dir.path());
-        assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
-        metrics_without_sps(&dir.path().join(out))
-    };
+    let run = |out: &str| common::short_run_on("libtorch", "pi-goal", dir.path(), out);
     let (a, b) = (run("a"), run("b"));
     assert_eq!(a.len(), 3, "{a:?}");
     let losses: Vec<f64> = a[2].split(',').skip(7).map(|v| v.parse().unwrap()).collect();

@@ -12,7 +12,7 @@
 mod common;
 
 use burn::tensor::{Device, DeviceKind};
-use common::{metrics_without_sps, pigoal};
+use common::short_run_on;
 use pigoal_agents::Method;
 use pigoal_numerics::{Case, CaseGoal, StepOutcome};
 
@@ -68,28 +68,7 @@ fn a_round_on_wgpu_agrees_with_flex_for_dqn_and_pi_goal() {
 #[test]
 fn dqn_and_pi_goal_train_on_wgpu_with_finite_losses_and_reproducibly() {
     let dir = tempfile::tempdir().unwrap();
-    let run = |method: &str, out: &str| {
-        let args = [
-            "train",
-            "--device",
-            "wgpu",
-            "--method",
-            method,
-            "--steps",
-            "400",
-            "--log-interval",
-            "200",
-            "--eval-episodes",
-            "8",
-            "--out",
-            out,
-            "--set",
-            "learning_starts=200",
-        ];
-        let output = pigoal(&args, dir.path());
-        assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
-        metrics_without_sps(&dir.path().join(out))
-    };
+    let run = |method: &str, out: &str| short_run_on("wgpu", method, dir.path(), out);
     for method in ["dqn", "pi-goal"] {
         let metrics = run(method, method);
         assert_eq!(metrics.len(), 3, "{metrics:?}");

@@ -105,3 +105,29 @@ fn python_importing(python: String, modules: &str, install: &str) -> Option<Stri
     println!("SKIPPED: {python} cannot import {modules} ({install})");
     None
 }
+
+/// A 400-step run of `method` on `device` into `dir/out` (Object Manipulation `tiny`, rows
+/// every 200 steps, learning from step 200): its metrics without the SPS column. What each
+/// optional backend's test trains.
+pub fn short_run_on(device: &str, method: &str, dir: &Path, out: &str) -> Vec<String> {
+    let args = [
+        "train",
+        "--device",
+        device,
+        "--method",
+        method,
+        "--steps",
+        "400",
+        "--log-interval",
+        "200",
+        "--eval-episodes",
+        "8",
+        "--out",
+        out,
+        "--set",
+        "learning_starts=200",
+    ];
+    let output = pigoal(&args, dir);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    metrics_without_sps(&dir.join(out))
+}
