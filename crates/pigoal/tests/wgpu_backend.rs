@@ -1,6 +1,6 @@
 //! burn's wgpu backend (`--device wgpu`, issue 47) against burn-flex: one round of DQN and of
 //! PI-Goal on the numerics cases' inputs (36×36 image observations and goals, as Object
-//! Manipulation's presets have them), from the same weights, minibatch and draws, gives the
+//! Manipulation `small` has them), from the same weights, minibatch and draws, gives the
 //! same losses and the same gradient for every trained parameter within [`TOLERANCE`]; and
 //! `pigoal train --device wgpu` trains both with finite losses, the same metrics for the same
 //! seed.
