@@ -29,17 +29,20 @@ pub enum GoalSampling {
 /// The TD loss of `round`'s minibatch with the goal inputs `goals` (the minibatch's own, or
 /// RAD's augmented view), named "td", and each seed's mean Q(s, a) for logging.
 pub fn td_loss(round: &mut Round<'_>, goals: &Inputs, sampling: GoalSampling) -> (NamedLoss, Tensor<1>) {
-    let Round { online, target, batch, config, draws } = round;
-    let z_s = batch.states.encode_mean(&online.state_encoder);
-    let phi = &online.goal_encoder_phi;
+    let phi = &round.online.goal_encoder_phi;
     let z = match sampling {
         GoalSampling::Mean => goals.encode_mean(phi),
         GoalSampling::DetachedMean => goals.encode_mean(&phi.valid()),
-        GoalSampling::Sample => {
-            let rows = goals.batch_len();
-            goals.encode(phi).sample(draws.normal(rows))
-        }
+        GoalSampling::Sample => goals.encode(phi).sample(round.draws.normal(goals.batch_len())),
     };
+    td_loss_at(round, goals, z)
+}
+
+/// [`td_loss`] with the goal representation `z` of `goals` given: for a method whose objective
+/// uses φ(g) twice (IB's KL term), which then encodes the goals once.
+pub fn td_loss_at(round: &mut Round<'_>, goals: &Inputs, z: Tensor<3>) -> (NamedLoss, Tensor<1>) {
+    let Round { online, target, batch, config, .. } = round;
+    let z_s = batch.states.encode_mean(&online.state_encoder);
     let q_taken = online.q_network.forward(z_s, z).gather(2, batch.actions.clone()).squeeze_dim::<2>(2);
 
     let next_values = {

@@ -10,7 +10,7 @@
 //! ignores its goal (`results/object-manipulation-small-seed0/ib.csv`; README, "The methods").
 
 use super::contract::{BuildContext, Declaration, GoalMethod, NamedLoss, Round, StepLosses, UpdateStep};
-use super::dqn::{GoalSampling, td_loss};
+use super::dqn::td_loss_at;
 use crate::losses::kl_to_standard_normal;
 
 /// IB: one step a round over the TD loss and β_IB KL on κ, φ and Q.
@@ -34,8 +34,10 @@ impl Ib {
 impl GoalMethod for Ib {
     fn step_losses(&self, _step: &UpdateStep, round: &mut Round<'_>) -> Option<StepLosses> {
         let goals = round.batch.goals.clone();
-        let (td, q_mean) = td_loss(round, &goals, GoalSampling::Sample);
+        // φ(g) once, for the TD loss's z ~ φ(g) and for the KL term.
         let phi = goals.encode(&round.online.goal_encoder_phi);
+        let z = phi.sample(round.draws.normal(goals.batch_len()));
+        let (td, q_mean) = td_loss_at(round, &goals, z);
         // β_IB I(z; g) ≤ β_IB KL(φ(g) ‖ N(0, I)).
         let infomin = kl_to_standard_normal(&phi).mul_scalar(round.config.ib_beta);
         Some(StepLosses::with_q_mean(vec![td, NamedLoss::new("goal_infomin", infomin)], q_mean))
