@@ -3,7 +3,8 @@
 A run's wall time is its status.json's `updated` (when it finished) less its provenance.json's
 `started`; only finished runs count, and each ran in one go (an interrupted run is removed and
 started again, PLAN.md). Machine-hours are run-hours over the runs trained at once, two on the
-study's 2-core machine. Printed as a Markdown table, one row per part of the study.
+study's 2-core machine. Printed as Markdown: a table per edition (the first under study/, the
+second under study/second/), one row per part.
 
     python3 study/machine_hours.py [RUNS_AT_ONCE]
 """
@@ -19,6 +20,14 @@ PARTS = {
     "figures": "Tier 2 (Figs. 3b, 5, 6)",
     "extras": "Tier 3 (the extras)",
 }
+# The second edition's parts (PLAN.md, Part 2, "The grid").
+SECOND_PARTS = {
+    "tuning": "tuning (2 seeds)",
+    "table1": "Table I, 7 arms",
+    "pretrain": "ψ pre-training",
+    "goals": "goals per goal state",
+    "figures": "Figs. 3b, 5, 6",
+}
 
 
 def run_hours(run):
@@ -30,12 +39,12 @@ def run_hours(run):
     return (status["updated"] - started) / 3600
 
 
-def tally(study):
-    """Per part of the study under `study`: its finished runs and their run-hours."""
+def tally(study, parts):
+    """Per part of the edition under `study`: its finished runs and their run-hours."""
     hours, runs = defaultdict(float), defaultdict(int)
     for status in sorted(study.glob("*/*/runs/*/status.json")):
         part = status.relative_to(study).parts[0]
-        if part not in PARTS:
+        if part not in parts:
             continue
         run = run_hours(status.parent)
         if run is not None:
@@ -44,16 +53,24 @@ def tally(study):
     return runs, hours
 
 
-def main():
-    runs_at_once = int(sys.argv[1]) if len(sys.argv) > 1 else 2
-    runs, hours = tally(Path(__file__).parent)
+def table(study, parts, runs_at_once):
+    runs, hours = tally(study, parts)
     print(f"| part | finished runs | run-hours | machine-hours ({runs_at_once} runs at once) |")
     print("|---|---|---|---|")
-    for part, name in PARTS.items():
+    for part, name in parts.items():
         if runs[part]:
             print(f"| {name} | {runs[part]} | {hours[part]:.1f} | {hours[part] / runs_at_once:.1f} |")
     total = sum(hours.values())
     print(f"| **all** | {sum(runs.values())} | {total:.1f} | **{total / runs_at_once:.1f}** |")
+
+
+def main():
+    runs_at_once = int(sys.argv[1]) if len(sys.argv) > 1 else 2
+    study = Path(__file__).parent
+    print("The first edition (study/):\n")
+    table(study, PARTS, runs_at_once)
+    print("\nThe second edition (study/second/):\n")
+    table(study / "second", SECOND_PARTS, runs_at_once)
 
 
 if __name__ == "__main__":

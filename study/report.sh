@@ -5,8 +5,8 @@
 # success in the extras' worlds (random-policy.md, by study/random_policy.py). The written
 # analysis in RESULTS.md reads these. It reads only finished runs, the ones study/add-finished.sh
 # commits, so that a clean clone makes the same report while the study is still running here:
-# a view of each sweep under a temporary folder holds its manifest and links to its finished
-# runs, and a sweep with none yet is left out. Each report.md counts the runs it read.
+# a view of each sweep under a temporary folder holds its manifest's rows of its finished runs
+# and links to them, and a sweep with none yet is left out. Each report.md counts the runs it read.
 #
 #   study/report.sh
 #
@@ -32,10 +32,12 @@ existing() {
     mapfile -t finished < <(grep -l '"state": *"finished"' "$sweep"/runs/*/status.json 2>/dev/null)
     [ ${#finished[@]} -gt 0 ] || continue
     mkdir -p "$view/$sweep/runs"
-    cp "$sweep/manifest.tsv" "$view/$sweep/"
     for status in "${finished[@]}"; do
       ln -sfn "$PWD/$(dirname "$status")" "$view/$sweep/runs/"
     done
+    # The manifest's header and the rows of the finished runs (column 2 names the run).
+    awk -F'\t' -v runs="$view/$sweep/runs" 'NR == 1 || system("test -e \"" runs "/" $2 "\"") == 0' \
+      "$sweep/manifest.tsv" > "$view/$sweep/manifest.tsv"
     echo "$sweep"
   done
   true
@@ -133,6 +135,15 @@ for env in object-manipulation embodied-qa; do
       --reference "pi-goal pretrain_steps=5000"
   fi
 done
+# Goals per goal state (Part 2, item 2): each setting's four arms in a report of its own (the
+# runs of one arm share their names across settings), and the trend over the settings, Table I's
+# one goal per goal state first (goals-trend.md, by study/goals_trend.py).
+best=$(awk -F'\t' '$1 == "best-baseline" {print $2}' study/second/tuned.tsv)
+for setting in om-goals96 om-goals384 os-goals24 os-goals48; do
+  mapfile -t sweeps < <(for method in pi-goal dqn rad $best; do existing "study/second/goals/$setting-$method"; done)
+  report "second/goals-$setting" "${sweeps[@]}" -- --fractions 2/3,1
+done
+if [ -d study/report/second ]; then python3 study/goals_trend.py > study/report/second/goals-trend.md; fi
 # The machine time the finished runs took, beside PLAN.md's estimate.
 python3 study/machine_hours.py > study/report/machine-hours.md
 echo "study/report/ holds: $(ls study/report | paste -sd' '); study/report/second/: $(ls study/report/second 2>/dev/null | paste -sd' ')"

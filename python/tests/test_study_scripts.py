@@ -1,6 +1,7 @@
 """The study's own scripts: study/run.sh runs its sweeps --jobs at a time, one run each, and stops
 starting them after one fails; study/machine_hours.py sums the finished runs' wall times;
 study/fig5_pairs.py and study/extras_pairs.py read Fig. 5 and the extras at the plan's seeds;
+study/goals_trend.py reads the second edition's goals per goal state;
 study/random_policy.py asks `pigoal env check` for the random policy's success in the extras' worlds.
 run.sh and random_policy.py run against stand-ins for pigoal that log their calls, so nothing under
 study/ is written."""
@@ -23,7 +24,8 @@ sys.path.insert(0, str(ROOT / "study"))
 from extras_pairs import cell, held_out_success, runs, scores  # noqa: E402
 from fig5_pairs import arms  # noqa: E402
 from finished_runs import improvement, success, train_success  # noqa: E402
-from machine_hours import tally  # noqa: E402
+import goals_trend  # noqa: E402
+from machine_hours import PARTS, SECOND_PARTS, tally  # noqa: E402
 from random_policy import table  # noqa: E402
 from tuning_scores import choose  # noqa: E402
 
@@ -174,9 +176,34 @@ class MachineHours(unittest.TestCase):
             run("table1", "om-dqn", "s2", 900, state="running")
             run("figures", "om-beta", "s0", 7200)
             run("fig4", "om", "s0", 60)  # not a part of the study's machine time
-            runs, hours = tally(study)
+            run("second/pretrain", "om-pi-goal", "s0", 1800)  # the second edition's, counted apart
+            runs, hours = tally(study, PARTS)
             self.assertEqual(dict(runs), {"table1": 2, "figures": 1})
             self.assertEqual(dict(hours), {"table1": 1.5, "figures": 2.0})
+            runs, hours = tally(study / "second", SECOND_PARTS)
+            self.assertEqual((dict(runs), dict(hours)), ({"pretrain": 1}, {"pretrain": 0.5}))
+
+
+class GoalsTrend(unittest.TestCase):
+    def test_improvement_counts_pairs_and_half_ties_as_the_pairwise_count_does(self):
+        for xs, ys in [([0.9, 0.5], [0.5]), ([0.1], [0.2, 0.3]), ([0.3, 0.3, 0.7], [0.3, 0.5, 0.7, 0.1])]:
+            self.assertAlmostEqual(goals_trend.improvement(xs, ys), improvement(xs, ys))
+
+    def test_the_interval_holds_the_estimate_and_is_a_point_when_the_arms_never_overlap(self):
+        import random
+
+        low, high = goals_trend.interval([0.9, 0.6, 0.8, 0.7], [0.5, 0.7, 0.6, 0.4], random.Random(0))
+        self.assertLessEqual(low, goals_trend.improvement([0.9, 0.6, 0.8, 0.7], [0.5, 0.7, 0.6, 0.4]))
+        self.assertGreaterEqual(high, 0.9)
+        self.assertEqual(goals_trend.interval([0.9, 0.8], [0.1, 0.2], random.Random(0)), (1.0, 1.0))
+
+    def test_one_goal_per_goal_state_is_table_is_runs_and_the_others_the_goals_sweeps(self):
+        with tempfile.TemporaryDirectory() as tmp, mock.patch.object(goals_trend, "SECOND", Path(tmp)):
+            write_run(Path(tmp), "table1/object-search-dqn", "object-search-small-dqn", 0, 0.5)
+            write_run(Path(tmp), "goals/os-goals24-dqn", "object-search-small-dqn", 1, 0.75)
+            write_run(Path(tmp), "goals/os-goals24-dqn", "object-search-small-dqn", 2, 0.75, state="running")
+            self.assertEqual([r.name for r in goals_trend.runs("object-search", None, "dqn")], ["object-search-small-dqn-s0"])
+            self.assertEqual([r.name for r in goals_trend.runs("object-search", "os-goals24", "dqn")], ["object-search-small-dqn-s1"])
 
 
 def write_run(study, sweep, name, seed, rate, state="finished", held_out_rate=0.0):

@@ -247,11 +247,18 @@ fn distinct_rows(values: &[f32], cols: usize) -> (Vec<usize>, Vec<usize>) {
 }
 
 /// A fast multiplicative hash of every fourth value's bits; equal rows give equal hashes, and
-/// rows that collide are told apart by their whole contents.
+/// rows that collide are told apart by their whole contents. Four lanes, each every sixteenth
+/// value, so that the multiplications of one lane do not wait on another's (an image row is
+/// thousands of values, hashed for every row of every minibatch).
 pub(crate) fn bits_hash(values: &[f32]) -> u64 {
-    values.iter().step_by(4).fold(0xcbf2_9ce4_8422_2325, |hash: u64, value| {
-        (hash.rotate_left(5) ^ u64::from(value.to_bits())).wrapping_mul(0x0100_0000_01b3)
-    })
+    const LANES: usize = 4;
+    let mut lanes = [0xcbf2_9ce4_8422_2325_u64; LANES];
+    for chunk in values.chunks(4 * LANES) {
+        for (lane, value) in lanes.iter_mut().zip(chunk.iter().step_by(4)) {
+            *lane = (lane.rotate_left(5) ^ u64::from(value.to_bits())).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    lanes.iter().fold(0, |hash: u64, lane| (hash.rotate_left(17) ^ lane).wrapping_mul(0x0100_0000_01b3))
 }
 
 /// Whether `a` and `b` hold the same bits (a fold without an early exit, which vectorises).
