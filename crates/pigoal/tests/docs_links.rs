@@ -1,11 +1,11 @@
-//! Every relative link in README.md and docs/ resolves: the file exists, and an anchor names a
-//! heading of it (as GitHub makes a heading's anchor).
+//! Every relative link in README.md, docs/ and the study's written pages resolves: the file
+//! exists, and an anchor names a heading of it (as GitHub makes a heading's anchor).
 
 use std::path::{Path, PathBuf};
 
 const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
 
-/// The pages checked: README.md and every Markdown file in docs/.
+/// The pages checked: README.md, every Markdown file in docs/ and the study's plan and results.
 fn pages() -> Vec<PathBuf> {
     let mut pages = vec![Path::new(ROOT).join("README.md")];
     let mut docs: Vec<PathBuf> = std::fs::read_dir(Path::new(ROOT).join("docs"))
@@ -15,6 +15,10 @@ fn pages() -> Vec<PathBuf> {
         .collect();
     docs.sort();
     pages.extend(docs);
+    // The study's written pages, which link into its generated reports.
+    for page in ["PLAN.md", "RESULTS.md", "RESULTS-first-edition.md"] {
+        pages.push(Path::new(ROOT).join("study").join(page));
+    }
     pages
 }
 
