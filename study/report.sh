@@ -70,29 +70,33 @@ report table1-train "${table1[@]}" -- --fractions 2/3,1 --metric train
 # success, as the paper's Fig. 6 ("training performance") does, with the greedy success beside it.
 # Each comes twice: over every seed the figure's sweeps have, seeds 3-9 (study/run.sh
 # figures-seeds-3-9) among them; and as the plan first read it, seeds 0-2 alone (-seeds-0-2).
-tier2() { # SWEEP: its runs at the seeds $suffix reads
-  existing "study/figures/$1"
-  if [ -z "$suffix" ]; then existing "study/figures/$1-seeds-3-9"; fi
+tier2() { # SWEEP: its runs at the seeds $suffix reads, under $figures
+  existing "$figures/$1"
+  if [ -z "$suffix" ]; then existing "$figures/$1-seeds-3-9"; fi
 }
-for suffix in "" -seeds-0-2; do
-  for env in object-manipulation embodied-qa; do
-    mapfile -t variants < <(for v in "${VARIANTS[@]}"; do tier2 "$env-$v"; done)
-    mapfile -t betas < <(tier2 "$env-pi-goal-beta")
-    mapfile -t shared < <(tier2 "$env-pi-goal-shared")
-    mapfile -t no_infomin < <(tier2 "$env-pi-goal-no-infomin")   # Fig. 5's β = 0
-    mapfile -t pi_goal < <(existing "study/table1/$env-pi-goal")
-    if [ ${#shared[@]} -gt 0 ]; then report "fig3b-$env$suffix" "${pi_goal[@]}" "${shared[@]}" -- --fractions 2/3,1; fi
-    if [ ${#betas[@]} -gt 0 ]; then
-      # P against the tuned β (Table I's pi-goal) and against the paper's best, β = 0.01.
-      report "fig5-$env$suffix" "${pi_goal[@]}" "${betas[@]}" "${no_infomin[@]}" -- --fractions 2/3,1 \
-        --reference "pi-goal,pi-goal beta=0.01"
-    fi
-    if [ ${#variants[@]} -gt 0 ]; then
-      report "fig6-$env$suffix" "${pi_goal[@]}" "${variants[@]}" -- --metric train
-      report "fig6-$env-greedy$suffix" "${pi_goal[@]}" "${variants[@]}" -- --fractions 2/3,1   # Table I's metric
-    fi
+figure_reports() { # NAME_PREFIX FIGURES_FOLDER TABLE1_FOLDER
+  local prefix=$1 figures=$2 table1=$3 suffix env
+  for suffix in "" -seeds-0-2; do
+    for env in object-manipulation embodied-qa; do
+      mapfile -t variants < <(for v in "${VARIANTS[@]}"; do tier2 "$env-$v"; done)
+      mapfile -t betas < <(tier2 "$env-pi-goal-beta")
+      mapfile -t shared < <(tier2 "$env-pi-goal-shared")
+      mapfile -t no_infomin < <(tier2 "$env-pi-goal-no-infomin")   # Fig. 5's β = 0
+      mapfile -t pi_goal < <(existing "$table1/$env-pi-goal")
+      if [ ${#shared[@]} -gt 0 ]; then report "${prefix}fig3b-$env$suffix" "${pi_goal[@]}" "${shared[@]}" -- --fractions 2/3,1; fi
+      if [ ${#betas[@]} -gt 0 ]; then
+        # P against the tuned β (Table I's pi-goal) and against the paper's best, β = 0.01.
+        report "${prefix}fig5-$env$suffix" "${pi_goal[@]}" "${betas[@]}" "${no_infomin[@]}" -- --fractions 2/3,1 \
+          --reference "pi-goal,pi-goal beta=0.01"
+      fi
+      if [ ${#variants[@]} -gt 0 ]; then
+        report "${prefix}fig6-$env$suffix" "${pi_goal[@]}" "${variants[@]}" -- --metric train
+        report "${prefix}fig6-$env-greedy$suffix" "${pi_goal[@]}" "${variants[@]}" -- --fractions 2/3,1   # Table I's metric
+      fi
+    done
   done
-done
+}
+figure_reports "" study/figures study/table1
 for env in object-manipulation embodied-qa; do   # Fig. 5 seed pair by seed pair, both readings
   if [ -d "study/report/fig5-$env-seeds-0-2" ]; then
     python3 study/fig5_pairs.py "$env" > "study/report/fig5-$env-seeds-0-2/pairs.md"
@@ -144,6 +148,9 @@ for setting in om-goals96 om-goals384 os-goals24 os-goals48; do
   report "second/goals-$setting" "${sweeps[@]}" -- --fractions 2/3,1
 done
 if [ -d study/report/second ]; then python3 study/goals_trend.py > study/report/second/goals-trend.md; fi
+# Figs. 3b, 5 and 6 with Algorithm 1's schedule (Part 2, item 4), beside the second edition's
+# Table I PI-Goal, as the first edition's above.
+figure_reports second/ study/second/figures study/second/table1
 # The machine time the finished runs took, beside PLAN.md's estimate.
 python3 study/machine_hours.py > study/report/machine-hours.md
 echo "study/report/ holds: $(ls study/report | paste -sd' '); study/report/second/: $(ls study/report/second 2>/dev/null | paste -sd' ')"

@@ -117,6 +117,16 @@ class RunShPool(unittest.TestCase):
         self.assertIn("study/second/tuning/object-search-pi-goal-joint", {e[2] for e in starts})
         self.assertEqual({e[5] for e in starts}, {"100..102"})
 
+    def test_the_second_editions_figures_run_tier_2s_sweeps_under_study_second(self):
+        _, first = self.run_stage("--jobs", "2")
+        for stage, seeds, suffix in (("figures-2", "0..3", ""), ("figures-2-seeds-3-9", "3..10", "-seeds-3-9")):
+            done, events = self.run_stage("--jobs", "2", stage=stage)
+            self.assertEqual(done.returncode, 0, done.stderr)
+            starts = [e for e in events if e[1] == "start"]
+            self.assertEqual({e[5] for e in starts}, {seeds})
+            expected = [e[2].replace("study/figures/", "study/second/figures/") + suffix for e in first if e[1] == "start"]
+            self.assertEqual(sorted(e[2] for e in starts), sorted(expected))
+
     def test_the_second_editions_table_i_needs_its_own_tuning(self):
         with tempfile.TemporaryDirectory() as tmp:
             done, events = self.run_stage(stage="table1-2", tuned=Path(tmp) / "absent.tsv")
