@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Stages for commit what the study keeps of its finished runs (PLAN.md, "Machine-hours"): each
 # sweep's manifest.tsv, and each finished run's config.toml, provenance.json, metrics.csv,
-# evaluations.jsonl and status.json, and pretrain.json where the run pre-trained ψ. Runs still going are left out (a new machine starts them
-# again); checkpoints, locks and train.log never go in (.gitignore).
+# evaluations.jsonl and status.json, and pretrain.json where the run pre-trained ψ. Runs still
+# going are left out (a new machine starts them again); checkpoints, locks and train.log never go
+# in (.gitignore).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 added=0
