@@ -300,6 +300,28 @@ mod tests {
         assert_eq!(concat.row_ids(), [vec![0, 0, 1, 0, 0, 1], vec![0, 1, 2, 0, 1, 2]]);
     }
 
+    /// Concatenating two batches gives what the batches' values one after the other give:
+    /// the same distinct rows in the same order, the same ids, every row's values.
+    #[test]
+    fn concat_is_the_batch_of_both_parts_values() {
+        let device = Device::flex();
+        // Two seeds of three rows of two values; the second part repeats some of the first's
+        // rows (0.0 and -0.0 differ) and its own, and row [1, 5] hashes as [1, 2] does.
+        let first = [1.0, 2.0, 3.0, 4.0, 1.0, 2.0, 0.0, -0.0, 3.0, 4.0, 1.0, 5.0];
+        let second = [3.0, 4.0, 7.0, 8.0, 7.0, 8.0, -0.0, 0.0, 0.0, -0.0, 1.0, 2.0];
+        let (a, b) = (Inputs::new(&first, 2, 2, &device), Inputs::new(&second, 2, 2, &device));
+        let mut both = Vec::new();
+        for seed in 0..2 {
+            both.extend_from_slice(&first[seed * 6..][..6]);
+            both.extend_from_slice(&second[seed * 6..][..6]);
+        }
+        let (concat, expected) = (Inputs::concat(&a, &b), Inputs::new(&both, 2, 2, &device));
+        assert_eq!(concat.row_ids(), expected.row_ids());
+        assert_eq!(concat.distinct_values, expected.distinct_values);
+        assert_eq!((concat.distinct_len(), concat.batch_len()), (expected.distinct_len(), 6));
+        assert_eq!(concat.batch().into_data().try_to_vec::<f32>().unwrap(), both);
+    }
+
     /// Encoding the distinct rows gives the batch's outputs and the encoder's gradients of
     /// encoding every row, for every seed of a group.
     #[test]
