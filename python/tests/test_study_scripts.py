@@ -194,6 +194,29 @@ class MachineHours(unittest.TestCase):
             self.assertEqual((dict(runs), dict(hours)), ({"pretrain": 1}, {"pretrain": 0.5}))
 
 
+class PruneCheckpoints(unittest.TestCase):
+    def test_only_finished_second_edition_runs_lose_their_checkpoints(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            root = Path(tmp)
+            (root / "study").mkdir()
+            script = root / "study" / "prune-checkpoints.sh"
+            script.write_text((ROOT / "study" / "prune-checkpoints.sh").read_text())
+
+            def run(part, state):
+                folder = root / part / "runs" / "r"
+                (folder / "checkpoints").mkdir(parents=True)
+                (folder / "status.json").write_text(json.dumps({"state": state}))
+                return folder / "checkpoints"
+
+            finished = run("study/second/goals/om-dqn", "finished")
+            running = run("study/second/goals/om-rad", "running")
+            first_edition = run("study/table1/om-dqn", "finished")
+            done = subprocess.run(["bash", str(script)], capture_output=True, text=True)
+            self.assertEqual(done.returncode, 0, done.stderr)
+            self.assertIn("1 finished runs", done.stdout)
+            self.assertEqual((finished.exists(), running.exists(), first_edition.exists()), (False, True, True))
+
+
 class GoalsTrend(unittest.TestCase):
     def test_improvement_counts_pairs_and_half_ties_as_the_pairwise_count_does(self):
         for xs, ys in [([0.9, 0.5], [0.5]), ([0.1], [0.2, 0.3]), ([0.3, 0.3, 0.7], [0.3, 0.5, 0.7, 0.1])]:
