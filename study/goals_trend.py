@@ -5,7 +5,8 @@ product (6, 24 and 48 goals on 6 products), seeds 0-9. One goal per goal state i
 The plan reads its claim as P(PI-Goal > DQN) rising with the goals per goal state, on each
 benchmark; this prints, per benchmark and setting, each arm's greedy success (mean ± sd) at B1
 and B2 and P(PI-Goal > X) with its 95% bootstrap interval (one task: each arm's runs resampled
-with replacement, 10,000 replicates, seeded), as rliable computes both for one task. The per-
+with replacement, 10,000 replicates, seeded by the cell, so that a cell's interval does not move
+as other cells fill in), as rliable computes both for one task. The per-
 setting reports (study/report/second/goals-*) hold the IQMs and curves. Printed as Markdown.
 
     python3 study/goals_trend.py
@@ -52,7 +53,7 @@ def interval(xs, ys, rng):
     return draws[int(0.025 * REPLICATES)], draws[int(0.975 * REPLICATES) - 1]
 
 
-def table(methods, env, budget, rng):
+def table(methods, env, budget):
     settings, steps = SETTINGS[env]
     step = steps[budget]
     rivals = methods[1:]
@@ -70,7 +71,7 @@ def table(methods, env, budget, rng):
         for rival in rivals:
             ours, theirs = scores[methods[0]], scores[rival]
             if ours and theirs:
-                low, high = interval(ours, theirs, rng)
+                low, high = interval(ours, theirs, random.Random(f"{env} B{budget + 1} {per_state} {rival}"))
                 cells.append(f"{improvement(ours, theirs):.3f} [{low:.3f}, {high:.3f}]")
             else:
                 cells.append("–")
@@ -79,7 +80,6 @@ def table(methods, env, budget, rng):
 
 def main():
     methods = ["pi-goal", "dqn", "rad", best_baseline(SECOND)]
-    rng = random.Random(0)
     print(
         f"Goals per goal state (PLAN.md, Part 2, item 2): {METHOD_NAMES[methods[3]]} is Table I's best other arm "
         "(study/second/tuned.tsv). A cell is mean ± sd over the finished seeds (their number in brackets); "
@@ -88,7 +88,7 @@ def main():
     )
     for env in SETTINGS:
         for budget in (0, 1):
-            table(methods, env, budget, rng)
+            table(methods, env, budget)
 
 
 if __name__ == "__main__":
