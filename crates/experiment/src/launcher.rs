@@ -297,6 +297,15 @@ printf '{"state":"finished","env_steps":10,"updated":0}' > "$out/status.json"
         (sweep, runs)
     }
 
+    /// Held through each test that writes a stand-in or starts runs. Linux refuses to execute
+    /// a file that any process holds open for writing ("Text file busy"), and a child forked by
+    /// another test's thread holds a copy of every descriptor open at that moment until its own
+    /// exec: a stand-in written while another test starts a run could then not be started.
+    fn one_test_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+        static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        SERIAL.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+    }
+
     /// The stand-in `script` as an executable `name` in `dir`.
     fn stand_in(dir: &Path, name: &str, script: &str) -> PathBuf {
         let path = dir.join(name);
@@ -311,6 +320,7 @@ printf '{"state":"finished","env_steps":10,"updated":0}' > "$out/status.json"
 
     #[test]
     fn every_run_is_launched_and_a_failure_is_recorded_without_stopping_the_others() {
+        let _serial = one_test_at_a_time();
         let dir = tempfile::tempdir().unwrap();
         let (sweep, runs) = sweep_of_three(dir.path());
         let launcher =
@@ -341,6 +351,7 @@ printf '{"state":"finished","env_steps":10,"updated":0}' > "$out/status.json"
 
     #[test]
     fn a_missing_executable_fails_each_run_with_the_reason() {
+        let _serial = one_test_at_a_time();
         let dir = tempfile::tempdir().unwrap();
         let (sweep, runs) = sweep_of_three(dir.path());
         let missing = dir.path().join("no-such-pigoal");
@@ -378,6 +389,7 @@ wait $pid
 
     #[test]
     fn a_signal_is_forwarded_to_the_running_runs_which_are_waited_for_and_no_other_starts() {
+        let _serial = one_test_at_a_time();
         let dir = tempfile::tempdir().unwrap();
         let (sweep, runs) = sweep_of_three(dir.path());
         let pigoal = stand_in(dir.path(), "patient-pigoal", PATIENT_PIGOAL);
@@ -406,6 +418,7 @@ wait $pid
 
     #[test]
     fn a_run_the_signal_ends_before_its_handler_is_interrupted_not_failed() {
+        let _serial = one_test_at_a_time();
         let dir = tempfile::tempdir().unwrap();
         let (sweep, runs) = sweep_of_three(dir.path());
         let pigoal = stand_in(dir.path(), "unguarded-pigoal", UNGUARDED_PIGOAL);
