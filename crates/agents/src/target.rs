@@ -27,6 +27,12 @@ use crate::q_learner::QNets;
 /// The most bytes of inputs and means one seed keeps for one encoder.
 const KEPT_BYTES: usize = 16 << 20;
 
+/// Rows per block of missing inputs in a training run. Once the first rounds after a
+/// replacement have passed, most minibatches miss no input or a few (PI-Goal on Embodied QA
+/// `small`: 1.35 of 28 distinct next states a round on average, none in 59% of the rounds), so
+/// a block the size of the minibatch (32) encoded about ten padding rows for each missing one.
+pub const BLOCK_ROWS: usize = 4;
+
 /// The target networks of every seed and the means of their encoders kept so far.
 pub struct Target {
     nets: QNets,

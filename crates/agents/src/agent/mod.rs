@@ -28,7 +28,7 @@ use crate::optimizer::Adam;
 use crate::parameters::{OwnNetworks, ParameterStep, Trained};
 use crate::q_learner::{QNets, Transitions};
 use crate::replay::{GoalStateBatch, TrajectoryReplay, TransitionBatch};
-use crate::target::Target;
+use crate::target::{self, Target};
 use crate::work::{self, RoundWork};
 
 mod restore;
@@ -117,7 +117,7 @@ impl Agent {
         let mut context =
             BuildContext { config: &config, spec: Some(&spec), online: Some(&online), init: Some(&mut init) };
         let goal_method = method.build(&mut context);
-        let target = Target::new(online.valid(), config.batch_size);
+        let target = Target::new(online.valid(), target::BLOCK_ROWS);
         let steps = method.declaration().steps.len();
         let optimizers =
             (0..config.step_optimizers.count(steps)).map(|_| Adam::new(&config, seeds.len())).collect();
