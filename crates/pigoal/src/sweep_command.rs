@@ -483,7 +483,7 @@ mod tests {
         };
         let (epyc, matched) = shipped_speeds("AMD EPYC, 2 cores").unwrap();
         assert!(matched);
-        assert_eq!(epyc.of(&run), Some((489.6, None)));
+        assert_eq!(epyc.of(&run), Some((755.4, None)));
         let (fallback, matched) = shipped_speeds("Some CPU, 8 cores").unwrap();
         assert!(!matched);
         assert_eq!(fallback.machine(), Some("Intel(R) Xeon(R) Processor @ 2.00GHz, 2 cores"));
