@@ -117,6 +117,8 @@ mod tests {
             planned_steps: Some(200),
             beta: None,
             pretrain_steps: None,
+            settings: None,
+            apart: Vec::new(),
             per_goal: Vec::new(),
         }
     }

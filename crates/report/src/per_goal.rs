@@ -78,6 +78,8 @@ mod tests {
             planned_steps: Some(200),
             beta: None,
             pretrain_steps: None,
+            settings: None,
+            apart: Vec::new(),
             per_goal: rates.iter().map(|&(label, rate)| GoalSuccess { label: label.into(), rate }).collect(),
         }
     }

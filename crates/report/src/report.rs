@@ -112,6 +112,7 @@ fn load_all(sweeps: &[SweepDir], metric: Metric) -> Result<Vec<RunResult>, Repor
         }
         results.extend(runs);
     }
+    results::tell_apart(&mut results);
     Ok(results)
 }
 

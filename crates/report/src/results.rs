@@ -2,6 +2,8 @@
 //! its learning curve and its success per goal, grouped by task (benchmark and preset) and by
 //! method (with the run's grid values), seeds as replicates.
 
+use std::collections::{BTreeMap, BTreeSet};
+
 use pigoal_experiment::RunState;
 use pigoal_experiment::run_dir::{Provenance, RunDir};
 use pigoal_experiment::sweep::{PlannedRun, SweepDir};
@@ -82,6 +84,13 @@ pub struct RunResult {
     /// The gradient steps of ψ's pre-training before the run (its `config.toml`'s
     /// `[pretrain] steps`, section IV-D); `None` for a run without.
     pub pretrain_steps: Option<usize>,
+    /// The run's configuration setting by setting, named as `--set` names them (`learning_rate`,
+    /// `eval_interval`, `pretrain_data`), without its seed and its bookkeeping (`BOOKKEEPING`);
+    /// `None` where it has no readable `config.toml`.
+    pub settings: Option<BTreeMap<String, String>>,
+    /// `KEY=VALUE` for each setting that sets this run apart from the other runs of its method,
+    /// grid values and task in the same report ([`tell_apart`]); empty where none does.
+    pub apart: Vec<String>,
     /// The success per goal at the run's last evaluation of the metric's pool, in the
     /// evaluation's goal order; empty before one, or for the training success.
     pub per_goal: Vec<GoalSuccess>,
@@ -103,14 +112,18 @@ impl RunResult {
 
     /// The method as the report names it: the method, then the run's grid values, then
     /// `pretrain_steps=N` where ψ was pre-trained (a config file's choice, not a grid's, which
-    /// must still keep the run apart from the same method without).
+    /// must still keep the run apart from the same method without), then the settings that
+    /// set it apart from runs that would otherwise share its name ([`tell_apart`]).
     pub fn method(&self) -> String {
+        self.name_before_apart().into_iter().chain(self.apart.iter().cloned()).collect::<Vec<_>>().join(" ")
+    }
+
+    fn name_before_apart(&self) -> Vec<String> {
         let pretrain = self.pretrain_steps.map(|steps| format!("pretrain_steps={steps}"));
         std::iter::once(self.run.method.to_string())
             .chain(self.run.grid.iter().cloned())
             .chain(pretrain)
-            .collect::<Vec<_>>()
-            .join(" ")
+            .collect()
     }
 
     /// The success rate at the first row at or after `step`, if the run got there.
@@ -149,13 +162,90 @@ pub fn load(sweep: &SweepDir, metric: Metric) -> Result<Vec<RunResult>, ReportEr
             let planned_steps = config.as_ref().and_then(planned_steps);
             let beta = if run.method == WITHOUT_INFOMIN { Some(0.0) } else { config.as_ref().and_then(beta) };
             let pretrain_steps = config.as_ref().and_then(pretrain_steps);
+            let settings = config.as_ref().map(settings);
             let per_goal = match metric.pool() {
                 Some(pool) => last_per_goal(&run_dir, pool)?,
                 None => Vec::new(),
             };
-            Ok(RunResult { run, state, curve, commit, planned_steps, beta, pretrain_steps, per_goal })
+            let apart = Vec::new();
+            Ok(RunResult {
+                run,
+                state,
+                curve,
+                commit,
+                planned_steps,
+                beta,
+                pretrain_steps,
+                settings,
+                apart,
+                per_goal,
+            })
         })
         .collect()
+}
+
+/// The settings that say where and how often a run writes, not what it learns or how it is
+/// measured, so that runs differing only in them are still one method's seeds.
+const BOOKKEEPING: [&str; 3] = ["seed", "checkpoint_interval", "log_interval"];
+
+/// Names apart the runs that one report would otherwise pool as seeds of one method although
+/// their configurations differ in more than the seed: two sweeps of `pi-goal`, one at `--set
+/// learning_rate=0.001` and one at 0.0003, are two methods. Among the runs of a task that
+/// share a name, every setting in which their configurations differ is added to each one's
+/// name as `KEY=VALUE` (`KEY=unset` where a run's configuration lacks it). A run without a
+/// readable configuration keeps its name.
+pub fn tell_apart(results: &mut [RunResult]) {
+    let name = |r: &RunResult| (r.task(), r.name_before_apart());
+    for shared in distinct(results.iter(), name) {
+        let group: Vec<usize> = (0..results.len())
+            .filter(|&i| name(&results[i]) == shared && results[i].settings.is_some())
+            .collect();
+        let settings = |i: usize| results[i].settings.as_ref().expect("the group holds runs with settings");
+        let keys: BTreeSet<&String> = group.iter().flat_map(|&i| settings(i).keys()).collect();
+        let differing: Vec<String> = keys
+            .into_iter()
+            .filter(|key| group.iter().any(|&i| settings(i).get(*key) != settings(group[0]).get(*key)))
+            .cloned()
+            .collect();
+        let apart: Vec<Vec<String>> = group
+            .iter()
+            .map(|&i| {
+                differing
+                    .iter()
+                    .map(|key| format!("{key}={}", settings(i).get(key).map_or("unset", String::as_str)))
+                    .collect()
+            })
+            .collect();
+        for (i, apart) in group.into_iter().zip(apart) {
+            results[i].apart = apart;
+        }
+    }
+}
+
+/// A configuration's settings by the names `--set` takes: the `[env]`, `[agent]` and
+/// `[schedule]` tables' keys bare, the top level's as they are, another table's as
+/// `TABLE_KEY` (`pretrain_data`); values as TOML writes them, strings unquoted.
+fn settings(config: &toml::Table) -> BTreeMap<String, String> {
+    let render = |value: &toml::Value| value.as_str().map_or_else(|| value.to_string(), str::to_string);
+    let mut settings = BTreeMap::new();
+    for (key, value) in config {
+        match value {
+            toml::Value::Table(table) => {
+                for (inner, value) in table {
+                    let name = match key.as_str() {
+                        "env" | "agent" | "schedule" => inner.clone(),
+                        _ => format!("{key}_{inner}"),
+                    };
+                    settings.insert(name, render(value));
+                }
+            }
+            value => {
+                settings.insert(key.clone(), render(value));
+            }
+        }
+    }
+    settings.retain(|key, _| !BOOKKEEPING.contains(&key.as_str()));
+    settings
 }
 
 /// The success per goal at the last evaluation of `pool` in the run's `evaluations.jsonl`; a
@@ -289,10 +379,77 @@ mod tests {
             planned_steps: None,
             beta: None,
             pretrain_steps,
+            settings: None,
+            apart: Vec::new(),
             per_goal: Vec::new(),
         };
         assert_eq!(run(&[], None).method(), "pi-goal");
         assert_eq!(run(&[], Some(5000)).method(), "pi-goal pretrain_steps=5000");
         assert_eq!(run(&["beta=0.01"], Some(5000)).method(), "pi-goal beta=0.01 pretrain_steps=5000");
+    }
+
+    /// A run of `pi-goal` on Object Manipulation at `seed` with `config.toml`'s text `config`.
+    fn configured(seed: u64, grid: &[&str], config: Option<&str>) -> RunResult {
+        let config: Option<toml::Table> = config.map(|text| toml::from_str(text).unwrap());
+        RunResult {
+            run: PlannedRun {
+                name: format!("om-pi-goal-s{seed}"),
+                env: "object-manipulation".into(),
+                preset: "small".into(),
+                method: Method::PiGoal,
+                seed,
+                grid: grid.iter().map(|g| g.to_string()).collect(),
+            },
+            state: RunState::Finished,
+            curve: Vec::new(),
+            commit: None,
+            planned_steps: None,
+            beta: None,
+            pretrain_steps: None,
+            settings: config.as_ref().map(settings),
+            apart: Vec::new(),
+            per_goal: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn runs_of_one_name_whose_settings_differ_beyond_the_seed_are_named_apart() {
+        let config = |seed: u64, learning_rate: &str, checkpoints: u64| {
+            format!(
+                "seed = {seed}\nsteps = 30000\n[agent]\nlearning_rate = {learning_rate}\n\
+                 [schedule]\ncheckpoint_interval = {checkpoints}\nlog_interval = 1000\n\
+                 [pretrain]\ndata = \"d.safetensors\"\n"
+            )
+        };
+        let mut results = vec![
+            configured(0, &[], Some(&config(0, "0.0003", 10000))),
+            configured(1, &[], Some(&config(1, "0.0003", 5000))),
+            configured(0, &[], Some(&config(0, "0.001", 10000))),
+            configured(0, &["beta=0.01"], Some(&config(0, "0.0003", 10000))),
+            configured(1, &["beta=0.01"], Some(&config(1, "0.0003", 10000))),
+            configured(2, &[], None),
+        ];
+        assert_eq!(results[0].settings.as_ref().unwrap()["pretrain_data"], "d.safetensors");
+        tell_apart(&mut results);
+        let names: Vec<String> = results.iter().map(RunResult::method).collect();
+        assert_eq!(
+            names,
+            [
+                "pi-goal learning_rate=0.0003",
+                "pi-goal learning_rate=0.0003",
+                "pi-goal learning_rate=0.001",
+                "pi-goal beta=0.01",
+                "pi-goal beta=0.01",
+                "pi-goal",
+            ],
+            "the seed and the checkpoint interval are not what sets runs apart"
+        );
+        let mut with_and_without = vec![
+            configured(0, &[], Some("seed = 0\n[agent]\ndouble_dqn = true\n")),
+            configured(1, &[], Some("seed = 1\n[agent]\n")),
+        ];
+        tell_apart(&mut with_and_without);
+        assert_eq!(with_and_without[0].method(), "pi-goal double_dqn=true");
+        assert_eq!(with_and_without[1].method(), "pi-goal double_dqn=unset");
     }
 }
