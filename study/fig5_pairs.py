@@ -7,7 +7,8 @@ interval, which three seeds a side would not make meaningful. `--seeds 0-9` read
 with its 95% stratified-bootstrap interval, is in the Fig. 5 report itself (study/report.sh asks
 `pigoal report` for it with --reference). Printed as Markdown.
 
-    python3 study/fig5_pairs.py ENV [--seeds 0-2|0-9]        ENV: object-manipulation | embodied-qa
+    python3 study/fig5_pairs.py ENV [--seeds 0-2|0-9] [--edition first|second]
+        ENV: object-manipulation | embodied-qa; --edition second reads study/second/ (PLAN.md, Part 2)
 """
 
 import sys
@@ -18,6 +19,8 @@ from finished_runs import B1, SEEDS, budgets, improvement, mean_sd, seed_runs, s
 STUDY = Path(__file__).parent
 # What --seeds accepts: the plan's first reading, and every Tier 2 seed.
 READINGS = {"0-2": SEEDS, "0-9": range(10)}
+# What --edition accepts: each edition's folder, which holds its tuned.tsv, table1/ and figures/.
+EDITIONS = {"first": STUDY, "second": STUDY / "second"}
 
 
 def arms(study, env, tuned_beta, seeds=SEEDS):
@@ -37,31 +40,40 @@ def arms(study, env, tuned_beta, seeds=SEEDS):
 
 
 def arguments(argv):
-    """(ENV, the --seeds reading); ValueError names what is wrong and what is accepted."""
+    """(ENV, the --seeds reading, the --edition); ValueError names what is wrong and what is
+    accepted."""
     env = argv[0] if argv else ""
     if env not in B1:
         raise ValueError(f"unknown benchmark '{env}' (accepted: {', '.join(B1)})")
-    reading = "0-2"
-    if argv[1:2] == ["--seeds"] and len(argv) == 3:
-        reading = argv[2]
-    elif len(argv) > 1:
-        raise ValueError(f"'{' '.join(argv[1:])}' is not understood (accepted: --seeds 0-2 or --seeds 0-9)")
-    if reading not in READINGS:
-        raise ValueError(f"--seeds '{reading}' is not a reading of Fig. 5 (accepted: {', '.join(READINGS)})")
-    return env, reading
+    options = {"--seeds": ("0-2", READINGS), "--edition": ("first", EDITIONS)}
+    chosen = {flag: default for flag, (default, _) in options.items()}
+    rest = argv[1:]
+    while rest:
+        flag = rest[0]
+        if flag not in options or len(rest) < 2:
+            raise ValueError(
+                f"'{' '.join(rest)}' is not understood (accepted: --seeds 0-2|0-9, --edition first|second)"
+            )
+        accepted = options[flag][1]
+        if rest[1] not in accepted:
+            raise ValueError(f"{flag} '{rest[1]}' is not accepted (accepted: {', '.join(accepted)})")
+        chosen[flag] = rest[1]
+        rest = rest[2:]
+    return env, chosen["--seeds"], chosen["--edition"]
 
 
 def main():
     try:
-        env, reading = arguments(sys.argv[1:])
+        env, reading, edition = arguments(sys.argv[1:])
     except ValueError as error:
         print(error, file=sys.stderr)
         sys.exit(2)
     steps = budgets(env)
-    tuned_beta = tuned(STUDY, "pi-goal")["beta"]
+    study = EDITIONS[edition]
+    tuned_beta = tuned(study, "pi-goal")["beta"]
     scores = {
         beta: [[success(run, step) for run in runs] for step in steps]
-        for beta, runs in arms(STUDY, env, tuned_beta, READINGS[reading]).items()
+        for beta, runs in arms(study, env, tuned_beta, READINGS[reading]).items()
     }
     print(f"Greedy success over seeds {reading} (β = {tuned_beta} is Table I's PI-Goal; β = 0 is pi-goal-no-infomin):\n")
     print("| β | seeds | at B1 | at B2 |")

@@ -151,6 +151,12 @@ if [ -d study/report/second ]; then python3 study/goals_trend.py > study/report/
 # Figs. 3b, 5 and 6 with Algorithm 1's schedule (Part 2, item 4), beside the second edition's
 # Table I PI-Goal, as the first edition's above.
 figure_reports second/ study/second/figures study/second/table1
+for env in object-manipulation embodied-qa; do   # Fig. 5 seed pair by seed pair, as above
+  for seeds in 0-2 0-9; do
+    folder=study/report/second/fig5-$env$([ $seeds = 0-2 ] && echo -seeds-0-2)
+    if [ -d "$folder" ]; then python3 study/fig5_pairs.py "$env" --seeds $seeds --edition second > "$folder/pairs.md"; fi
+  done
+done
 # The machine time the finished runs took, beside PLAN.md's estimate.
 python3 study/machine_hours.py > study/report/machine-hours.md
 echo "study/report/ holds: $(ls study/report | paste -sd' '); study/report/second/: $(ls study/report/second 2>/dev/null | paste -sd' ')"

@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "study"))
 
 from extras_pairs import cell, held_out_success, runs, scores  # noqa: E402
-from fig5_pairs import arms  # noqa: E402
+from fig5_pairs import EDITIONS, arguments, arms  # noqa: E402
 from finished_runs import improvement, success, train_success  # noqa: E402
 import goals_trend  # noqa: E402
 from machine_hours import PARTS, SECOND_PARTS, tally  # noqa: E402
@@ -277,6 +277,21 @@ class Fig5Pairs(unittest.TestCase):
             every = arms(study, "om", "0.001", range(10))
             self.assertEqual([r.parent.parent.name for r in every["0.1"]], ["om-pi-goal-beta", "om-pi-goal-beta-seeds-3-9"])
             self.assertEqual(len(every["0.001"]), 4)
+
+    def test_arguments_choose_the_seeds_and_the_edition_and_refuse_what_they_do_not_know(self):
+        self.assertEqual(arguments(["embodied-qa"]), ("embodied-qa", "0-2", "first"))
+        self.assertEqual(
+            arguments(["embodied-qa", "--edition", "second", "--seeds", "0-9"]), ("embodied-qa", "0-9", "second")
+        )
+        self.assertEqual(EDITIONS["second"], EDITIONS["first"] / "second")
+        for bad, says in [
+            (["atari"], "unknown benchmark 'atari'"),
+            (["embodied-qa", "--edition", "third"], "--edition 'third' is not accepted (accepted: first, second)"),
+            (["embodied-qa", "--seeds"], "'--seeds' is not understood"),
+        ]:
+            with self.assertRaises(ValueError) as raised:
+                arguments(bad)
+            self.assertIn(says, str(raised.exception))
 
 
 class ExtrasPairs(unittest.TestCase):
