@@ -1,14 +1,19 @@
 """The machine time the study's finished runs took, beside PLAN.md's estimate ("Machine-hours").
 
-A run's wall time is its status.json's `updated` (when it finished) less its provenance.json's
-`started`; only finished runs count, and each ran in one go (an interrupted run is removed and
-started again, PLAN.md). Machine-hours are run-hours over the runs trained at once, two on the
-study's 2-core machine. Printed as Markdown: a table per edition (the first under study/, the
-second under study/second/), one row per part.
+A run's time is what its metrics.csv says it trained: each logged interval's environment steps
+over that interval's steps per second (`sps`, evaluation included), summed, as `pigoal` reads a
+run's measured speed. A run resumed in a later session thus does not count the hours between
+the sessions, which its provenance.json's `started` to its status.json's last `updated` would
+(the second edition's sweeps resume runs from their checkpoints; the first edition's started an
+interrupted run again, and its runs' two measures agree to 0.1%). Only finished runs count.
+Machine-hours are run-hours over the runs trained at once, two on the study's 2-core machine.
+Printed as Markdown: a table per edition (the first under study/, the second under
+study/second/), one row per part.
 
     python3 study/machine_hours.py [RUNS_AT_ONCE]
 """
 
+import csv
 import json
 import sys
 from collections import defaultdict
@@ -31,12 +36,18 @@ SECOND_PARTS = {
 
 
 def run_hours(run):
-    """The run's wall time in hours, or None while it has not finished."""
+    """The hours the run trained, from its metrics.csv, or None while it has not finished."""
     status = json.loads((run / "status.json").read_text())
     if status.get("state") != "finished":
         return None
-    started = json.loads((run / "provenance.json").read_text())["started"]
-    return (status["updated"] - started) / 3600
+    seconds, previous = 0.0, 0.0
+    with open(run / "metrics.csv", newline="") as metrics:
+        for row in csv.DictReader(metrics):
+            step, speed = float(row["env_steps"]), float(row["sps"] or 0)
+            if step > previous and speed > 0:
+                seconds += (step - previous) / speed
+            previous = step
+    return seconds / 3600
 
 
 def tally(study, parts):

@@ -153,7 +153,8 @@ if [ -d study/report/second ]; then python3 study/goals_trend.py > study/report/
 figure_reports second/ study/second/figures study/second/table1
 for env in object-manipulation embodied-qa; do   # Fig. 5 seed pair by seed pair, as above
   for seeds in 0-2 0-9; do
-    folder=study/report/second/fig5-$env$([ $seeds = 0-2 ] && echo -seeds-0-2)
+    folder=study/report/second/fig5-$env
+    if [ $seeds = 0-2 ]; then folder=$folder-seeds-0-2; fi
     if [ -d "$folder" ]; then python3 study/fig5_pairs.py "$env" --seeds $seeds --edition second > "$folder/pairs.md"; fi
   done
 done

@@ -176,10 +176,15 @@ class MachineHours(unittest.TestCase):
             study = Path(tmp)
 
             def run(part, sweep, name, seconds, state="finished"):
+                """A run of 2000 steps in two logged intervals of `seconds` / 2 each, resumed in
+                between a day later (its wall clock from start to finish counts the day)."""
                 folder = study / part / sweep / "runs" / name
                 folder.mkdir(parents=True)
                 (folder / "provenance.json").write_text(json.dumps({"started": 1000}))
-                (folder / "status.json").write_text(json.dumps({"state": state, "updated": 1000 + seconds}))
+                finished = 1000 + seconds + 86400
+                (folder / "status.json").write_text(json.dumps({"state": state, "updated": finished}))
+                sps = 1000 / (seconds / 2)
+                (folder / "metrics.csv").write_text(f"env_steps,sps,eval_success_rate\n1000,{sps},\n2000,{sps},0.5\n")
 
             run("table1", "om-dqn", "s0", 3600)
             run("table1", "om-dqn", "s1", 1800)
