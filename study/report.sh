@@ -151,6 +151,15 @@ if [ -d study/report/second ]; then python3 study/goals_trend.py > study/report/
 # Figs. 3b, 5 and 6 with Algorithm 1's schedule (Part 2, item 4), beside the second edition's
 # Table I PI-Goal, as the first edition's above.
 figure_reports second/ study/second/figures study/second/table1
+# Exploratory, not in PLAN.md (read after Fig. 3b): the shared-encoder variant at every seed beside
+# Table I's baselines, P(pi-goal-shared > X). Untuned beyond PI-Goal's setting; no Object Search.
+for env in object-manipulation embodied-qa; do
+  mapfile -t shared < <(existing "study/second/figures/$env-pi-goal-shared" "study/second/figures/$env-pi-goal-shared-seeds-3-9")
+  mapfile -t baselines < <(for method in pi-goal ib vae rad curl dqn; do existing "study/second/table1/$env-$method"; done)
+  if [ ${#shared[@]} -gt 0 ]; then
+    report "second/shared-vs-baselines-$env" "${baselines[@]}" "${shared[@]}" -- --fractions 2/3,1 --reference pi-goal-shared
+  fi
+done
 for env in object-manipulation embodied-qa; do   # Fig. 5 seed pair by seed pair, as above
   for seeds in 0-2 0-9; do
     folder=study/report/second/fig5-$env
