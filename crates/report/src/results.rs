@@ -364,25 +364,7 @@ mod tests {
             toml::from_str("steps = 30000\n[pretrain]\ndata = \"d.safetensors\"\nsteps = 5000\n").unwrap();
         assert_eq!(pretrain_steps(&config), Some(5000));
         assert_eq!(pretrain_steps(&toml::from_str("steps = 30000\n").unwrap()), None);
-        let run = |grid: &[&str], pretrain_steps| RunResult {
-            run: PlannedRun {
-                name: "om-pi-goal-s0".into(),
-                env: "object-manipulation".into(),
-                preset: "small".into(),
-                method: Method::PiGoal,
-                seed: 0,
-                grid: grid.iter().map(|g| g.to_string()).collect(),
-            },
-            state: RunState::Finished,
-            curve: Vec::new(),
-            commit: None,
-            planned_steps: None,
-            beta: None,
-            pretrain_steps,
-            settings: None,
-            apart: Vec::new(),
-            per_goal: Vec::new(),
-        };
+        let run = |grid: &[&str], pretrain_steps| RunResult { pretrain_steps, ..configured(0, grid, None) };
         assert_eq!(run(&[], None).method(), "pi-goal");
         assert_eq!(run(&[], Some(5000)).method(), "pi-goal pretrain_steps=5000");
         assert_eq!(run(&["beta=0.01"], Some(5000)).method(), "pi-goal beta=0.01 pretrain_steps=5000");
