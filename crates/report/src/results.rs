@@ -167,7 +167,6 @@ pub fn load(sweep: &SweepDir, metric: Metric) -> Result<Vec<RunResult>, ReportEr
                 Some(pool) => last_per_goal(&run_dir, pool)?,
                 None => Vec::new(),
             };
-            let apart = Vec::new();
             Ok(RunResult {
                 run,
                 state,
@@ -177,15 +176,15 @@ pub fn load(sweep: &SweepDir, metric: Metric) -> Result<Vec<RunResult>, ReportEr
                 beta,
                 pretrain_steps,
                 settings,
-                apart,
+                apart: Vec::new(),
                 per_goal,
             })
         })
         .collect()
 }
 
-/// The settings that say where and how often a run writes, not what it learns or how it is
-/// measured, so that runs differing only in them are still one method's seeds.
+/// The settings in which one method's runs may differ and still be its replicates: the seed,
+/// and where and how often a run writes (not what it learns or how it is measured).
 const BOOKKEEPING: [&str; 3] = ["seed", "checkpoint_interval", "log_interval"];
 
 /// Names apart the runs that one report would otherwise pool as seeds of one method although
